@@ -1,0 +1,1 @@
+//! duodance-audio (being written)

@@ -1,0 +1,1 @@
+//! duodance-export (being written)

@@ -1,0 +1,1 @@
+//! duodance-inference (being written)

@@ -1,0 +1,1 @@
+//! duodance-motion (being written)

@@ -1,0 +1,1 @@
+//! DuoDance server library (being written).
