@@ -1,1 +1,5 @@
-//! duodance-audio (being written)
+//! Audio front end: decode any upload, compute the model's features, find the beat.
+
+pub mod error;
+
+pub use error::AudioError;

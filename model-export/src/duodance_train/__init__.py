@@ -1,0 +1,4 @@
+"""DuoDance training side: data, model, diffusion, export, evaluation.
+
+The contract with the Rust server is docs/contracts.md (repository root).
+"""

@@ -1,0 +1,35 @@
+//! Why an upload could not be turned into features. Codes are stable: clients match on them.
+
+/// A user-facing audio failure (never a panic).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AudioError {
+    #[error("the file is empty")]
+    Empty,
+    #[error("the file is not audio in a format we can read")]
+    NotAudio,
+    #[error("the audio codec `{codec}` is not supported")]
+    UnsupportedCodec { codec: String },
+    #[error("the audio is too short: {duration_s:.2} s, at least {min_s:.2} s needed")]
+    TooShort { duration_s: f32, min_s: f32 },
+    #[error("the audio is too long: more than {max_s:.0} s")]
+    TooLong { max_s: f32 },
+    #[error("the audio is silent")]
+    Silent,
+    #[error("the audio stream is corrupt: {detail}")]
+    Corrupt { detail: String },
+}
+
+impl AudioError {
+    /// Stable machine-readable code (`application/problem+json` `code`).
+    pub fn code(&self) -> &'static str {
+        match self {
+            AudioError::Empty => "empty_file",
+            AudioError::NotAudio => "not_audio",
+            AudioError::UnsupportedCodec { .. } => "unsupported_codec",
+            AudioError::TooShort { .. } => "too_short",
+            AudioError::TooLong { .. } => "too_long",
+            AudioError::Silent => "silent",
+            AudioError::Corrupt { .. } => "corrupt",
+        }
+    }
+}

@@ -1,0 +1,8 @@
+//! `duodance generate` (being written).
+
+#[derive(Debug, clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`duodance generate` is not implemented yet")
+}

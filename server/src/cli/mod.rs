@@ -1,0 +1,39 @@
+//! The `duodance` command line: one binary, one subcommand per job.
+
+pub mod beats;
+pub mod features;
+pub mod generate;
+pub mod serve;
+
+use clap::{Parser, Subcommand};
+
+/// DuoDance: music in, a two-person partner dance out.
+#[derive(Debug, Parser)]
+#[command(name = "duodance", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Compute the model's audio features of a file and write them as .npy.
+    Features(features::Args),
+    /// Track the beat of a file and print tempo and beat times as JSON.
+    Beats(beats::Args),
+    /// Generate a dance for a song and write it to a file.
+    Generate(generate::Args),
+    /// Run the HTTP service.
+    Serve(serve::Args),
+}
+
+impl Cli {
+    pub fn run(self) -> anyhow::Result<()> {
+        match self.command {
+            Command::Features(args) => features::run(args),
+            Command::Beats(args) => beats::run(args),
+            Command::Generate(args) => generate::run(args),
+            Command::Serve(args) => serve::run(args),
+        }
+    }
+}
