@@ -10,4 +10,8 @@
 //! ```
 
 pub mod cli;
+pub mod config;
+pub mod http;
 pub mod pipeline;
+pub mod store;
+pub mod telemetry;

@@ -1,6 +1,22 @@
 //! Motion: the skeleton, the 262-d training representation and its decoding to joint positions
 //! and rotations, forward kinematics, and the [`Dance`] type that encoders read.
+//!
+//! # Layout
+//! - [`dance`]: the decoded duet every encoder reads (plain data);
+//! - [`skeleton`]: the SMPL joint set and `skeleton.json`;
+//! - [`rotation`]: matrices, quaternions, 6D;
+//! - [`kinematics`]: forward kinematics;
+//! - [`representation`]: the 262-d layout, decoding (rotations from 6D or fitted to positions), encoding;
+//! - [`canonical`]: heading and the canonical (yaw + floor translation) transform of pair frames.
 
+pub mod canonical;
 pub mod dance;
+pub mod kinematics;
+pub mod representation;
+pub mod rotation;
+pub mod skeleton;
 
+pub use canonical::PlanarTransform;
 pub use dance::{Dance, DancerMotion, GenerationInfo, MusicInfo, Skeleton};
+pub use representation::{decode_dancer, encode_dancer, DecodeError, RotationSource};
+pub use skeleton::{DuetSkeleton, SkeletonError};

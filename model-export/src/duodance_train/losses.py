@@ -1,0 +1,84 @@
+"""Training losses on the predicted clean motion (InterGen's definitions, weights in presets.py).
+
+All geometric terms work on denormalised values: metres, metres per frame at 30 fps. Per dancer
+(lead and follow alike): velocity, acceleration, foot contact, bone length; between the dancers:
+the masked distance map and the relative orientation. The simple term is the MSE on normalised x0.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from .constants import CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, N_JOINTS, PARENTS, POS
+from .presets import LossWeights
+
+DISTANCE_MAP_RADIUS = 1.0  # m: InterGen compares only lead–follow joint pairs predicted closer than this
+_BONES = [(joint, parent) for joint, parent in enumerate(PARENTS) if parent >= 0]  # 21 (child, parent)
+
+
+def _positions(motion: torch.Tensor) -> torch.Tensor:
+    """motion: (B, T, 524) metres → joints (B, T, 2, 22, 3): dancer axis lead, follow."""
+    B, T, _ = motion.shape
+    dancers = motion.view(B, T, 2, DIMS_PER_DANCER)
+    return dancers[..., POS].reshape(B, T, 2, N_JOINTS, 3)
+
+
+def _facing(joints: torch.Tensor) -> torch.Tensor:
+    """joints (..., 22, 3) → unit horizontal forward (..., 2) as (x, z): up × (right − left hip)."""
+    across = joints[..., 2, :] - joints[..., 1, :]
+    forward = torch.stack((across[..., 2], -across[..., 0]), dim=-1)  # (x, z) of (0,1,0) × across
+    return forward / forward.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+
+
+def _relative_heading(joints: torch.Tensor) -> torch.Tensor:
+    """joints (B, T, 2, 22, 3) → (B, T, 2): (cos φ/2, sin φ/2) of the follow's heading relative to
+    the lead's, the Y-axis quaternion's (w, y) that InterGen's qbetween compares."""
+    f0, f1 = _facing(joints[:, :, 0]), _facing(joints[:, :, 1])
+    cos_phi = (f0 * f1).sum(-1)
+    sin_phi = f0[..., 1] * f1[..., 0] - f0[..., 0] * f1[..., 1]  # y of (f0 × f1) in 3-D
+    half = torch.stack((1 + cos_phi, sin_phi), dim=-1)
+    return half / half.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+
+
+def diffusion_losses(
+    pred_norm: torch.Tensor, target_norm: torch.Tensor, motion_mean: torch.Tensor, motion_std: torch.Tensor, weights: LossWeights
+) -> dict[str, torch.Tensor]:
+    """pred_norm, target_norm: (B, 150, 524) normalised x0; motion_mean, motion_std: (524,).
+    Returns the weighted terms and their sum under "total" (all scalars)."""
+    pred = pred_norm.float() * motion_std + motion_mean
+    target = target_norm.float() * motion_std + motion_mean
+    p, g = _positions(pred), _positions(target)  # (B, T, 2, 22, 3)
+
+    p_vel, g_vel = p[:, 1:] - p[:, :-1], g[:, 1:] - g[:, :-1]
+    p_acc, g_acc = p_vel[:, 1:] - p_vel[:, :-1], g_vel[:, 1:] - g_vel[:, :-1]
+
+    # Foot contact: predicted foot joints should not move on frames where the data says contact.
+    target_contact = target.view(*target.shape[:2], 2, DIMS_PER_DANCER)[..., CONTACT]  # (B, T, 2, 4)
+    in_contact = (target_contact[:, :-1] > 0.5).float()
+    foot_speed_sq = (p_vel[..., CONTACT_JOINTS, :] ** 2).sum(-1)  # (B, T−1, 2, 4)
+    foot_contact = (foot_speed_sq * in_contact).sum() / in_contact.sum().clamp_min(1)
+
+    def bone_lengths(joints):
+        return torch.stack([(joints[..., c, :] - joints[..., q, :]).norm(dim=-1) for c, q in _BONES], dim=-1)
+
+    # Distance map between the dancers' joints, only where the prediction puts them within 1 m.
+    p_dist = torch.cdist(p[:, :, 0].flatten(0, 1), p[:, :, 1].flatten(0, 1))  # (B·T, 22, 22)
+    g_dist = torch.cdist(g[:, :, 0].flatten(0, 1), g[:, :, 1].flatten(0, 1))
+    near = (p_dist < DISTANCE_MAP_RADIUS).float()
+    distance_map = (((p_dist - g_dist) ** 2) * near).sum() / near.sum().clamp_min(1)
+
+    # Contact labels in 0/1 units (denormalised), so rare contacts are not drowned by the std.
+    pred_contact = pred.view(*pred.shape[:2], 2, DIMS_PER_DANCER)[..., CONTACT]
+    terms = {
+        "simple": ((pred_norm.float() - target_norm.float()) ** 2).mean(),
+        "velocity": ((p_vel - g_vel) ** 2).mean(),
+        "acceleration": ((p_acc - g_acc) ** 2).mean(),
+        "foot_contact": foot_contact,
+        "bone_length": ((bone_lengths(p) - bone_lengths(g)) ** 2).mean(),
+        "distance_map": distance_map,
+        "relative_orientation": ((_relative_heading(p) - _relative_heading(g)) ** 2).mean(),
+        "contact_label": ((pred_contact - target_contact) ** 2).mean(),
+    }
+    weighted = {name: getattr(weights, name) * value for name, value in terms.items()}
+    weighted["total"] = sum(weighted.values())
+    return weighted

@@ -1,0 +1,197 @@
+"""The DuoDance denoiser: one network shared by both dancers (InterGen style), conditioned on music.
+
+Per diffusion step it maps the noisy pair motion to a prediction of the clean motion:
+
+    x_t [B, 150, 524] (lead | follow), timestep [B], audio [B, 150, A], audio_mask [B] → x0 [B, 150, 524]
+
+Layout of one block (applied to each dancer with the partner as context, weights shared):
+
+    h = h + SelfAttn(FiLM(LN(h), t))                    rotary positions, over the dancer's own frames
+    h = h + CrossAttn(FiLM(LN(h), t), audio_tokens)     rotary on both sides: frames are time-aligned
+    h = h + MutualAttn(FiLM(LN(h), t), LN(partner))     the partner's tokens from before this block
+    h = h + FeedForward(FiLM(LN(h), t))
+
+Both dancers go through a block in one call: their tokens are stacked along the batch as
+[lead; follow] with the partner stack [follow; lead], which is exactly `h_a = block(h_a, h_b)`,
+`h_b = block(h_b, h_a)` on the pre-block values. A learned role embedding (lead/follow) is added to
+the input tokens: salsa roles are not interchangeable, and without it a shared network would be
+exactly swap-equivariant and could not learn who turns whom.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .constants import DIMS_PER_DANCER, WINDOW_FRAMES
+from .presets import Preset
+
+
+class Rotary(nn.Module):
+    """Rotary positional embedding over the 150 frames of a window (Su et al., RoFormer).
+
+    Rotates each (even, odd) pair of a head's channels by an angle proportional to the frame index,
+    so attention scores depend on the frame *difference*: a beat two frames away looks the same
+    wherever it falls in the window.
+    """
+
+    def __init__(self, head_dim: int, frames: int = WINDOW_FRAMES, base: float = 10_000.0):
+        super().__init__()
+        assert head_dim % 2 == 0, "rotary needs an even head width"
+        inv_freq = base ** (-torch.arange(0, head_dim, 2, dtype=torch.float32) / head_dim)
+        angles = torch.arange(frames, dtype=torch.float32)[:, None] * inv_freq[None, :]  # (T, hd/2)
+        self.register_buffer("cos", angles.cos(), persistent=False)
+        self.register_buffer("sin", angles.sin(), persistent=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """x: (B, nh, T, hd) → same shape, rotated."""
+        even, odd = x[..., 0::2], x[..., 1::2]  # (B, nh, T, hd/2) each
+        cos, sin = self.cos[: x.shape[-2]], self.sin[: x.shape[-2]]
+        rotated = torch.stack((even * cos - odd * sin, even * sin + odd * cos), dim=-1)
+        return rotated.flatten(-2)
+
+
+class Attention(nn.Module):
+    """Multi-head attention of `x` over `context` (self-attention when context is x), rotary on
+    queries and keys: every sequence here is one window's 150 frames, aligned in time."""
+
+    def __init__(self, width: int, heads: int, dropout: float):
+        super().__init__()
+        self.heads = heads
+        self.query = nn.Linear(width, width)
+        self.key_value = nn.Linear(width, 2 * width)
+        self.out = nn.Linear(width, width)
+        self.rotary = Rotary(width // heads)
+        self.dropout = dropout
+
+    def forward(self, x: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """x: (B, T, C), context: (B, T, C) → (B, T, C)."""
+        B, T, C = x.shape
+        q = self.query(x).view(B, T, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
+        k, v = self.key_value(context).split(C, dim=-1)
+        k = k.reshape(B, -1, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
+        v = v.reshape(B, -1, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
+        q, k = self.rotary(q), self.rotary(k)
+        y = F.scaled_dot_product_attention(q, k, v, dropout_p=self.dropout if self.training else 0.0)
+        return self.out(y.transpose(1, 2).reshape(B, T, C))
+
+
+class FeedForward(nn.Sequential):
+    def __init__(self, width: int, mult: int, dropout: float):
+        super().__init__(
+            nn.Linear(width, mult * width), nn.GELU(), nn.Dropout(dropout), nn.Linear(mult * width, width)
+        )
+
+
+class FiLM(nn.Module):
+    """Feature-wise modulation by the timestep embedding: LN(h) · (1 + scale(t)) + shift(t)."""
+
+    def __init__(self, width: int):
+        super().__init__()
+        self.norm = nn.LayerNorm(width)
+        self.scale_shift = nn.Linear(width, 2 * width)
+
+    def forward(self, h: torch.Tensor, t_emb: torch.Tensor) -> torch.Tensor:
+        """h: (B, T, C), t_emb: (B, C) → (B, T, C)."""
+        scale, shift = self.scale_shift(t_emb)[:, None, :].chunk(2, dim=-1)  # (B, 1, C) each
+        return self.norm(h) * (1 + scale) + shift
+
+
+class DuetBlock(nn.Module):
+    """One InterGen block; the same weights serve the lead and the follow."""
+
+    def __init__(self, width: int, heads: int, ff_mult: int, dropout: float):
+        super().__init__()
+        self.film_self, self.self_attn = FiLM(width), Attention(width, heads, dropout)
+        self.film_audio, self.audio_attn = FiLM(width), Attention(width, heads, dropout)
+        self.film_partner, self.partner_norm = FiLM(width), nn.LayerNorm(width)
+        self.partner_attn = Attention(width, heads, dropout)
+        self.film_ff, self.ff = FiLM(width), FeedForward(width, ff_mult, dropout)
+        self.drop = nn.Dropout(dropout)
+
+    def forward(self, h, partner, audio_tokens, t_emb):
+        """h, partner, audio_tokens: (B', T, C); t_emb: (B', C) → (B', T, C)."""
+        x = self.film_self(h, t_emb)
+        h = h + self.drop(self.self_attn(x, x))
+        h = h + self.drop(self.audio_attn(self.film_audio(h, t_emb), audio_tokens))
+        h = h + self.drop(self.partner_attn(self.film_partner(h, t_emb), self.partner_norm(partner)))
+        return h + self.drop(self.ff(self.film_ff(h, t_emb)))
+
+
+class AudioEncoder(nn.Module):
+    """audio (B, T, A) → tokens (B, T, C): a projection and `layers` pre-LN transformer layers."""
+
+    def __init__(self, audio_dims: int, width: int, heads: int, layers: int, ff_mult: int, dropout: float):
+        super().__init__()
+        self.project = nn.Linear(audio_dims, width)
+        self.attn_norms = nn.ModuleList(nn.LayerNorm(width) for _ in range(layers))
+        self.attns = nn.ModuleList(Attention(width, heads, dropout) for _ in range(layers))
+        self.ff_norms = nn.ModuleList(nn.LayerNorm(width) for _ in range(layers))
+        self.ffs = nn.ModuleList(FeedForward(width, ff_mult, dropout) for _ in range(layers))
+        self.out_norm = nn.LayerNorm(width)
+
+    def forward(self, audio: torch.Tensor) -> torch.Tensor:
+        h = self.project(audio)
+        for attn_norm, attn, ff_norm, ff in zip(self.attn_norms, self.attns, self.ff_norms, self.ffs):
+            x = attn_norm(h)
+            h = h + attn(x, x)
+            h = h + ff(ff_norm(h))
+        return self.out_norm(h)
+
+
+def timestep_embedding(timestep: torch.Tensor, width: int) -> torch.Tensor:
+    """Sinusoidal embedding of integer diffusion steps: timestep (B,) i64 → (B, width) f32."""
+    half = width // 2
+    freqs = torch.exp(-math.log(10_000.0) * torch.arange(half, dtype=torch.float32) / half)
+    angles = timestep.to(torch.float32)[:, None] * freqs[None, :]
+    return torch.cat((angles.cos(), angles.sin()), dim=-1)
+
+
+class DuetDenoiser(nn.Module):
+    """Predicts the clean pair motion x0 from x_t; see the module doc for the layout."""
+
+    def __init__(self, preset: Preset, audio_dims: int):
+        super().__init__()
+        C = preset.latent
+        self.width = C
+        self.audio_dims = audio_dims
+        self.motion_in = nn.Linear(DIMS_PER_DANCER, C)  # shared by both dancers
+        self.role = nn.Parameter(torch.randn(2, C) * 0.02)  # (2, C): lead, follow
+        self.time_mlp = nn.Sequential(nn.Linear(C, C), nn.SiLU(), nn.Linear(C, C))
+        self.audio_encoder = AudioEncoder(
+            audio_dims, C, preset.heads, preset.audio_layers, preset.ff_mult, preset.dropout
+        )
+        self.null_audio = nn.Parameter(torch.randn(C) * 0.02)  # (C,) the unconditional "music"
+        self.blocks = nn.ModuleList(
+            DuetBlock(C, preset.heads, preset.ff_mult, preset.dropout) for _ in range(preset.blocks)
+        )
+        self.out_norm = nn.LayerNorm(C)
+        self.motion_out = nn.Linear(C, DIMS_PER_DANCER)
+
+    def forward(self, x_t, timestep, audio, audio_mask):
+        """x_t: (B, 150, 524) normalised; timestep: (B,) i64 in 0…999; audio: (B, 150, A)
+        normalised; audio_mask: (B,) f32, 1 = condition on the audio, 0 = null audio.
+        Returns x0: (B, 150, 524)."""
+        B, T, _ = x_t.shape
+        t_emb = self.time_mlp(timestep_embedding(timestep, self.width))  # (B, C)
+        audio_tokens = self.audio_encoder(audio)  # (B, T, C)
+        keep = audio_mask.to(audio_tokens.dtype)[:, None, None]  # (B, 1, 1)
+        audio_tokens = keep * audio_tokens + (1 - keep) * self.null_audio  # (B, T, C)
+
+        lead, follow = x_t[..., :DIMS_PER_DANCER], x_t[..., DIMS_PER_DANCER:]  # (B, T, 262) each
+        h = self.motion_in(torch.cat((lead, follow), dim=0))  # (2B, T, C): [lead; follow]
+        h = h + self.role.repeat_interleave(B, dim=0)[:, None, :]
+        t_emb, audio_tokens = t_emb.repeat(2, 1), audio_tokens.repeat(2, 1, 1)  # (2B, …)
+        for block in self.blocks:
+            partner = torch.cat((h[B:], h[:B]), dim=0)  # (2B, T, C): [follow; lead]
+            h = block(h, partner, audio_tokens, t_emb)
+        out = self.motion_out(self.out_norm(h))  # (2B, T, 262)
+        return torch.cat((out[:B], out[B:]), dim=-1)  # (B, T, 524)
+
+
+def parameter_count(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+

@@ -1,0 +1,232 @@
+"""Does the couple dance *to* the music? Step tempo and beat locking of joint positions.
+
+The judged numbers of issue 7 ("How it is judged"), measured the same way on real and generated
+motion so the real motion is the ceiling:
+
+- **step tempo per clip** (:func:`dominant_step_tempo`): the summed 3-D ankle speed of both dancers
+  is autocorrelated and a comb of 1-, 2-, 4- and 8-beat lags (interpolated between integer lags)
+  picks the tempo. Salsa's strongest periodicity is the 4-beat half-basic and its per-beat
+  modulation is weak, so the 4- and 8-beat terms are what make the detector work (measured in
+  ``../shared/notes/tempo-prototype.md``); interpolation avoids the bias of integer lags towards
+  1800/11 = 163.6 bpm. A clip follows the music when this tempo is within 5% of the music's tempo
+  or its half or double (:func:`tempo_matches`).
+- **beat locking** (:func:`landing_phases`, :func:`phase_locking_value`): each foot landing gets the
+  phase of its time between the surrounding music beats; the phase-locking value is the length of
+  the mean unit phasor (1 = every landing at the same beat phase, ≈ 0 = unrelated).
+- **matched vs shuffled** (:func:`paired_bootstrap_difference`): the same clips scored against
+  their own music and against another clip's music, with a paired bootstrap 95% interval of the
+  difference over clips.
+
+Why this module and not ``kinematic_beats.py`` (the data engineer's beat-grid detector for whole
+takes): that one finds the beat grid of a long take to pair it with music; here every clip is 5 s
+and is scored against a known music beat grid. If the two ever share a building block (the speed
+signal), it should live in one place.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .constants import FPS
+from .metrics import L_ANKLE, MetricInputError, R_ANKLE, _check_couple, _check_dancer
+
+# Step-tempo detector (validated on the CMU takes: see EVALUATION.md / benchmarks/evaluation.md).
+TEMPO_SEARCH_MIN_BPM = 80.0
+TEMPO_SEARCH_MAX_BPM = 240.0
+TEMPO_SEARCH_STEP_BPM = 0.25
+COMB_BEATS = (1, 2, 4, 8)
+# A comb lag is used only where at least this many frames overlap (1 s at 30 fps), so the long
+# 8-beat lag of slow tempos does not rest on a handful of samples.
+MIN_AUTOCORRELATION_OVERLAP_FRAMES = 30
+TEMPO_TOLERANCE = 0.05  # relative
+TEMPO_OCTAVES = (0.5, 1.0, 2.0)  # half time, same, double time all count as following
+
+# Foot landings: an ankle whose speed drops below LANDING_SPEED after having exceeded SWING_SPEED
+# (hysteresis, so jitter around one threshold is not a string of landings).
+LANDING_SPEED_M_PER_S = 0.35
+SWING_SPEED_M_PER_S = 0.7
+
+
+def step_speed(couple: np.ndarray, fps: float = FPS) -> np.ndarray:
+    """Summed 3-D speed of the four ankles of both dancers, m/s.
+
+    couple: [2, T, 22, 3] metres → [T − 1] (sample k = speed between frames k and k+1)."""
+    couple = _check_couple(couple)
+    ankles = couple[:, :, [L_ANKLE, R_ANKLE]]  # [2, T, 2, 3]
+    return np.linalg.norm(np.diff(ankles, axis=1), axis=-1).sum(axis=(0, 2)) * fps
+
+
+def _autocorrelation(signal: np.ndarray) -> np.ndarray:
+    """Mean-removed autocorrelation normalised by overlap length and lag 0: [N] → [N]."""
+    centred = signal - signal.mean()
+    n = centred.size
+    full = np.correlate(centred, centred, mode="full")[n - 1:]
+    full = full / np.arange(n, 0, -1)
+    return full / full[0] if full[0] > 0 else np.zeros_like(full)
+
+
+def dominant_step_tempo(signal: np.ndarray, fps: float = FPS) -> float:
+    """Tempo (bpm) whose comb of 1/2/4/8-beat lags has the highest mean autocorrelation.
+
+    signal: [N] a periodic speed (e.g. :func:`step_speed`), N ≥ 2 beats at the slowest tempo.
+    Returns NaN for a constant signal (no periodicity to find)."""
+    signal = np.asarray(signal, dtype=np.float64)
+    if signal.ndim != 1 or not np.isfinite(signal).all():
+        raise MetricInputError(f"expected a finite [N] signal, got shape {signal.shape}")
+    max_lag = signal.size - MIN_AUTOCORRELATION_OVERLAP_FRAMES
+    slowest_period = 60.0 * fps / TEMPO_SEARCH_MIN_BPM
+    if max_lag < slowest_period:
+        raise MetricInputError(
+            f"{signal.size} samples are too few for tempi down to {TEMPO_SEARCH_MIN_BPM} bpm")
+    if np.ptp(signal) == 0.0:
+        return float("nan")
+    correlation = _autocorrelation(signal)
+    lags = np.arange(correlation.size)
+    candidates = np.arange(TEMPO_SEARCH_MIN_BPM, TEMPO_SEARCH_MAX_BPM, TEMPO_SEARCH_STEP_BPM)
+    periods = 60.0 * fps / candidates  # frames per beat
+    comb_lags = periods[:, None] * np.asarray(COMB_BEATS)[None, :]  # [C, 4]
+    usable = comb_lags <= max_lag
+    values = np.interp(np.minimum(comb_lags, max_lag), lags, correlation)
+    scores = np.where(usable, values, 0.0).sum(axis=1) / usable.sum(axis=1)
+    return float(candidates[int(np.argmax(scores))])
+
+
+def tempo_matches(motion_bpm: float, music_bpm: float, tolerance: float = TEMPO_TOLERANCE) -> bool:
+    """The motion tempo is within ``tolerance`` of the music tempo, its half or its double."""
+    if not np.isfinite(motion_bpm) or music_bpm <= 0:
+        return False
+    return any(abs(motion_bpm / (music_bpm * octave) - 1.0) <= tolerance
+               for octave in TEMPO_OCTAVES)
+
+
+def foot_landings(positions: np.ndarray, fps: float = FPS) -> np.ndarray:
+    """Frames at which either ankle lands: its speed falls below 0.35 m/s after a swing above
+    0.7 m/s. positions: [T, 22, 3] → sorted frame indices (float, the speed sample's frame)."""
+    positions = _check_dancer(positions)
+    landings = []
+    for ankle in (L_ANKLE, R_ANKLE):
+        speed = np.linalg.norm(np.diff(positions[:, ankle], axis=0), axis=-1) * fps
+        swinging = False
+        for frame, value in enumerate(speed):
+            if value > SWING_SPEED_M_PER_S:
+                swinging = True
+            elif swinging and value < LANDING_SPEED_M_PER_S:
+                landings.append(frame + 1.0)  # the frame the slow step ends on
+                swinging = False
+    return np.sort(np.asarray(landings, dtype=np.float64))
+
+
+def landing_phases(landing_frames: np.ndarray, beat_frames: np.ndarray) -> np.ndarray:
+    """Beat phase (radians, 0 = on a beat) of each landing between two music beats.
+
+    Landings before the first or after the last beat have no defined phase and are dropped.
+    landing_frames: [L]; beat_frames: [B ≥ 2] increasing → [≤ L]."""
+    beats = np.asarray(beat_frames, dtype=np.float64)
+    landings = np.asarray(landing_frames, dtype=np.float64)
+    if beats.ndim != 1 or beats.size < 2 or np.any(np.diff(beats) <= 0):
+        raise MetricInputError("need at least two strictly increasing beat times")
+    inside = landings[(landings >= beats[0]) & (landings < beats[-1])]
+    index = np.searchsorted(beats, inside, side="right") - 1
+    fraction = (inside - beats[index]) / (beats[index + 1] - beats[index])
+    return 2.0 * np.pi * fraction
+
+
+@dataclass(frozen=True)
+class PhaseSum:
+    """Sufficient statistics of a set of phases: Σ exp(iφ) and the count, so sets can be pooled."""
+
+    phasor_sum: complex
+    count: int
+
+    @staticmethod
+    def of(phases: np.ndarray) -> "PhaseSum":
+        phases = np.asarray(phases, dtype=np.float64)
+        return PhaseSum(complex(np.exp(1j * phases).sum()), int(phases.size))
+
+
+def phase_locking_value(sums: list[PhaseSum]) -> float:
+    """|mean of exp(iφ)| over all phases pooled from ``sums``; NaN when there are none."""
+    total = sum(s.count for s in sums)
+    if total == 0:
+        return float("nan")
+    return float(abs(sum(s.phasor_sum for s in sums)) / total)
+
+
+@dataclass(frozen=True)
+class ClipRhythm:
+    """Rhythm scores of one clip against one music beat grid."""
+
+    motion_bpm: float
+    music_bpm: float
+    follows_tempo: bool
+    landing_phases: PhaseSum
+
+
+def clip_rhythm(couple: np.ndarray, beat_frames: np.ndarray, music_bpm: float,
+                fps: float = FPS) -> ClipRhythm:
+    """Step tempo and landing phases of a couple's clip against its music.
+
+    couple: [2, T, 22, 3]; beat_frames: music beat times in frames of this clip; music_bpm > 0."""
+    motion_bpm = dominant_step_tempo(step_speed(couple, fps), fps)
+    landings = [foot_landings(dancer, fps) for dancer in couple]
+    phases = landing_phases(np.concatenate(landings), beat_frames)
+    return ClipRhythm(motion_bpm, float(music_bpm), tempo_matches(motion_bpm, music_bpm),
+                      PhaseSum.of(phases))
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with a two-sided confidence interval."""
+
+    estimate: float
+    low: float
+    high: float
+
+    def excludes_zero(self) -> bool:
+        return self.low > 0.0 or self.high < 0.0
+
+
+def tempo_fraction(clips: list[ClipRhythm]) -> float:
+    """Fraction of clips whose step tempo follows the music."""
+    return float(np.mean([c.follows_tempo for c in clips])) if clips else float("nan")
+
+
+def pooled_plv(clips: list[ClipRhythm]) -> float:
+    """Phase-locking value of all the clips' landings pooled."""
+    return phase_locking_value([c.landing_phases for c in clips])
+
+
+def paired_bootstrap_difference(matched: list[ClipRhythm], shuffled: list[ClipRhythm],
+                                statistic, resamples: int = 2000, seed: int = 0,
+                                confidence: float = 0.95) -> Interval:
+    """statistic(matched) − statistic(shuffled), with a percentile bootstrap interval that
+    resamples clip indices (the same indices for both lists: clip i scored against its own music
+    and against another clip's music is one paired observation)."""
+    if len(matched) != len(shuffled) or len(matched) < 2:
+        raise MetricInputError("need two equally long lists of at least 2 clips")
+    rng = np.random.default_rng(seed)
+    estimate = statistic(matched) - statistic(shuffled)
+    n = len(matched)
+    differences = []
+    for _ in range(resamples):
+        index = rng.integers(0, n, size=n)
+        differences.append(statistic([matched[i] for i in index])
+                           - statistic([shuffled[i] for i in index]))
+    differences = np.asarray(differences)
+    differences = differences[np.isfinite(differences)]
+    tail = (1.0 - confidence) / 2.0 * 100.0
+    low, high = np.percentile(differences, [tail, 100.0 - tail])
+    return Interval(float(estimate), float(low), float(high))
+
+
+def derangement(n: int, seed: int = 0) -> np.ndarray:
+    """A permutation of range(n) with no fixed point (n ≥ 2): who gets whose music when shuffled."""
+    if n < 2:
+        raise MetricInputError("shuffling music needs at least 2 clips")
+    rng = np.random.default_rng(seed)
+    while True:
+        order = rng.permutation(n)
+        if np.all(order != np.arange(n)):
+            return order

@@ -1,0 +1,104 @@
+"""Named hyperparameter presets. Every knob of the model, the losses, training and the default
+sampler lives here, visible, with a one-line reason; nothing else hard-codes one.
+
+`tiny` exists for tests, CI and the HTTP tests (trains and exports in about a minute, < 1 MB ONNX).
+`default` is sized for the 2-core CPU the server runs on: a 3-minute song is K = 71 windows × 2
+guidance rows per DDIM step, so ORT time per 150-frame row × rows × steps must stay under
+180 s / 3 (RTF ≥ 3). See benchmarks/python-reference.md for the measured trade-off.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    """Weights of the training loss terms (losses.py). InterGen's values unless noted."""
+
+    simple: float = 1.0  # MSE on the normalised 524-d x0 (all channels)
+    velocity: float = 30.0  # joint velocity from position differences (InterGen VEL)
+    foot_contact: float = 30.0  # foot joints still where the ground truth says contact (InterGen FC)
+    bone_length: float = 10.0  # bone lengths from positions match the target's (InterGen BL)
+    distance_map: float = 3.0  # lead–follow joint distances below 1 m (InterGen DM)
+    relative_orientation: float = 0.01  # lead–follow relative heading (InterGen RO)
+    acceleration: float = 30.0  # second differences of positions: against jitter (tempo prototype)
+    contact_label: float = 1.0  # BCE-like L2 on the 4 contact channels per dancer, in [0, 1] units
+
+
+@dataclass(frozen=True)
+class Preset:
+    name: str
+    # --- denoiser (model.py) ---
+    latent: int  # width of every token (per dancer, per frame)
+    blocks: int  # shared InterGen blocks (self + cross + mutual attention + FF)
+    heads: int  # attention heads; latent / heads = head width (must be even for rotary)
+    ff_mult: int  # feed-forward hidden width = ff_mult × latent
+    audio_layers: int  # transformer layers of the audio encoder
+    dropout: float  # dropout in attention and feed-forward (training only)
+    # --- diffusion (diffusion.py) ---
+    train_steps: int = 1000  # diffusion steps of the cosine schedule
+    cond_drop: float = 0.25  # probability a training window sees the null audio (CFG)
+    # --- training (train.py) ---
+    batch: int = 32  # windows per optimiser step
+    lr: float = 1e-4  # AdamW learning rate (thesis)
+    weight_decay: float = 0.01  # AdamW weight decay
+    grad_clip: float = 1.0  # max gradient norm
+    max_steps: int = 100_000  # optimiser steps unless the --minutes budget ends first
+    log_every: int = 25  # steps between loss-curve points
+    checkpoint_every: int = 250  # steps between checkpoints
+    bf16: bool = True  # bf16 autocast on CPU (≈1.5× faster training, fp32 master weights)
+    losses: LossWeights = field(default_factory=LossWeights)
+    # --- default sampler written into the manifest (docs/contracts.md §5) ---
+    sampler_steps: int = 50  # DDIM steps
+    sampler_eta: float = 0.0  # 0 = deterministic given the initial noise
+    sampler_guidance: float = 2.0  # classifier-free guidance weight
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @staticmethod
+    def from_dict(values: dict) -> "Preset":
+        values = dict(values)
+        values["losses"] = LossWeights(**values["losses"])
+        return Preset(**values)
+
+
+PRESETS: dict[str, Preset] = {
+    "tiny": Preset(
+        name="tiny",
+        latent=32,  # ≈ 70 k params: the ONNX file stays well under 1 MB
+        blocks=2,  # two blocks so the block stacking is exercised
+        heads=2,  # head width 16
+        ff_mult=2,
+        audio_layers=2,  # the design's 2-layer encoder, just narrow
+        dropout=0.0,  # tests compare train and eval outputs
+        batch=8,
+        lr=1e-3,  # a tiny model tolerates (and needs) a larger rate to move within a minute
+        checkpoint_every=100,
+        log_every=5,
+        sampler_steps=10,  # the HTTP tests want a dance in well under a second
+        sampler_guidance=2.0,
+    ),
+    "default": Preset(
+        name="default",
+        latent=128,  # ≈ 2.3 M params; ≈ 4× cheaper per row than latent 256 (see benchmark)
+        blocks=4,
+        heads=4,  # head width 32
+        ff_mult=4,
+        audio_layers=2,
+        dropout=0.1,
+        batch=32,
+        lr=2e-4,  # small model, short CPU budget: twice the thesis rate
+        sampler_steps=50,
+        sampler_guidance=1.5,  # the tempo prototype jittered more at guidance 2
+    ),
+}
+
+
+def get_preset(name: str) -> Preset:
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; known: {sorted(PRESETS)}") from None

@@ -1,0 +1,340 @@
+"""Reference sampler: exactly docs/contracts.md §5, the definition the Rust sampler is tested against.
+
+DDIM with classifier-free guidance by batching, all K windows of a song denoised together; the first
+half of every window k ≥ 1 is replaced at every step by the previous window's second half expressed
+in window k's canonical frame (EDGE-style stitching); the final windows are assembled into one world
+motion with a linear cross-fade of each overlap. Noise is injected by the caller, so the golden
+fixtures can fix it.
+
+Coordinates: every window lives in its own canonical frame (§3: the lead's pelvis at the origin of
+the window's frame 0, facing +Z); window 0's frame is the world. The DDIM state and the network work
+on normalised values; constraints and geometry work on denormalised metres, in float64.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .constants import DIMS_PER_DANCER, N_JOINTS, OVERLAP_FRAMES, PAIR_DIMS, POS, VEL, WINDOW_FRAMES
+from .diffusion import alpha_at, ddim_step, ddim_timesteps
+
+# x_t (N, 150, 524) f32, timestep (N,) i64, audio (N, 150, A) f32, audio_mask (N,) f32 → x0 (N, 150, 524)
+Denoise = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+class SamplerError(ValueError):
+    """Bad sampler input (shapes, parameters, constraints); the message names the offending value."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Rigid transforms about Y (§3)
+
+
+@dataclass(frozen=True)
+class Rigid:
+    """p ↦ rotation · p + translation, rotation about +Y. rotation: (3, 3), translation: (3,)."""
+
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    @staticmethod
+    def identity() -> "Rigid":
+        return Rigid(np.eye(3), np.zeros(3))
+
+    def inverse(self) -> "Rigid":
+        return Rigid(self.rotation.T, -self.rotation.T @ self.translation)
+
+    def then(self, other: "Rigid") -> "Rigid":
+        """`other ∘ self`: apply self first."""
+        return Rigid(other.rotation @ self.rotation, other.rotation @ self.translation + other.translation)
+
+    def apply(self, motion: np.ndarray) -> np.ndarray:
+        """motion: (..., 262·d) for d dancers; positions move, velocities rotate, 6D rotations and
+        contacts are unchanged (they are local to the dancer)."""
+        dancers = motion.shape[-1] // DIMS_PER_DANCER
+        out = np.array(motion, dtype=np.float64).reshape(*motion.shape[:-1], dancers, DIMS_PER_DANCER)
+        pos = out[..., POS].reshape(*out.shape[:-1], N_JOINTS, 3)
+        vel = out[..., VEL].reshape(*out.shape[:-1], N_JOINTS, 3)
+        out[..., POS] = (pos @ self.rotation.T + self.translation).reshape(*out.shape[:-1], -1)
+        out[..., VEL] = (vel @ self.rotation.T).reshape(*out.shape[:-1], -1)
+        return out.reshape(motion.shape)
+
+
+def rotation_y(angle: float) -> np.ndarray:
+    """R_y(a): (x, z) ↦ (x cos a + z sin a, −x sin a + z cos a)."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def canonical_transform(frame: np.ndarray) -> Rigid:
+    """C_f of §3 from one frame whose first 262 values are the lead's: subtract the lead pelvis'
+    (x, 0, z), then rotate by −θ so the lead faces +Z. Raises when the heading is undefined."""
+    joints = np.asarray(frame[:66], dtype=np.float64).reshape(N_JOINTS, 3)
+    across = (joints[2] - joints[1]) + (joints[17] - joints[16])
+    across[1] = 0.0
+    norm = float(np.linalg.norm(across))
+    if not norm > 1e-9:
+        raise SamplerError("lead heading undefined: hips and shoulders are collinear with +Y")
+    across /= norm
+    forward = np.array([across[2], 0.0, -across[0]])
+    theta = math.atan2(forward[0], forward[2])
+    rotation = rotation_y(-theta)
+    root = np.array([joints[0, 0], 0.0, joints[0, 2]])
+    return Rigid(rotation, -rotation @ root)
+
+
+# ----------------------------------------------------------------------------------------------
+# Windows
+
+
+def window_count(frames: int) -> int:
+    """K = 1 if F ≤ 150 else 1 + ceil((F − 150) / 75)."""
+    if frames < 1:
+        raise SamplerError(f"a song needs at least one frame, got {frames}")
+    return 1 if frames <= WINDOW_FRAMES else 1 + -(-(frames - WINDOW_FRAMES) // OVERLAP_FRAMES)
+
+
+def audio_windows(audio_norm: np.ndarray) -> np.ndarray:
+    """audio_norm: (F, A) normalised features → (K, 150, A), window k = frames [75k, 75k + 150),
+    zero-padded beyond F (after normalisation)."""
+    frames, dims = audio_norm.shape
+    k_windows = window_count(frames)
+    padded = np.zeros((OVERLAP_FRAMES * (k_windows - 1) + WINDOW_FRAMES, dims), dtype=np.float32)
+    padded[:frames] = audio_norm
+    return np.stack([padded[OVERLAP_FRAMES * k : OVERLAP_FRAMES * k + WINDOW_FRAMES] for k in range(k_windows)])
+
+
+@dataclass
+class Constraints:
+    """User constraints (§5.1), in world coordinates (window 0's frame).
+
+    prefix: (P, 524), P ≤ 150: the song's first P frames are fixed (continue a motion).
+    lead: (F', 262): the lead on song frames 0…F'−1 is fixed (reactive mode: generate a follow).
+    """
+
+    prefix: np.ndarray | None = None
+    lead: np.ndarray | None = None
+
+
+def lead_window_transforms(lead: np.ndarray, k_windows: int) -> list[Rigid]:
+    """World → window-k transforms implied by a fixed lead: since C_k depends only on the lead,
+    W_k = W_{k−1} · C_k⁻¹ with C_k taken from the (known) lead at window k−1's frame 75."""
+    to_window = [Rigid.identity()]
+    for k in range(1, k_windows):
+        frame = OVERLAP_FRAMES * k
+        if frame >= len(lead):
+            break
+        lead_in_prev = to_window[-1].apply(lead[frame])
+        to_window.append(to_window[-1].then(canonical_transform(lead_in_prev)))
+    return to_window
+
+
+def _apply_user_constraints(x0: np.ndarray, k: int, constraints: Constraints, lead_to_window: list[Rigid]) -> None:
+    """x0: (K, 150, 524) denormalised, modified in place for window k."""
+    if constraints.prefix is not None and k == 0:
+        x0[0, : len(constraints.prefix)] = constraints.prefix
+    if constraints.lead is not None and k < len(lead_to_window):
+        lead = constraints.lead[OVERLAP_FRAMES * k : OVERLAP_FRAMES * k + WINDOW_FRAMES]
+        x0[k, : len(lead), :DIMS_PER_DANCER] = lead_to_window[k].apply(lead)
+
+
+def apply_constraints(world: np.ndarray, constraints: Constraints, lead_to_window: list[Rigid], stitch: bool) -> None:
+    """§5 constraints on the guided x0, in place. world: (K, 150, 524) denormalised, each window in
+    its own frame. In window order: the user constraints of window k, then (if stitch, k ≥ 1) its
+    first half := the already-constrained window k−1's second half, moved into window k's frame."""
+    for k in range(len(world)):
+        _apply_user_constraints(world, k, constraints, lead_to_window)
+        if stitch and k >= 1:
+            to_k = canonical_transform(world[k - 1, OVERLAP_FRAMES])
+            world[k, :OVERLAP_FRAMES] = to_k.apply(world[k - 1, OVERLAP_FRAMES:])
+
+
+def _check_constraints(constraints: Constraints) -> None:
+    if constraints.prefix is not None:
+        prefix = constraints.prefix
+        if prefix.ndim != 2 or prefix.shape[1] != PAIR_DIMS or not 1 <= len(prefix) <= WINDOW_FRAMES:
+            raise SamplerError(f"prefix must be (1…{WINDOW_FRAMES}, {PAIR_DIMS}), got {prefix.shape}")
+    if constraints.lead is not None:
+        if constraints.lead.ndim != 2 or constraints.lead.shape[1] != DIMS_PER_DANCER:
+            raise SamplerError(f"lead must be (frames, {DIMS_PER_DANCER}), got {constraints.lead.shape}")
+
+
+# ----------------------------------------------------------------------------------------------
+# The sampler
+
+
+@dataclass
+class Normalizer:
+    """x_norm = (x − mean) / std. motion_*: (524,), audio_*: (A,)."""
+
+    motion_mean: np.ndarray
+    motion_std: np.ndarray
+    audio_mean: np.ndarray
+    audio_std: np.ndarray
+
+    @staticmethod
+    def from_manifest(manifest: dict) -> "Normalizer":
+        n = manifest["normalizer"]
+        return Normalizer(*(np.asarray(n[key], dtype=np.float64) for key in ("motion_mean", "motion_std", "audio_mean", "audio_std")))
+
+
+@dataclass
+class SampleResult:
+    motion: np.ndarray  # (F, 524) world motion, metres, float64
+    window_x0: np.ndarray  # (K, 150, 524) final x0 of each window in its own frame, denormalised
+    window_to_world: list[Rigid]  # W_k, k = 0…K−1
+
+
+def sample_song(
+    denoise: Denoise,
+    audio_features: np.ndarray,
+    normalizer: Normalizer,
+    alphas_cumprod: np.ndarray,
+    *,
+    steps: int,
+    guidance: float,
+    eta: float,
+    noise: np.ndarray,
+    step_noise: np.ndarray | None = None,
+    constraints: Constraints | None = None,
+    max_batch: int = 64,
+) -> SampleResult:
+    """Generates the pair motion for a whole song.
+
+    audio_features: (F, A) raw features as `duodance features` writes them.
+    noise: (K, 150, 524) initial x_T (normalised space). step_noise: (steps, K, 150, 524), row i used
+    by the i-th executed step (j = steps − i), required when eta > 0.
+    """
+    constraints = constraints or Constraints()
+    _check_constraints(constraints)
+    frames = audio_features.shape[0]
+    k_windows = window_count(frames)
+    if noise.shape != (k_windows, WINDOW_FRAMES, PAIR_DIMS):
+        raise SamplerError(f"noise must be {(k_windows, WINDOW_FRAMES, PAIR_DIMS)}, got {noise.shape}")
+    if eta > 0 and (step_noise is None or step_noise.shape != (steps,) + noise.shape):
+        raise SamplerError(f"eta > 0 needs step_noise of shape {(steps,) + noise.shape}")
+    if max_batch < 1:
+        raise SamplerError(f"max_batch must be ≥ 1, got {max_batch}")
+
+    audio = audio_windows(((audio_features - normalizer.audio_mean) / normalizer.audio_std).astype(np.float32))
+    audio_rows = np.concatenate((audio, audio))  # (2K, 150, A): conditional rows, then unconditional
+    mask_rows = np.concatenate((np.ones(k_windows), np.zeros(k_windows))).astype(np.float32)
+    lead_to_window = lead_window_transforms(constraints.lead, k_windows) if constraints.lead is not None else []
+
+    times = ddim_timesteps(steps, len(alphas_cumprod))
+    x_t = noise.astype(np.float64)
+    for i, j in enumerate(range(steps, 0, -1)):
+        t, t_next = times[j], times[j - 1]
+        timestep = np.full(2 * k_windows, t, dtype=np.int64)
+        x_rows = np.concatenate((x_t, x_t)).astype(np.float32)
+        pred = _denoise_chunked(denoise, x_rows, timestep, audio_rows, mask_rows, max_batch)
+        x0_c, x0_u = pred[:k_windows].astype(np.float64), pred[k_windows:].astype(np.float64)
+        x0 = x0_u + guidance * (x0_c - x0_u)
+
+        world = x0 * normalizer.motion_std + normalizer.motion_mean  # denormalised, window frames
+        apply_constraints(world, constraints, lead_to_window, stitch=t_next >= 0)
+        x0 = (world - normalizer.motion_mean) / normalizer.motion_std
+
+        z = step_noise[i].astype(np.float64) if eta > 0 else None
+        x_t = ddim_step(x_t, x0, alpha_at(alphas_cumprod, t), alpha_at(alphas_cumprod, t_next), eta, z)
+
+    window_x0 = x_t * normalizer.motion_std + normalizer.motion_mean
+    motion, window_to_world = assemble(window_x0, frames)
+    return SampleResult(motion, window_x0, window_to_world)
+
+
+def _denoise_chunked(denoise: Denoise, x, timestep, audio, mask, max_batch: int) -> np.ndarray:
+    """Runs the denoiser over rows in chunks of at most max_batch (memory bound)."""
+    return np.concatenate(
+        [denoise(x[s : s + max_batch], timestep[s : s + max_batch], audio[s : s + max_batch], mask[s : s + max_batch])
+         for s in range(0, len(x), max_batch)]
+    )
+
+
+def assemble(window_x0: np.ndarray, frames: int) -> tuple[np.ndarray, list[Rigid]]:
+    """Final windows (K, 150, 524), each in its own frame → world motion (F, 524) with each overlap
+    cross-faded linearly: song frame 75k + j = (1 − w)·prev + w·cur, w = (j + 1) / 76."""
+    k_windows = len(window_x0)
+    to_world = [Rigid.identity()]
+    for k in range(1, k_windows):
+        c_k = canonical_transform(window_x0[k - 1, OVERLAP_FRAMES])
+        to_world.append(c_k.inverse().then(to_world[-1]))  # W_k = W_{k−1} · C_k⁻¹
+    world = [to_world[k].apply(window_x0[k]) for k in range(k_windows)]
+
+    out = np.zeros((OVERLAP_FRAMES * (k_windows + 1), PAIR_DIMS))
+    out[:OVERLAP_FRAMES] = world[0][:OVERLAP_FRAMES]
+    w = ((np.arange(OVERLAP_FRAMES) + 1) / (OVERLAP_FRAMES + 1))[:, None]
+    for k in range(1, k_windows):
+        prev, cur = world[k - 1][OVERLAP_FRAMES:], world[k][:OVERLAP_FRAMES]
+        out[OVERLAP_FRAMES * k : OVERLAP_FRAMES * (k + 1)] = (1 - w) * prev + w * cur
+    out[OVERLAP_FRAMES * k_windows :] = world[-1][OVERLAP_FRAMES:]
+    return out[:frames], to_world
+
+
+# ----------------------------------------------------------------------------------------------
+# Denoisers and model directories
+
+
+def ort_denoiser(onnx_path: Path, threads: int = 2) -> Denoise:
+    """The exported per-step graph through onnxruntime (CPU), as the server runs it."""
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = threads
+    options.inter_op_num_threads = 1
+    session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
+
+    def denoise(x_t, timestep, audio, audio_mask):
+        return session.run(["x0"], {"x_t": x_t, "timestep": timestep, "audio": audio, "audio_mask": audio_mask})[0]
+
+    return denoise
+
+
+def torch_denoiser(model) -> Denoise:
+    """A torch DuetDenoiser in eval mode, fp32 (the eager reference)."""
+    import torch
+
+    model.eval()
+
+    def denoise(x_t, timestep, audio, audio_mask):
+        with torch.no_grad():
+            out = model(torch.from_numpy(x_t), torch.from_numpy(timestep), torch.from_numpy(audio), torch.from_numpy(audio_mask))
+        return out.numpy()
+
+    return denoise
+
+
+@dataclass
+class ModelDir:
+    """A model directory of docs/contracts.md §4 opened for sampling."""
+
+    manifest: dict
+    denoise: Denoise
+    normalizer: Normalizer
+    alphas_cumprod: np.ndarray
+
+    @staticmethod
+    def open(path: Path, threads: int = 2) -> "ModelDir":
+        manifest = json.loads((Path(path) / "manifest.json").read_text())
+        onnx_file = Path(path) / manifest["graphs"]["denoiser"]["file"]
+        return ModelDir(
+            manifest,
+            ort_denoiser(onnx_file, threads),
+            Normalizer.from_manifest(manifest),
+            np.asarray(manifest["diffusion"]["alphas_cumprod"], dtype=np.float64),
+        )
+
+
+def seeded_noise(seed: int, k_windows: int, steps: int, eta: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """Initial noise (K, 150, 524) and, for eta > 0, per-step noise (steps, K, 150, 524) from a
+    seeded numpy generator (the Python side's production noise; Rust has its own RNG)."""
+    rng = np.random.default_rng(seed)
+    noise = rng.standard_normal((k_windows, WINDOW_FRAMES, PAIR_DIMS), dtype=np.float32)
+    step_noise = rng.standard_normal((steps, k_windows, WINDOW_FRAMES, PAIR_DIMS), dtype=np.float32) if eta > 0 else None
+    return noise, step_noise

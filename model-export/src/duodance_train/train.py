@@ -1,0 +1,288 @@
+"""Training loop: random 150-frame windows of paired motion + audio features, canonicalised at their
+frame 0 (docs/contracts.md §3), normalised with training-split statistics, denoised from a uniformly
+drawn diffusion step with condition dropout (classifier-free guidance).
+
+A checkpoint describes itself (weights, optimiser, preset, feature set, normaliser, step, elapsed
+minutes, loss history), so `--resume` continues a run and `export` needs nothing else. Window draws
+are seeded per step, so a resumed run draws the same windows a straight run would have.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .constants import (
+    CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, FPS, JOINT_NAMES, N_JOINTS, PAIR_DIMS, PARENTS, POS, ROT, VEL,
+    WINDOW_FRAMES, feature_dims,
+)
+from .diffusion import cosine_alphas_cumprod, q_sample
+from .losses import diffusion_losses
+from .model import DuetDenoiser
+from .presets import Preset
+from .sampler import Normalizer, canonical_transform
+
+STD_FLOOR = 1e-3  # channels that barely vary (contacts of a rarely lifted foot) would blow up x/std
+NORMALIZER_WINDOWS = 2000  # random windows the mean/std are estimated on
+
+
+@dataclass
+class Pair:
+    """One take: world motion (T, 524) at 30 fps and its audio features (T', A) at 30 fps."""
+
+    take: str
+    motion: np.ndarray
+    features: np.ndarray
+
+
+def compose_features(features: dict[str, np.ndarray], feature_set: str) -> np.ndarray:
+    """Concatenates named feature blocks in the order of the set's name (`mel+rhythm` = mel first)."""
+    return np.concatenate([features[name] for name in feature_set.split("+")], axis=-1).astype(np.float32)
+
+
+def load_pairs(feature_set: str, split: str) -> list[Pair]:
+    """The data engineer's dataset (dataset.load_dataset; fields motion, features, take, split)."""
+    from .dataset import load_dataset
+
+    def field(item, name):
+        return item[name] if isinstance(item, dict) else getattr(item, name)
+
+    return [
+        Pair(field(item, "take"), np.asarray(field(item, "motion"), np.float32), compose_features(field(item, "features"), feature_set))
+        for item in load_dataset()
+        if field(item, "split") == split
+    ]
+
+
+def dataset_checksum(pairs: list[Pair]) -> str:
+    digest = hashlib.sha256()
+    for pair in pairs:
+        digest.update(pair.take.encode())
+        digest.update(np.ascontiguousarray(pair.motion).tobytes())
+        digest.update(np.ascontiguousarray(pair.features).tobytes())
+    return digest.hexdigest()
+
+
+# ----------------------------------------------------------------------------------------------
+# Stand-in data: same shapes as the real dataset, for tests and for developing without it.
+
+
+def placeholder_skeleton() -> dict:
+    """A generic SMPL-proportioned skeleton.json (docs/contracts.md §2), for test fixtures and the
+    synthetic stand-in only; shipped models copy model-export/data/skeleton.json instead."""
+    offsets = [
+        [0, 0.95, 0], [0.09, -0.08, 0], [-0.09, -0.08, 0], [0, 0.11, 0], [0, -0.40, 0], [0, -0.40, 0],
+        [0, 0.13, 0], [0, -0.40, 0], [0, -0.40, 0], [0, 0.05, 0], [0, -0.05, 0.12], [0, -0.05, 0.12],
+        [0, 0.22, 0], [0.07, 0.12, 0], [-0.07, 0.12, 0], [0, 0.10, 0], [0.10, 0.03, 0], [-0.10, 0.03, 0],
+        [0.26, 0, 0], [-0.26, 0, 0], [0.25, 0, 0], [-0.25, 0, 0],
+    ]
+    dancer = {"offsets": [[float(v) for v in o] for o in offsets]}
+    return {
+        "placeholder": "generic proportions for tests, not the CMU dancers",
+        "joints": JOINT_NAMES, "parents": PARENTS, "fps": FPS,
+        "dancers": {"lead": dancer, "follow": {"offsets": [list(o) for o in dancer["offsets"]]}},
+        "contact_joints": CONTACT_JOINTS,
+    }
+
+
+def synthetic_pairs(takes: int, frames: int, audio_dims: int, seed: int = 0) -> list[Pair]:
+    """Two dancers facing each other 0.7 m apart, stepping to a pulse whose tempo varies per take;
+    the "audio" is that pulse's phase and noise. Identity local rotations (positions do the work).
+    Good for shapes, normalisation and a loss that can fall; not a dance."""
+    rng = np.random.default_rng(seed)
+    skeleton = np.asarray(placeholder_skeleton()["dancers"]["lead"]["offsets"])
+    rest = np.zeros((N_JOINTS, 3))
+    for j, parent in enumerate(PARENTS):
+        rest[j] = skeleton[j] + (rest[parent] if parent >= 0 else 0)
+    pairs = []
+    for take in range(takes):
+        bpm = rng.uniform(90, 180)
+        phase = 2 * np.pi * bpm / 60 * np.arange(frames) / FPS  # (T,) radians, one beat per 2π
+        heading = 0.3 * np.sin(phase / 8) + rng.uniform(-np.pi, np.pi)
+        motion = np.zeros((frames, PAIR_DIMS), np.float32)
+        for d, (offset, turn) in enumerate(((0.0, 0.0), (0.7, np.pi))):
+            joints = np.repeat(rest[None], frames, axis=0)  # (T, 22, 3)
+            joints[:, [7, 10], 2] += 0.15 * np.sin(phase)[:, None]  # left foot steps forward and back
+            joints[:, [8, 11], 2] -= 0.15 * np.sin(phase)[:, None]
+            joints[:, :, 1] += 0.02 * np.cos(2 * phase)[:, None]  # bounce twice per beat
+            h = heading + turn
+            c, s = np.cos(h), np.sin(h)
+            x, z = joints[..., 0].copy(), joints[..., 2].copy()
+            joints[..., 0] = c[:, None] * x + s[:, None] * z
+            joints[..., 2] = -s[:, None] * x + c[:, None] * z
+            forward = np.stack((np.sin(heading), np.zeros(frames), np.cos(heading)), -1)  # the lead's
+            joints += (offset * forward + 0.2 * np.stack((np.sin(phase / 16), 0 * phase, np.cos(phase / 16) - 1), -1))[:, None]
+            velocity = np.diff(joints, axis=0, append=joints[-1:] * 2 - joints[-2:-1])
+            dancer = motion[:, d * DIMS_PER_DANCER : (d + 1) * DIMS_PER_DANCER]
+            dancer[:, POS] = joints.reshape(frames, -1)
+            dancer[:, VEL] = velocity.reshape(frames, -1)
+            dancer[:, ROT] = np.tile([1, 0, 0, 0, 1, 0], N_JOINTS - 1)
+            dancer[:, CONTACT] = (np.linalg.norm(velocity[:, CONTACT_JOINTS], axis=-1) < 0.01).astype(np.float32)
+        features = rng.standard_normal((frames, audio_dims)).astype(np.float32) * 0.1
+        features[:, 0], features[:, 1] = np.sin(phase), np.cos(phase)
+        pairs.append(Pair(f"synthetic-{take:02d}", motion, features))
+    return pairs
+
+
+# ----------------------------------------------------------------------------------------------
+# Windows and normalisation
+
+
+def random_windows(pairs: list[Pair], count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """count random windows → motion (count, 150, 524) canonicalised at frame 0, audio (count, 150, A)."""
+    usable = [p for p in pairs if min(len(p.motion), len(p.features)) >= WINDOW_FRAMES]
+    if not usable:
+        raise ValueError(f"no take has {WINDOW_FRAMES} frames of both motion and features")
+    weights = np.array([min(len(p.motion), len(p.features)) - WINDOW_FRAMES + 1 for p in usable], float)
+    motion, audio = [], []
+    for index in rng.choice(len(usable), size=count, p=weights / weights.sum()):
+        pair = usable[index]
+        start = int(rng.integers(0, weights[index]))
+        window = pair.motion[start : start + WINDOW_FRAMES]
+        motion.append(canonical_transform(window[0]).apply(window))
+        audio.append(pair.features[start : start + WINDOW_FRAMES])
+    return np.stack(motion).astype(np.float32), np.stack(audio).astype(np.float32)
+
+
+def fit_normalizer(pairs: list[Pair], seed: int) -> Normalizer:
+    """Per-channel mean/std over random canonical training windows (std floored at STD_FLOOR)."""
+    motion, audio = random_windows(pairs, NORMALIZER_WINDOWS, np.random.default_rng(seed))
+    motion, audio = motion.reshape(-1, PAIR_DIMS).astype(np.float64), audio.reshape(-1, audio.shape[-1]).astype(np.float64)
+    return Normalizer(
+        motion.mean(0), np.maximum(motion.std(0), STD_FLOOR), audio.mean(0), np.maximum(audio.std(0), STD_FLOOR)
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# Checkpoints and the loop
+
+
+@dataclass
+class TrainState:
+    model: DuetDenoiser
+    optimizer: torch.optim.Optimizer
+    preset: Preset
+    feature_set: str
+    normalizer: Normalizer
+    dataset: str
+    dataset_sha256: str
+    step: int = 0
+    minutes: float = 0.0
+    history: list[dict] | None = None
+    seed: int = 0
+
+    def save(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        torch.save({
+            "model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+            "preset": self.preset.to_dict(), "feature_set": self.feature_set,
+            "normalizer": {k: getattr(self.normalizer, k).tolist() for k in ("motion_mean", "motion_std", "audio_mean", "audio_std")},
+            "dataset": self.dataset, "dataset_sha256": self.dataset_sha256,
+            "step": self.step, "minutes": self.minutes, "history": self.history, "seed": self.seed,
+        }, tmp)
+        tmp.replace(path)  # a crash mid-write never leaves a truncated checkpoint
+
+    @staticmethod
+    def load(path: Path) -> "TrainState":
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        preset = Preset.from_dict(ckpt["preset"])
+        model = DuetDenoiser(preset, feature_dims(ckpt["feature_set"]))
+        model.load_state_dict(ckpt["model"])
+        optimizer = make_optimizer(model, preset)
+        optimizer.load_state_dict(ckpt["optimizer"])
+        n = ckpt["normalizer"]
+        return TrainState(
+            model, optimizer, preset, ckpt["feature_set"],
+            Normalizer(*(np.asarray(n[k]) for k in ("motion_mean", "motion_std", "audio_mean", "audio_std"))),
+            ckpt["dataset"], ckpt["dataset_sha256"], ckpt["step"], ckpt["minutes"], ckpt["history"], ckpt["seed"],
+        )
+
+
+def make_optimizer(model: DuetDenoiser, preset: Preset) -> torch.optim.Optimizer:
+    return torch.optim.AdamW(model.parameters(), lr=preset.lr, weight_decay=preset.weight_decay)
+
+
+def new_state(preset: Preset, feature_set: str, pairs: list[Pair], dataset: str, seed: int) -> TrainState:
+    torch.manual_seed(seed)
+    model = DuetDenoiser(preset, feature_dims(feature_set))
+    return TrainState(
+        model, make_optimizer(model, preset), preset, feature_set, fit_normalizer(pairs, seed),
+        dataset, dataset_checksum(pairs), history=[], seed=seed,
+    )
+
+
+def train(state: TrainState, pairs: list[Pair], *, minutes: float, max_steps: int | None = None,
+          checkpoint: Path | None = None, threads: int = 2, log=print) -> TrainState:
+    """Runs until `minutes` of wall time (this session) or `max_steps` total steps; checkpoints
+    every preset.checkpoint_every steps and at the end."""
+    torch.set_num_threads(threads)
+    preset, model = state.preset, state.model
+    max_steps = preset.max_steps if max_steps is None else max_steps
+    alphas = torch.tensor(cosine_alphas_cumprod(preset.train_steps), dtype=torch.float32)
+    n = state.normalizer
+    m_mean, m_std = torch.tensor(n.motion_mean, dtype=torch.float32), torch.tensor(n.motion_std, dtype=torch.float32)
+    a_mean, a_std = torch.tensor(n.audio_mean, dtype=torch.float32), torch.tensor(n.audio_std, dtype=torch.float32)
+    model.train()
+    started, deadline = time.monotonic(), time.monotonic() + 60 * minutes
+    session_start_minutes = state.minutes
+    while state.step < max_steps and time.monotonic() < deadline:
+        rng = np.random.default_rng([state.seed, state.step])  # per-step seed: resumable draws
+        motion, audio = random_windows(pairs, preset.batch, rng)
+        x0 = (torch.from_numpy(motion) - m_mean) / m_std  # (B, 150, 524)
+        audio = (torch.from_numpy(audio) - a_mean) / a_std  # (B, 150, A)
+        timestep = torch.from_numpy(rng.integers(0, preset.train_steps, preset.batch))
+        noise = torch.from_numpy(rng.standard_normal(x0.shape, dtype=np.float32))
+        audio_mask = torch.from_numpy((rng.random(preset.batch) >= preset.cond_drop).astype(np.float32))
+        x_t = q_sample(x0, timestep, noise, alphas)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=preset.bf16):
+            pred = model(x_t, timestep, audio, audio_mask)
+        terms = diffusion_losses(pred, x0, m_mean, m_std, preset.losses)
+        state.optimizer.zero_grad(set_to_none=True)
+        terms["total"].backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), preset.grad_clip)
+        state.optimizer.step()
+        state.step += 1
+        state.minutes = session_start_minutes + (time.monotonic() - started) / 60
+        if state.step % preset.log_every == 0 or state.step == 1:
+            point = {"step": state.step, "minutes": round(state.minutes, 3), **{k: float(v) for k, v in terms.items()}}
+            state.history.append(point)
+            log(f"step {state.step} total {point['total']:.4f} simple {point['simple']:.4f} ({state.minutes:.1f} min)")
+        if checkpoint is not None and state.step % preset.checkpoint_every == 0:
+            state.save(checkpoint)
+    if checkpoint is not None:
+        state.save(checkpoint)
+    model.eval()
+    return state
+
+
+def plot_loss(history: list[dict], path: Path) -> None:
+    """Loss curve PNG: the total and the simple term against the step, log scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [h["step"] for h in history]
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+    for key in ("total", "simple"):
+        ax.plot(steps, [h[key] for h in history], label=key)
+    ax.set_xlabel("optimiser step")
+    ax.set_ylabel("loss")
+    ax.set_yscale("log")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def windows_per_epoch(pairs: list[Pair]) -> float:
+    """Non-overlapping windows in the data: a sense of scale for the step count."""
+    return sum(math.floor(min(len(p.motion), len(p.features)) / WINDOW_FRAMES) for p in pairs)

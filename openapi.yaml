@@ -1,0 +1,475 @@
+openapi: 3.1.0
+info:
+  title: DuoDance
+  version: 0.1.0
+  summary: Music in, a two-person partner dance out.
+  description: |
+    Upload a song; get a dance for a lead and a follow as JSON, glTF/GLB or BVH.
+
+    - `POST /v1/dances` generates while the client waits (clips up to the server's
+      `--max-sync-audio-s`; longer songs are cut to it). Closing the connection cancels the work.
+    - `POST /v1/jobs` queues a generation of the whole song; poll `GET /v1/jobs/{id}` or stream
+      `GET /v1/jobs/{id}/events`, then fetch `GET /v1/jobs/{id}/result` in any format.
+
+    Results are content-addressed (audio bytes, model version, options, seed): the same request
+    returns the same bytes, from the store when it was made before. Every error is
+    `application/problem+json` with a stable `code` (docs/contracts.md §6). When all workers and
+    the queue are busy the answer is an immediate 503 with `Retry-After`.
+
+    With `--api-keys` set, `/v1/*` needs `Authorization: Bearer <key>`; health and metrics do not.
+  license:
+    name: MIT OR Apache-2.0
+    identifier: MIT
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - {}
+  - bearer: []
+
+paths:
+  /v1/dances:
+    post:
+      operationId: createDance
+      summary: Generate a dance synchronously
+      parameters:
+        - $ref: "#/components/parameters/format"
+        - $ref: "#/components/parameters/dancer"
+        - $ref: "#/components/parameters/in_place"
+        - $ref: "#/components/parameters/model"
+        - $ref: "#/components/parameters/seed"
+        - $ref: "#/components/parameters/steps"
+        - $ref: "#/components/parameters/guidance"
+        - $ref: "#/components/parameters/eta"
+        - $ref: "#/components/parameters/start_s"
+        - $ref: "#/components/parameters/duration_s"
+        - name: If-None-Match
+          in: header
+          description: An `ETag` of an earlier answer; 304 when this request would give it again.
+          schema: { type: string }
+      requestBody:
+        $ref: "#/components/requestBodies/Audio"
+      responses:
+        "200":
+          $ref: "#/components/responses/Dance"
+        "304":
+          $ref: "#/components/responses/NotModified"
+        "400": { $ref: "#/components/responses/Problem" }
+        "401": { $ref: "#/components/responses/Problem" }
+        "404": { $ref: "#/components/responses/Problem" }
+        "413": { $ref: "#/components/responses/Problem" }
+        "415": { $ref: "#/components/responses/Problem" }
+        "422": { $ref: "#/components/responses/Problem" }
+        "500": { $ref: "#/components/responses/Problem" }
+        "503": { $ref: "#/components/responses/Overloaded" }
+        "504": { $ref: "#/components/responses/Problem" }
+
+  /v1/jobs:
+    post:
+      operationId: createJob
+      summary: Queue a generation
+      description: |
+        202 with the new job and its `Location`. An `Idempotency-Key` makes retries safe: the
+        same key with the same request returns the first job (200); with a different request, 409.
+        When the result exists already the job is created `succeeded`.
+      parameters:
+        - $ref: "#/components/parameters/format"
+        - $ref: "#/components/parameters/dancer"
+        - $ref: "#/components/parameters/in_place"
+        - $ref: "#/components/parameters/model"
+        - $ref: "#/components/parameters/seed"
+        - $ref: "#/components/parameters/steps"
+        - $ref: "#/components/parameters/guidance"
+        - $ref: "#/components/parameters/eta"
+        - $ref: "#/components/parameters/start_s"
+        - $ref: "#/components/parameters/duration_s"
+        - name: Idempotency-Key
+          in: header
+          schema: { type: string, minLength: 1, maxLength: 255 }
+      requestBody:
+        $ref: "#/components/requestBodies/Audio"
+      responses:
+        "200":
+          description: The job an earlier request with this `Idempotency-Key` created.
+          headers:
+            Location: { $ref: "#/components/headers/Location" }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "202":
+          description: The job was created.
+          headers:
+            Location: { $ref: "#/components/headers/Location" }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/Problem" }
+        "401": { $ref: "#/components/responses/Problem" }
+        "404": { $ref: "#/components/responses/Problem" }
+        "409": { $ref: "#/components/responses/Problem" }
+        "413": { $ref: "#/components/responses/Problem" }
+        "415": { $ref: "#/components/responses/Problem" }
+        "500": { $ref: "#/components/responses/Problem" }
+        "503": { $ref: "#/components/responses/Overloaded" }
+
+  /v1/jobs/{id}:
+    parameters:
+      - $ref: "#/components/parameters/job_id"
+    get:
+      operationId: getJob
+      summary: A job's state and progress
+      responses:
+        "200":
+          description: The job.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/Problem" }
+        "401": { $ref: "#/components/responses/Problem" }
+        "404": { $ref: "#/components/responses/Problem" }
+        "500": { $ref: "#/components/responses/Problem" }
+    delete:
+      operationId: cancelJob
+      summary: Cancel a job
+      description: A queued or running job becomes `canceled`; a finished job is returned unchanged.
+      responses:
+        "200":
+          description: The job after the cancellation.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/Problem" }
+        "401": { $ref: "#/components/responses/Problem" }
+        "404": { $ref: "#/components/responses/Problem" }
+        "500": { $ref: "#/components/responses/Problem" }
+
+  /v1/jobs/{id}/events:
+    parameters:
+      - $ref: "#/components/parameters/job_id"
+    get:
+      operationId: streamJobEvents
+      summary: Server-Sent Events of a job's progress
+      description: |
+        One `status` event (data: a `Job`) at once and after every change; the stream ends after
+        the job's final state. Progress events are coalesced when the reader is slower than the
+        denoiser.
+      responses:
+        "200":
+          description: An event stream.
+          content:
+            text/event-stream:
+              schema: { type: string }
+        "400": { $ref: "#/components/responses/Problem" }
+        "401": { $ref: "#/components/responses/Problem" }
+        "404": { $ref: "#/components/responses/Problem" }
+        "500": { $ref: "#/components/responses/Problem" }
+
+  /v1/jobs/{id}/result:
+    parameters:
+      - $ref: "#/components/parameters/job_id"
+    get:
+      operationId: getJobResult
+      summary: A succeeded job's dance
+      description: In the job's format unless the query names another.
+      parameters:
+        - $ref: "#/components/parameters/format"
+        - $ref: "#/components/parameters/dancer"
+        - $ref: "#/components/parameters/in_place"
+        - name: If-None-Match
+          in: header
+          schema: { type: string }
+      responses:
+        "200":
+          $ref: "#/components/responses/Dance"
+        "304":
+          $ref: "#/components/responses/NotModified"
+        "400": { $ref: "#/components/responses/Problem" }
+        "401": { $ref: "#/components/responses/Problem" }
+        "404": { $ref: "#/components/responses/Problem" }
+        "409": { $ref: "#/components/responses/Problem" }
+        "500": { $ref: "#/components/responses/Problem" }
+
+  /v1/models:
+    get:
+      operationId: listModels
+      summary: The models this server runs
+      responses:
+        "200":
+          description: The models.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [models]
+                properties:
+                  models:
+                    type: array
+                    items: { $ref: "#/components/schemas/Model" }
+        "401": { $ref: "#/components/responses/Problem" }
+
+  /healthz:
+    get:
+      operationId: healthz
+      summary: Liveness
+      security: [{}]
+      responses:
+        "200":
+          description: The process answers.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [status]
+                properties:
+                  status: { const: ok }
+
+  /readyz:
+    get:
+      operationId: readyz
+      summary: Readiness
+      description: 200 while a model is loaded and the server is not shutting down.
+      security: [{}]
+      responses:
+        "200":
+          description: Ready for traffic.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [status, models, queue_depth]
+                properties:
+                  status: { const: ready }
+                  models: { type: integer, minimum: 1 }
+                  queue_depth: { type: integer, minimum: 0 }
+        "503": { $ref: "#/components/responses/Overloaded" }
+
+  /metrics:
+    get:
+      operationId: metrics
+      summary: Prometheus metrics (text exposition format)
+      security: [{}]
+      responses:
+        "200":
+          description: Metrics.
+          content:
+            text/plain:
+              schema: { type: string }
+
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+
+  parameters:
+    job_id:
+      name: id
+      in: path
+      required: true
+      schema: { type: string }
+    format:
+      name: format
+      in: query
+      description: Output format (default json, or the format `Accept` names).
+      schema: { type: string, enum: [json, gltf, glb, bvh] }
+    dancer:
+      name: dancer
+      in: query
+      description: BVH only; one dancer's BVH. Without it `bvh` is a zip of both.
+      schema: { type: string, enum: [lead, follow] }
+    in_place:
+      name: in_place
+      in: query
+      description: Remove the couple's travel across the floor.
+      schema: { type: boolean }
+    model:
+      name: model
+      in: query
+      description: A model of `GET /v1/models` (default the server's default model).
+      schema: { type: string, pattern: "^[A-Za-z0-9_-][A-Za-z0-9._-]{0,63}$" }
+    seed:
+      name: seed
+      in: query
+      description: RNG seed (default 0). Same audio, options, seed and model ⇒ same dance.
+      schema: { type: integer, minimum: 0, maximum: 18446744073709551615 }
+    steps:
+      name: steps
+      in: query
+      description: DDIM steps (default the model's).
+      schema: { type: integer, minimum: 1, maximum: 1000 }
+    guidance:
+      name: guidance
+      in: query
+      description: Classifier-free guidance weight (default the model's).
+      schema: { type: number, minimum: 0, maximum: 20 }
+    eta:
+      name: eta
+      in: query
+      description: DDIM eta (default the model's, usually 0).
+      schema: { type: number, minimum: 0, maximum: 1 }
+    start_s:
+      name: start_s
+      in: query
+      description: Use the audio from this second on (default 0).
+      schema: { type: number, minimum: 0 }
+    duration_s:
+      name: duration_s
+      in: query
+      description: Use at most this many seconds of audio (default to the end, or the sync cap).
+      schema: { type: number, minimum: 1 }
+
+  requestBodies:
+    Audio:
+      required: true
+      description: |
+        The song, any common container (WAV, FLAC, MP3, Ogg Vorbis, AAC/M4A), as the raw body or
+        as the field `audio` of a multipart form. At least 1 s; at most the server's limits.
+      content:
+        audio/*:
+          schema: { type: string, format: binary }
+        application/octet-stream:
+          schema: { type: string, format: binary }
+        multipart/form-data:
+          schema:
+            type: object
+            required: [audio]
+            properties:
+              audio: { type: string, format: binary }
+
+  headers:
+    Location:
+      description: The job's URL.
+      schema: { type: string }
+    ETag:
+      description: Entity tag of this encoding of this result.
+      schema: { type: string }
+    RetryAfter:
+      description: Seconds to wait before retrying.
+      schema: { type: integer, minimum: 1 }
+
+  responses:
+    Dance:
+      description: The dance, in the requested format. Immutable (`Cache-Control`), with an `ETag`.
+      headers:
+        ETag: { $ref: "#/components/headers/ETag" }
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Dance" }
+        model/gltf+json:
+          schema: { type: object }
+        model/gltf-binary:
+          schema: { type: string, format: binary }
+        text/plain:
+          schema: { type: string }
+        application/zip:
+          schema: { type: string, format: binary }
+    NotModified:
+      description: The client's copy (`If-None-Match`) is this result.
+      headers:
+        ETag: { $ref: "#/components/headers/ETag" }
+    Problem:
+      description: An error, with a stable `code`.
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    Overloaded:
+      description: Busy (`overloaded`) or not ready (`not_ready`); retry after `Retry-After` seconds.
+      headers:
+        Retry-After: { $ref: "#/components/headers/RetryAfter" }
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+
+  schemas:
+    Problem:
+      type: object
+      required: [type, title, status, code, detail]
+      properties:
+        type: { type: string }
+        title: { type: string }
+        status: { type: integer, minimum: 400, maximum: 599 }
+        code:
+          type: string
+          enum: [empty_file, not_audio, unsupported_codec, too_short, too_long, silent, corrupt,
+                 invalid_parameter, model_not_found, overloaded, canceled, internal,
+                 payload_too_large, unsupported_media_type, not_found, unauthorized, timeout,
+                 method_not_allowed, job_not_ready, job_failed, idempotency_conflict, not_ready]
+        detail: { type: string }
+
+    Job:
+      type: object
+      required: [id, state, progress, created_at_ms, updated_at_ms, result_key, format, model,
+                 model_version, options, error, queue_position, links]
+      properties:
+        id: { type: string, pattern: "^[0-9a-f]{32}$" }
+        state: { type: string, enum: [queued, running, succeeded, failed, canceled] }
+        progress: { type: number, minimum: 0, maximum: 1 }
+        created_at_ms: { type: integer, description: Unix time, milliseconds. }
+        updated_at_ms: { type: integer }
+        result_key: { type: string, pattern: "^[0-9a-f]{64}$", description: The result's content address. }
+        format:
+          type: object
+          required: [format, dancer]
+          properties:
+            format: { type: string }
+            dancer: { type: [string, "null"] }
+        model: { type: string }
+        model_version: { type: string }
+        options: { $ref: "#/components/schemas/GenerateOptions" }
+        error:
+          oneOf:
+            - type: "null"
+            - $ref: "#/components/schemas/JobError"
+        queue_position:
+          type: [integer, "null"]
+          minimum: 0
+          description: Jobs ahead of this one on the replica that runs it; null unless queued there.
+        links:
+          type: object
+          required: [self, events, result]
+          properties:
+            self: { type: string }
+            events: { type: string }
+            result: { type: string }
+
+    JobError:
+      type: object
+      required: [code, detail, retryable]
+      properties:
+        code:
+          type: string
+          description: A code of `Problem`, or `interrupted` (the server restarted or shut down).
+        detail: { type: string }
+        retryable: { type: boolean }
+
+    GenerateOptions:
+      type: object
+      required: [model, seed, steps, guidance, eta, start_s, duration_s]
+      properties:
+        model: { type: [string, "null"] }
+        seed: { type: integer, minimum: 0 }
+        steps: { type: [integer, "null"] }
+        guidance: { type: [number, "null"] }
+        eta: { type: [number, "null"] }
+        start_s: { type: [number, "null"] }
+        duration_s: { type: [number, "null"] }
+
+    Model:
+      type: object
+      required: [name, version, description, feature_set, default, steps, eta, guidance]
+      properties:
+        name: { type: string }
+        version: { type: string }
+        description: { type: string }
+        feature_set: { type: string }
+        default: { type: boolean }
+        steps: { type: integer }
+        eta: { type: number }
+        guidance: { type: number }
+
+    # Dance… schemas: owned by the export work (server/crates/export), edited there.
+    Dance:
+      type: object
+      description: A generated duet (the JSON export of `duodance_motion::Dance`).
+      required: [fps]
+      properties:
+        fps: { type: number }

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Sets up everything DuoDance needs on a fresh Debian machine with Rust and Python 3.11:
+# the ONNX Runtime library (from the pinned PyPI wheel), the Python training/evaluation venv, and a
+# release build of the `duodance` binary. Idempotent: a second run only checks.
+#   --no-python   skip the Python venv (serving needs none of it)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+WITH_PYTHON=1
+for arg in "$@"; do
+  case "$arg" in
+    --no-python) WITH_PYTHON=0 ;;
+    *) echo "unknown option $arg" >&2; exit 2 ;;
+  esac
+done
+
+scripts/fetch-onnxruntime.sh
+
+if [ "$WITH_PYTHON" = 1 ]; then
+  VENV=model-export/.venv
+  if [ ! -x "$VENV/bin/python" ]; then
+    python3 -m venv "$VENV"
+  fi
+  # requirements.txt pins every direct dependency; pip skips what is already satisfied.
+  "$VENV/bin/pip" install -q -r model-export/requirements.txt
+fi
+
+cargo build --release --locked -p duodance
+echo "setup done: target/release/duodance"

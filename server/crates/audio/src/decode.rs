@@ -1,0 +1,280 @@
+//! Upload bytes → mono samples at [`SAMPLE_RATE`], with typed errors for everything else.
+//!
+//! The container and codec are detected from the content (never the file name). Decoding is
+//! streaming: packets are decoded, downmixed (mean of channels) and resampled one at a time, so
+//! memory follows the decoded duration (capped by [`DecodeLimits::max_duration_s`]) and never a
+//! header's claims. Header claims are only used to *report* truncation.
+
+use std::io::Cursor;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use symphonia::core::audio::SampleBuffer;
+use symphonia::core::codecs::{self, CodecType, DecoderOptions, CODEC_TYPE_NULL};
+use symphonia::core::errors::Error as SymphoniaError;
+use symphonia::core::formats::FormatOptions;
+use symphonia::core::io::MediaSourceStream;
+use symphonia::core::meta::MetadataOptions;
+use symphonia::core::probe::Hint;
+
+use crate::constants::{
+    DEFAULT_MAX_DURATION_S, MAX_CONSECUTIVE_DECODE_ERRORS, MIN_DURATION_S, SAMPLE_RATE,
+    SILENCE_PEAK, TRUNCATION_TOLERANCE_S,
+};
+use crate::resample::StreamResampler;
+use crate::AudioError;
+
+/// What the decoder accepts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecodeLimits {
+    /// Decoding stops with [`AudioError::TooLong`] once more than this many seconds are decoded.
+    pub max_duration_s: f32,
+    /// Shorter audio is refused with [`AudioError::TooShort`].
+    pub min_duration_s: f32,
+}
+
+impl Default for DecodeLimits {
+    fn default() -> Self {
+        Self { max_duration_s: DEFAULT_MAX_DURATION_S, min_duration_s: MIN_DURATION_S }
+    }
+}
+
+/// Decoded, downmixed, resampled audio.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecodedAudio {
+    /// Mono samples at [`SAMPLE_RATE`] (15,360 Hz), full scale ±1.
+    pub samples_15360: Vec<f32>,
+    /// `samples_15360.len() / SAMPLE_RATE`, seconds.
+    pub duration_s: f64,
+    /// What the file was.
+    pub source: SourceInfo,
+    /// Problems that did not stop decoding (e.g. `truncated: decoded 24.3 s of a declared 48.6 s`).
+    pub warnings: Vec<String>,
+}
+
+/// The upload's own stream parameters (before downmix and resampling).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SourceInfo {
+    /// Codec short name, e.g. `mp3`, `flac`, `vorbis`, `aac`, `pcm_s16le`.
+    pub codec: String,
+    pub sample_rate: u32,
+    /// Channels of the first decoded packet.
+    pub channels: usize,
+    /// Duration the container/stream header declares, seconds, if it declares one.
+    pub declared_duration_s: Option<f64>,
+}
+
+/// Decodes a whole upload. Never panics; every failure is an [`AudioError`] with a stable code.
+pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, AudioError> {
+    if bytes.is_empty() {
+        return Err(AudioError::Empty);
+    }
+    // Symphonia is the only code here that could panic on hostile input; real checks come first,
+    // this is the last line of defence.
+    catch_unwind(AssertUnwindSafe(|| decode_checked(bytes, limits))).unwrap_or_else(|_| {
+        Err(AudioError::Corrupt { detail: "the decoder failed on this stream".to_string() })
+    })
+}
+
+fn decode_checked(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, AudioError> {
+    let stream = MediaSourceStream::new(Box::new(Cursor::new(bytes.to_vec())), Default::default());
+    let format_options = FormatOptions { enable_gapless: true, ..Default::default() };
+    let probed = symphonia::default::get_probe()
+        .format(&Hint::new(), stream, &format_options, &MetadataOptions::default())
+        .map_err(|_| AudioError::NotAudio)?;
+    let mut reader = probed.format;
+
+    let track = reader
+        .tracks()
+        .iter()
+        .find(|track| track.codec_params.codec != CODEC_TYPE_NULL)
+        .ok_or(AudioError::NotAudio)?;
+    let track_id = track.id;
+    let params = track.codec_params.clone();
+    let codec = codec_name(params.codec);
+    let mut decoder = symphonia::default::get_codecs()
+        .make(&params, &DecoderOptions::default())
+        .map_err(|_| AudioError::UnsupportedCodec { codec: codec.clone() })?;
+
+    let declared_duration_s = match (params.n_frames, params.sample_rate) {
+        (Some(frames), Some(rate)) if rate > 0 => Some(frames as f64 / rate as f64),
+        _ => None,
+    };
+    let mut stream = StreamState::default();
+    let mut warnings = Vec::new();
+    loop {
+        let packet = match reader.next_packet() {
+            Ok(packet) => packet,
+            Err(SymphoniaError::IoError(_)) | Err(SymphoniaError::ResetRequired) => break,
+            Err(SymphoniaError::DecodeError(_)) => {
+                if stream.count_error() {
+                    break;
+                }
+                continue;
+            }
+            Err(error) => return Err(AudioError::Corrupt { detail: error.to_string() }),
+        };
+        if packet.track_id() != track_id {
+            continue;
+        }
+        match decoder.decode(&packet) {
+            Ok(buffer) => {
+                stream.consecutive_errors = 0;
+                if buffer.frames() == 0 {
+                    continue;
+                }
+                stream.push(buffer, limits)?;
+            }
+            Err(SymphoniaError::DecodeError(_)) | Err(SymphoniaError::IoError(_)) => {
+                if stream.count_error() {
+                    break;
+                }
+            }
+            Err(SymphoniaError::Unsupported(feature)) => {
+                return Err(AudioError::UnsupportedCodec { codec: format!("{codec} ({feature})") })
+            }
+            Err(error) => return Err(AudioError::Corrupt { detail: error.to_string() }),
+        }
+    }
+
+    let Some(resampler) = stream.resampler else {
+        return Err(if stream.skipped_packets > 0 {
+            AudioError::Corrupt { detail: "no packet could be decoded".to_string() }
+        } else {
+            AudioError::NotAudio
+        });
+    };
+    let native_rate = stream.sample_rate;
+    let decoded_native_s = resampler.input_frames() as f64 / native_rate as f64;
+    let samples_15360 = resampler.finish()?;
+    let duration_s = samples_15360.len() as f64 / SAMPLE_RATE as f64;
+
+    if let Some(declared) = declared_duration_s {
+        if declared - decoded_native_s > TRUNCATION_TOLERANCE_S {
+            warnings.push(format!(
+                "truncated: decoded {decoded_native_s:.1} s of a declared {declared:.1} s"
+            ));
+        }
+    }
+    if stream.skipped_packets > 0 {
+        warnings.push(format!("damaged: skipped {} undecodable packets", stream.skipped_packets));
+    }
+    if duration_s < limits.min_duration_s as f64 {
+        return Err(AudioError::TooShort {
+            duration_s: duration_s as f32,
+            min_s: limits.min_duration_s,
+        });
+    }
+    if samples_15360.iter().all(|sample| sample.abs() <= SILENCE_PEAK) {
+        return Err(AudioError::Silent);
+    }
+    Ok(DecodedAudio {
+        samples_15360,
+        duration_s,
+        source: SourceInfo {
+            codec,
+            sample_rate: native_rate,
+            channels: stream.channels,
+            declared_duration_s,
+        },
+        warnings,
+    })
+}
+
+/// Decoding progress across packets.
+#[derive(Default)]
+struct StreamState {
+    /// Created at the first decoded packet (its rate is the stream's rate).
+    resampler: Option<StreamResampler>,
+    sample_rate: u32,
+    channels: usize,
+    /// Reused interleaved conversion buffer (sized by the decoder's packet capacity).
+    interleaved: Option<SampleBuffer<f32>>,
+    mono: Vec<f32>,
+    consecutive_errors: usize,
+    skipped_packets: usize,
+}
+
+impl StreamState {
+    /// Counts an undecodable packet; `true` when there were too many in a row to go on.
+    fn count_error(&mut self) -> bool {
+        self.consecutive_errors += 1;
+        self.skipped_packets += 1;
+        self.consecutive_errors > MAX_CONSECUTIVE_DECODE_ERRORS
+    }
+
+    fn push(
+        &mut self,
+        buffer: symphonia::core::audio::AudioBufferRef<'_>,
+        limits: &DecodeLimits,
+    ) -> Result<(), AudioError> {
+        let spec = *buffer.spec();
+        let channels = spec.channels.count();
+        if channels == 0 {
+            return Err(AudioError::Corrupt { detail: "a packet has no channels".to_string() });
+        }
+        let resampler = match self.resampler.as_mut() {
+            Some(resampler) => {
+                if spec.rate != self.sample_rate {
+                    return Err(AudioError::Corrupt {
+                        detail: format!(
+                            "sample rate changed mid-stream from {} to {} Hz",
+                            self.sample_rate, spec.rate
+                        ),
+                    });
+                }
+                resampler
+            }
+            None => {
+                self.sample_rate = spec.rate;
+                self.channels = channels;
+                self.resampler.insert(StreamResampler::new(spec.rate)?)
+            }
+        };
+        let frames = buffer.frames();
+        let interleaved = match self.interleaved.as_mut() {
+            Some(existing) if existing.capacity() >= frames * channels => existing,
+            _ => self.interleaved.insert(SampleBuffer::new(buffer.capacity() as u64, spec)),
+        };
+        interleaved.copy_interleaved_ref(buffer);
+        self.mono.clear();
+        self.mono.extend(
+            interleaved.samples()[..frames * channels]
+                .chunks_exact(channels)
+                .map(|frame| frame.iter().sum::<f32>() / channels as f32),
+        );
+        resampler.push(&self.mono)?;
+        let decoded_s = resampler.input_frames() as f64 / self.sample_rate as f64;
+        if decoded_s > limits.max_duration_s as f64 {
+            return Err(AudioError::TooLong { max_s: limits.max_duration_s });
+        }
+        Ok(())
+    }
+}
+
+/// A short, stable name for a codec, also for codecs symphonia knows but cannot decode (so that
+/// an Opus upload is refused as `unsupported_codec: opus`).
+fn codec_name(codec: CodecType) -> String {
+    if let Some(descriptor) = symphonia::default::get_codecs().get_codec(codec) {
+        return descriptor.short_name.to_string();
+    }
+    let known_undecodable = [
+        (codecs::CODEC_TYPE_OPUS, "opus"),
+        (codecs::CODEC_TYPE_SPEEX, "speex"),
+        (codecs::CODEC_TYPE_MUSEPACK, "musepack"),
+        (codecs::CODEC_TYPE_AC4, "ac4"),
+        (codecs::CODEC_TYPE_EAC3, "eac3"),
+        (codecs::CODEC_TYPE_DCA, "dts"),
+        (codecs::CODEC_TYPE_WMA, "wma"),
+        (codecs::CODEC_TYPE_WAVPACK, "wavpack"),
+        (codecs::CODEC_TYPE_MONKEYS_AUDIO, "monkeys_audio"),
+        (codecs::CODEC_TYPE_TTA, "tta"),
+        (codecs::CODEC_TYPE_ATRAC1, "atrac1"),
+        (codecs::CODEC_TYPE_ATRAC3, "atrac3"),
+        (codecs::CODEC_TYPE_ATRAC3PLUS, "atrac3plus"),
+        (codecs::CODEC_TYPE_ATRAC9, "atrac9"),
+    ];
+    known_undecodable
+        .iter()
+        .find(|(known, _)| *known == codec)
+        .map_or_else(|| format!("unknown codec {codec}"), |(_, name)| name.to_string())
+}

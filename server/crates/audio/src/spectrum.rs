@@ -1,0 +1,94 @@
+//! Centred short-time power spectrum, librosa 0.11's `stft` + `|·|²` (`melspectrogram`'s `S`).
+//!
+//! Frame `t` is the [`N_FFT`]-sample window centred on sample `t · HOP_LENGTH`: the signal is padded
+//! with `N_FFT / 2` zeros on both sides (librosa's `center=True, pad_mode="constant"`) and windowed
+//! with a periodic Hann window. A clip of `n` samples gives `1 + n / HOP_LENGTH` frames.
+
+use realfft::RealFftPlanner;
+
+use crate::constants::{HOP_LENGTH, N_FFT};
+use crate::features::Features;
+
+/// Frequency bins of one spectrum frame (`N_FFT / 2 + 1`, 0 … Nyquist).
+pub const N_BINS: usize = N_FFT / 2 + 1;
+
+/// Frames of a clip of `n_samples` (docs/contracts.md §1).
+pub fn frame_count(n_samples: usize) -> usize {
+    1 + n_samples / HOP_LENGTH
+}
+
+/// Periodic Hann window of `len` samples (scipy `get_window("hann", len, fftbins=True)`).
+pub fn periodic_hann(len: usize) -> Vec<f32> {
+    (0..len)
+        .map(|i| (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / len as f64).cos()) as f32)
+        .collect()
+}
+
+/// Power spectrogram `|STFT|²`: `[frames, N_BINS]`, frames from [`frame_count`].
+pub fn power_spectrogram(samples: &[f32]) -> Features {
+    let frames = frame_count(samples.len());
+    let window = periodic_hann(N_FFT);
+    let fft = RealFftPlanner::<f32>::new().plan_fft_forward(N_FFT);
+    let mut input = fft.make_input_vec();
+    let mut spectrum = fft.make_output_vec();
+    let mut scratch = fft.make_scratch_vec();
+    let mut power = Features::zeros(frames, N_BINS);
+    let half = (N_FFT / 2) as isize;
+    for t in 0..frames {
+        let start = (t * HOP_LENGTH) as isize - half;
+        for (k, slot) in input.iter_mut().enumerate() {
+            let index = start + k as isize;
+            *slot = if index >= 0 && (index as usize) < samples.len() {
+                samples[index as usize] * window[k]
+            } else {
+                0.0
+            };
+        }
+        fft.process_with_scratch(&mut input, &mut spectrum, &mut scratch)
+            .expect("buffers come from the same plan");
+        for (out, bin) in power.frame_mut(t).iter_mut().zip(&spectrum) {
+            *out = bin.norm_sqr();
+        }
+    }
+    power
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::constants::SAMPLE_RATE;
+
+    #[test]
+    fn frame_count_follows_the_contract() {
+        assert_eq!(frame_count(0), 1);
+        assert_eq!(frame_count(511), 1);
+        assert_eq!(frame_count(512), 2);
+        assert_eq!(frame_count(15_360), 31);
+    }
+
+    #[test]
+    fn a_sine_peaks_in_its_bin_with_parseval_energy() {
+        // 750 Hz sits exactly on bin 750 · 2048 / 15360 = 100.
+        let n = SAMPLE_RATE as usize;
+        let samples: Vec<f32> = (0..n)
+            .map(|i| (std::f32::consts::TAU * 750.0 * i as f32 / SAMPLE_RATE as f32).sin())
+            .collect();
+        let power = power_spectrogram(&samples);
+        let frame = power.frame(15);
+        let peak = (0..N_BINS).max_by(|&a, &b| frame[a].total_cmp(&frame[b])).unwrap();
+        assert_eq!(peak, 100);
+        // Amplitude 1 sine, Hann window: |X[k]| = sum(w) / 2 = N/4 → power N²/16.
+        let expected = (N_FFT * N_FFT) as f32 / 16.0;
+        assert!((frame[100] / expected - 1.0).abs() < 1e-3, "{} vs {expected}", frame[100]);
+    }
+
+    #[test]
+    fn frame_zero_is_centred_on_sample_zero() {
+        // An impulse at sample 0 lands in the window centre of frame 0 (weight 1) and outside frame 4.
+        let mut samples = vec![0.0f32; 4 * HOP_LENGTH + 1];
+        samples[0] = 1.0;
+        let power = power_spectrogram(&samples);
+        assert!((power.frame(0)[0] - 1.0).abs() < 1e-6);
+        assert_eq!(power.frame(4)[0], 0.0);
+    }
+}

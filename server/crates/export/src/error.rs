@@ -1,0 +1,49 @@
+//! Why an export failed. Bad requests and malformed dances are typed errors, never panics.
+
+/// Every failure of [`crate::encode`] and [`crate::render_preview_png`].
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// The requested format name is not one of [`crate::Format::NAMES`].
+    #[error("unknown format `{0}` (expected one of json, gltf, glb, bvh)")]
+    UnknownFormat(String),
+    /// The requested dancer is neither `lead` nor `follow`.
+    #[error("unknown dancer `{0}` (expected lead or follow)")]
+    UnknownDancer(String),
+    /// A dancer was chosen for a format that always holds both dancers.
+    #[error("format `{format}` always holds both dancers; `dancer` applies to bvh only")]
+    DancerNotApplicable { format: &'static str },
+    /// A preview option is out of its documented range.
+    #[error("invalid preview option `{name}`: {message}")]
+    InvalidPreviewOption { name: &'static str, message: String },
+    /// The dance breaks an invariant of [`duodance_motion::Dance`] (a bug upstream, or a
+    /// hand-made dance): lengths that disagree, non-finite numbers, zero quaternions, ….
+    #[error("invalid dance: {0}")]
+    InvalidDance(String),
+    /// The binary glTF would exceed the 4 GiB that GLB's 32-bit lengths can address.
+    #[error("the dance is too long for one glTF buffer ({bytes} bytes)")]
+    TooLarge { bytes: usize },
+    #[error("writing JSON failed: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("writing the zip archive failed: {0}")]
+    Zip(#[from] zip::result::ZipError),
+    #[error("encoding the PNG failed: {0}")]
+    Png(String),
+}
+
+impl ExportError {
+    /// The stable error code of docs/contracts.md §6: the caller's mistakes are
+    /// `invalid_parameter`, everything else is `internal`.
+    pub fn code(&self) -> &'static str {
+        match self {
+            ExportError::UnknownFormat(_)
+            | ExportError::UnknownDancer(_)
+            | ExportError::DancerNotApplicable { .. }
+            | ExportError::InvalidPreviewOption { .. } => "invalid_parameter",
+            ExportError::InvalidDance(_)
+            | ExportError::TooLarge { .. }
+            | ExportError::Json(_)
+            | ExportError::Zip(_)
+            | ExportError::Png(_) => "internal",
+        }
+    }
+}

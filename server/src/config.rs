@@ -1,0 +1,115 @@
+//! The service's whole configuration: one clap struct, every field settable as `--flag` or as the
+//! environment variable `DUODANCE_…`, so a container is configured the same way as a shell.
+//!
+//! Each doc comment says what the knob costs or protects; `duodance serve --help` prints them.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use crate::pipeline::EngineConfig;
+
+/// Configuration of `duodance serve`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServeConfig {
+    /// Address to listen on. Use 0.0.0.0:8080 in a container; port 0 picks a free port.
+    #[arg(long, env = "DUODANCE_LISTEN", default_value = "127.0.0.1:8080")]
+    pub listen: SocketAddr,
+
+    /// Directory with one sub-directory per model (manifest.json, denoiser.onnx, skeleton.json).
+    #[arg(long, env = "DUODANCE_MODELS_DIR", default_value = "server/models")]
+    pub models_dir: PathBuf,
+
+    /// Model used when a request names none; unset = the manifest marked default, else the only one.
+    #[arg(long, env = "DUODANCE_DEFAULT_MODEL")]
+    pub default_model: Option<String>,
+
+    /// Worker threads running generations. Each holds one generation's tensors and keeps about one
+    /// core busy: more workers than cores raises latency for everyone without adding throughput.
+    #[arg(long, env = "DUODANCE_WORKERS", default_value_t = 1)]
+    pub workers: usize,
+
+    /// Generations allowed to wait for a worker. Beyond it requests are refused at once with 503 +
+    /// Retry-After instead of waiting: a low value refuses clients sooner, a high value makes them
+    /// wait longer (each waiting upload is also held in memory).
+    #[arg(long, env = "DUODANCE_QUEUE_CAPACITY", default_value_t = 8)]
+    pub queue_capacity: usize,
+
+    /// ONNX Runtime intra-op threads per worker; workers × this should not exceed the cores.
+    #[arg(long, env = "DUODANCE_INTRA_OP_THREADS", default_value_t = 1)]
+    pub intra_op_threads: usize,
+
+    /// Longest decoded audio accepted by jobs, seconds; longer uploads get `too_long` (422).
+    /// Generation time grows linearly with it (one 5 s window per 2.5 s of music).
+    #[arg(long, env = "DUODANCE_MAX_AUDIO_S", default_value_t = 600.0)]
+    pub max_audio_s: f32,
+
+    /// Longest clip `POST /v1/dances` generates while the client waits, seconds. Longer songs are
+    /// cut to this length (with a warning in the dance); use `/v1/jobs` for whole songs.
+    #[arg(long, env = "DUODANCE_MAX_SYNC_AUDIO_S", default_value_t = 30.0)]
+    pub max_sync_audio_s: f32,
+
+    /// Largest accepted upload, bytes; larger bodies get 413 before they are read into memory.
+    /// Peak memory is roughly (workers + queue capacity) × this.
+    #[arg(long, env = "DUODANCE_MAX_BODY_BYTES", default_value_t = 64 * 1024 * 1024)]
+    pub max_body_bytes: usize,
+
+    /// Uploads received at the same time (bodies being read or waiting to enter the queue).
+    /// More are refused with 503 before their body is read, which bounds memory under load.
+    #[arg(long, env = "DUODANCE_MAX_CONCURRENT_UPLOADS", default_value_t = 16)]
+    pub max_concurrent_uploads: usize,
+
+    /// Longest a synchronous request may wait for its generation (queue and denoising), seconds;
+    /// past it the work is canceled and the client gets 504 `timeout`.
+    #[arg(long, env = "DUODANCE_REQUEST_TIMEOUT_S", default_value_t = 120)]
+    pub request_timeout_s: u64,
+
+    /// Directory where finished results and job records persist across restarts (created if
+    /// missing). It grows with every distinct request: prune it externally if needed.
+    #[arg(long, env = "DUODANCE_DATA_DIR", default_value = "data")]
+    pub data_dir: PathBuf,
+
+    /// Bearer tokens accepted on `/v1/*` (comma-separated). Empty = no authentication.
+    /// `/healthz`, `/readyz` and `/metrics` stay open so probes and scrapers need no secret.
+    #[arg(long, env = "DUODANCE_API_KEYS", value_delimiter = ',', hide_env_values = true)]
+    pub api_keys: Vec<String>,
+
+    /// After SIGTERM, how long running work may finish before it is canceled, seconds. Jobs still
+    /// running then are recorded as failed and retryable. Keep it below the orchestrator's grace
+    /// period (Kubernetes: 30 s by default).
+    #[arg(long, env = "DUODANCE_SHUTDOWN_GRACE_S", default_value_t = 20)]
+    pub shutdown_grace_s: u64,
+
+    /// Log format: `text` for people, `json` for log collectors.
+    #[arg(long, env = "DUODANCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+}
+
+/// How log lines are written to stderr.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    Text,
+    Json,
+}
+
+impl ServeConfig {
+    /// The engine's part of the configuration.
+    pub fn engine_config(&self) -> EngineConfig {
+        EngineConfig {
+            models_dir: self.models_dir.clone(),
+            default_model: self.default_model.clone(),
+            workers: self.workers,
+            queue_capacity: self.queue_capacity,
+            intra_op_threads: self.intra_op_threads,
+            max_audio_s: self.max_audio_s,
+        }
+    }
+
+    pub fn request_timeout(&self) -> Duration {
+        Duration::from_secs(self.request_timeout_s)
+    }
+
+    pub fn shutdown_grace(&self) -> Duration {
+        Duration::from_secs(self.shutdown_grace_s)
+    }
+}

@@ -1,0 +1,242 @@
+//! Request extractors whose every rejection is an [`ApiError`], so malformed input gets the same
+//! problem+json answer as everything else: the audio upload and the query parameters.
+
+use axum::extract::rejection::{PathRejection, QueryRejection};
+use axum::extract::{FromRequest, FromRequestParts, Multipart, Path, Query, Request};
+use axum::http::header;
+use bytes::{Bytes, BytesMut};
+use futures_util::StreamExt;
+use serde::Deserialize;
+use tokio::sync::OwnedSemaphorePermit;
+
+use super::problem::ApiError;
+use super::state::AppState;
+use crate::pipeline::{GenerateError, GenerateOptions};
+
+/// `Query<T>` answering malformed or unknown parameters with `invalid_parameter`.
+#[derive(Debug, FromRequestParts)]
+#[from_request(via(Query), rejection(ApiError))]
+pub struct ApiQuery<T>(pub T);
+
+impl From<QueryRejection> for ApiError {
+    fn from(rejection: QueryRejection) -> Self {
+        ApiError::invalid("query", rejection.body_text())
+    }
+}
+
+/// `Path<T>` answering a malformed path segment with `invalid_parameter`.
+#[derive(Debug, FromRequestParts)]
+#[from_request(via(Path), rejection(ApiError))]
+pub struct ApiPath<T>(pub T);
+
+impl From<PathRejection> for ApiError {
+    fn from(rejection: PathRejection) -> Self {
+        ApiError::invalid("path", rejection.body_text())
+    }
+}
+
+/// Query of `POST /v1/dances` and `POST /v1/jobs`: generation options and the output encoding.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerationQuery {
+    pub format: Option<String>,
+    pub dancer: Option<String>,
+    pub in_place: Option<bool>,
+    pub model: Option<String>,
+    pub seed: Option<u64>,
+    pub steps: Option<u32>,
+    pub guidance: Option<f32>,
+    pub eta: Option<f32>,
+    pub start_s: Option<f32>,
+    pub duration_s: Option<f32>,
+}
+
+/// Longest model name accepted; names are directory names under the models dir.
+const MAX_MODEL_NAME_LEN: usize = 64;
+
+impl GenerationQuery {
+    /// The generation options, range-checked here so a bad request never takes a queue slot.
+    /// An absent seed is 0: the same upload then maps to the same stored result.
+    pub fn options(&self) -> Result<GenerateOptions, ApiError> {
+        fn check(ok: bool, name: &'static str, message: &str) -> Result<(), ApiError> {
+            if ok {
+                Ok(())
+            } else {
+                Err(GenerateError::InvalidParameter { name, message: message.into() }.into())
+            }
+        }
+        let in_range = |v: Option<f32>, lo: f32, hi: f32| v.is_none_or(|v| v.is_finite() && (lo..=hi).contains(&v));
+        if let Some(model) = &self.model {
+            let well_formed = !model.is_empty()
+                && model.len() <= MAX_MODEL_NAME_LEN
+                && model.bytes().all(|b| b.is_ascii_alphanumeric() || b"._-".contains(&b))
+                && !model.starts_with('.');
+            check(well_formed, "model", "a model name is 1–64 characters of A–Z a–z 0–9 . _ -")?;
+        }
+        check(self.steps.is_none_or(|s| (1..=1000).contains(&s)), "steps", "must be 1…1000")?;
+        check(in_range(self.guidance, 0.0, 20.0), "guidance", "must be a number in 0…20")?;
+        check(in_range(self.eta, 0.0, 1.0), "eta", "must be a number in 0…1")?;
+        check(in_range(self.start_s, 0.0, f32::MAX), "start_s", "must be a number ≥ 0 (seconds)")?;
+        check(in_range(self.duration_s, 1.0, f32::MAX), "duration_s", "must be a number ≥ 1 (seconds)")?;
+        Ok(GenerateOptions {
+            model: self.model.clone(),
+            seed: self.seed.unwrap_or(0),
+            steps: self.steps,
+            guidance: self.guidance,
+            eta: self.eta,
+            start_s: self.start_s,
+            duration_s: self.duration_s,
+        })
+    }
+}
+
+/// Query of `GET /v1/jobs/{id}/result`: the encoding only.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResultQuery {
+    pub format: Option<String>,
+    pub dancer: Option<String>,
+    pub in_place: Option<bool>,
+}
+
+/// The uploaded audio file: the raw body (`audio/*`, `application/ogg`, `video/mp4`,
+/// `application/octet-stream`, or no type) or the field `audio` of `multipart/form-data`.
+///
+/// Holds one of the service's upload slots while it lives, so the memory taken by uploads is
+/// bounded: with every slot taken the request is refused (503) before its body is read.
+pub struct AudioUpload {
+    pub bytes: Bytes,
+    _slot: OwnedSemaphorePermit,
+}
+
+/// Extra bytes a multipart body may carry beyond the audio itself (boundaries, part headers).
+const MULTIPART_OVERHEAD_BYTES: usize = 64 * 1024;
+
+impl FromRequest<AppState> for AudioUpload {
+    type Rejection = ApiError;
+
+    async fn from_request(request: Request, state: &AppState) -> Result<Self, ApiError> {
+        let limit = state.limits.max_body_bytes;
+        let declared = request
+            .headers()
+            .get(header::CONTENT_LENGTH)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.parse::<u64>().ok());
+        if declared.is_some_and(|n| n > (limit + MULTIPART_OVERHEAD_BYTES) as u64) {
+            return Err(ApiError::PayloadTooLarge { limit_bytes: limit });
+        }
+        let media_type = request
+            .headers()
+            .get(header::CONTENT_TYPE)
+            .map(|v| v.to_str().unwrap_or("").to_ascii_lowercase())
+            .unwrap_or_default();
+        let essence = media_type.split(';').next().unwrap_or("").trim().to_string();
+        let is_raw_audio = essence.is_empty()
+            || essence.starts_with("audio/")
+            || matches!(essence.as_str(), "application/octet-stream" | "application/ogg" | "video/mp4");
+        if !is_raw_audio && essence != "multipart/form-data" {
+            return Err(ApiError::UnsupportedMediaType(essence));
+        }
+        let slot = state
+            .upload_slots
+            .clone()
+            .try_acquire_owned()
+            .map_err(|_| ApiError::Generate(GenerateError::Overloaded))?;
+        let bytes = if is_raw_audio {
+            read_limited(request.into_body().into_data_stream(), limit).await?
+        } else {
+            read_multipart_audio(Multipart::from_request(request, state).await.map_err(|e| {
+                ApiError::invalid("body", e.body_text())
+            })?, limit)
+            .await?
+        };
+        Ok(Self { bytes, _slot: slot })
+    }
+}
+
+/// Collects a body stream, refusing it as soon as it passes `limit` bytes.
+async fn read_limited<S, E>(mut stream: S, limit: usize) -> Result<Bytes, ApiError>
+where
+    S: futures_util::Stream<Item = Result<Bytes, E>> + Unpin,
+    E: std::fmt::Display,
+{
+    let mut collected = BytesMut::new();
+    while let Some(chunk) = stream.next().await {
+        let chunk = chunk.map_err(|e| ApiError::invalid("body", format!("reading the upload: {e}")))?;
+        if collected.len() + chunk.len() > limit {
+            return Err(ApiError::PayloadTooLarge { limit_bytes: limit });
+        }
+        collected.extend_from_slice(&chunk);
+    }
+    Ok(collected.freeze())
+}
+
+/// The bytes of the multipart field `audio` (other fields are ignored).
+async fn read_multipart_audio(mut multipart: Multipart, limit: usize) -> Result<Bytes, ApiError> {
+    let multipart_error = |e: axum::extract::multipart::MultipartError| {
+        if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::PayloadTooLarge { limit_bytes: limit }
+        } else {
+            ApiError::invalid("body", e.body_text())
+        }
+    };
+    while let Some(mut field) = multipart.next_field().await.map_err(multipart_error)? {
+        if field.name() != Some("audio") {
+            continue;
+        }
+        let mut collected = BytesMut::new();
+        while let Some(chunk) = field.chunk().await.map_err(multipart_error)? {
+            if collected.len() + chunk.len() > limit {
+                return Err(ApiError::PayloadTooLarge { limit_bytes: limit });
+            }
+            collected.extend_from_slice(&chunk);
+        }
+        return Ok(collected.freeze());
+    }
+    Err(ApiError::invalid("audio", "multipart/form-data without a field named `audio`"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn query(s: &str) -> Result<GenerationQuery, QueryRejection> {
+        let uri: axum::http::Uri = format!("/v1/dances?{s}").parse().unwrap();
+        Query::try_from_uri(&uri).map(|Query(q)| q)
+    }
+
+    #[test]
+    fn options_take_the_query_values_and_default_the_seed_to_zero() {
+        let options = query("steps=4&guidance=1.5&start_s=2&duration_s=8&model=tiny-test").unwrap().options().unwrap();
+        assert_eq!(options.steps, Some(4));
+        assert_eq!(options.guidance, Some(1.5));
+        assert_eq!(options.duration_s, Some(8.0));
+        assert_eq!(options.model.as_deref(), Some("tiny-test"));
+        assert_eq!(options.seed, 0);
+    }
+
+    #[test]
+    fn out_of_range_values_name_the_parameter() {
+        for (q, name) in [
+            ("steps=0", "steps"),
+            ("steps=1001", "steps"),
+            ("guidance=NaN", "guidance"),
+            ("guidance=-1", "guidance"),
+            ("eta=2", "eta"),
+            ("start_s=-0.5", "start_s"),
+            ("duration_s=0.5", "duration_s"),
+            ("duration_s=inf", "duration_s"),
+            ("model=..", "model"),
+            ("model=a%2Fb", "model"),
+        ] {
+            let error = query(q).unwrap().options().unwrap_err();
+            assert_eq!(error.code(), "invalid_parameter", "{q}");
+            assert!(error.to_string().contains(name), "{q}: {error}");
+        }
+    }
+
+    #[test]
+    fn unknown_parameters_are_rejected() {
+        assert!(query("stpes=4").is_err());
+    }
+}

@@ -1,0 +1,79 @@
+//! The generation flow shared by `POST /v1/dances` and jobs: resolve options against the model,
+//! compute the content address, submit to the engine with stage timing, store the result.
+
+use std::sync::Arc;
+
+use duodance_motion::Dance;
+
+use super::metrics::{Stage, StageClock};
+use super::problem::ApiError;
+use super::results::{self, ResultKey};
+use super::service::SubmittedDance;
+use super::state::AppState;
+use crate::pipeline::{CancelToken, GenerateError, GenerateOptions, ModelInfo, Progress, ProgressFn};
+
+/// A request resolved against its model: what will be generated and under which key.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub model: ModelInfo,
+    /// Every option filled in (model defaults applied), as hashed into `key`.
+    pub options: GenerateOptions,
+    pub key: ResultKey,
+}
+
+/// Resolves the model and its defaults; fails with `model_not_found` before any work is queued.
+pub fn prepare(state: &AppState, audio: &[u8], options: GenerateOptions) -> Result<Prepared, ApiError> {
+    let model = state.service.model(options.model.as_deref())?;
+    let options = GenerateOptions {
+        model: Some(model.name.clone()),
+        steps: Some(options.steps.unwrap_or(model.steps)),
+        guidance: Some(options.guidance.unwrap_or(model.guidance)),
+        eta: Some(options.eta.unwrap_or(model.eta)),
+        start_s: Some(options.start_s.unwrap_or(0.0)),
+        ..options
+    };
+    let key = ResultKey::compute(audio, &model, &options);
+    Ok(Prepared { model, options, key })
+}
+
+/// Queues the generation; `progress` additionally drives the per-stage latency metrics.
+pub fn submit(
+    state: &AppState,
+    audio: Vec<u8>,
+    prepared: &Prepared,
+    progress: ProgressFn,
+    cancel: CancelToken,
+) -> Result<SubmittedDance, ApiError> {
+    let metrics = state.metrics.clone();
+    let clock = StageClock::start();
+    let timed: ProgressFn = Arc::new(move |event| {
+        match event {
+            Progress::FeaturesReady => metrics.observe_stage(Stage::QueueAndFeatures, clock.lap()),
+            Progress::Denoising { step, of } if step == of => metrics.observe_stage(Stage::Denoise, clock.lap()),
+            Progress::Done => metrics.observe_stage(Stage::MotionDecode, clock.lap()),
+            Progress::Denoising { .. } => {}
+        }
+        progress(event);
+    });
+    state.service.submit(audio, prepared.options.clone(), timed, cancel).map_err(|e| {
+        if matches!(e, GenerateError::Overloaded) {
+            state.metrics.count_generation(e.code());
+        }
+        ApiError::from(e)
+    })
+}
+
+/// Waits for a submitted generation and stores its dance under the prepared key.
+pub async fn finish(state: &AppState, prepared: &Prepared, submitted: SubmittedDance) -> Result<Dance, ApiError> {
+    match submitted.dance.await {
+        Ok(dance) => {
+            state.metrics.count_generation("ok");
+            results::save(state, &prepared.key, &dance).await?;
+            Ok(dance)
+        }
+        Err(e) => {
+            state.metrics.count_generation(e.code());
+            Err(e.into())
+        }
+    }
+}

@@ -1,0 +1,254 @@
+//! `/v1/jobs…`: submit (with `Idempotency-Key`), poll, stream progress (SSE), cancel, fetch.
+
+use std::convert::Infallible;
+use std::sync::Arc;
+
+use axum::extract::State;
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use bytes::Bytes;
+use futures_util::stream::{self, BoxStream, StreamExt};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use super::{JobError, JobRecord, JobRegistry, JobState};
+use crate::http::extract::{ApiPath, ApiQuery, AudioUpload, GenerationQuery, ResultQuery};
+use crate::http::generation::{self, Prepared};
+use crate::http::output::OutputSpec;
+use crate::http::problem::ApiError;
+use crate::http::results;
+use crate::http::state::AppState;
+use crate::pipeline::CancelToken;
+use crate::store::StoreKey;
+
+/// Links of a job, relative to the service root.
+#[derive(Debug, Serialize)]
+struct JobLinks {
+    #[serde(rename = "self")]
+    this: String,
+    events: String,
+    result: String,
+}
+
+/// The body of every job answer: the record, the live queue position and links.
+#[derive(Debug, Serialize)]
+pub struct JobView {
+    #[serde(flatten)]
+    record: JobRecord,
+    /// Jobs ahead of this one on this replica; `null` unless queued here.
+    queue_position: Option<usize>,
+    links: JobLinks,
+}
+
+fn view(jobs: &JobRegistry, record: JobRecord) -> JobView {
+    let this = format!("/v1/jobs/{}", record.id);
+    JobView {
+        queue_position: jobs.queue_position(&record.id),
+        links: JobLinks { events: format!("{this}/events"), result: format!("{this}/result"), this },
+        record,
+    }
+}
+
+fn job_response(status: StatusCode, view: JobView) -> Response {
+    let location = HeaderValue::from_str(&view.links.this).expect("ids are hex");
+    (status, [(header::LOCATION, location)], Json(view)).into_response()
+}
+
+/// What an `Idempotency-Key` was first used for.
+#[derive(Debug, Serialize, Deserialize)]
+struct IdempotencyRecord {
+    job_id: String,
+    result_key: results::ResultKey,
+}
+
+/// The header's value, checked: 1–255 visible ASCII characters.
+fn idempotency_key(headers: &HeaderMap) -> Result<Option<StoreKey>, ApiError> {
+    let Some(value) = headers.get("idempotency-key") else { return Ok(None) };
+    let text = value.to_str().unwrap_or("");
+    if text.is_empty() || text.len() > 255 || !text.bytes().all(|b| b.is_ascii_graphic()) {
+        return Err(ApiError::invalid("Idempotency-Key", "must be 1–255 visible ASCII characters"));
+    }
+    // Hashed: the client's text never becomes a path.
+    let digest = hex::encode(Sha256::digest(text.as_bytes()));
+    Ok(Some(StoreKey::new(format!("idempotency/{digest}.json"))?))
+}
+
+/// `POST /v1/jobs`.
+pub async fn create_job(
+    State(state): State<AppState>,
+    ApiQuery(query): ApiQuery<GenerationQuery>,
+    headers: HeaderMap,
+    mut upload: AudioUpload,
+) -> Result<Response, ApiError> {
+    // Checked now so a job never ends with a result nobody can fetch in its default format.
+    OutputSpec::choose(query.format.as_deref(), query.dancer.as_deref(), query.in_place, &headers, "json")?;
+    let format = super::ResultFormat {
+        format: query.format.clone().unwrap_or_else(|| "json".into()),
+        dancer: query.dancer.clone(),
+    };
+    let prepared = generation::prepare(&state, &upload.bytes, query.options()?)?;
+    let idempotency = idempotency_key(&headers)?;
+    let _serialised = match &idempotency {
+        Some(_) => Some(state.jobs.idempotency_lock.lock().await),
+        None => None,
+    };
+    if let Some(key) = &idempotency {
+        if let Some(bytes) = state.store.get(key).await? {
+            let earlier: IdempotencyRecord = serde_json::from_slice(&bytes)
+                .map_err(|e| ApiError::Internal(format!("idempotency record unreadable: {e}")))?;
+            if earlier.result_key != prepared.key {
+                return Err(ApiError::IdempotencyConflict);
+            }
+            if let Some(record) = state.jobs.get(&earlier.job_id).await? {
+                return Ok(job_response(StatusCode::OK, view(&state.jobs, record)));
+            }
+        }
+    }
+    let audio = Vec::from(std::mem::take(&mut upload.bytes));
+    let record = start_job(&state, audio, &prepared, format).await?;
+    drop(upload);
+    if let Some(key) = &idempotency {
+        let earlier = IdempotencyRecord { job_id: record.id.clone(), result_key: prepared.key.clone() };
+        let bytes = serde_json::to_vec(&earlier).expect("plain data always serialises");
+        state.store.put(key, Bytes::from(bytes)).await?;
+    }
+    Ok(job_response(StatusCode::ACCEPTED, view(&state.jobs, record)))
+}
+
+/// Creates the job: done at once when the result is stored, else queued on the engine (refused
+/// with `overloaded` when the queue is full, and then no job exists).
+async fn start_job(state: &AppState, audio: Vec<u8>, prepared: &Prepared, format: super::ResultFormat) -> Result<JobRecord, ApiError> {
+    let mut record = JobRegistry::new_record(
+        prepared.key.clone(),
+        format,
+        prepared.model.name.clone(),
+        prepared.model.version.clone(),
+        prepared.options.clone(),
+    );
+    if results::load(state, &prepared.key).await?.is_some() {
+        state.metrics.count_cache_hit();
+        record.end(JobState::Succeeded, None);
+        state.jobs.persist(&record).await?;
+        return Ok(record);
+    }
+    let cancel = CancelToken::new();
+    state.jobs.track(record.clone(), cancel.clone());
+    let jobs = state.jobs.clone();
+    let id = record.id.clone();
+    let progress = Arc::new(move |event| jobs.advance(&id, event));
+    let submitted = match generation::submit(state, audio, prepared, progress, cancel.clone()) {
+        Ok(submitted) => submitted,
+        Err(e) => {
+            state.jobs.forget(&record.id);
+            return Err(e);
+        }
+    };
+    // Persisted before the waiting task starts, so its final record is always the last write.
+    if let Err(e) = state.jobs.persist(&record).await {
+        cancel.cancel();
+        state.jobs.forget(&record.id);
+        return Err(e.into());
+    }
+    let (task_state, prepared, id) = (state.clone(), prepared.clone(), record.id.clone());
+    tokio::spawn(async move {
+        let (end_state, error) = match generation::finish(&task_state, &prepared, submitted).await {
+            Ok(_) => (JobState::Succeeded, None),
+            Err(e) if e.code() == "canceled" => (JobState::Canceled, Some(JobError::new("canceled", e.to_string()))),
+            Err(e) => (JobState::Failed, Some(JobError::new(e.code(), public_detail(&e)))),
+        };
+        if let Err(e) = task_state.jobs.end(&id, end_state, error).await {
+            tracing::error!(job = %id, error = %e, "could not record the end of a job");
+        }
+    });
+    Ok(record)
+}
+
+/// What a job's `error.detail` may say: internal causes stay in the log.
+fn public_detail(error: &ApiError) -> String {
+    if error.code() == "internal" {
+        tracing::error!(%error, "job failed");
+        "internal error; the server log has the details".into()
+    } else {
+        error.to_string()
+    }
+}
+
+async fn find(state: &AppState, id: &str) -> Result<JobRecord, ApiError> {
+    state.jobs.get(id).await?.ok_or_else(|| ApiError::NotFound(format!("job `{id}`")))
+}
+
+/// `GET /v1/jobs/{id}`.
+pub async fn get_job(State(state): State<AppState>, ApiPath(id): ApiPath<String>) -> Result<Json<JobView>, ApiError> {
+    let record = find(&state, &id).await?;
+    Ok(Json(view(&state.jobs, record)))
+}
+
+/// `DELETE /v1/jobs/{id}`: cancels a queued or running job; a finished job is left as it is.
+pub async fn cancel_job(State(state): State<AppState>, ApiPath(id): ApiPath<String>) -> Result<Json<JobView>, ApiError> {
+    let record = state.jobs.cancel(&id).await?.ok_or_else(|| ApiError::NotFound(format!("job `{id}`")))?;
+    Ok(Json(view(&state.jobs, record)))
+}
+
+/// `GET /v1/jobs/{id}/events`: one `status` event per change (progress coalesced to what a
+/// reader keeps up with), ending after the terminal state or at server shutdown.
+pub async fn job_events(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+) -> Result<Sse<BoxStream<'static, Result<Event, Infallible>>>, ApiError> {
+    let jobs = state.jobs.clone();
+    let event = {
+        let jobs = jobs.clone();
+        move |record: JobRecord| {
+            let data = serde_json::to_string(&view(&jobs, record)).expect("a job view always serialises");
+            Ok(Event::default().event("status").data(data))
+        }
+    };
+    let events: BoxStream<'static, Result<Event, Infallible>> = match jobs.subscribe(&id) {
+        Some(receiver) => stream::unfold(Some((receiver, true)), move |next| {
+            let event = event.clone();
+            async move {
+                let (mut receiver, first) = next?;
+                if !first && receiver.changed().await.is_err() {
+                    return None;
+                }
+                let record = receiver.borrow_and_update().clone();
+                let more = (!record.state.is_terminal()).then_some((receiver, false));
+                Some((event(record), more))
+            }
+        })
+        .boxed(),
+        None => stream::once(std::future::ready(event(find(&state, &id).await?))).boxed(),
+    };
+    let until_shutdown = events.take_until(state.shutdown.clone().cancelled_owned()).boxed();
+    Ok(Sse::new(until_shutdown).keep_alive(KeepAlive::default()))
+}
+
+/// `GET /v1/jobs/{id}/result`: the dance of a succeeded job, in the requested encoding.
+pub async fn job_result(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+    ApiQuery(query): ApiQuery<ResultQuery>,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    let record = find(&state, &id).await?;
+    match record.state {
+        JobState::Queued | JobState::Running => return Err(ApiError::JobNotReady { state: record.state.name() }),
+        JobState::Failed | JobState::Canceled => return Err(ApiError::JobFailed { state: record.state.name() }),
+        JobState::Succeeded => {}
+    }
+    // The job's own format and dancer apply unless the query names a format of its own.
+    let (format, dancer) = match &query.format {
+        Some(format) => (format.as_str(), query.dancer.as_deref()),
+        None => (record.format.format.as_str(), query.dancer.as_deref().or(record.format.dancer.as_deref())),
+    };
+    let spec = OutputSpec::choose(Some(format), dancer, query.in_place, &headers, "json")?;
+    if results::client_has(&headers, &record.result_key, &spec) {
+        return Ok(results::not_modified(&record.result_key, &spec));
+    }
+    let dance = results::load(&state, &record.result_key)
+        .await?
+        .ok_or_else(|| ApiError::Internal(format!("job {id} succeeded but its result is missing from the store")))?;
+    results::dance_response(&state, &dance, &record.result_key, &spec, true)
+}
