@@ -40,6 +40,7 @@ healthcheck() {
   host=${host%]}
   case "$host" in "" | 0.0.0.0) host=127.0.0.1 ;; "::") host=::1 ;; esac
   local status_line
+  # shellcheck disable=SC2016  # $0, $1 and $line belong to the inner shell.
   if ! status_line=$(timeout "$HEALTHCHECK_TIMEOUT_S" bash -c '
       exec 3<>"/dev/tcp/$0/$1"
       printf "GET /healthz HTTP/1.1\r\nHost: %s\r\nConnection: close\r\n\r\n" "$0" >&3

@@ -3,7 +3,7 @@
 # `duodance` and fake cgroup files, and the health check against small local HTTP servers.
 # Run: docker/tests/entrypoint_test.sh   (prints "N passed, N failed"; exit 1 on any failure)
 set -uo pipefail
-cd "$(dirname "$0")/../.."
+cd "$(dirname "$0")/../.." || exit 1
 ENTRYPOINT=docker/entrypoint.sh
 work=$(mktemp -d)
 server_pids=()
@@ -47,12 +47,13 @@ rm "$work/cpu.max"
 check "no cgroup file uses every core" "args=[serve] workers=$(nproc)" "$(unset DUODANCE_WORKERS; run)"
 check "other subcommands go to duodance unchanged" "args=[generate song.mp3 --out d.glb] workers=unset" \
   "$(unset DUODANCE_WORKERS; run generate song.mp3 --out d.glb)"
-check "programs on PATH run as themselves" "hello" "$(run echo hello)"
+check "programs on PATH run as themselves" "$(uname -s)" "$(run uname -s)"
 
 # Health check: a one-route HTTP server answering /healthz with a chosen status.
-start_server() { # start_server STATUS -> prints the port
+# Runs in this shell (not in $(…), which would wait for the server's stdout to close).
+start_server() { # start_server STATUS; its port is then in $work/port.STATUS
   local port_file="$work/port.$1"
-  python3 - "$1" "$port_file" <<'EOF' &
+  python3 - "$1" "$port_file" >/dev/null 2>&1 <<'EOF' &
 import http.server, sys
 status, port_file = int(sys.argv[1]), sys.argv[2]
 class Handler(http.server.BaseHTTPRequestHandler):
@@ -68,10 +69,11 @@ server.serve_forever()
 EOF
   server_pids+=($!)
   for _ in $(seq 100); do [ -s "$port_file" ] && break; sleep 0.05; done
-  cat "$port_file"
 }
-healthy_port=$(start_server 200)
-sick_port=$(start_server 503)
+start_server 200
+start_server 503
+healthy_port=$(cat "$work/port.200")
+sick_port=$(cat "$work/port.503")
 health() { DUODANCE_LISTEN=$1 "$ENTRYPOINT" healthcheck 2>/dev/null && echo healthy || echo unhealthy; }
 check "healthcheck passes on 200" healthy "$(health "127.0.0.1:$healthy_port")"
 check "healthcheck reads a 0.0.0.0 listen address as loopback" healthy "$(health "0.0.0.0:$healthy_port")"

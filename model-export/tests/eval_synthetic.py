@@ -54,3 +54,18 @@ def stepping_couple(bpm: float, frames: int = 150, step_m: float = 0.25,
         couple[dancer][:, LEFT_LEG, 2] += direction * offsets["left"][:, None]
         couple[dancer][:, RIGHT_LEG, 2] += direction * offsets["right"][:, None]
     return couple, beats
+
+
+def as_pair_motion(couple: np.ndarray) -> np.ndarray:
+    """[2, T, 22, 3] positions → [T, 524] with positions and velocities filled (the parts the
+    evaluation reads); rotations stay zero and contacts 0."""
+    from duodance_train.constants import DIMS_PER_DANCER, PAIR_DIMS, POS, VEL
+
+    frames = couple.shape[1]
+    motion = np.zeros((frames, PAIR_DIMS))
+    for dancer in range(2):
+        base = dancer * DIMS_PER_DANCER
+        velocity = np.diff(couple[dancer], axis=0, append=couple[dancer][-1:] * 2 - couple[dancer][-2:-1])
+        motion[:, base + POS.start:base + POS.stop] = couple[dancer].reshape(frames, -1)
+        motion[:, base + VEL.start:base + VEL.stop] = velocity.reshape(frames, -1)
+    return motion

@@ -8,6 +8,7 @@ import pytest
 from duodance_train import cmu_salsa
 from duodance_train.asfamc import read_amc, read_asf
 from duodance_train.cmu_salsa import TAKES, find_glitch_segments, load_dancer, take_pair_motion
+from duodance_train.kinematic_beats import beat_grid
 
 DATA = cmu_salsa.DEFAULT_DATA_DIR
 pytestmark = pytest.mark.skipif(not DATA.exists(), reason="../shared/data/cmu-salsa not present")
@@ -51,20 +52,19 @@ def test_bone_lengths_are_constant_within_1cm(all_takes):
             assert np.abs(bones - rest).max() < 0.01, (take, role)
 
 
-def test_glitch_bursts_are_the_readme_ones():
+def test_glitch_bursts_are_the_readme_ones(all_takes):
     # README ranges are file frame indices; ours start after the 3 dropped frames.
     readme = {"04": (265, 350), "09": (382, 395), "10": (306, 365), "11": (214, 218), "13": (620, 634),
               "15": (731, 1872)}
-    for take in TAKES:
-        lead = load_dancer(DATA, "lead", take)
-        follow = load_dancer(DATA, "follow", take)
-        assert follow.repaired == [], take
+    for take, (_, dancers) in all_takes.items():
+        assert dancers["follow"].repaired_60fps == [], take
+        repaired = dancers["lead"].repaired_60fps
         if take not in readme:
-            assert lead.repaired == [], take
+            assert repaired == [], take
             continue
         first, last = readme[take]
-        assert lead.repaired, take
-        for start, stop in lead.repaired:
+        assert repaired, take
+        for start, stop in repaired:
             assert first - cmu_salsa.DROP_FRAMES <= start and stop <= last - cmu_salsa.DROP_FRAMES + 1, take
 
 
@@ -76,19 +76,18 @@ def test_repair_removes_the_foot_jumps():
 
 
 def test_hands_are_held_in_take_12_on_the_amc_skeletons():
-    asf = {role: read_asf(DATA / "asfamc" / f"{cmu_salsa.SUBJECTS[role]}.asf") for role in ("lead", "follow")}
-    pos = {role: read_amc(DATA / "asfamc" / f"{cmu_salsa.SUBJECTS[role]}_12.amc", asf[role]) for role in asf}
+    closest = cmu_salsa.amc_closest_hands(DATA)
+    assert np.mean(closest < cmu_salsa.HAND_HOLD_M) >= 0.5
+    assert np.median(closest) == pytest.approx(0.14, abs=0.01)  # README: median 0.14 m
+    shifted = cmu_salsa.amc_closest_hands(DATA, follow_shift_frames=2 * cmu_salsa.CAPTURE_FPS)
+    assert np.mean(shifted < cmu_salsa.HAND_HOLD_M) < 0.15  # 2 s apart: no longer holding hands
 
-    def closest_hands(shift: int) -> np.ndarray:
-        hands = {role: [pos[role][:, asf[role].index(h)] for h in ("lhand", "rhand")] for role in pos}
-        follow = [np.roll(h, shift, axis=0) for h in hands["follow"]]
-        return np.min([np.linalg.norm(a - b, axis=1) for a in hands["lead"] for b in follow], axis=0)
 
-    held = closest_hands(0) < 0.15
-    assert held.mean() >= 0.5
-    assert (closest_hands(120) < 0.15).mean() < 0.15  # 2 s apart: no longer holding hands
-    ankle_speed = np.linalg.norm(np.diff(pos["lead"][:, asf["lead"].index("lfoot")], axis=0), axis=1)
-    assert 3.0 < np.percentile(ankle_speed * cmu_salsa.CAPTURE_FPS, 99) < 4.2  # 60 fps is right
+def test_amc_motion_is_60fps():
+    asf = read_asf(DATA / "asfamc" / "60.asf")
+    lead = read_amc(DATA / "asfamc" / "60_12.amc", asf)
+    ankle_speed = np.linalg.norm(np.diff(lead[:, asf.index("lfoot")], axis=0), axis=1) * cmu_salsa.CAPTURE_FPS
+    assert 3.0 < np.percentile(ankle_speed, 99) < 4.2  # README: p99 3.1–4.1 m/s at 60 fps
 
 
 def test_missing_take_is_a_typed_error(tmp_path: Path):
@@ -96,3 +95,20 @@ def test_missing_take_is_a_typed_error(tmp_path: Path):
         cmu_salsa.load_take("08", DATA)
     with pytest.raises(ValueError):
         cmu_salsa.load_take("01", tmp_path)
+
+
+# Kinematic tempo per take measured by the prototype (../shared/notes/tempo-prototype.md).
+PROTOTYPE_BPM = {"01": (163, 163), "02": (168, 172), "03": (164, 164), "04": (164, 164), "05": (164, 164),
+                 "06": (164, 164), "07": (176, 178), "09": (188, 188), "10": (180, 182), "11": (181, 185),
+                 "13": (164, 164), "14": (167, 170), "15": (164, 164)}
+
+
+def test_take_tempos_match_the_prototype_and_show_a_pause(all_takes):
+    # Take 12 is left out: its dancers disagree by 10% (lead 184.5, follow 167 bpm), see the card.
+    for take, (low, high) in PROTOTYPE_BPM.items():
+        dancers = all_takes[take][1]
+        grid = beat_grid(dancers["lead"].positions, dancers["follow"].positions)
+        assert 0.985 * low <= grid.tempo_bpm <= 1.015 * high, take
+        assert grid.pause_contrast < 1.0, take  # weak (0.63–0.94) but present in every take
+        intervals = np.diff(grid.beat_frames)
+        assert np.all((intervals >= 8) & (intervals <= 13)), take

@@ -5,7 +5,8 @@ import pytest
 
 from duodance_train import cmu_salsa, representation as rep
 from duodance_train.cmu_salsa import matrix_to_euler_deg, take_pair_motion
-from duodance_train.constants import CONTACT, DIMS_PER_DANCER, PAIR_DIMS
+from duodance_train.skeleton import per_joint_rotations
+from duodance_train.constants import CONTACT, DIMS_PER_DANCER, PAIR_DIMS, PARENTS
 from duodance_train.rotations import (
     euler_to_matrix, matrix_to_rot6d, rot6d_to_matrix, rotation_between, slerp_matrices, yaw_rotation,
 )
@@ -32,6 +33,18 @@ def test_fk_from_rotations_reproduces_positions_within_1cm(take10):
         x = pair[:, i * DIMS_PER_DANCER:(i + 1) * DIMS_PER_DANCER]
         rebuilt = rep.fk_positions(x, dancers[role].offsets)
         assert np.linalg.norm(rebuilt - rep.positions_of(x), axis=-1).max() < 0.01
+
+
+def test_per_joint_rotations_for_gltf_reproduce_positions(take10):
+    _, dancers = take10
+    dancer = dancers["lead"]
+    rotations = per_joint_rotations(dancer.bone_rotations)
+    rebuilt = np.zeros_like(dancer.positions)
+    rebuilt[:, 0] = dancer.positions[:, 0]
+    for j in range(1, 22):
+        parent = PARENTS[j]
+        rebuilt[:, j] = rebuilt[:, parent] + rotations[:, parent] @ dancer.offsets[j]
+    assert np.linalg.norm(rebuilt - dancer.positions, axis=-1).max() < 0.01
 
 
 def test_velocities_and_contacts(take10):

@@ -50,6 +50,84 @@ def test_kinetic_features_of_constant_velocity():
     np.testing.assert_allclose(features[:, 2], 0.0, atol=1e-9)
 
 
+# Bailando's geometric features frame by frame, one reference helper per feature kind (the
+# reference's argument conventions: f_move reads names 1–3, f_nmove names 1–4, …).
+_NAMES = ["root", "lhip", "rhip", "belly", "lknee", "rknee", "spine", "lankle", "rankle", "chest",
+          "ltoes", "rtoes", "neck", "linshoulder", "rinshoulder", "head", "lshoulder", "rshoulder",
+          "lelbow", "relbow", "lwrist", "rwrist"]
+_HL, _SW, _HW = m.SMPL_HUMERUS_LENGTH, m.SMPL_SHOULDER_WIDTH, m.SMPL_HIP_WIDTH
+_FEATURES = [
+    ("nmove", "neck", "rhip", "lhip", "rwrist", 1.8 * _HL), ("nmove", "neck", "lhip", "rhip", "lwrist", 1.8 * _HL),
+    ("nplane", "chest", "neck", "neck", "rwrist", 0.2 * _HL), ("nplane", "chest", "neck", "neck", "lwrist", 0.2 * _HL),
+    ("move", "belly", "chest", "chest", "rwrist", 1.8 * _HL), ("move", "belly", "chest", "chest", "lwrist", 1.8 * _HL),
+    ("angle", "relbow", "rshoulder", "relbow", "rwrist", (0, 110)),
+    ("angle", "lelbow", "lshoulder", "lelbow", "lwrist", (0, 110)),
+    ("nplane", "lshoulder", "rshoulder", "lwrist", "rwrist", 2.5 * _SW),
+    ("move", "lwrist", "rwrist", "rwrist", "lwrist", 1.4 * _HL), ("move", "rwrist", "root", "lwrist", "root", 1.4 * _HL),
+    ("move", "lwrist", "root", "rwrist", "root", 1.4 * _HL), ("fast", "rwrist", 2.5 * _HL), ("fast", "lwrist", 2.5 * _HL),
+    ("plane", "root", "lhip", "ltoes", "rankle", 0.38 * _HL), ("plane", "root", "rhip", "rtoes", "lankle", 0.38 * _HL),
+    ("nplane", "zero", "y_unit", "y_min", "rankle", 1.2 * _HL), ("nplane", "zero", "y_unit", "y_min", "lankle", 1.2 * _HL),
+    ("nplane", "lhip", "rhip", "lankle", "rankle", 2.1 * _HW),
+    ("angle", "rknee", "rhip", "rknee", "rankle", (0, 110)), ("angle", "lknee", "lhip", "lknee", "lankle", (0, 110)),
+    ("fast", "rankle", 2.5 * _HL), ("fast", "lankle", 2.5 * _HL),
+    ("angle", "neck", "root", "rshoulder", "relbow", (25, 180)), ("angle", "neck", "root", "lshoulder", "lelbow", (25, 180)),
+    ("angle", "neck", "root", "rhip", "rknee", (50, 180)), ("angle", "neck", "root", "lhip", "lknee", (50, 180)),
+    ("plane", "rankle", "neck", "lankle", "root", 0.5 * _HL), ("angle", "neck", "root", "zero", "y_unit", (70, 110)),
+    ("nplane", "zero", "minus_y_unit", "y_min", "rwrist", -1.2 * _HL),
+    ("nplane", "zero", "minus_y_unit", "y_min", "lwrist", -1.2 * _HL), ("fast", "root", 2.3 * _HL),
+]
+
+
+def _reference_geometric_features(positions, fps):
+    p = positions - positions[:1, :1]
+    dt = 1.0 / fps
+
+    def at(frame, name):
+        if name in ("zero", "y_unit", "minus_y_unit"):
+            return {"zero": np.zeros(3), "y_unit": np.array([0.0, 1, 0]), "minus_y_unit": np.array([0.0, -1, 0])}[name]
+        if name == "y_min":
+            return np.array([0.0, p[frame][:, 1].min(), 0.0])
+        return p[frame][_NAMES.index(name)]
+
+    out = []
+    for f in range(1, len(p)):
+        row = []
+        for kind, *names, threshold in _FEATURES:
+            cur = [at(f, n) for n in names]
+            prev = [at(f - 1, n) for n in names]
+            if kind == "move":
+                velocity = ((cur[2] - cur[0]) - (prev[2] - prev[0])) / dt
+                direction = cur[1] - cur[0]
+                row.append(velocity @ direction / np.linalg.norm(direction) > threshold)
+            elif kind == "nmove":
+                velocity = ((cur[3] - cur[0]) - (prev[3] - prev[0])) / dt
+                normal = np.cross(cur[2] - cur[0], cur[1] - cur[0])
+                row.append(velocity @ normal / np.linalg.norm(normal) > threshold)
+            elif kind == "plane":
+                normal = np.cross(cur[2] - cur[0], cur[1] - cur[0])
+                row.append(normal @ (cur[3] - cur[0]) / np.linalg.norm(normal) > threshold)
+            elif kind == "nplane":
+                normal = cur[1] - cur[0]
+                row.append(normal @ (cur[3] - cur[2]) / np.linalg.norm(normal) > threshold)
+            elif kind == "angle":
+                a, b = cur[1] - cur[0], cur[3] - cur[2]
+                angle = np.degrees(np.arccos(a @ b / (np.linalg.norm(a) * np.linalg.norm(b))))
+                row.append(threshold[0] < angle < threshold[1])
+            else:  # fast: names = [joint]
+                row.append(np.linalg.norm(cur[0] - prev[0]) / dt > threshold)
+        out.append(row)
+    return np.asarray(out, dtype=np.float64).mean(axis=0)
+
+
+def test_geometric_features_equal_the_literal_reference_loops():
+    rng = np.random.default_rng(5)
+    # Lively random motion so that every kind of feature switches on and off.
+    motion = STANDING_POSE + np.cumsum(rng.normal(0, 0.05, size=(40, N_JOINTS, 3)), axis=0)
+    expected = _reference_geometric_features(motion, FPS)
+    np.testing.assert_array_equal(m.geometric_features(motion), expected)
+    assert 0.0 < expected.mean() < 1.0
+
+
 def test_geometric_features_of_a_still_standing_body():
     features = m.geometric_features(np.broadcast_to(STANDING_POSE, (30, N_JOINTS, 3)))
     assert features.shape == (32,)

@@ -85,3 +85,11 @@ def test_bad_input_is_a_typed_error():
         mt.step_speed(np.zeros((3, 150, 22, 3)))
     with pytest.raises(MetricInputError):
         mt.landing_phases(np.array([1.0]), np.array([5.0]))
+
+
+def test_a_couple_that_never_lands_has_an_undefined_plv_not_a_crash():
+    still = facing_pair(150) + np.array([0.0, 0.5, 0.0])  # floating: no foot ever in contact
+    clips = [mt.clip_rhythm(still, np.arange(0, 150, 15.0), 120.0) for _ in range(3)]
+    assert np.isnan(mt.pooled_plv(clips))
+    gap = mt.paired_bootstrap_difference(clips, clips, mt.pooled_plv, resamples=50)
+    assert not gap.excludes_zero() and np.isnan(gap.low)

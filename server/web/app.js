@@ -4,14 +4,14 @@
 // The HTTP contract is openapi.yaml; every URL here is relative so the page works under a prefix.
 //
 // For the browser test (tests/web/) the page publishes its state on <body data-phase> (idle,
-// uploading, queued, running, loading, ready, playing, failed) and the animation clock on
-// <div id="viewer" data-anim-time> in seconds.
+// uploading, queued, running, loading, ready, playing, failed), and on <div id="viewer"> the
+// animation clock (data-anim-time, seconds) and the number of dancers drawn (data-dancers).
 
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
-const TERMINAL_STATUSES = new Set(['succeeded', 'failed', 'canceled']);
+const TERMINAL_STATES = new Set(['succeeded', 'failed', 'canceled']);
 /** How often to poll GET v1/jobs/{id} when the event stream is unavailable, milliseconds. */
 const POLL_INTERVAL_MS = 1000;
 /** Dancer colours in output order (lead, follow); the page legend uses the same ones. */
@@ -58,7 +58,7 @@ async function listModels() {
   return Array.isArray(body) ? body : body.models || [];
 }
 
-/** Queues a generation of `file` with the given query parameters; answers the job ({id, status}). */
+/** Queues a generation of `file` with the given query parameters; answers the job ({id, state, …}). */
 async function submitJob(file, params) {
   const query = new URLSearchParams(params).toString();
   const response = await api(`v1/jobs?${query}`, {
@@ -110,7 +110,7 @@ async function* serverSentEvents(response) {
 
 /**
  * Follows a job until it is succeeded, failed or canceled, calling `onUpdate(job)` with every
- * snapshot ({status, progress 0–1, queue_position, error}). Uses the event stream while it lasts
+ * snapshot ({state, progress 0–1, queue_position, error: {code, detail}}). Uses the event stream while it lasts
  * and polls after it ends or fails, so a dropped connection never strands the page. Answers the
  * final job as GET v1/jobs/{id} reports it.
  */
@@ -121,7 +121,7 @@ async function followJob(id, onUpdate) {
     for await (const event of serverSentEvents(stream)) {
       const snapshot = JSON.parse(event.data);
       onUpdate(snapshot);
-      if (TERMINAL_STATUSES.has(snapshot.status)) break;
+      if (TERMINAL_STATES.has(snapshot.state)) break;
     }
   } catch (error) {
     console.warn('job event stream unavailable, polling instead:', error);
@@ -129,7 +129,7 @@ async function followJob(id, onUpdate) {
   for (;;) {
     const job = await (await api(jobPath)).json();
     onUpdate(job);
-    if (TERMINAL_STATUSES.has(job.status)) return job;
+    if (TERMINAL_STATES.has(job.state)) return job;
     await new Promise((resolve) => setTimeout(resolve, POLL_INTERVAL_MS));
   }
 }
@@ -202,6 +202,7 @@ class DuetViewer {
     }
     this.figures = buildStickFigures(gltf.scene, animated);
     for (const figure of this.figures) this.scene.add(figure.group);
+    this.container.dataset.dancers = String(this.figures.length);
     this.seek(0);
     this.frameCamera();
   }
@@ -315,12 +316,12 @@ function setPhase(phase, message, { error = false } = {}) {
 
 function describe(job) {
   const percent = Math.round((job.progress ?? 0) * 100);
-  if (job.status === 'queued') {
+  if (job.state === 'queued') {
     const position = job.queue_position;
     return position > 0 ? `Waiting for a worker (${position} ahead).` : 'Waiting for a worker.';
   }
-  if (job.status === 'running') return `Dancing… ${percent}%`;
-  return job.status;
+  if (job.state === 'running') return `Dancing… ${percent}%`;
+  return job.state;
 }
 
 /** Query parameters of POST v1/jobs from the options form; empty fields mean the model default. */
@@ -342,16 +343,18 @@ async function generate(file) {
   player.src = URL.createObjectURL(file);
   try {
     setPhase('uploading', `Uploading ${file.name}…`);
+    const showSnapshot = (snapshot) => {
+      progressBar.value = snapshot.progress ?? progressBar.value;
+      if (!TERMINAL_STATES.has(snapshot.state)) setPhase(snapshot.state, describe(snapshot));
+    };
     const job = await submitJob(file, jobParameters());
     current.jobId = job.id;
     cancelButton.hidden = false;
-    const final = await followJob(job.id, (snapshot) => {
-      progressBar.value = snapshot.progress ?? progressBar.value;
-      if (!TERMINAL_STATUSES.has(snapshot.status)) setPhase(snapshot.status, describe(snapshot));
-    });
+    showSnapshot(job);
+    const final = await followJob(job.id, showSnapshot);
     cancelButton.hidden = true;
-    if (final.status !== 'succeeded') {
-      const reason = final.error?.detail || final.error?.title || final.error?.message || final.status;
+    if (final.state !== 'succeeded') {
+      const reason = final.error?.detail || final.state;
       setPhase('failed', `The dance was not made: ${reason}`, { error: true });
       return;
     }

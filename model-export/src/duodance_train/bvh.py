@@ -188,12 +188,14 @@ def parse_bvh(text: str, source: str = "<string>") -> BvhMotion:
     rows = [line for line in lines[i + 3:] if line]
     if len(rows) != frames:
         raise BvhError(f"{source}: header says {frames} frames, file has {len(rows)}")
+    first_row = i + 3
+    for k, row in enumerate(rows):
+        if len(row.split()) != width:
+            raise BvhError(f"{source}: motion row {k + 1} has {len(row.split())} values, the channels need {width}")
     try:
         values = np.array([[float(v) for v in row.split()] for row in rows], dtype=np.float64)
     except ValueError as exc:
-        raise BvhError(f"{source}: non-numeric motion data: {exc}") from exc
-    if values.ndim != 2 or values.shape[1] != width:
-        raise BvhError(f"{source}: motion rows must have {width} values")
+        raise BvhError(f"{source}:{first_row + 1}…: non-numeric motion data: {exc}") from exc
     if frames == 0 or frame_time <= 0:
         raise BvhError(f"{source}: no frames or a non-positive frame time")
     return BvhMotion(names, parents, np.array(offsets), channels, values, frame_time)

@@ -18,8 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .train import DEFAULT_DATASET, SKELETON_JSON
+
 REPO = Path(__file__).resolve().parents[3]  # the repository root (model-export/src/duodance_train/…)
-SKELETON = REPO / "model-export" / "data" / "skeleton.json"
 
 
 def _train(args) -> None:
@@ -27,7 +28,7 @@ def _train(args) -> None:
 
     from .constants import feature_dims
     from .presets import get_preset
-    from .train import TrainState, load_pairs, new_state, plot_loss, synthetic_pairs, train
+    from .train import TrainState, array_checksum, load_pairs, new_state, plot_loss, synthetic_pairs, train
 
     torch.set_num_threads(args.threads)
     if args.resume:
@@ -37,12 +38,14 @@ def _train(args) -> None:
         feature_set = args.features
     if args.synthetic:
         pairs = synthetic_pairs(takes=6, frames=1800, audio_dims=feature_dims(feature_set), seed=args.seed)
-        dataset = "synthetic stand-in (train.synthetic_pairs)"
+        dataset, sha256 = "synthetic stand-in (train.synthetic_pairs)", array_checksum(pairs)
     else:
-        pairs = load_pairs(feature_set, split="train")
-        dataset = "cmu-salsa (dataset.load_dataset, split=train)"
+        pairs, sha256 = load_pairs(Path(args.dataset), feature_set, split="train")
+        dataset = f"{Path(args.dataset).name} (split train)"
+    if args.resume and sha256 != state.dataset_sha256:
+        sys.exit(f"--resume: the dataset changed since the checkpoint (sha256 {sha256[:12]} ≠ {state.dataset_sha256[:12]})")
     if not args.resume:
-        state = new_state(get_preset(args.preset), feature_set, pairs, dataset, args.seed)
+        state = new_state(get_preset(args.preset), feature_set, pairs, dataset, sha256, args.seed)
     checkpoint = Path(args.resume or args.checkpoint)
     state = train(state, pairs, minutes=args.minutes, max_steps=args.max_steps, checkpoint=checkpoint, threads=args.threads)
     plot_loss(state.history, checkpoint.with_suffix(".loss.png"))
@@ -56,15 +59,15 @@ def _export(args) -> None:
     from .train import TrainState, plot_loss
 
     state = TrainState.load(Path(args.checkpoint))
-    if not SKELETON.exists():
-        sys.exit(f"{SKELETON} is missing (written by the data pipeline); shipped models must carry the real skeleton")
+    if not SKELETON_JSON.exists():
+        sys.exit(f"{SKELETON_JSON} is missing (written by the data pipeline); shipped models must carry the real skeleton")
     out = Path(args.out)
     manifest = export_model_dir(
         state.model, out, name=args.name, version=args.version or f"{args.name}-{state.step}",
         description=args.description or f"DuoDance duet model, {state.feature_set} features, preset {state.preset.name}.",
         preset=state.preset, feature_set=state.feature_set, normalizer=state.normalizer,
         alphas_cumprod=cosine_alphas_cumprod(state.preset.train_steps),
-        card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256), skeleton=json.loads(SKELETON.read_text()),
+        card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256), skeleton=json.loads(SKELETON_JSON.read_text()),
     )
     if state.history:
         plot_loss(state.history, out / "loss.png")
@@ -84,6 +87,80 @@ def _sample(args) -> None:
     result = sample_song(model.denoise, features, model.normalizer, model.alphas_cumprod, steps=steps, guidance=guidance,
                          eta=eta, noise=noise, step_noise=step_noise)
     np.save(args.out, result.motion.astype(np.float32))
+
+
+def _bench(args) -> None:
+    """Median wall time per denoiser call (ORT and torch eager, fp32) and of whole-song sampling."""
+    import dataclasses
+    import statistics
+    import tempfile
+    import time
+
+    import torch
+
+    from .constants import feature_dims
+    from .diffusion import cosine_alphas_cumprod
+    from .export import export_onnx
+    from .model import DuetDenoiser, parameter_count
+    from .presets import get_preset
+    from .sampler import Normalizer, ort_denoiser, sample_song, seeded_noise, torch_denoiser, window_count
+
+    torch.set_num_threads(args.threads)
+    dims = feature_dims(args.features)
+
+    def median_ms(fn, repeats):
+        fn()  # warm-up
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - start)
+        return 1000 * statistics.median(times)
+
+    print(f"load average before: {os.getloadavg()}")
+    print("| model | params | ORT batch 2 | ORT batch 12 | torch batch 2 | torch batch 12 | ORT ms/row (b12) |")
+    print("|---|---|---|---|---|---|---|")
+    tmp = Path(tempfile.mkdtemp())
+    for spec in args.sizes.split(","):
+        preset = get_preset(spec) if "x" not in spec else dataclasses.replace(
+            get_preset("default"), name=spec, latent=int(spec.split("x")[0]), blocks=int(spec.split("x")[1]))
+        torch.manual_seed(0)
+        model = DuetDenoiser(preset, dims).eval()
+        export_onnx(model, tmp / f"{spec}.onnx")
+        ort, eager = ort_denoiser(tmp / f"{spec}.onnx", args.threads), torch_denoiser(model)
+        row = [spec, f"{parameter_count(model) / 1e6:.2f} M"]
+        for fn in (ort, eager):
+            for batch in (2, 12):
+                rng = np.random.default_rng(0)
+                inputs = (rng.standard_normal((batch, 150, 524), dtype=np.float32), np.full(batch, 500, np.int64),
+                          rng.standard_normal((batch, 150, dims), dtype=np.float32), np.ones(batch, np.float32))
+                row.append(median_ms(lambda: fn(*inputs), args.repeats))
+        row.append(row[3] / 12)
+        print("| " + " | ".join(r if isinstance(r, str) else f"{r:.1f} ms" for r in row) + " |", flush=True)
+
+    if args.song_preset:
+        preset = get_preset(args.song_preset)
+        torch.manual_seed(0)
+        model = DuetDenoiser(preset, dims).eval()
+        export_onnx(model, tmp / "song.onnx")
+        normalizer = Normalizer(np.zeros(524), np.ones(524), np.zeros(dims), np.ones(dims))
+        alphas = cosine_alphas_cumprod(preset.train_steps)
+        steps = args.steps or preset.sampler_steps
+        print(f"\nreference sampler, preset {preset.name}, {steps} steps, guidance {preset.sampler_guidance}, "
+              f"random weights, {args.threads} threads")
+        print("| song | frames | windows | denoiser | wall | RTF (song s / wall s) |")
+        print("|---|---|---|---|---|---|")
+        for seconds in (30, 180):
+            frames = 1 + round(seconds * 15360) // 512
+            noise, _ = seeded_noise(0, window_count(frames), steps, 0.0)
+            features = np.random.default_rng(1).standard_normal((frames, dims)).astype(np.float32)
+            start = time.perf_counter()
+            # Identity normaliser on random-weight outputs: a timing run, not a dance.
+            sample_song(ort_denoiser(tmp / "song.onnx", args.threads), features, normalizer, alphas, steps=steps,
+                        guidance=preset.sampler_guidance, eta=0.0, noise=noise, max_batch=args.max_batch)
+            wall = time.perf_counter() - start
+            print(f"| {seconds} s | {frames} | {window_count(frames)} | ORT | {wall:.1f} s | {seconds / wall:.2f} |", flush=True)
+    print(f"load average after: {os.getloadavg()}")
 
 
 def _goldens(args) -> None:
@@ -110,9 +187,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--features", default="mel+rhythm", help="feature set, e.g. baseline, mel, mel+rhythm")
     p.add_argument("--minutes", type=float, required=True, help="wall-clock budget of this session")
     p.add_argument("--max-steps", type=int, default=None, help="stop at this total step (default: the preset's)")
-    p.add_argument("--checkpoint", default="runs/model.pt", help="checkpoint path (written periodically)")
+    p.add_argument("--checkpoint", default=str(DEFAULT_DATASET.parent / "checkpoints" / "model.pt"),
+                   help="checkpoint path, written periodically (default: under the git-ignored data/build)")
     p.add_argument("--resume", default=None, help="continue from this checkpoint (writes back to it)")
-    p.add_argument("--synthetic", action="store_true", help="train on the synthetic stand-in data")
+    p.add_argument("--dataset", default=str(DEFAULT_DATASET), help="dataset .npz (python -m duodance_train.dataset build)")
+    p.add_argument("--synthetic", action="store_true", help="train on the synthetic stand-in data instead")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2)
     p.set_defaults(run=_train)
@@ -135,6 +214,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--eta", type=float, default=None)
     p.add_argument("--threads", type=int, default=2)
     p.set_defaults(run=_sample)
+
+    p = sub.add_parser("bench", help="time the denoiser (ORT, torch) and the reference sampler")
+    p.add_argument("--sizes", default="tiny,default", help="presets or LATENTxBLOCKS variants of default")
+    p.add_argument("--features", default="mel+rhythm")
+    p.add_argument("--repeats", type=int, default=10)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--song-preset", default=None, help="also time the sampler on a 30 s and a 3 min song")
+    p.add_argument("--steps", type=int, default=None, help="sampler steps (default: the preset's)")
+    p.add_argument("--max-batch", type=int, default=64)
+    p.set_defaults(run=_bench)
 
     p = sub.add_parser("goldens", help="tiny test model + golden sampler fixtures for the Rust parity tests")
     p.add_argument("--model-dir", default=str(REPO / "tests" / "fixtures" / "models" / "tiny-test"))

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .asfamc import read_amc, read_asf
 from .bvh import BvhMotion, read_bvh
 from .constants import CONTACT_JOINTS, FPS
 from .representation import encode
@@ -91,13 +92,15 @@ def interpolate_frames(bvh: BvhMotion, values: np.ndarray, segments: list[tuple[
     """Replace frames ``[start, stop)`` by interpolation between frames ``start−1`` and ``stop``.
 
     Rotations are slerped per joint and re-expressed as Euler angles in each joint's channel order;
-    position channels are interpolated linearly.
+    position channels are interpolated linearly. A burst that reaches the last frame holds the
+    frame before it.
     """
     out = values.copy()
     local = bvh.local_rotations(values)
     for start, stop in segments:
-        before, after = start - 1, min(stop, len(values) - 1)
-        weights = (np.arange(start, stop) - before) / (after - before)
+        before = start - 1
+        after = stop if stop < len(values) else before
+        weights = (np.arange(start, stop) - before) / max(after - before, 1)
         for frame, w in zip(range(start, stop), weights):
             out[frame] = (1 - w) * values[before] + w * values[after]
             rot = slerp_matrices(local[before], local[after], np.full(len(bvh.names), w))
@@ -175,6 +178,7 @@ class RetargetedDancer:
     bone_rotations: np.ndarray  # [T, 22, 3, 3] (skeleton.py convention)
     offsets: np.ndarray  # [22, 3] metres
     floor_shift_m: float  # subtracted from y: the DAZ legs are not the dancer's legs
+    repaired_60fps: list[tuple[int, int]]  # glitch frame ranges interpolated (60 fps, after the drop)
 
 
 def retarget_capture(capture: DancerCapture) -> RetargetedDancer:
@@ -191,7 +195,7 @@ def retarget_capture(capture: DancerCapture) -> RetargetedDancer:
     floor = float(np.percentile(positions[:, CONTACT_JOINTS, 1].min(axis=1), FLOOR_PERCENTILE))
     positions[..., 1] -= floor
     offsets = rest_offsets_from_daz(capture.bvh, capture.metres_per_unit, capture.pelvis_offset_units)
-    return RetargetedDancer(positions, rotations, offsets, floor)
+    return RetargetedDancer(positions, rotations, offsets, floor, capture.repaired)
 
 
 def take_pair_motion(take: str, data_dir: Path = DEFAULT_DATA_DIR) -> tuple[np.ndarray, dict[str, RetargetedDancer]]:
@@ -201,3 +205,19 @@ def take_pair_motion(take: str, data_dir: Path = DEFAULT_DATA_DIR) -> tuple[np.n
         [encode(dancers[role].positions, dancers[role].bone_rotations) for role in ("lead", "follow")], axis=1
     )
     return pair, dancers
+
+
+HAND_BONES = ("lhand", "rhand")  # ASF bones whose end points are the hands
+HAND_HOLD_M = 0.15
+
+
+def amc_closest_hands(data_dir: Path = DEFAULT_DATA_DIR, follow_shift_frames: int = 0) -> np.ndarray:
+    """Per 60 fps frame of trial 12 on the original CMU skeletons: the smallest of the four lead–follow
+    hand distances (m), the follower optionally shifted in time (the README's control)."""
+    skeletons = {role: read_asf(Path(data_dir) / "asfamc" / f"{SUBJECTS[role]}.asf") for role in SUBJECTS}
+    hands = {}
+    for role, skeleton in skeletons.items():
+        positions = read_amc(Path(data_dir) / "asfamc" / f"{SUBJECTS[role]}_12.amc", skeleton)
+        hands[role] = [positions[:, skeleton.index(bone)] for bone in HAND_BONES]
+    follow = [np.roll(h, follow_shift_frames, axis=0) for h in hands["follow"]]
+    return np.min([np.linalg.norm(a - b, axis=1) for a in hands["lead"] for b in follow], axis=0)

@@ -23,6 +23,7 @@ exercise on synthetic and real motion.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +32,9 @@ from . import motion_tempo as tempo
 from .constants import DIMS_PER_DANCER, FPS, PAIR_DIMS, WINDOW_FRAMES
 from .representation import canonicalize, positions_of
 from .sampler import ModelDir, sample_song, seeded_noise, window_count
+
+if TYPE_CHECKING:
+    from .dataset import Dataset
 
 CLIP_FRAMES = WINDOW_FRAMES  # 5 s: the judged unit of tempo following (issue 7)
 BOOTSTRAP_RESAMPLES = 2000
@@ -45,8 +49,10 @@ class Performance:
     """A couple dancing to one piece of music.
 
     motion: [T, 524] world motion (lead | follow, metres, 30 fps);
-    beats_s: the music's beat times in seconds from the motion's frame 0;
-    source: which music set it belongs to (e.g. "test-take music", "unseen synthetic")."""
+    beats_s: the beats the couple should step on, seconds from the motion's frame 0: the music's
+    beats, with midpoints added or every second one dropped where the data pipeline dances that
+    tempo at double or half time (:func:`dance_beats_for`, the dataset's ``dance_beats_s``);
+    source: which music set it belongs to (e.g. "held-out takes' music (synthetic)")."""
 
     name: str
     motion: np.ndarray
@@ -56,7 +62,7 @@ class Performance:
 
 @dataclass(frozen=True)
 class Clip:
-    """5 s of a performance. couple: [2, 150, 22, 3]; beat_frames: music beats in clip frames."""
+    """5 s of a performance. couple: [2, 150, 22, 3]; beat_frames: its dance beats in clip frames."""
 
     performance: str
     start_frame: int
@@ -65,7 +71,7 @@ class Clip:
 
     @property
     def music_bpm(self) -> float:
-        """The music's tempo in this clip: from the median beat interval (drifting tracks too)."""
+        """The dance tempo of this clip (bpm) from its median beat interval (drifting tracks too)."""
         return 60.0 * FPS / float(np.median(np.diff(self.beat_frames)))
 
 
@@ -79,8 +85,8 @@ def couple_positions(motion: np.ndarray) -> np.ndarray:
 
 
 def cut_clips(performance: Performance, clip_frames: int = CLIP_FRAMES) -> list[Clip]:
-    """Non-overlapping clips of ``clip_frames``; a clip with fewer than 3 music beats (a pause in
-    the music) is skipped, since its tempo and beat phases are undefined."""
+    """Non-overlapping clips of ``clip_frames``; a clip with fewer than 3 beats (a pause in the
+    music) is skipped, since its tempo and beat phases are undefined."""
     couple = couple_positions(performance.motion)
     beat_frames = np.asarray(performance.beats_s, dtype=np.float64) * FPS
     clips = []
@@ -146,8 +152,8 @@ class RowScores:
     plv: float
     plv_shuffled: float
     plv_gap: tempo.Interval
-    # Per clip: (music bpm, motion bpm), for the tempo plot.
-    tempo_pairs: list[tuple[float, float]] = field(default_factory=list, repr=False)
+    # Per clip: (performance, dance bpm of the music, detected step bpm), for the tempo plot/table.
+    clip_tempi: list[tuple[str, float, float]] = field(default_factory=list, repr=False)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -192,7 +198,7 @@ def score_row(label: str, clips: list[Clip], reference: ClipFeatures,
         plv_shuffled=tempo.pooled_plv(shuffled),
         plv_gap=tempo.paired_bootstrap_difference(matched, shuffled, tempo.pooled_plv,
                                                   resamples, seed=shuffle_seed),
-        tempo_pairs=[(r.music_bpm, r.motion_bpm) for r in matched],
+        clip_tempi=[(c.performance, r.music_bpm, r.motion_bpm) for c, r in zip(clips, matched)],
     )
 
 
@@ -237,8 +243,8 @@ class Song:
     """Music the model dances to.
 
     features: [F, A] raw features of the model's feature set (as ``duodance features`` writes);
-    beats_s: beat times, seconds; real_motion: [F, 524] the real couple on this music (test takes
-    only, else None)."""
+    beats_s: its dance beats, seconds (see :class:`Performance`); real_motion: [F, 524] the real
+    couple on this music (held-out takes only, else None)."""
 
     name: str
     source: str
@@ -300,10 +306,12 @@ class Conditioning:
 
 @dataclass
 class EvaluationResult:
+    """Everything the report shows; ``generated`` keeps the motions for the frames picture."""
+
     model_name: str
     manifest: dict
     settings: Settings
-    # Music set ("test-take music", "unseen music", "all") → rows, the real-motion row first.
+    # Music set (each Song.source, plus "all music" pooled) → rows, the real-motion row first.
     tables: dict[str, list[RowScores]]
     multimodality: tuple[float, float] | None
     conditioning: Conditioning
@@ -387,237 +395,242 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
 
 
 # ---------------------------------------------------------------------------------------------
-# The report
+# Songs: the held-out takes' music and music the model never heard
 # ---------------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class Criterion:
-    """One line of issue 7's "How it is judged", checked against the numbers."""
-
-    name: str
-    target: str
-    measured: str
-    met: bool
+# Unseen synthetic music: tempos below, inside and between the training tempos (90–180 bpm; the
+# dataset's are 125–215 train, 132–207 test) and seeds outside the dataset's ranges (SEED_BASE in
+# dataset.py: 1,000… train, 900,000… test), so no piece was heard in training or is a test pair.
+UNSEEN_TEMPOS_BPM = (90.0, 108.0, 126.0, 144.0, 162.0, 180.0)
+UNSEEN_SEED_BASE = 7_000_000
 
 
-def _fmt(value: float | None, digits: int = 2) -> str:
-    if value is None or not np.isfinite(value):
-        return "–"
-    return f"{value:.{digits}f}"
+def held_out_songs(dataset: "Dataset", feature_set: str, max_songs: int) -> list[Song]:
+    """The test split's pairs (held-out takes on held-out music: synthetic pieces at tempos between
+    the training tempos and real test tracks), real motion included, at most ``max_songs`` of them
+    spread evenly over the split (tempo order) so every tempo region is represented."""
+    from .train import compose_features
+
+    pairs = sorted(dataset.split("test"), key=lambda p: (p.source, p.tempo_bpm, p.take))
+    if not pairs:
+        raise EvaluationError("the dataset has no test pairs")
+    if not all(feature_set.split("+")[0] in p.features for p in pairs):
+        raise EvaluationError("the dataset was built without features (--skip-features)")
+    chosen = [pairs[i] for i in np.unique(np.linspace(0, len(pairs) - 1, max_songs).round().astype(int))]
+    return [Song(f"take {p.take} on {p.audio} ({p.tempo_bpm:.0f} bpm)",
+                 f"held-out takes' music ({p.source})", compose_features(p.features, feature_set),
+                 np.asarray(p.dance_beats_s), np.asarray(p.motion, np.float64))
+            for p in chosen]
 
 
-def _interval(iv: tempo.Interval) -> str:
-    return f"{iv.estimate:+.2f} [{iv.low:+.2f}, {iv.high:+.2f}]"
+def training_clips(dataset: "Dataset", max_clips: int, seed: int = 0) -> list[Clip]:
+    """Up to ``max_clips`` real clips of the training split, drawn without replacement: the FID
+    reference (ground truth = test vs train)."""
+    clips = [clip for p in dataset.split("train")
+             for clip in cut_clips(Performance(p.take, p.motion, p.dance_beats_s, "train"))]
+    if len(clips) > max_clips:
+        keep = np.random.default_rng(seed).choice(len(clips), size=max_clips, replace=False)
+        clips = [clips[i] for i in sorted(keep)]
+    return clips
 
 
-def criteria(result: EvaluationResult) -> list[Criterion]:
-    """Issue 7's pass/fail list on the pooled table (all music) at the headline guidance."""
-    table = result.tables.get("all music") or next(iter(result.tables.values()))
-    real, model = table[0], table[1]
-    no_music = next((r for r in table if r.label == row_label(NO_MUSIC_GUIDANCE)), None)
-    out = [
-        Criterion("tempo following", "≥ 0.50 of clips", f"{model.tempo_fraction:.2f} "
-                  f"(real {real.tempo_fraction:.2f}"
-                  + (f", no music {no_music.tempo_fraction:.2f})" if no_music else ")"),
-                  model.tempo_fraction >= 0.50),
-        Criterion("beat locking (PLV)", "≥ 0.15", f"{model.plv:.3f} (real {real.plv:.3f})",
-                  model.plv >= 0.15),
-        Criterion("matched beats shuffled music (PLV)", "95% interval of the difference > 0",
-                  _interval(model.plv_gap), model.plv_gap.low > 0),
-        Criterion("smoothness", "acceleration ≤ 1.5× real",
-                  f"{model.acceleration:.1f} m/s² = {model.acceleration / real.acceleration:.2f}× real",
-                  model.acceleration <= 1.5 * real.acceleration),
-        Criterion("FID_k", "≤ 2× ground truth (test vs train)",
-                  f"{model.fid_k:.1f} vs {real.fid_k:.1f}", model.fid_k <= 2 * real.fid_k),
-        Criterion("FID_g", "≤ 2× ground truth (test vs train)",
-                  f"{model.fid_g:.1f} vs {real.fid_g:.1f}", model.fid_g <= 2 * real.fid_g),
-        Criterion("hand contact", "within 25% of ground truth",
-                  f"{model.hand_contact_pct:.1f}% vs {real.hand_contact_pct:.1f}%",
-                  abs(model.hand_contact_pct - real.hand_contact_pct)
-                  <= 0.25 * real.hand_contact_pct),
-        Criterion("cross-penetration", "≤ ground truth + 1 point",
-                  f"{model.penetration_pct:.1f}% vs {real.penetration_pct:.1f}%",
-                  model.penetration_pct <= real.penetration_pct + 1.0),
-    ]
-    return out
+def real_test_clips(dataset: "Dataset") -> list[Clip]:
+    """Every clip of the test split's real (warped) motion against its dance beats."""
+    return [clip for p in dataset.split("test")
+            for clip in cut_clips(Performance(p.take, p.motion, p.dance_beats_s, "test"))]
 
 
-def _rhythm_table(rows: list[RowScores]) -> list[str]:
-    lines = ["| row | clips | tempo within 5% | shuffled | matched − shuffled [95% CI] | PLV | "
-             "shuffled | matched − shuffled [95% CI] | BAS | accel m/s² |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r.label} | {r.clips} | {r.tempo_fraction:.2f} | "
-                     f"{r.tempo_fraction_shuffled:.2f} | {_interval(r.tempo_gap)} | {r.plv:.3f} | "
-                     f"{r.plv_shuffled:.3f} | {_interval(r.plv_gap)} | {r.bas:.3f} | "
-                     f"{r.acceleration:.1f} |")
-    return lines
+def training_take_tempo(dataset: "Dataset") -> float:
+    """Median kinematic tempo of the training takes (bpm), from the dataset index."""
+    takes = dataset.index.get("takes", {})
+    tempi = [info["tempo_bpm"] for info in takes.values() if info.get("split") == "train"]
+    if not tempi:
+        raise EvaluationError("the dataset index lists no training takes")
+    return float(np.median(tempi))
 
 
-def _quality_table(rows: list[RowScores]) -> list[str]:
-    lines = ["| row | FID_k↓ | FID_g↓ | Div_k | Div_g | FID_cd↓ | Div_cd | PFC↓ | BED | "
-             "hand contact % | penetration % | foot skating % |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r.label} | {r.fid_k:.1f} | {r.fid_g:.1f} | {r.div_k:.2f} | "
-                     f"{r.div_g:.2f} | {r.fid_cd:.1f} | {r.div_cd:.2f} | {r.pfc:.2f} | "
-                     f"{r.bed:.3f} | {r.hand_contact_pct:.1f} | {r.penetration_pct:.1f} | "
-                     f"{r.foot_skating_pct:.1f} |")
-    return lines
+def dance_beats_for(music_beats_s: np.ndarray, take_bpm: float) -> np.ndarray:
+    """The beats a couple is expected to step on: the music's beats, with their midpoints added
+    (double time) or every second one kept (half time) exactly as the data pipeline pairs a take
+    of ``take_bpm`` with this music (:func:`pairing.choose_multiplier`). Without this, perfect
+    double-time stepping on 90-bpm music would land half on beats and half between: PLV 0."""
+    from .pairing import choose_multiplier, dance_beats, music_tempo
+
+    multiplier = choose_multiplier(music_tempo(music_beats_s), take_bpm)
+    return dance_beats(music_beats_s, None, multiplier)[0]
 
 
-def write_report(result: EvaluationResult, out_md, plots_dir, command: str, commit: str,
-                 machine: str) -> None:
-    """EVALUATION.md (every number from ``result``) and its plots under ``plots_dir``."""
+def unseen_synthetic_songs(feature_set: str, seconds: float, workdir, take_bpm: float,
+                           tempos: tuple[float, ...] = UNSEEN_TEMPOS_BPM) -> list[Song]:
+    """Synthesised latin pieces (``synth_music``) at ``tempos``, features by the ``duodance``
+    binary on the rendered WAV (the same front end as training and serving)."""
     from pathlib import Path
 
-    out_md, plots_dir = Path(out_md), Path(plots_dir)
-    plots_dir.mkdir(parents=True, exist_ok=True)
-    plot_tempo(result, plots_dir / "tempo.png")
-    plot_frames(result, plots_dir / "frames.png")
-    relative = lambda p: Path(p).resolve().relative_to(out_md.parent.resolve()).as_posix()  # noqa: E731
+    from . import audio_cli, synth_music
 
-    training = result.manifest.get("training", {})
-    sampler = result.manifest.get("sampler", {})
-    s = result.settings
-    lines = [
-        f"# Evaluation of `{result.model_name}`",
-        "",
-        "Generated by the evaluation command; do not edit the numbers by hand.",
-        "",
-        f"- command: `{command}`",
-        f"- commit: `{commit}`",
-        f"- model: {result.manifest.get('version', '?')} — features `{result.manifest.get('features', {}).get('set', '?')}`, "
-        f"trained {training.get('steps', '?')} steps in {_fmt(training.get('train_minutes'), 1)} min "
-        f"(preset `{training.get('preset', '?')}`, dataset {training.get('dataset', '?')})",
-        f"- sampling: DDIM {s.steps} steps (manifest default {sampler.get('steps', '?')}), eta "
-        f"{sampler.get('eta', '?')}, guidances {', '.join(f'{g:g}' for g in s.guidances)}; "
-        f"{s.seeds} seed(s) per song; songs cut to {s.song_seconds:g} s, scored in 5-s clips",
-        f"- songs: " + ", ".join(f"{sum(1 for x in result.songs if x.source == src)} {src}"
-                                 for src in sorted({x.source for x in result.songs})),
-        f"- wall time {result.seconds / 60:.1f} min on {machine}",
-        "",
-        "## Judged criteria (issue 7), all music pooled, headline guidance",
-        "",
-        "| criterion | target | measured | met |",
-        "|---|---|---|---|",
-    ]
-    for c in criteria(result):
-        lines.append(f"| {c.name} | {c.target} | {c.measured} | {'yes' if c.met else '**no**'} |")
-    shortfalls = [c for c in criteria(result) if not c.met]
-    lines += ["", "## Where the model falls short", ""]
-    if shortfalls:
-        lines += [f"- **{c.name}**: {c.measured}; target {c.target}." for c in shortfalls]
-    else:
-        lines.append("- Every judged criterion is met on this run (small clip counts: see the intervals).")
-    cond = result.conditioning
-    lines += [
-        "",
-        "## Does the music steer the motion? (same noise, with vs without audio)",
-        "",
-        f"Mean per-joint distance after canonicalisation: **{_fmt(cond.with_vs_without_m, 3)} m** "
-        "between the headline guidance and no music from the same noise"
-        + (f"; {_fmt(cond.seed_to_seed_m, 3)} m between two noises with the same music." if cond.seed_to_seed_m is not None else "."),
-        "",
-    ]
-    if result.multimodality is not None:
-        lines += [f"Multimodality (same music, different noise; reference-normalised features): "
-                  f"MM_k {result.multimodality[0]:.2f}, MM_g {result.multimodality[1]:.2f}.", ""]
-    for name, rows in result.tables.items():
-        lines += [f"## {name}: rhythm", ""] + _rhythm_table(rows) + [""]
-        lines += [f"## {name}: motion quality and partnering", ""] + _quality_table(rows) + [""]
-    lines += [
-        "## Plots",
-        "",
-        f"![per-clip step tempo vs music tempo]({relative(plots_dir / 'tempo.png')})",
-        "",
-        f"![generated frames beside real ones]({relative(plots_dir / 'frames.png')})",
-        "",
-        "## Definitions",
-        "",
-        "- Rows are scored on non-overlapping 5-s clips by the same code; the real-motion row is the "
-        "ceiling (its music is the music the data pipeline paired it with). FID reference: the "
-        "training takes' real clips; features normalised by them.",
-        "- Tempo within 5%: the dominant step tempo (ankle-speed autocorrelation, 1/2/4/8-beat comb, "
-        "`motion_tempo.py`) within 5% of the clip's music tempo, its half or double. Shuffled: the "
-        "same clips scored against another clip's music. Intervals: paired bootstrap over clips, "
-        f"{BOOTSTRAP_RESAMPLES} resamples.",
-        "- PLV: phase-locking value of foot landings (ankle speed falling below 0.35 m/s after a swing "
-        "above 0.7 m/s) to the music's beats, pooled over clips.",
-        "- BAS (Bailando beat-align score): reported, not judged — jittery motion inflates it.",
-        "- FID_k/FID_g/Div (Bailando kinetic / geometric features, per dancer), FID_cd/Div_cd (Duolando "
-        "duet distance matrix), PFC (EDGE, Y-up), BED (Duolando beat echo), foot skating (Duolando), "
-        "penetration (a joint within 1 cm of a partner's bone), hand contact (wrists within 15 cm): "
-        "see `metrics.py` for each definition and its source.",
-        "- Acceleration: mean joint acceleration magnitude, m/s².",
-        "",
-    ]
-    out_md.write_text("\n".join(lines))
+    songs = []
+    for index, bpm in enumerate(tempos):
+        piece = synth_music.synthesize(bpm, seconds, seed=UNSEEN_SEED_BASE + index)
+        wav = Path(workdir) / f"unseen-{bpm:g}bpm.wav"
+        synth_music.write_wav(wav, piece.samples)
+        features = audio_cli.features(wav, feature_set, wav.with_suffix(".npy"))
+        songs.append(Song(f"synthetic {bpm:g} bpm (seed {UNSEEN_SEED_BASE + index})",
+                          "unseen synthetic music", features,
+                          dance_beats_for(piece.beats_s, take_bpm)))
+    return songs
 
 
-def plot_tempo(result: EvaluationResult, path) -> None:
-    """Per-clip dominant step tempo against the music's tempo, real vs headline vs no music."""
-    import matplotlib
+def cmu_take_clips(takes: list[str] | None = None) -> tuple[list[Clip], dict[str, float]]:
+    """5-s clips of the raw CMU takes (not warped), each with its own kinematic beat grid
+    (:func:`kinematic_beats.beat_grid` on the whole take: the grid the data pipeline warps music
+    onto), and each take's tempo by performance name. Independent of the dataset build: the
+    detectors' ceiling on untouched real motion."""
+    from . import cmu_salsa, kinematic_beats
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    table = result.tables.get("all music") or next(iter(result.tables.values()))
-    fig, ax = plt.subplots(figsize=(6.5, 5))
-    grid = np.linspace(80, 240, 2)
-    for octave in tempo.TEMPO_OCTAVES:
-        ax.fill_between(grid, grid * octave * (1 - tempo.TEMPO_TOLERANCE),
-                        grid * octave * (1 + tempo.TEMPO_TOLERANCE), color="0.9", zorder=0)
-    markers = ["o", "s", "^", "v", "x", "+"]
-    for row, marker in zip(table, markers):
-        pairs = np.array(row.tempo_pairs)
-        if pairs.size:
-            ax.scatter(pairs[:, 0], pairs[:, 1], s=18, marker=marker,
-                       label=f"{row.label} ({row.tempo_fraction:.2f})", alpha=0.75)
-    ax.set_xlim(80, 200)
-    ax.set_ylim(tempo.TEMPO_SEARCH_MIN_BPM, tempo.TEMPO_SEARCH_MAX_BPM)
-    ax.set_xlabel("music tempo of the clip (bpm)")
-    ax.set_ylabel("dominant step tempo (bpm)")
-    ax.set_title("Tempo following per 5-s clip (grey: within 5% of 1×, ½×, 2×)")
-    ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    clips, take_bpm = [], {}
+    for take in takes or cmu_salsa.TAKES:
+        pair, dancers = cmu_salsa.take_pair_motion(take)
+        grid = kinematic_beats.beat_grid(dancers["lead"].positions, dancers["follow"].positions)
+        name = f"take {take}"
+        take_bpm[name] = grid.tempo_bpm
+        clips += cut_clips(Performance(name, pair, grid.beat_frames / FPS, "cmu takes"))
+    return clips, take_bpm
 
 
-def plot_frames(result: EvaluationResult, path, instants: int = 6) -> None:
-    """Stick figures of both dancers at a few instants: real (top) and generated (bottom) on the
-    same test-take music, each canonicalised at frame 0 and seen from the side (x, y)."""
-    import matplotlib
+def detector_ceiling(clips: list[Clip], take_bpm: dict[str, float], seed: int = 0) -> dict:
+    """The rhythm detectors on real clips: tempo fraction against each clip's local beat-grid
+    tempo and against its take's tempo (a constant-tempo song, as the warped dataset pairs are),
+    PLV against its own and shuffled beats, and the data pipeline's whole-take period estimator
+    run per clip for comparison."""
+    from . import kinematic_beats
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    matched = [tempo.clip_rhythm(c.couple, c.beat_frames, c.music_bpm) for c in clips]
+    order = tempo.derangement(len(clips), seed=seed)
+    shuffled = [tempo.clip_rhythm(c.couple, clips[j].beat_frames, clips[j].music_bpm)
+                for c, j in zip(clips, order)]
+    take_estimator = {}
+    for low, high in ((100.0, 200.0), (120.0, 240.0)):
+        hits = [tempo.tempo_matches(60.0 * FPS / kinematic_beats.estimate_period(
+            tempo.step_speed(c.couple), (low, high)), take_bpm[c.performance]) for c in clips]
+        take_estimator[f"kinematic_beats.estimate_period {low:g}-{high:g} bpm"] = float(np.mean(hits))
+    take_estimator["motion_tempo.dominant_step_tempo 80-240 bpm"] = float(np.mean(
+        [tempo.tempo_matches(r.motion_bpm, take_bpm[c.performance]) for r, c in zip(matched, clips)]))
+    return {
+        "clips": len(clips),
+        "tempo_fraction_vs_clip_grid_tempo": tempo.tempo_fraction(matched),
+        "tempo_fraction_shuffled": tempo.tempo_fraction(shuffled),
+        "tempo_fraction_vs_take_tempo_by_estimator": take_estimator,
+        "plv": tempo.pooled_plv(matched),
+        "plv_shuffled": tempo.pooled_plv(shuffled),
+        "plv_gap": asdict(tempo.paired_bootstrap_difference(matched, shuffled, tempo.pooled_plv,
+                                                            seed=seed)),
+        "acceleration_m_s2": float(np.mean([metrics.mean_joint_acceleration(c.couple) for c in clips])),
+        "hand_contact_pct": float(np.mean([metrics.hand_contact_percent(c.couple) for c in clips])),
+        "penetration_pct": float(np.mean([metrics.cross_penetration_percent(c.couple) for c in clips])),
+        "foot_skating_pct": float(np.mean([metrics.foot_skating_percent(d)
+                                           for c in clips for d in c.couple])),
+    }
 
-    from .constants import PARENTS
 
-    song = next(s for s in result.songs if s.real_motion is not None)
-    headline = result.settings.guidances[0]
-    generated = result.generated[(song.name, headline, 0)]
-    frames = min(len(song.real_motion), len(generated))
-    times = np.linspace(0, frames - 1, instants).astype(int)
-    fig, axes = plt.subplots(2, instants, figsize=(2.0 * instants, 4.6), sharey=True)
-    for row, (label, motion) in enumerate((("real", song.real_motion[:frames]),
-                                           (row_label(headline), generated[:frames]))):
-        couple = couple_positions(canonicalize(np.asarray(motion, np.float64)))
-        for col, t in enumerate(times):
-            ax = axes[row, col]
-            for dancer, colour in ((0, "tab:blue"), (1, "tab:red")):
-                joints = couple[dancer, t]
-                for j, parent in enumerate(PARENTS):
-                    if parent >= 0:
-                        ax.plot(joints[[j, parent], 2], joints[[j, parent], 1], color=colour, lw=1.5)
-            centre = couple[:, t, 0, 2].mean()
-            ax.set_xlim(centre - 1.0, centre + 1.0)
-            ax.set_ylim(-0.05, 1.9)
-            ax.set_aspect("equal")
-            ax.set_xticks([])
-            ax.set_title(f"{label}\n{t / FPS:.1f} s" if col == 0 else f"{t / FPS:.1f} s", fontsize=8)
-    fig.suptitle(f"{song.name}: lead blue, follow red (side view, z → right, y up)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+# ---------------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------------
+
+QUICK = dict(steps=2, held_out_songs=2, unseen_tempos=(), seeds=2, song_seconds=10.0,
+             reference_clips=40)
+FULL = dict(steps=20, held_out_songs=6, unseen_tempos=UNSEEN_TEMPOS_BPM, seeds=2,
+            song_seconds=10.0, reference_clips=400)
+
+
+def _git_commit(repo) -> str:
+    import subprocess
+
+    def git(*args: str) -> str:
+        done = subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True)
+        return done.stdout.strip() if done.returncode == 0 else ""
+
+    commit = git("rev-parse", "--short=12", "HEAD") or "unknown"
+    return commit + (" + uncommitted changes" if git("status", "--porcelain") else "")
+
+
+def _machine() -> str:
+    import os
+    import platform
+
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    return f"{os.cpu_count()}-core {platform.machine()} ({platform.node()}), load average {load} at the end"
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import json
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from .dataset import DEFAULT_OUT, DatasetError, load_dataset
+
+    repo = Path(__file__).resolve().parents[3]
+    parser = argparse.ArgumentParser(prog="python -m duodance_train.evaluate",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("model", nargs="?", type=Path, help="model directory (manifest.json + denoiser.onnx)")
+    parser.add_argument("--quick", action="store_true", help="2 songs, 2 DDIM steps: seconds, for tests")
+    parser.add_argument("--detectors", action="store_true",
+                        help="no model: the rhythm detectors on the raw CMU takes (the ceiling), as JSON")
+    parser.add_argument("--dataset", type=Path, default=DEFAULT_OUT / "duodance-salsa-v1.npz")
+    parser.add_argument("--steps", type=int, help="DDIM steps (default 20; --quick 2)")
+    parser.add_argument("--guidance", type=float, action="append",
+                        help="guidance weights, repeatable; default: the manifest's, 1 and 0 (no music)")
+    parser.add_argument("--seeds", type=int, help="noises per song at the headline guidance (≥ 2 for multimodality)")
+    parser.add_argument("--out", type=Path, default=repo / "EVALUATION.md")
+    parser.add_argument("--plots", type=Path, default=repo / "docs" / "eval")
+    parser.add_argument("--threads", type=int, default=2, help="onnxruntime intra-op threads")
+    args = parser.parse_args(argv)
+
+    if args.detectors:
+        report = {"raw CMU takes vs their own beat grids": detector_ceiling(*cmu_take_clips())}
+        if args.dataset.exists():
+            dataset = load_dataset(args.dataset)
+            clips = real_test_clips(dataset)
+            reference = ClipFeatures.of(training_clips(dataset, FULL["reference_clips"]))
+            row = asdict(score_row(REAL_LABEL, clips, reference))
+            row.pop("clip_tempi")
+            report[f"{args.dataset.name} test pairs vs their dance beats"] = row
+        print(json.dumps(report, indent=1, default=float))
+        return 0
+    if args.model is None:
+        parser.error("a model directory is required (or --detectors)")
+    plan = dict(QUICK if args.quick else FULL)
+    try:
+        model = ModelDir.open(args.model, threads=args.threads)
+        dataset = load_dataset(args.dataset)
+    except (OSError, KeyError, ValueError, DatasetError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    manifest_guidance = float(model.manifest["sampler"]["guidance"])
+    default_guidances = (manifest_guidance, NO_MUSIC_GUIDANCE) if args.quick else (manifest_guidance, 1.0, NO_MUSIC_GUIDANCE)
+    guidances = tuple(dict.fromkeys(args.guidance or default_guidances))
+    settings = Settings(steps=args.steps or plan["steps"], guidances=guidances,
+                        seeds=args.seeds or plan["seeds"], song_seconds=plan["song_seconds"])
+    feature_set = model.manifest["features"]["set"]
+    try:
+        songs = held_out_songs(dataset, feature_set, plan["held_out_songs"])
+        with tempfile.TemporaryDirectory() as workdir:
+            songs += unseen_synthetic_songs(feature_set, plan["song_seconds"] + 1.0, workdir,
+                                            training_take_tempo(dataset), plan["unseen_tempos"])
+        reference = training_clips(dataset, plan["reference_clips"])
+        result = run_evaluation(model, songs, reference, settings,
+                                progress=lambda line: print(line, file=sys.stderr, flush=True))
+    except (EvaluationError, ValueError, RuntimeError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    from .evaluation_report import write_report
+
+    command = "python -m duodance_train.evaluate " + " ".join(argv if argv is not None else sys.argv[1:])
+    write_report(result, args.out, args.plots, command, _git_commit(repo), _machine())
+    print(f"wrote {args.out} ({result.seconds / 60:.1f} min)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -22,7 +22,7 @@ from .diffusion import cosine_alphas_cumprod
 from .export import TrainingCard, export_model_dir
 from .presets import get_preset
 from .sampler import Constraints, ModelDir, audio_windows, canonical_transform, sample_song, window_count
-from .train import new_state, placeholder_skeleton, synthetic_pairs, train
+from .train import SKELETON_JSON, array_checksum, new_state, synthetic_pairs, train
 
 FEATURE_SET = "mel"  # the tiny test model's features: the first set the Rust audio crate serves
 SEED = 20261212
@@ -55,7 +55,7 @@ def build_tiny_model(model_dir: Path, train_minutes: float) -> None:
     """Exports the tiny preset (random init, or trained on the synthetic stand-in) to model_dir."""
     preset = get_preset("tiny")
     pairs = synthetic_pairs(takes=4, frames=900, audio_dims=feature_dims(FEATURE_SET), seed=SEED)
-    state = new_state(preset, FEATURE_SET, pairs, dataset="synthetic stand-in (train.synthetic_pairs)", seed=SEED)
+    state = new_state(preset, FEATURE_SET, pairs, "synthetic stand-in (train.synthetic_pairs)", array_checksum(pairs), seed=SEED)
     if train_minutes > 0:
         state = train(state, pairs, minutes=train_minutes, threads=1)
     kind = f"trained {state.step} steps on synthetic data" if state.step else "random init"
@@ -66,8 +66,8 @@ def build_tiny_model(model_dir: Path, train_minutes: float) -> None:
         preset=preset, feature_set=FEATURE_SET, normalizer=state.normalizer,
         alphas_cumprod=cosine_alphas_cumprod(preset.train_steps),
         card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256,
-                          notes="skeleton.json is a placeholder (generic proportions), named as such in the file."),
-        skeleton=placeholder_skeleton(),
+                          notes="The normaliser comes from synthetic stand-in motion; skeleton.json is the data pipeline's."),
+        skeleton=json.loads(SKELETON_JSON.read_text()),
     )
 
 

@@ -1,6 +1,7 @@
 """Training losses on the predicted clean motion (InterGen's definitions, weights in presets.py).
 
-All geometric terms work on denormalised values: metres, metres per frame at 30 fps. Per dancer
+All geometric terms work on denormalised values: metres, metres per frame at 30 fps, except the
+acceleration (m/s², so its weight reads on the scale of real motion's ≈ 3 m/s² mean). Per dancer
 (lead and follow alike): velocity, acceleration, foot contact, bone length; between the dancers:
 the masked distance map and the relative orientation. The simple term is the MSE on normalised x0.
 """
@@ -9,7 +10,7 @@ from __future__ import annotations
 
 import torch
 
-from .constants import CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, N_JOINTS, PARENTS, POS
+from .constants import CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, FPS, N_JOINTS, PARENTS, POS
 from .presets import LossWeights
 
 DISTANCE_MAP_RADIUS = 1.0  # m: InterGen compares only lead–follow joint pairs predicted closer than this
@@ -49,8 +50,9 @@ def diffusion_losses(
     target = target_norm.float() * motion_std + motion_mean
     p, g = _positions(pred), _positions(target)  # (B, T, 2, 22, 3)
 
-    p_vel, g_vel = p[:, 1:] - p[:, :-1], g[:, 1:] - g[:, :-1]
-    p_acc, g_acc = p_vel[:, 1:] - p_vel[:, :-1], g_vel[:, 1:] - g_vel[:, :-1]
+    p_vel, g_vel = p[:, 1:] - p[:, :-1], g[:, 1:] - g[:, :-1]  # m/frame (InterGen's unit)
+    p_acc = (p_vel[:, 1:] - p_vel[:, :-1]) * FPS**2  # m/s²: per-frame units would make it ~1e-6
+    g_acc = (g_vel[:, 1:] - g_vel[:, :-1]) * FPS**2
 
     # Foot contact: predicted foot joints should not move on frames where the data says contact.
     target_contact = target.view(*target.shape[:2], 2, DIMS_PER_DANCER)[..., CONTACT]  # (B, T, 2, 4)

@@ -19,9 +19,16 @@ Deliberate differences from the reference code, each because the reference is wr
   acceleration ``(p[t+1] − 2·p[t] + p[t−1]) / dt²``.
 - Bailando's geometric features hard-code a 1/120 s frame time for their velocity thresholds on
   60 fps data; here the true frame time ``1 / fps`` is used, so a threshold in m/s means m/s.
+- Feature dimensions that are constant over the reference set are left out before FID and Div
+  (:func:`normalize_by_reference`); Bailando divides them by std + 1e-10.
 - Cross-penetration and hand contact: Duolando measures them on SMPL-X meshes, which a
   22-joint skeleton does not have. Here the skeleton's bones stand in for the body (see
   :func:`cross_penetration_percent` and :func:`hand_contact_percent`).
+- Foot skating measures the pelvis' horizontal (x, z) motion; Duolando zeroes index 2 of its
+  SMPL-X joints before taking the pelvis speed.
+
+Kept as in the reference although odd: two geometric features that read the chest where their
+names suggest a wrist (see :func:`geometric_features`).
 """
 
 from __future__ import annotations
@@ -69,7 +76,8 @@ class MetricInputError(ValueError):
     """Positions or feature sets of the wrong shape or size for a metric."""
 
 
-def _check_dancer(positions: np.ndarray, min_frames: int = 3) -> np.ndarray:
+def check_dancer(positions: np.ndarray, min_frames: int = 3) -> np.ndarray:
+    """One dancer's positions as float64 [T ≥ min_frames, 22, 3], finite; else MetricInputError."""
     positions = np.asarray(positions, dtype=np.float64)
     if positions.ndim != 3 or positions.shape[1:] != (N_JOINTS, 3):
         raise MetricInputError(f"expected [T, {N_JOINTS}, 3] positions, got {positions.shape}")
@@ -80,12 +88,13 @@ def _check_dancer(positions: np.ndarray, min_frames: int = 3) -> np.ndarray:
     return positions
 
 
-def _check_couple(couple: np.ndarray, min_frames: int = 3) -> np.ndarray:
+def check_couple(couple: np.ndarray, min_frames: int = 3) -> np.ndarray:
+    """A couple's positions as float64 [2, T ≥ min_frames, 22, 3] (lead, follow); else MetricInputError."""
     couple = np.asarray(couple, dtype=np.float64)
     if couple.ndim != 4 or couple.shape[0] != 2:
         raise MetricInputError(f"expected [2, T, {N_JOINTS}, 3] (lead, follow), got {couple.shape}")
     for dancer in couple:
-        _check_dancer(dancer, min_frames)
+        check_dancer(dancer, min_frames)
     return couple
 
 
@@ -115,7 +124,7 @@ def kinetic_features(positions: np.ndarray, fps: float = FPS) -> np.ndarray:
     positions: [T, 22, 3] metres → [66] float64 (joint-major: h, v, e of joint 0, then joint 1…).
     Units: (m/s)², (m/s)², m/s².
     """
-    positions = _root_relative_to_first_frame(_check_dancer(positions, min_frames=4))
+    positions = _root_relative_to_first_frame(check_dancer(positions, min_frames=4))
     frames = positions.shape[0]
     dt = 1.0 / fps
     steps = np.diff(positions, axis=0)  # [T-1, J, 3], step k = p[k+1] − p[k]
@@ -148,7 +157,7 @@ def geometric_features(positions: np.ndarray, fps: float = FPS) -> np.ndarray:
     positions: [T, 22, 3] metres → [32] float64 in [0, 1] (fraction of frames each holds).
     The features and their order are those of Bailando ``manual_new.py``.
     """
-    positions = _root_relative_to_first_frame(_check_dancer(positions, min_frames=2))
+    positions = _root_relative_to_first_frame(check_dancer(positions, min_frames=2))
     cur, prev = positions[1:], positions[:-1]  # [T-1, J, 3]
     dt = 1.0 / fps
     hl, sw, hw = SMPL_HUMERUS_LENGTH, SMPL_SHOULDER_WIDTH, SMPL_HIP_WIDTH
@@ -162,7 +171,8 @@ def geometric_features(positions: np.ndarray, fps: float = FPS) -> np.ndarray:
         return cur[:, index]
 
     def move(j1: int, j2: int, j3: int, threshold: float) -> np.ndarray:
-        """Velocity of j3 relative to j1 along the direction j1→j2 exceeds threshold (m/s)."""
+        """Velocity of j3 relative to j1 along the direction j1→j2 exceeds threshold (m/s).
+        (Bailando's ``f_move`` takes four names and uses these three.)"""
         velocity = ((cur[:, j3] - cur[:, j1]) - (prev[:, j3] - prev[:, j1])) / dt
         return np.sum(velocity * _unit(cur[:, j2] - cur[:, j1]), axis=-1) > threshold
 
@@ -195,8 +205,11 @@ def geometric_features(positions: np.ndarray, fps: float = FPS) -> np.ndarray:
         nmove(NECK, L_HIP, R_HIP, L_WRIST, 1.8 * hl),
         nplane(j(SPINE3), j(NECK), j(NECK), j(R_WRIST), 0.2 * hl),
         nplane(j(SPINE3), j(NECK), j(NECK), j(L_WRIST), 0.2 * hl),
-        move(SPINE1, SPINE3, R_WRIST, 1.8 * hl),
-        move(SPINE1, SPINE3, L_WRIST, 1.8 * hl),
+        # The reference passes ("belly", "chest", "chest", "rwrist"/"lwrist") to a function that
+        # reads only the first three names: both features are the chest's velocity relative to
+        # the belly, kept as written there.
+        move(SPINE1, SPINE3, SPINE3, 1.8 * hl),
+        move(SPINE1, SPINE3, SPINE3, 1.8 * hl),
         angle(j(R_ELBOW), j(R_SHOULDER), j(R_ELBOW), j(R_WRIST), 0, 110),
         angle(j(L_ELBOW), j(L_SHOULDER), j(L_ELBOW), j(L_WRIST), 0, 110),
         nplane(j(L_SHOULDER), j(R_SHOULDER), j(L_WRIST), j(R_WRIST), 2.5 * sw),
@@ -318,7 +331,7 @@ def distribution_scores(reference: np.ndarray, candidate: np.ndarray) -> Distrib
 def kinematic_velocity_minima(positions: np.ndarray) -> np.ndarray:
     """Bailando's motion beats: local minima of the Gaussian-smoothed (σ = 5 frames) mean joint
     speed (m per frame). positions: [T, 22, 3] → frame indices (into the T−1 speed samples)."""
-    positions = _check_dancer(positions)
+    positions = check_dancer(positions)
     speed = np.linalg.norm(np.diff(positions, axis=0), axis=-1).mean(axis=1)
     smoothed = gaussian_filter1d(speed, BAS_SMOOTHING_SIGMA, mode="reflect")
     return argrelextrema(smoothed, np.less)[0]
@@ -340,7 +353,7 @@ def beat_align_score(music_beats: np.ndarray, motion_beats: np.ndarray) -> float
 def beat_echo_degree(couple: np.ndarray) -> float:
     """Duolando BED: the beat-align score with the lead's motion beats standing in for the music
     and the follow's motion beats as the motion. couple: [2, T, 22, 3]."""
-    couple = _check_couple(couple)
+    couple = check_couple(couple)
     lead_beats = kinematic_velocity_minima(couple[0])
     if lead_beats.size == 0:
         return 0.0
@@ -352,7 +365,7 @@ def physical_foot_contact(positions: np.ndarray, fps: float = FPS) -> float:
     ``min(left ankle, left toe speed) · min(right…) · a_root``, ×10⁴, where foot speeds are
     horizontal metres per frame and ``a_root`` is the root acceleration with its downward part
     clamped to 0, divided by its maximum over the clip. positions: [T, 22, 3]."""
-    positions = _check_dancer(positions, min_frames=4)
+    positions = check_dancer(positions, min_frames=4)
     dt = 1.0 / fps
     root_velocity = np.diff(positions[:, PELVIS], axis=0) / dt
     root_acceleration = np.diff(root_velocity, axis=0) / dt  # [T-2, 3]
@@ -388,7 +401,7 @@ def mean_joint_acceleration(positions: np.ndarray, fps: float = FPS) -> float:
 def duet_features(couple: np.ndarray) -> np.ndarray:
     """Duolando duet feature: the time-averaged 10×10 matrix of distances (metres) between the
     follow's and the lead's key joints. couple: [2, T, 22, 3] → [100] (follow-major rows)."""
-    couple = _check_couple(couple, min_frames=1)
+    couple = check_couple(couple, min_frames=1)
     lead, follow = couple[0][:, DUET_KEY_JOINTS], couple[1][:, DUET_KEY_JOINTS]
     distances = np.linalg.norm(follow[:, :, None, :] - lead[:, None, :, :], axis=-1)
     return distances.mean(axis=0).reshape(-1)
@@ -413,7 +426,7 @@ def cross_penetration_percent(couple: np.ndarray) -> float:
     """Percent of frames in which some joint of one dancer lies within 1 cm of a bone (segment
     joint–parent, the body's centre line) of the other: with limbs ≥ 5 cm thick that is a body
     passing through the partner's. couple: [2, T, 22, 3]."""
-    couple = _check_couple(couple, min_frames=1)
+    couple = check_couple(couple, min_frames=1)
     lead, follow = couple
     lead_in_follow = _point_to_bone_distances(lead, follow).min(axis=(1, 2))
     follow_in_lead = _point_to_bone_distances(follow, lead).min(axis=(1, 2))
@@ -424,7 +437,7 @@ def cross_penetration_percent(couple: np.ndarray) -> float:
 def hand_contact_percent(couple: np.ndarray) -> float:
     """Percent of frames in which a wrist of the lead is within 15 cm of a wrist of the follow
     (hand holding; the data card measures the same on the real takes). couple: [2, T, 22, 3]."""
-    couple = _check_couple(couple, min_frames=1)
+    couple = check_couple(couple, min_frames=1)
     lead, follow = couple[0][:, [L_WRIST, R_WRIST]], couple[1][:, [L_WRIST, R_WRIST]]
     closest = np.linalg.norm(lead[:, :, None] - follow[:, None, :], axis=-1).min(axis=(1, 2))
     return float(100.0 * (closest < HAND_CONTACT_DISTANCE_M).mean())
@@ -434,7 +447,7 @@ def foot_skating_percent(positions: np.ndarray) -> float:
     """Duolando foot skating: percent of frames where the pelvis moves horizontally more than
     3 cm per frame while both ankles move less than 1 cm per frame relative to the pelvis (the
     body glides without stepping). Thresholds are per frame at 30 fps. positions: [T, 22, 3]."""
-    positions = _check_dancer(positions)
+    positions = check_dancer(positions)
     pelvis = positions[:, PELVIS]
     pelvis_speed = np.linalg.norm(np.diff(pelvis[:, HORIZONTAL_AXES], axis=0), axis=-1)
     ankle_speeds = [np.linalg.norm(np.diff(positions[:, ankle] - pelvis, axis=0), axis=-1)

@@ -3,7 +3,7 @@
 The judged numbers of issue 7 ("How it is judged"), measured the same way on real and generated
 motion so the real motion is the ceiling:
 
-- **step tempo per clip** (:func:`dominant_step_tempo`): the summed 3-D ankle speed of both dancers
+- **step tempo per clip** (:func:`dominant_step_tempo`): the summed 3-D foot speed of both dancers
   is autocorrelated and a comb of 1-, 2-, 4- and 8-beat lags (interpolated between integer lags)
   picks the tempo. Salsa's strongest periodicity is the 4-beat half-basic and its per-beat
   modulation is weak, so the 4- and 8-beat terms are what make the detector work (measured in
@@ -17,10 +17,15 @@ motion so the real motion is the ceiling:
   their own music and against another clip's music, with a paired bootstrap 95% interval of the
   difference over clips.
 
-Why this module and not ``kinematic_beats.py`` (the data engineer's beat-grid detector for whole
-takes): that one finds the beat grid of a long take to pair it with music; here every clip is 5 s
-and is scored against a known music beat grid. If the two ever share a building block (the speed
-signal), it should live in one place.
+Shared with the data pipeline's ``kinematic_beats.py`` (which finds the beat grid of whole takes to
+pair them with music): the speed signal (:func:`kinematic_beats.foot_speed`, the summed 3-D speed
+of both dancers' ankles and toes) and its autocorrelation. Different here, because a 5-s clip is
+not a take: ``kinematic_beats.estimate_period`` needs 8 beats of its slowest tempo inside the signal
+(180 frames at 80 bpm > a 150-frame clip) and scores comb lags beyond the signal as 0, which favours
+fast tempos in short clips. :func:`dominant_step_tempo` searches 80–240 bpm (both octaves of
+90–180 bpm music) and drops the comb lags with less than 1 s of overlap instead. Both run per clip
+on the CMU takes by ``python -m duodance_train.evaluate --detectors``; the figures are in
+benchmarks/evaluation.md.
 """
 
 from __future__ import annotations
@@ -29,8 +34,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kinematic_beats
 from .constants import FPS
-from .metrics import L_ANKLE, MetricInputError, R_ANKLE, _check_couple, _check_dancer
+from .metrics import MetricInputError, check_couple, check_dancer
+from .representation import foot_contacts
 
 # Step-tempo detector (validated on the CMU takes: see EVALUATION.md / benchmarks/evaluation.md).
 TEMPO_SEARCH_MIN_BPM = 80.0
@@ -43,28 +50,15 @@ MIN_AUTOCORRELATION_OVERLAP_FRAMES = 30
 TEMPO_TOLERANCE = 0.05  # relative
 TEMPO_OCTAVES = (0.5, 1.0, 2.0)  # half time, same, double time all count as following
 
-# Foot landings: an ankle whose speed drops below LANDING_SPEED after having exceeded SWING_SPEED
-# (hysteresis, so jitter around one threshold is not a string of landings).
-LANDING_SPEED_M_PER_S = 0.35
-SWING_SPEED_M_PER_S = 0.7
 
 
-def step_speed(couple: np.ndarray, fps: float = FPS) -> np.ndarray:
-    """Summed 3-D speed of the four ankles of both dancers, m/s.
 
-    couple: [2, T, 22, 3] metres → [T − 1] (sample k = speed between frames k and k+1)."""
-    couple = _check_couple(couple)
-    ankles = couple[:, :, [L_ANKLE, R_ANKLE]]  # [2, T, 2, 3]
-    return np.linalg.norm(np.diff(ankles, axis=1), axis=-1).sum(axis=(0, 2)) * fps
+def step_speed(couple: np.ndarray) -> np.ndarray:
+    """The data pipeline's beat signal on a couple: summed 3-D foot-joint speed of both dancers.
 
-
-def _autocorrelation(signal: np.ndarray) -> np.ndarray:
-    """Mean-removed autocorrelation normalised by overlap length and lag 0: [N] → [N]."""
-    centred = signal - signal.mean()
-    n = centred.size
-    full = np.correlate(centred, centred, mode="full")[n - 1:]
-    full = full / np.arange(n, 0, -1)
-    return full / full[0] if full[0] > 0 else np.zeros_like(full)
+    couple: [2, T, 22, 3] metres at 30 fps → [T] m/s."""
+    couple = check_couple(couple)
+    return kinematic_beats.foot_speed([couple[0], couple[1]])
 
 
 def dominant_step_tempo(signal: np.ndarray, fps: float = FPS) -> float:
@@ -82,7 +76,7 @@ def dominant_step_tempo(signal: np.ndarray, fps: float = FPS) -> float:
             f"{signal.size} samples are too few for tempi down to {TEMPO_SEARCH_MIN_BPM} bpm")
     if np.ptp(signal) == 0.0:
         return float("nan")
-    correlation = _autocorrelation(signal)
+    correlation = kinematic_beats.autocorrelation(signal)
     lags = np.arange(correlation.size)
     candidates = np.arange(TEMPO_SEARCH_MIN_BPM, TEMPO_SEARCH_MAX_BPM, TEMPO_SEARCH_STEP_BPM)
     periods = 60.0 * fps / candidates  # frames per beat
@@ -101,21 +95,18 @@ def tempo_matches(motion_bpm: float, music_bpm: float, tolerance: float = TEMPO_
                for octave in TEMPO_OCTAVES)
 
 
-def foot_landings(positions: np.ndarray, fps: float = FPS) -> np.ndarray:
-    """Frames at which either ankle lands: its speed falls below 0.35 m/s after a swing above
-    0.7 m/s. positions: [T, 22, 3] → sorted frame indices (float, the speed sample's frame)."""
-    positions = _check_dancer(positions)
-    landings = []
-    for ankle in (L_ANKLE, R_ANKLE):
-        speed = np.linalg.norm(np.diff(positions[:, ankle], axis=0), axis=-1) * fps
-        swinging = False
-        for frame, value in enumerate(speed):
-            if value > SWING_SPEED_M_PER_S:
-                swinging = True
-            elif swinging and value < LANDING_SPEED_M_PER_S:
-                landings.append(frame + 1.0)  # the frame the slow step ends on
-                swinging = False
-    return np.sort(np.asarray(landings, dtype=np.float64))
+def foot_landings(positions: np.ndarray) -> np.ndarray:
+    """Frames at which a foot lands: onsets (0 → 1) of the training representation's contact
+    labels (:func:`representation.foot_contacts`, InterGen's rule: a foot joint moving less than
+    3.2 cm per frame, below 12 cm (ankle) or 5 cm (toe) above the floor), ankles and toes of both
+    feet. Reusing the labels the model is trained on makes "landing" mean the same thing in the
+    data, the losses and this metric; a model whose feet float above the floor has no landings.
+
+    positions: [T, 22, 3] → sorted frame indices (float)."""
+    positions = check_dancer(positions)
+    contacts = foot_contacts(positions) > 0.5  # [T, 4]
+    onset_frames, _ = np.nonzero(contacts[1:] & ~contacts[:-1])
+    return np.sort(onset_frames + 1.0)
 
 
 def landing_phases(landing_frames: np.ndarray, beat_frames: np.ndarray) -> np.ndarray:
@@ -169,8 +160,8 @@ def clip_rhythm(couple: np.ndarray, beat_frames: np.ndarray, music_bpm: float,
     """Step tempo and landing phases of a couple's clip against its music.
 
     couple: [2, T, 22, 3]; beat_frames: music beat times in frames of this clip; music_bpm > 0."""
-    motion_bpm = dominant_step_tempo(step_speed(couple, fps), fps)
-    landings = [foot_landings(dancer, fps) for dancer in couple]
+    motion_bpm = dominant_step_tempo(step_speed(couple), fps)
+    landings = [foot_landings(dancer) for dancer in couple]
     phases = landing_phases(np.concatenate(landings), beat_frames)
     return ClipRhythm(motion_bpm, float(music_bpm), tempo_matches(motion_bpm, music_bpm),
                       PhaseSum.of(phases))
@@ -216,6 +207,8 @@ def paired_bootstrap_difference(matched: list[ClipRhythm], shuffled: list[ClipRh
                            - statistic([shuffled[i] for i in index]))
     differences = np.asarray(differences)
     differences = differences[np.isfinite(differences)]
+    if differences.size == 0:  # e.g. no landings at all: the statistic is undefined
+        return Interval(float(estimate), float("nan"), float("nan"))
     tail = (1.0 - confidence) / 2.0 * 100.0
     low, high = np.percentile(differences, [tail, 100.0 - tail])
     return Interval(float(estimate), float(low), float(high))

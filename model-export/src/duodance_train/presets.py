@@ -23,7 +23,7 @@ class LossWeights:
     bone_length: float = 10.0  # bone lengths from positions match the target's (InterGen BL)
     distance_map: float = 3.0  # lead–follow joint distances below 1 m (InterGen DM)
     relative_orientation: float = 0.01  # lead–follow relative heading (InterGen RO)
-    acceleration: float = 30.0  # second differences of positions: against jitter (tempo prototype)
+    acceleration: float = 0.01  # (m/s²)² of joint acceleration error: against jitter (tempo prototype)
     contact_label: float = 1.0  # BCE-like L2 on the 4 contact channels per dancer, in [0, 1] units
 
 
@@ -49,6 +49,7 @@ class Preset:
     log_every: int = 25  # steps between loss-curve points
     checkpoint_every: int = 250  # steps between checkpoints
     bf16: bool = True  # bf16 autocast on CPU (≈1.5× faster training, fp32 master weights)
+    mirror_prob: float = 0.5  # left/right mirrored windows (roles kept): doubles the 7.6 min of data
     losses: LossWeights = field(default_factory=LossWeights)
     # --- default sampler written into the manifest (docs/contracts.md §5) ---
     sampler_steps: int = 50  # DDIM steps
@@ -83,7 +84,7 @@ PRESETS: dict[str, Preset] = {
     ),
     "default": Preset(
         name="default",
-        latent=128,  # ≈ 2.3 M params; ≈ 4× cheaper per row than latent 256 (see benchmark)
+        latent=128,  # 2.36 M params, 0.95 GFLOP per 150-frame row (latent 256: 9.2 M, 3.7 GFLOP)
         blocks=4,
         heads=4,  # head width 32
         ff_mult=4,
@@ -91,7 +92,7 @@ PRESETS: dict[str, Preset] = {
         dropout=0.1,
         batch=32,
         lr=2e-4,  # small model, short CPU budget: twice the thesis rate
-        sampler_steps=50,
+        sampler_steps=30,  # 3-min song: 142 rows × 30 steps × 0.95 GFLOP = 4.0 TFLOP (RTF 3 needs ≈ 68 GFLOP/s)
         sampler_guidance=1.5,  # the tempo prototype jittered more at guidance 2
     ),
 }

@@ -14,7 +14,6 @@ on normalised values; constraints and geometry work on denormalised metres, in f
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -23,6 +22,8 @@ import numpy as np
 
 from .constants import DIMS_PER_DANCER, N_JOINTS, OVERLAP_FRAMES, PAIR_DIMS, POS, VEL, WINDOW_FRAMES
 from .diffusion import alpha_at, ddim_step, ddim_timesteps
+from .representation import canonical_transform as lead_heading_and_root
+from .rotations import yaw_rotation
 
 # x_t (N, 150, 524) f32, timestep (N,) i64, audio (N, 150, A) f32, audio_mask (N,) f32 → x0 (N, 150, 524)
 Denoise = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -66,26 +67,11 @@ class Rigid:
         return out.reshape(motion.shape)
 
 
-def rotation_y(angle: float) -> np.ndarray:
-    """R_y(a): (x, z) ↦ (x cos a + z sin a, −x sin a + z cos a)."""
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
 def canonical_transform(frame: np.ndarray) -> Rigid:
-    """C_f of §3 from one frame whose first 262 values are the lead's: subtract the lead pelvis'
-    (x, 0, z), then rotate by −θ so the lead faces +Z. Raises when the heading is undefined."""
-    joints = np.asarray(frame[:66], dtype=np.float64).reshape(N_JOINTS, 3)
-    across = (joints[2] - joints[1]) + (joints[17] - joints[16])
-    across[1] = 0.0
-    norm = float(np.linalg.norm(across))
-    if not norm > 1e-9:
-        raise SamplerError("lead heading undefined: hips and shoulders are collinear with +Y")
-    across /= norm
-    forward = np.array([across[2], 0.0, -across[0]])
-    theta = math.atan2(forward[0], forward[2])
-    rotation = rotation_y(-theta)
-    root = np.array([joints[0, 0], 0.0, joints[0, 2]])
+    """C_f of §3 as a Rigid, from one frame whose first 262 values are the lead's: subtract the lead
+    pelvis' (x, 0, z), then rotate by −θ so the lead faces +Z (θ, root: representation.py)."""
+    theta, root = lead_heading_and_root(np.asarray(frame)[None], 0)
+    rotation = yaw_rotation(-theta)
     return Rigid(rotation, -rotation @ root)
 
 

@@ -72,6 +72,19 @@ def forward_kinematics(
     return positions, bone_rotations
 
 
+def per_joint_rotations(bone_rotations: np.ndarray) -> np.ndarray:
+    """Global per-joint rotations ``[F, 22, 3, 3]`` (glTF/BVH sense) from bone rotations ``[F, 22, 3, 3]``.
+
+    Joint p takes the bone rotation of :data:`SKINNING_CHILD` [p]; a leaf takes its parent's.
+    Standard FK ``p_j = p_parent + R_parent @ offsets[j]`` with these reproduces the positions
+    wherever all children of a joint share one bone rotation (the CMU data).
+    """
+    out = np.empty_like(bone_rotations)
+    for joint, child in enumerate(SKINNING_CHILD):
+        out[:, joint] = bone_rotations[:, child] if child >= 0 else out[:, PARENTS[joint]]
+    return out
+
+
 def daz_segment_of(joint: int) -> str:
     """DAZ joint whose global rotation turns the bone parent(joint) → joint."""
     parent = PARENTS[joint]
@@ -147,8 +160,20 @@ def skeleton_document(offsets_by_role: dict[str, np.ndarray]) -> dict:
 
 
 def write_skeleton_json(path: Path, offsets_by_role: dict[str, np.ndarray]) -> None:
+    """Write ``skeleton.json``: one key per line, one offset row per line (diff-friendly)."""
+    doc = skeleton_document(offsets_by_role)
+    lines = []
+    for key, value in doc.items():
+        if key == "dancers":
+            roles = []
+            for role, dancer in value.items():
+                rows = ",\n      ".join(json.dumps(row) for row in dancer["offsets"])
+                roles.append(f'    "{role}": {{"offsets": [\n      {rows}]}}')
+            lines.append('  "dancers": {\n' + ",\n".join(roles) + "}")
+        else:
+            lines.append(f"  {json.dumps(key)}: {json.dumps(value)}")
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(skeleton_document(offsets_by_role), indent=1) + "\n")
+    Path(path).write_text("{\n" + ",\n".join(lines) + "\n}\n")
 
 
 def load_skeleton_offsets(path: Path) -> dict[str, np.ndarray]:

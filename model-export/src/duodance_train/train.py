@@ -10,7 +10,6 @@ are seeded per step, so a resumed run draws the same windows a straight run woul
 from __future__ import annotations
 
 import hashlib
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,22 +18,28 @@ import numpy as np
 import torch
 
 from .constants import (
-    CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, FPS, JOINT_NAMES, N_JOINTS, PAIR_DIMS, PARENTS, POS, ROT, VEL,
-    WINDOW_FRAMES, feature_dims,
+    CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, FPS, N_JOINTS, PAIR_DIMS, PARENTS, POS, ROT, VEL, WINDOW_FRAMES,
+    feature_dims,
 )
 from .diffusion import cosine_alphas_cumprod, q_sample
 from .losses import diffusion_losses
 from .model import DuetDenoiser
 from .presets import Preset
-from .sampler import Normalizer, canonical_transform
+from .representation import canonicalize, mirror_pair
+from .skeleton import load_skeleton_offsets
+from .sampler import Normalizer
 
 STD_FLOOR = 1e-3  # channels that barely vary (contacts of a rarely lifted foot) would blow up x/std
 NORMALIZER_WINDOWS = 2000  # random windows the mean/std are estimated on
 
 
+SKELETON_JSON = Path(__file__).resolve().parents[2] / "data" / "skeleton.json"  # the data pipeline's
+DEFAULT_DATASET = Path(__file__).resolve().parents[2] / "data" / "build" / "duodance-salsa-v1.npz"
+
+
 @dataclass
-class Pair:
-    """One take: world motion (T, 524) at 30 fps and its audio features (T', A) at 30 fps."""
+class TrainingPair:
+    """One take at one tempo: world motion (T, 524) at 30 fps and its audio features (T', A)."""
 
     take: str
     motion: np.ndarray
@@ -43,24 +48,24 @@ class Pair:
 
 def compose_features(features: dict[str, np.ndarray], feature_set: str) -> np.ndarray:
     """Concatenates named feature blocks in the order of the set's name (`mel+rhythm` = mel first)."""
+    missing = [name for name in feature_set.split("+") if name not in features]
+    if missing:
+        raise ValueError(f"the dataset has no {missing} features (built with --skip-features?)")
     return np.concatenate([features[name] for name in feature_set.split("+")], axis=-1).astype(np.float32)
 
 
-def load_pairs(feature_set: str, split: str) -> list[Pair]:
-    """The data engineer's dataset (dataset.load_dataset; fields motion, features, take, split)."""
+def load_pairs(dataset_path: Path, feature_set: str, split: str) -> tuple[list[TrainingPair], str]:
+    """The data pipeline's dataset (dataset.load_dataset) → pairs of the split and the npz sha256."""
     from .dataset import load_dataset
 
-    def field(item, name):
-        return item[name] if isinstance(item, dict) else getattr(item, name)
-
-    return [
-        Pair(field(item, "take"), np.asarray(field(item, "motion"), np.float32), compose_features(field(item, "features"), feature_set))
-        for item in load_dataset()
-        if field(item, "split") == split
-    ]
+    data = load_dataset(dataset_path)
+    pairs = [TrainingPair(f"{p.take}@{p.tempo_bpm:g}", p.motion, compose_features(p.features, feature_set))
+             for p in data.split(split)]
+    return pairs, data.index["npz_sha256"]
 
 
-def dataset_checksum(pairs: list[Pair]) -> str:
+def array_checksum(pairs: list[TrainingPair]) -> str:
+    """sha256 over the arrays themselves (for data that has no file, like the synthetic stand-in)."""
     digest = hashlib.sha256()
     for pair in pairs:
         digest.update(pair.take.encode())
@@ -69,37 +74,16 @@ def dataset_checksum(pairs: list[Pair]) -> str:
     return digest.hexdigest()
 
 
-# ----------------------------------------------------------------------------------------------
-# Stand-in data: same shapes as the real dataset, for tests and for developing without it.
-
-
-def placeholder_skeleton() -> dict:
-    """A generic SMPL-proportioned skeleton.json (docs/contracts.md §2), for test fixtures and the
-    synthetic stand-in only; shipped models copy model-export/data/skeleton.json instead."""
-    offsets = [
-        [0, 0.95, 0], [0.09, -0.08, 0], [-0.09, -0.08, 0], [0, 0.11, 0], [0, -0.40, 0], [0, -0.40, 0],
-        [0, 0.13, 0], [0, -0.40, 0], [0, -0.40, 0], [0, 0.05, 0], [0, -0.05, 0.12], [0, -0.05, 0.12],
-        [0, 0.22, 0], [0.07, 0.12, 0], [-0.07, 0.12, 0], [0, 0.10, 0], [0.10, 0.03, 0], [-0.10, 0.03, 0],
-        [0.26, 0, 0], [-0.26, 0, 0], [0.25, 0, 0], [-0.25, 0, 0],
-    ]
-    dancer = {"offsets": [[float(v) for v in o] for o in offsets]}
-    return {
-        "placeholder": "generic proportions for tests, not the CMU dancers",
-        "joints": JOINT_NAMES, "parents": PARENTS, "fps": FPS,
-        "dancers": {"lead": dancer, "follow": {"offsets": [list(o) for o in dancer["offsets"]]}},
-        "contact_joints": CONTACT_JOINTS,
-    }
-
-
-def synthetic_pairs(takes: int, frames: int, audio_dims: int, seed: int = 0) -> list[Pair]:
-    """Two dancers facing each other 0.7 m apart, stepping to a pulse whose tempo varies per take;
-    the "audio" is that pulse's phase and noise. Identity local rotations (positions do the work).
-    Good for shapes, normalisation and a loss that can fall; not a dance."""
+def synthetic_pairs(takes: int, frames: int, audio_dims: int, seed: int = 0) -> list[TrainingPair]:
+    """Stand-in data with the real shapes: the lead skeleton of skeleton.json in its rest pose,
+    two dancers facing each other 0.7 m apart, stepping to a pulse whose tempo varies per take;
+    the "audio" is that pulse's phase plus noise. Identity local rotations (positions do the work).
+    Good for shapes, normalisation, tests and a loss that can fall; not a dance."""
     rng = np.random.default_rng(seed)
-    skeleton = np.asarray(placeholder_skeleton()["dancers"]["lead"]["offsets"])
+    offsets = load_skeleton_offsets(SKELETON_JSON)["lead"]
     rest = np.zeros((N_JOINTS, 3))
     for j, parent in enumerate(PARENTS):
-        rest[j] = skeleton[j] + (rest[parent] if parent >= 0 else 0)
+        rest[j] = offsets[j] + (rest[parent] if parent >= 0 else 0)
     pairs = []
     for take in range(takes):
         bpm = rng.uniform(90, 180)
@@ -126,7 +110,7 @@ def synthetic_pairs(takes: int, frames: int, audio_dims: int, seed: int = 0) -> 
             dancer[:, CONTACT] = (np.linalg.norm(velocity[:, CONTACT_JOINTS], axis=-1) < 0.01).astype(np.float32)
         features = rng.standard_normal((frames, audio_dims)).astype(np.float32) * 0.1
         features[:, 0], features[:, 1] = np.sin(phase), np.cos(phase)
-        pairs.append(Pair(f"synthetic-{take:02d}", motion, features))
+        pairs.append(TrainingPair(f"synthetic-{take:02d}", motion, features))
     return pairs
 
 
@@ -134,8 +118,9 @@ def synthetic_pairs(takes: int, frames: int, audio_dims: int, seed: int = 0) -> 
 # Windows and normalisation
 
 
-def random_windows(pairs: list[Pair], count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """count random windows → motion (count, 150, 524) canonicalised at frame 0, audio (count, 150, A)."""
+def random_windows(pairs: list[TrainingPair], count: int, rng: np.random.Generator, mirror_prob: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """count random windows → motion (count, 150, 524) canonicalised at frame 0, audio (count, 150, A).
+    With probability mirror_prob a window is mirrored left/right first (roles kept)."""
     usable = [p for p in pairs if min(len(p.motion), len(p.features)) >= WINDOW_FRAMES]
     if not usable:
         raise ValueError(f"no take has {WINDOW_FRAMES} frames of both motion and features")
@@ -145,14 +130,16 @@ def random_windows(pairs: list[Pair], count: int, rng: np.random.Generator) -> t
         pair = usable[index]
         start = int(rng.integers(0, weights[index]))
         window = pair.motion[start : start + WINDOW_FRAMES]
-        motion.append(canonical_transform(window[0]).apply(window))
+        if rng.random() < mirror_prob:
+            window = mirror_pair(window)
+        motion.append(canonicalize(window, 0))
         audio.append(pair.features[start : start + WINDOW_FRAMES])
     return np.stack(motion).astype(np.float32), np.stack(audio).astype(np.float32)
 
 
-def fit_normalizer(pairs: list[Pair], seed: int) -> Normalizer:
+def fit_normalizer(pairs: list[TrainingPair], seed: int, windows: int = NORMALIZER_WINDOWS) -> Normalizer:
     """Per-channel mean/std over random canonical training windows (std floored at STD_FLOOR)."""
-    motion, audio = random_windows(pairs, NORMALIZER_WINDOWS, np.random.default_rng(seed))
+    motion, audio = random_windows(pairs, windows, np.random.default_rng(seed))
     motion, audio = motion.reshape(-1, PAIR_DIMS).astype(np.float64), audio.reshape(-1, audio.shape[-1]).astype(np.float64)
     return Normalizer(
         motion.mean(0), np.maximum(motion.std(0), STD_FLOOR), audio.mean(0), np.maximum(audio.std(0), STD_FLOOR)
@@ -209,16 +196,17 @@ def make_optimizer(model: DuetDenoiser, preset: Preset) -> torch.optim.Optimizer
     return torch.optim.AdamW(model.parameters(), lr=preset.lr, weight_decay=preset.weight_decay)
 
 
-def new_state(preset: Preset, feature_set: str, pairs: list[Pair], dataset: str, seed: int) -> TrainState:
+def new_state(preset: Preset, feature_set: str, pairs: list[TrainingPair], dataset: str, dataset_sha256: str, seed: int,
+              normalizer_windows: int = NORMALIZER_WINDOWS) -> TrainState:
     torch.manual_seed(seed)
     model = DuetDenoiser(preset, feature_dims(feature_set))
     return TrainState(
-        model, make_optimizer(model, preset), preset, feature_set, fit_normalizer(pairs, seed),
-        dataset, dataset_checksum(pairs), history=[], seed=seed,
+        model, make_optimizer(model, preset), preset, feature_set, fit_normalizer(pairs, seed, normalizer_windows),
+        dataset, dataset_sha256, history=[], seed=seed,
     )
 
 
-def train(state: TrainState, pairs: list[Pair], *, minutes: float, max_steps: int | None = None,
+def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_steps: int | None = None,
           checkpoint: Path | None = None, threads: int = 2, log=print) -> TrainState:
     """Runs until `minutes` of wall time (this session) or `max_steps` total steps; checkpoints
     every preset.checkpoint_every steps and at the end."""
@@ -234,7 +222,7 @@ def train(state: TrainState, pairs: list[Pair], *, minutes: float, max_steps: in
     session_start_minutes = state.minutes
     while state.step < max_steps and time.monotonic() < deadline:
         rng = np.random.default_rng([state.seed, state.step])  # per-step seed: resumable draws
-        motion, audio = random_windows(pairs, preset.batch, rng)
+        motion, audio = random_windows(pairs, preset.batch, rng, preset.mirror_prob)
         x0 = (torch.from_numpy(motion) - m_mean) / m_std  # (B, 150, 524)
         audio = (torch.from_numpy(audio) - a_mean) / a_std  # (B, 150, A)
         timestep = torch.from_numpy(rng.integers(0, preset.train_steps, preset.batch))
@@ -251,7 +239,7 @@ def train(state: TrainState, pairs: list[Pair], *, minutes: float, max_steps: in
         state.step += 1
         state.minutes = session_start_minutes + (time.monotonic() - started) / 60
         if state.step % preset.log_every == 0 or state.step == 1:
-            point = {"step": state.step, "minutes": round(state.minutes, 3), **{k: float(v) for k, v in terms.items()}}
+            point = {"step": state.step, "minutes": round(state.minutes, 3), **{k: float(v.detach()) for k, v in terms.items()}}
             state.history.append(point)
             log(f"step {state.step} total {point['total']:.4f} simple {point['simple']:.4f} ({state.minutes:.1f} min)")
         if checkpoint is not None and state.step % preset.checkpoint_every == 0:
@@ -282,7 +270,3 @@ def plot_loss(history: list[dict], path: Path) -> None:
     fig.savefig(path)
     plt.close(fig)
 
-
-def windows_per_epoch(pairs: list[Pair]) -> float:
-    """Non-overlapping windows in the data: a sense of scale for the step count."""
-    return sum(math.floor(min(len(p.motion), len(p.features)) / WINDOW_FRAMES) for p in pairs)

@@ -21,6 +21,7 @@ pub mod problem;
 pub mod results;
 pub mod service;
 pub mod state;
+mod web;
 
 use std::future::Future;
 use std::sync::Arc;
@@ -60,6 +61,7 @@ pub fn router(state: AppState) -> Router {
         .route("/readyz", get(meta::readyz))
         .route("/metrics", get(metrics::metrics_endpoint));
     api.merge(operations)
+        .merge(web::router())
         .route_layer(from_fn_with_state(state.clone(), metrics::track_requests))
         .fallback(meta::not_found)
         .method_not_allowed_fallback(meta::method_not_allowed)

@@ -7,10 +7,12 @@
 //! its module are small and revalidated on every load, so a new server version shows at once.
 
 use axum::extract::Path;
-use axum::http::{header, HeaderValue, StatusCode};
+use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
+
+use super::problem::ApiError;
 
 /// One embedded file of the page, addressed as `/web/{path}`.
 struct Asset {
@@ -60,11 +62,9 @@ pub fn router<S: Clone + Send + Sync + 'static>() -> Router<S> {
         .route("/web/{*path}", get(web_file))
 }
 
-async fn web_file(Path(path): Path<String>) -> Response {
-    match ASSETS.iter().find(|asset| asset.path == path) {
-        Some(asset) => serve(asset),
-        None => not_found(&path),
-    }
+async fn web_file(Path(path): Path<String>) -> Result<Response, ApiError> {
+    let asset = ASSETS.iter().find(|asset| asset.path == path);
+    asset.map(serve).ok_or_else(|| ApiError::NotFound(format!("web page file `{path}`")))
 }
 
 fn serve(asset: &Asset) -> Response {
@@ -84,28 +84,11 @@ fn serve(asset: &Asset) -> Response {
         .into_response()
 }
 
-/// The service's `not_found` problem (docs/contracts.md §6), for a file the page does not have.
-fn not_found(path: &str) -> Response {
-    let problem = serde_json::json!({
-        "type": "about:blank",
-        "title": "Not Found",
-        "status": 404,
-        "code": "not_found",
-        "detail": format!("the web page has no file `{path}`"),
-    });
-    (
-        StatusCode::NOT_FOUND,
-        [(header::CONTENT_TYPE, HeaderValue::from_static("application/problem+json"))],
-        problem.to_string(),
-    )
-        .into_response()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use axum::body::Body;
-    use axum::http::Request;
+    use axum::http::{Request, StatusCode};
     use tower::ServiceExt;
 
     async fn get(uri: &str) -> Response {

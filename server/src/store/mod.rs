@@ -5,11 +5,13 @@
 //! bytes. Writes are atomic: a reader sees the old value, the new one, or none, never half.
 
 pub mod local;
+pub mod s3;
 
 use async_trait::async_trait;
 use bytes::Bytes;
 
 pub use local::LocalDirStore;
+pub use s3::S3Store;
 
 /// A validated store key: 1–255 characters of `[A-Za-z0-9._-]` in `/`-separated segments, no
 /// empty, `.` or `..` segment. So a key can never escape a directory or a bucket prefix.

@@ -6,6 +6,7 @@
 //! header's claims. Header claims are only used to *report* truncation.
 
 use std::io::Cursor;
+use std::path::{Path, PathBuf};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use symphonia::core::audio::SampleBuffer;
@@ -61,6 +62,22 @@ pub struct SourceInfo {
     pub channels: usize,
     /// Duration the container/stream header declares, seconds, if it declares one.
     pub declared_duration_s: Option<f64>,
+}
+
+/// Why a file on disk could not be decoded (the CLI's entry point).
+#[derive(Debug, thiserror::Error)]
+pub enum DecodeFileError {
+    #[error("cannot read {}: {source}", path.display())]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{}: {source} [{}]", path.display(), source.code())]
+    Audio { path: PathBuf, source: AudioError },
+}
+
+/// Reads and decodes a file (see [`decode`]).
+pub fn decode_file(path: &Path, limits: &DecodeLimits) -> Result<DecodedAudio, DecodeFileError> {
+    let bytes = std::fs::read(path)
+        .map_err(|source| DecodeFileError::Read { path: path.to_path_buf(), source })?;
+    decode(&bytes, limits).map_err(|source| DecodeFileError::Audio { path: path.to_path_buf(), source })
 }
 
 /// Decodes a whole upload. Never panics; every failure is an [`AudioError`] with a stable code.

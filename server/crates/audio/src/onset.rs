@@ -122,8 +122,8 @@ mod tests {
 
     #[test]
     fn median_ignores_a_single_loud_band() {
-        let mut s = Features::zeros(3, 5);
-        s.frame_mut(2)[0] = 50.0;
+        let mut s = Features::zeros(6, 5);
+        s.frame_mut(2)[0] = 50.0; // the 2 − 1 difference lands at index 2 + 2
         assert_eq!(onset_strength(&s, BandAggregate::Median)[4], 0.0);
         assert_eq!(onset_strength(&s, BandAggregate::Mean)[4], 10.0);
     }

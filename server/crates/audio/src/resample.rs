@@ -151,16 +151,27 @@ mod tests {
     }
 
     #[test]
-    fn a_sine_keeps_its_phase_after_resampling() {
-        // Delay compensation: the output must be the same sine sampled at 15,360 Hz, not shifted.
-        for rate in [8_000, 22_050, 44_100, 48_000] {
-            let out = resample_to_feature_rate(&sine(rate, 440.0, 1.0), rate).unwrap();
-            let reference = sine(SAMPLE_RATE, 440.0, 1.0);
-            // Skip the edges, where the filter sees the zero padding.
-            let worst = (1_000..out.len() - 1_000)
-                .map(|i| (out[i] - reference[i]).abs())
-                .fold(0.0f32, f32::max);
-            assert!(worst < 0.01, "rate {rate}: max error {worst}");
+    fn a_sine_keeps_its_timing_after_resampling() {
+        // Delay compensation: the output is the same sine sampled at 15,360 Hz, shifted by less
+        // than half an output sample (33 µs; rubato's delay is whole samples, the true one
+        // fractional for some ratios), with filter error below 1%.
+        let freq = 440.0f32;
+        for rate in [8_000, 11_025, 22_050, 32_000, 44_100, 48_000, 96_000] {
+            let out = resample_to_feature_rate(&sine(rate, freq, 1.0), rate).unwrap();
+            let error_at_shift = |shift: f32| {
+                (1_000..out.len() - 1_000)
+                    .map(|i| {
+                        let t = (i as f32 - shift) / SAMPLE_RATE as f32;
+                        (out[i] - (std::f32::consts::TAU * freq * t).sin()).abs()
+                    })
+                    .fold(0.0f32, f32::max)
+            };
+            let (best_error, best_shift) = (-20..=20)
+                .map(|tenths| (error_at_shift(tenths as f32 / 10.0), tenths as f32 / 10.0))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .unwrap();
+            assert!(best_shift.abs() <= 0.5, "rate {rate}: shifted by {best_shift} samples");
+            assert!(best_error < 0.01, "rate {rate}: max error {best_error}");
         }
     }
 

@@ -110,8 +110,7 @@ fn draw_guides(pixmap: &mut Pixmap, origin: (f32, f32), side: f32, view: View) {
     }
 }
 
-/// One line per bone (joint to parent) and a dot for the head (the last joint without children
-/// on the spine is not known in general, so every leaf gets a dot).
+/// One line per bone (joint to parent) and a dot at every leaf joint (head, hands, toes).
 fn draw_stick_figure(
     pixmap: &mut Pixmap,
     motion: &DancerMotion,

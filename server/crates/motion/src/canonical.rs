@@ -1,7 +1,7 @@
 //! Heading and the canonical transform of a pair frame (docs/contracts.md §3), and the planar
 //! rigid transforms (rotation about +Y, translation in x–z) that relate stitched windows.
 
-use crate::representation::{PAIR_DIMS, POSITIONS, VELOCITIES, DANCER_DIMS};
+use crate::representation::{DANCER_DIMS, POSITIONS, VELOCITIES};
 use crate::rotation::{sub, Mat3};
 use crate::skeleton::{JOINT_COUNT, LEFT_HIP, LEFT_SHOULDER, RIGHT_HIP, RIGHT_SHOULDER};
 
@@ -24,8 +24,9 @@ impl PlanarTransform {
         PlanarTransform { angle: -heading, tx: -rotated.0, tz: -rotated.1 }
     }
 
-    /// The canonical transform of a pair frame (524 values), from the lead at that frame.
-    pub fn canonical_of_pair_frame(frame: &[f32]) -> Self {
+    /// The canonical transform of a frame whose first 262 values are the lead's (a pair frame or
+    /// a lead-only frame), from the lead's pelvis and heading.
+    pub fn canonical_of_frame(frame: &[f32]) -> Self {
         let lead = &frame[POSITIONS];
         Self::canonical([lead[0], lead[1], lead[2]], heading(lead))
     }
@@ -52,19 +53,19 @@ impl PlanarTransform {
         PlanarTransform { angle: -self.angle, tx: -x, tz: -z }
     }
 
-    /// Transforms 524-value pair frames in place: both dancers' positions rotated and translated,
-    /// velocities rotated; local rotations and contacts do not depend on the world frame.
-    pub fn apply_to_pair_frames(&self, frames: &mut [f32]) {
-        for frame in frames.chunks_exact_mut(PAIR_DIMS) {
-            for dancer in frame.chunks_exact_mut(DANCER_DIMS) {
-                for joint in dancer[POSITIONS].chunks_exact_mut(3) {
-                    let p = self.apply_point([joint[0], joint[1], joint[2]]);
-                    joint.copy_from_slice(&p);
-                }
-                for joint in dancer[VELOCITIES].chunks_exact_mut(3) {
-                    let v = self.apply_vector([joint[0], joint[1], joint[2]]);
-                    joint.copy_from_slice(&v);
-                }
+    /// Transforms motion in place: any buffer of whole 262-value dancer frames (pair frames of
+    /// 524 are two of them). Positions are rotated and translated, velocities rotated; local
+    /// rotations and contacts do not depend on the world frame.
+    pub fn apply_to_frames(&self, values: &mut [f32]) {
+        debug_assert_eq!(values.len() % DANCER_DIMS, 0);
+        for dancer in values.chunks_exact_mut(DANCER_DIMS) {
+            for joint in dancer[POSITIONS].chunks_exact_mut(3) {
+                let p = self.apply_point([joint[0], joint[1], joint[2]]);
+                joint.copy_from_slice(&p);
+            }
+            for joint in dancer[VELOCITIES].chunks_exact_mut(3) {
+                let v = self.apply_vector([joint[0], joint[1], joint[2]]);
+                joint.copy_from_slice(&v);
             }
         }
     }
@@ -133,13 +134,15 @@ mod tests {
         }
     }
 
+    use crate::representation::PAIR_DIMS;
+
     #[test]
     fn canonical_transform_puts_the_lead_at_the_origin_facing_plus_z() {
         let mut frame = vec![0.0; PAIR_DIMS];
         frame[..66].copy_from_slice(&dancer_positions([1.5, 0.9, -0.7], 2.2));
         frame[DANCER_DIMS..DANCER_DIMS + 66].copy_from_slice(&dancer_positions([2.0, 0.8, 0.0], -1.0));
-        let c = PlanarTransform::canonical_of_pair_frame(&frame);
-        c.apply_to_pair_frames(&mut frame);
+        let c = PlanarTransform::canonical_of_frame(&frame);
+        c.apply_to_frames(&mut frame);
         assert!(close([frame[0], frame[1], frame[2]], [0.0, 0.9, 0.0]));
         assert!(heading(&frame[..66]).abs() < 1e-5);
         // The follow keeps its distance to the lead (a rigid transform of both).

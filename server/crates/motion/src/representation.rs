@@ -4,13 +4,21 @@
 //! Per dancer and frame: `[0:66]` global positions (m), `[66:132]` velocities (m/frame),
 //! `[132:258]` 6D local rotations of joints 1…21, `[258:262]` contacts of joints 7, 10, 8, 11.
 //! A pair frame is lead (262) | follow (262).
+//!
+//! Two rotation conventions meet here. The representation stores **bone** rotations (the
+//! data engineer's `skeleton.py`): `B_0` = the facing `R_y(θ)`, `B_j = B_parent · L_j`, and
+//! `p_j = p_parent + B_j · offset_j`, so each of a joint's children may turn on its own.
+//! [`DancerMotion`] (glTF, BVH) uses **joint** rotations: `p_j = p_parent + G_parent · offset_j`,
+//! one rotation per joint for all its children. Decoding turns bones into joints: a joint with one
+//! child takes that child's bone rotation; the pelvis and spine3 (three children each) are fitted
+//! to their children's positions.
 
 use std::ops::Range;
 
 use crate::canonical::heading;
 use crate::dance::{DancerMotion, Skeleton};
 use crate::kinematics::forward_kinematics;
-use crate::rotation::{cross, normalized, sub, Mat3};
+use crate::rotation::{add, cross, normalized, sub, Mat3};
 use crate::skeleton::{CONTACT_JOINTS, JOINT_COUNT};
 
 pub const DANCER_DIMS: usize = 262;
@@ -22,16 +30,16 @@ pub const CONTACTS: Range<usize> = 258..262;
 /// A stored contact value above this counts as "foot on the floor" (targets are 0/1).
 pub const CONTACT_THRESHOLD: f32 = 0.5;
 
-/// Where the decoded local rotations come from. Positions in the result are always forward
-/// kinematics of the rotations (the [`crate::Dance`] invariant), so the choice decides how close
-/// they stay to the positions the model predicted.
+/// Which positions the decoded joint rotations are made to reproduce. Positions in the result are
+/// always forward kinematics of the rotations (the [`crate::Dance`] invariant), so the choice
+/// decides whether they follow the model's 6D channel or its position channel where the two
+/// disagree (they agree exactly on training data, not necessarily on model output).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RotationSource {
-    /// The 6D channel as predicted; the root is the facing derived from hips and shoulders.
+    /// The bone FK of the 6D channel (root at the predicted pelvis, facing from hips and shoulders).
     SixD,
-    /// Start from the 6D channel, then turn each joint so that its bone points at the predicted
-    /// child position (twist kept from 6D); the root and spine3, which have several children, are
-    /// fitted to two directions (up the spine and across) by the TRIAD method.
+    /// The predicted positions `[0:66]`: each 6D rotation is swung so its bone points at the
+    /// predicted child (twist kept from 6D).
     #[default]
     FitToPositions,
 }
@@ -75,12 +83,8 @@ pub fn decode_dancer(
         if values.iter().any(|v| !v.is_finite()) {
             return Err(DecodeError::NonFinite { frame: index });
         }
-        let predicted = &values[POSITIONS];
-        let root = [predicted[0], predicted[1], predicted[2]];
-        let mut local = six_d_local_rotations(values);
-        if source == RotationSource::FitToPositions {
-            local = fit_to_positions(skeleton, predicted, &local);
-        }
+        let root = [values[0], values[1], values[2]];
+        let local = joint_rotations(skeleton, values, source);
         let pose = forward_kinematics(skeleton, root, &local);
         motion.positions.extend_from_slice(&pose.position);
         motion.local_rotations.extend(local.iter().map(Mat3::to_quat));
@@ -91,40 +95,49 @@ pub fn decode_dancer(
     Ok(motion)
 }
 
-/// Local rotations as the representation stores them: the root is the facing (a yaw from hips
-/// and shoulders), joints 1…21 come from their 6D values.
-fn six_d_local_rotations(values: &[f32]) -> [Mat3; JOINT_COUNT] {
+/// Joint-convention local rotations of one frame (see the module doc). Walks the hierarchy
+/// top-down: each joint's global rotation starts from its first child's bone rotation and is then
+/// turned onto the target positions, and the local rotation is taken relative to the already
+/// fitted parent.
+fn joint_rotations(skeleton: &Skeleton, values: &[f32], source: RotationSource) -> [Mat3; JOINT_COUNT] {
+    let predicted = &values[POSITIONS];
     let six_d = &values[ROTATIONS_6D];
-    std::array::from_fn(|j| match j {
-        0 => Mat3::rotation_y(heading(&values[POSITIONS])),
-        _ => Mat3::from_6d(&six_d[6 * (j - 1)..6 * j]),
-    })
-}
-
-/// See [`RotationSource::FitToPositions`]. Walks the hierarchy top-down so every joint is fitted
-/// in its parent's already-fitted frame.
-fn fit_to_positions(skeleton: &Skeleton, predicted: &[f32], six_d: &[Mat3; JOINT_COUNT]) -> [Mat3; JOINT_COUNT] {
-    let at = |j: usize| [predicted[3 * j], predicted[3 * j + 1], predicted[3 * j + 2]];
     let offsets = &skeleton.offsets;
+    let parent_of = |j: usize| skeleton.parents[j].unwrap_or(0);
+    let mut bone = [Mat3::rotation_y(heading(predicted)); JOINT_COUNT];
+    for j in 1..JOINT_COUNT {
+        bone[j] = bone[parent_of(j)].mul(&Mat3::from_6d(&six_d[6 * (j - 1)..6 * j]));
+    }
+    let mut target = [[predicted[0], predicted[1], predicted[2]]; JOINT_COUNT];
+    for j in 1..JOINT_COUNT {
+        target[j] = match source {
+            RotationSource::SixD => add(target[parent_of(j)], bone[j].apply(offsets[j])),
+            RotationSource::FitToPositions => [predicted[3 * j], predicted[3 * j + 1], predicted[3 * j + 2]],
+        };
+    }
     let mut global = [Mat3::IDENTITY; JOINT_COUNT];
-    let mut local = *six_d;
+    let mut local = [Mat3::IDENTITY; JOINT_COUNT];
+    // FK positions of the joints fitted so far: bones aim from where the chain really is, so
+    // bone-length mismatches do not accumulate down the chain.
+    let mut position = target;
     for j in 0..JOINT_COUNT {
-        let parent = skeleton.parents[j];
-        let parent_global = parent.map_or(Mat3::IDENTITY, |p| global[p]);
-        let children: Vec<usize> = (0..JOINT_COUNT).filter(|&c| skeleton.parents[c] == Some(j)).collect();
-        let candidate = parent_global.mul(&six_d[j]);
+        let parent_global = skeleton.parents[j].map_or(Mat3::IDENTITY, |p| global[p]);
+        if let Some(p) = skeleton.parents[j] {
+            position[j] = add(position[p], parent_global.apply(offsets[j]));
+        }
+        let children: Vec<usize> = (j + 1..JOINT_COUNT).filter(|&c| skeleton.parents[c] == Some(j)).collect();
+        let candidate = children.first().map_or(bone[j], |&c| bone[c]);
         global[j] = match children.as_slice() {
             [] => candidate,
-            [child] => Mat3::swing(candidate.apply(offsets[*child]), sub(at(*child), at(j))).mul(&candidate),
-            // Pelvis (hips 1, 2 and spine1 3) and spine3 (neck 12, collars 13, 14): the first child
-            // goes up the body, the other two span it.
-            _ => {
-                let (up, left, right) = match j {
-                    0 => (3, 1, 2),
-                    _ => (children[0], children[1], children[2]),
-                };
+            [child] => {
+                let (c, o) = (*child, offsets[*child]);
+                Mat3::swing(candidate.apply(o), sub(target[c], position[j])).mul(&candidate)
+            }
+            // Pelvis (spine1 3 up; hips 1, 2 across) and spine3 (neck 12 up; collars 13, 14 across).
+            [first, ..] => {
+                let (up, left, right) = if j == 0 { (3, 1, 2) } else { (*first, children[1], children[2]) };
                 let rest = (offsets[up], sub(offsets[right], offsets[left]));
-                let posed = (sub(at(up), at(j)), sub(at(right), at(left)));
+                let posed = (sub(target[up], position[j]), sub(target[right], target[left]));
                 triad(rest, posed).unwrap_or(candidate)
             }
         };
@@ -147,10 +160,11 @@ fn triad(rest: ([f32; 3], [f32; 3]), posed: ([f32; 3], [f32; 3])) -> Option<Mat3
 }
 
 /// Encodes a dancer into 262-d frames (the inverse of [`decode_dancer`] for FK-consistent motion),
-/// e.g. to constrain generation with a given lead. The root's own rotation is not stored: for the
-/// children of the root it is folded into their 6D values relative to the facing.
+/// e.g. to constrain generation with a given lead. Bone rotations are the parents' joint
+/// rotations (`B_j = G_parent(j)`), the root bone is the facing, and `L_j = B_parent⁻¹ · B_j`.
 pub fn encode_dancer(motion: &DancerMotion) -> Vec<f32> {
-    let joints = motion.skeleton.joint_count();
+    let skeleton = &motion.skeleton;
+    let joints = skeleton.joint_count();
     let frame_count = motion.frame_count();
     let mut out = vec![0.0f32; frame_count * DANCER_DIMS];
     for (f, values) in out.chunks_exact_mut(DANCER_DIMS).enumerate() {
@@ -167,14 +181,13 @@ pub fn encode_dancer(motion: &DancerMotion) -> Vec<f32> {
             let (a, b) = (motion.frame_positions(from)[j], motion.frame_positions(to)[j]);
             values[VELOCITIES.start + 3 * j..VELOCITIES.start + 3 * j + 3].copy_from_slice(&sub(b, a));
         }
-        let rotations: Vec<Mat3> = motion.frame_rotations(f).iter().map(|&q| Mat3::from_quat(q)).collect();
+        let local: Vec<Mat3> = motion.frame_rotations(f).iter().map(|&q| Mat3::from_quat(q)).collect();
+        let global = forward_kinematics(skeleton, motion.root_translation[f], &local).global;
+        let parent_of = |j: usize| skeleton.parents[j].unwrap_or(0);
         let facing = Mat3::rotation_y(heading(&values[POSITIONS]));
-        let root_relative_to_facing = facing.transpose().mul(&rotations[0]);
+        let bone = |j: usize| if j == 0 { facing } else { global[parent_of(j)] };
         for j in 1..joints {
-            let relative = match motion.skeleton.parents[j] {
-                Some(0) => root_relative_to_facing.mul(&rotations[j]),
-                _ => rotations[j],
-            };
+            let relative = bone(parent_of(j)).transpose().mul(&bone(j));
             let start = ROTATIONS_6D.start + 6 * (j - 1);
             values[start..start + 6].copy_from_slice(&relative.to_6d());
         }
@@ -234,9 +247,11 @@ mod tests {
         Mat3::from_quat(q)
     }
 
-    /// FK-consistent motion with moderate joint rotations; `root_tilt` adds a pelvis tilt the
-    /// 6D representation cannot store (it keeps only the facing for the root).
-    fn synthetic_motion(frames: usize, root_tilt: f32) -> DancerMotion {
+    /// FK-consistent motion with moderate limb rotations. With `free_torso` the pelvis tilts and
+    /// the spine twists, so the facing seen from hips and shoulders is no longer the pelvis' own
+    /// rotation, which the 6D representation (facing-only root) cannot store.
+    fn synthetic_motion(frames: usize, free_torso: bool) -> DancerMotion {
+        const TORSO: [usize; 5] = [3, 6, 9, 13, 14];
         let skeleton = test_skeleton();
         let mut motion = DancerMotion {
             skeleton: skeleton.clone(),
@@ -247,9 +262,12 @@ mod tests {
         };
         for f in 0..frames {
             let t = f as f32;
-            let yaw = 0.05 * t - 1.0;
             let mut local: Vec<Mat3> = (0..JOINT_COUNT).map(|j| axis_rotation(j as f32 + 0.1 * t, 0.8)).collect();
-            local[0] = Mat3::rotation_y(yaw).mul(&axis_rotation(0.3 * t + 5.0, root_tilt));
+            let yaw = Mat3::rotation_y(0.05 * t - 1.0);
+            local[0] = if free_torso { yaw.mul(&axis_rotation(0.3 * t + 5.0, 0.3)) } else { yaw };
+            if !free_torso {
+                TORSO.iter().for_each(|&j| local[j] = Mat3::IDENTITY);
+            }
             let root = [0.02 * t, 0.95, -0.01 * t];
             let pose = forward_kinematics(&skeleton, root, &local);
             motion.positions.extend_from_slice(&pose.position);
@@ -261,9 +279,10 @@ mod tests {
     }
 
     #[test]
-    fn encode_then_decode_reproduces_positions_without_root_tilt() {
-        let motion = synthetic_motion(12, 0.0);
+    fn encode_then_decode_reproduces_positions_and_contacts() {
+        let motion = synthetic_motion(12, false);
         let frames = encode_dancer(&motion);
+        assert_eq!(frames.len(), 12 * DANCER_DIMS);
         for source in [RotationSource::SixD, RotationSource::FitToPositions] {
             let decoded = decode_dancer(&frames, DANCER_DIMS, 0, &motion.skeleton, source).unwrap();
             let error = position_error(&decoded, &frames, DANCER_DIMS, 0);
@@ -274,21 +293,19 @@ mod tests {
     }
 
     #[test]
-    fn fitting_recovers_a_pelvis_tilt_that_six_d_alone_misses() {
-        let motion = synthetic_motion(8, 0.3);
+    fn a_free_torso_round_trips_through_bone_rotations() {
+        let motion = synthetic_motion(8, true);
         let frames = encode_dancer(&motion);
-        let skeleton = &motion.skeleton;
-        let six_d = decode_dancer(&frames, DANCER_DIMS, 0, skeleton, RotationSource::SixD).unwrap();
-        let fitted = decode_dancer(&frames, DANCER_DIMS, 0, skeleton, RotationSource::FitToPositions).unwrap();
-        let six_d_error = position_error(&six_d, &frames, DANCER_DIMS, 0);
-        let fitted_error = position_error(&fitted, &frames, DANCER_DIMS, 0);
-        assert!(six_d_error.max_m > 0.02, "{six_d_error:?}");
-        assert!(fitted_error.max_m < 1e-3, "{fitted_error:?}");
+        for source in [RotationSource::SixD, RotationSource::FitToPositions] {
+            let decoded = decode_dancer(&frames, DANCER_DIMS, 0, &motion.skeleton, source).unwrap();
+            let error = position_error(&decoded, &frames, DANCER_DIMS, 0);
+            assert!(error.max_m < 1e-4, "{source:?}: {error:?}");
+        }
     }
 
     #[test]
     fn fitting_follows_noisy_positions_more_closely_than_six_d() {
-        let motion = synthetic_motion(6, 0.0);
+        let motion = synthetic_motion(6, false);
         let mut frames = encode_dancer(&motion);
         // Perturb the positions only, as a model whose channels disagree a little would.
         for (i, v) in frames.iter_mut().enumerate() {
@@ -305,7 +322,7 @@ mod tests {
 
     #[test]
     fn velocities_are_forward_differences_and_the_last_repeats() {
-        let motion = synthetic_motion(3, 0.0);
+        let motion = synthetic_motion(3, false);
         let frames = encode_dancer(&motion);
         let vel = |f: usize| frames[f * DANCER_DIMS + VELOCITIES.start];
         let x = |f: usize| motion.frame_positions(f)[0][0];
@@ -320,7 +337,7 @@ mod tests {
             decode_dancer(&[0.0; 300], DANCER_DIMS, 0, &skeleton, RotationSource::SixD),
             Err(DecodeError::Ragged { .. })
         ));
-        let mut frames = encode_dancer(&synthetic_motion(2, 0.0));
+        let mut frames = encode_dancer(&synthetic_motion(2, false));
         frames[DANCER_DIMS + 140] = f32::NAN;
         assert_eq!(
             decode_dancer(&frames, DANCER_DIMS, 0, &skeleton, RotationSource::SixD),

@@ -115,7 +115,7 @@ impl Mat3 {
             }
             // Opposite directions: half a turn about any axis perpendicular to `u`.
             let k = any_perpendicular(u);
-            return axis_angle(k, 1.0, -1.0);
+            return axis_angle(k, 0.0, -1.0);
         }
         axis_angle(scale(axis, 1.0 / sin), sin, cos)
     }

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use axum::extract::State;
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
-use axum::response::sse::{Event, KeepAlive, Sse};
+use axum::response::sse::{Event, KeepAlive, KeepAliveStream, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use bytes::Bytes;
@@ -196,7 +196,7 @@ pub async fn cancel_job(State(state): State<AppState>, ApiPath(id): ApiPath<Stri
 pub async fn job_events(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
-) -> Result<Sse<BoxStream<'static, Result<Event, Infallible>>>, ApiError> {
+) -> Result<Sse<KeepAliveStream<BoxStream<'static, Result<Event, Infallible>>>>, ApiError> {
     let jobs = state.jobs.clone();
     let event = {
         let jobs = jobs.clone();

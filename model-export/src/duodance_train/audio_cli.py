@@ -1,0 +1,68 @@
+"""The Rust audio front-end as the dataset sees it: ``duodance features`` and ``duodance beats``.
+
+Training and serving must share one implementation of the features (docs/contracts.md §1), so the
+dataset never computes them in Python: it calls the release binary on the exact audio file of each
+pair. The base sets are stored separately (``mel+rhythm`` is the concatenation ``mel | rhythm``).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from .constants import FEATURE_DIMS
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+DEFAULT_BINARY = REPO_ROOT / "target" / "release" / "duodance"
+BASE_SETS = ("baseline", "mel", "rhythm")
+TIMEOUT_S = 300
+
+
+class AudioCliError(RuntimeError):
+    """The binary is missing, not built yet, failed on a file, or wrote something unexpected."""
+
+
+def _run(binary: Path, args: list[str]) -> str:
+    if not Path(binary).exists():
+        raise AudioCliError(f"{binary} not found: build it with `cargo build --release -p duodance`")
+    try:
+        done = subprocess.run([str(binary), *args], capture_output=True, text=True, timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired as exc:
+        raise AudioCliError(f"`duodance {' '.join(args)}` took more than {TIMEOUT_S} s") from exc
+    if done.returncode != 0:
+        raise AudioCliError(f"`duodance {' '.join(args)}` failed ({done.returncode}): {done.stderr.strip()[-500:]}")
+    return done.stdout
+
+
+def features(audio: Path, feature_set: str, out: Path, binary: Path = DEFAULT_BINARY) -> np.ndarray:
+    """``duodance features AUDIO --set SET --out OUT.npy``; returns the ``[frames, dims]`` float32 array."""
+    _run(binary, ["features", str(audio), "--set", feature_set, "--out", str(out)])
+    array = np.load(out)
+    dims = sum(FEATURE_DIMS[name] for name in feature_set.split("+"))
+    if array.dtype != np.float32 or array.ndim != 2 or array.shape[1] != dims:
+        raise AudioCliError(f"{out}: expected float32 [frames, {dims}], got {array.dtype} {array.shape}")
+    return array
+
+
+def beats(audio: Path, binary: Path = DEFAULT_BINARY) -> dict:
+    """``duodance beats AUDIO`` → ``{"tempo_bpm", "beats_s", "duration_s", "warnings"}``."""
+    text = _run(binary, ["beats", str(audio)])
+    try:
+        result = json.loads(text)
+        result["beats_s"] = [float(b) for b in result["beats_s"]]
+        result["tempo_bpm"] = float(result["tempo_bpm"])
+        result["duration_s"] = float(result["duration_s"])
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+        raise AudioCliError(f"`duodance beats {audio}` printed unexpected JSON: {text[:200]!r}") from exc
+    return result
+
+
+def available(binary: Path = DEFAULT_BINARY) -> bool:
+    """Whether ``duodance features`` is implemented (its ``--help`` lists ``--set``)."""
+    try:
+        return "--set" in _run(binary, ["features", "--help"])
+    except AudioCliError:
+        return False

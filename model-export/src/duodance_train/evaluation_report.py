@@ -1,0 +1,300 @@
+"""EVALUATION.md and its plots from an :class:`evaluate.EvaluationResult`: every number in the
+report comes from the result object, nothing is typed in by hand.
+
+Layout of the report: header (command, commit, model and training card, sampling settings,
+machine), issue 7's judged criteria with met / not met, where the model falls short, the
+conditioning test, then per music set a rhythm table and a quality table with the real-motion row
+first, the plots (``tempo.png``: per-clip step tempo against music tempo; ``frames.png``: stick
+figures of generated frames beside real ones) and the definitions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import motion_tempo as tempo
+from .constants import FPS, PARENTS
+from .evaluate import (BOOTSTRAP_RESAMPLES, NO_MUSIC_GUIDANCE, EvaluationResult, RowScores,
+                       couple_positions, row_label)
+from .representation import canonicalize
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """One line of issue 7's "How it is judged", checked against the numbers."""
+
+    name: str
+    target: str
+    measured: str
+    met: bool
+
+
+def _fmt(value: float | None, digits: int = 2) -> str:
+    if value is None or not np.isfinite(value):
+        return "–"
+    return f"{value:.{digits}f}"
+
+
+def _interval(iv: tempo.Interval) -> str:
+    return f"{iv.estimate:+.2f} [{iv.low:+.2f}, {iv.high:+.2f}]"
+
+
+def criteria(result: EvaluationResult) -> list[Criterion]:
+    """Issue 7's pass/fail list on the pooled table (all music) at the headline guidance."""
+    table = result.tables.get("all music") or next(iter(result.tables.values()))
+    real, model = table[0], table[1]
+    no_music = next((r for r in table if r.label == row_label(NO_MUSIC_GUIDANCE)), None)
+    out = [
+        Criterion("tempo following", "≥ 0.50 of clips", f"{model.tempo_fraction:.2f} "
+                  f"(real {real.tempo_fraction:.2f}"
+                  + (f", no music {no_music.tempo_fraction:.2f})" if no_music else ")"),
+                  model.tempo_fraction >= 0.50),
+        Criterion("beat locking (PLV)", "≥ 0.15", f"{model.plv:.3f} (real {real.plv:.3f})",
+                  model.plv >= 0.15),
+        Criterion("matched beats shuffled music (PLV)", "95% interval of the difference > 0",
+                  _interval(model.plv_gap), model.plv_gap.low > 0),
+        Criterion("smoothness", "acceleration ≤ 1.5× real",
+                  f"{model.acceleration:.1f} m/s² = {model.acceleration / real.acceleration:.2f}× real",
+                  model.acceleration <= 1.5 * real.acceleration),
+        Criterion("FID_k", "≤ 2× ground truth (test vs train)",
+                  f"{model.fid_k:.1f} vs {real.fid_k:.1f}", model.fid_k <= 2 * real.fid_k),
+        Criterion("FID_g", "≤ 2× ground truth (test vs train)",
+                  f"{model.fid_g:.1f} vs {real.fid_g:.1f}", model.fid_g <= 2 * real.fid_g),
+        Criterion("hand contact", "within 25% of ground truth",
+                  f"{model.hand_contact_pct:.1f}% vs {real.hand_contact_pct:.1f}%",
+                  abs(model.hand_contact_pct - real.hand_contact_pct)
+                  <= 0.25 * real.hand_contact_pct),
+        Criterion("cross-penetration", "≤ ground truth + 1 point",
+                  f"{model.penetration_pct:.1f}% vs {real.penetration_pct:.1f}%",
+                  model.penetration_pct <= real.penetration_pct + 1.0),
+    ]
+    return out
+
+
+def observations(result: EvaluationResult) -> list[str]:
+    """Weaknesses the judged list does not name, read off the numbers of the pooled table."""
+    table = result.tables.get("all music") or next(iter(result.tables.values()))
+    model = table[1]
+    no_music = next((r for r in table if r.label == row_label(NO_MUSIC_GUIDANCE)), None)
+    notes = []
+    if no_music is not None and model is not no_music:
+        if model.tempo_fraction <= no_music.tempo_fraction + 0.05:
+            notes.append(f"tempo following with music ({model.tempo_fraction:.2f}) is no better than "
+                         f"without it ({no_music.tempo_fraction:.2f})")
+        if np.isfinite(model.plv) and np.isfinite(no_music.plv) and model.plv <= no_music.plv + 0.02:
+            notes.append(f"beat locking with music (PLV {model.plv:.3f}) is no better than without it "
+                         f"({no_music.plv:.3f})")
+    cond = result.conditioning
+    if cond.seed_to_seed_m and np.isfinite(cond.with_vs_without_m) \
+            and cond.with_vs_without_m < 0.5 * cond.seed_to_seed_m:
+        notes.append(f"the audio moves the motion less ({cond.with_vs_without_m:.3f} m) than half of "
+                     f"what the noise does ({cond.seed_to_seed_m:.3f} m): it barely steers")
+    if model.bas > table[0].bas + 0.1 and model.acceleration > 1.5 * table[0].acceleration:
+        notes.append(f"BAS ({model.bas:.2f} vs real {table[0].bas:.2f}) is inflated by jitter, "
+                     "not earned by beat locking")
+    return notes
+
+
+def _rhythm_table(rows: list[RowScores]) -> list[str]:
+    lines = ["| row | clips | tempo within 5% | shuffled | matched − shuffled [95% CI] | PLV | "
+             "shuffled | matched − shuffled [95% CI] | BAS | accel m/s² |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r.label} | {r.clips} | {r.tempo_fraction:.2f} | "
+                     f"{r.tempo_fraction_shuffled:.2f} | {_interval(r.tempo_gap)} | {r.plv:.3f} | "
+                     f"{r.plv_shuffled:.3f} | {_interval(r.plv_gap)} | {r.bas:.3f} | "
+                     f"{r.acceleration:.1f} |")
+    return lines
+
+
+def _quality_table(rows: list[RowScores]) -> list[str]:
+    lines = ["| row | FID_k↓ | FID_g↓ | Div_k | Div_g | FID_cd↓ | Div_cd | PFC↓ | BED | "
+             "hand contact % | penetration % | foot skating % |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r.label} | {r.fid_k:.1f} | {r.fid_g:.1f} | {r.div_k:.2f} | "
+                     f"{r.div_g:.2f} | {r.fid_cd:.1f} | {r.div_cd:.2f} | {r.pfc:.2f} | "
+                     f"{r.bed:.3f} | {r.hand_contact_pct:.1f} | {r.penetration_pct:.1f} | "
+                     f"{r.foot_skating_pct:.1f} |")
+    return lines
+
+
+def _per_song_tempo_table(rows: list[RowScores]) -> list[str]:
+    """One line per song: its dance tempo and each row's median detected step tempo over the
+    song's clips, with the fraction of those clips within 5% (½×, 2× allowed)."""
+    songs: dict[str, float] = {}
+    for row in rows:
+        for name, music, _ in row.clip_tempi:
+            songs.setdefault(name, music)
+    header = "| song | dance bpm | " + " | ".join(r.label for r in rows) + " |"
+    lines = [header, "|---|---|" + "---|" * len(rows)]
+    for name, music in sorted(songs.items(), key=lambda item: item[1]):
+        cells = []
+        for row in rows:
+            detected = [m for n, _, m in row.clip_tempi if n == name]
+            if not detected:
+                cells.append("–")
+                continue
+            hits = np.mean([tempo.tempo_matches(m, music) for m in detected])
+            cells.append(f"{np.nanmedian(detected):.0f} ({hits:.2f})")
+        lines.append(f"| {name} | {music:.0f} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def write_report(result: EvaluationResult, out_md, plots_dir, command: str, commit: str,
+                 machine: str) -> None:
+    """EVALUATION.md (every number from ``result``) and its plots under ``plots_dir``."""
+    out_md, plots_dir = Path(out_md), Path(plots_dir)
+    plots_dir.mkdir(parents=True, exist_ok=True)
+    plot_tempo(result, plots_dir / "tempo.png")
+    plot_frames(result, plots_dir / "frames.png")
+    relative = lambda p: Path(p).resolve().relative_to(out_md.parent.resolve()).as_posix()  # noqa: E731
+
+    training = result.manifest.get("training", {})
+    sampler = result.manifest.get("sampler", {})
+    s = result.settings
+    lines = [
+        f"# Evaluation of `{result.model_name}`",
+        "",
+        "Generated by the evaluation command; do not edit the numbers by hand.",
+        "",
+        f"- command: `{command}`",
+        f"- commit: `{commit}`",
+        f"- model: {result.manifest.get('version', '?')} — features `{result.manifest.get('features', {}).get('set', '?')}`, "
+        f"trained {training.get('steps', '?')} steps in {_fmt(training.get('train_minutes'), 1)} min "
+        f"(preset `{training.get('preset', '?')}`, dataset {training.get('dataset', '?')})",
+        f"- sampling: DDIM {s.steps} steps (manifest default {sampler.get('steps', '?')}), eta "
+        f"{sampler.get('eta', '?')}, guidances {', '.join(f'{g:g}' for g in s.guidances)}; "
+        f"{s.seeds} seed(s) per song; songs cut to {s.song_seconds:g} s, scored in 5-s clips",
+        f"- songs: " + ", ".join(f"{sum(1 for x in result.songs if x.source == src)} {src}"
+                                 for src in sorted({x.source for x in result.songs})),
+        f"- wall time {result.seconds / 60:.1f} min on {machine}",
+        "",
+        "## Judged criteria (issue 7), all music pooled, headline guidance",
+        "",
+        "| criterion | target | measured | met |",
+        "|---|---|---|---|",
+    ]
+    for c in criteria(result):
+        lines.append(f"| {c.name} | {c.target} | {c.measured} | {'yes' if c.met else '**no**'} |")
+    shortfalls = [c for c in criteria(result) if not c.met]
+    lines += ["", "## Where the model falls short", ""]
+    lines += [f"- **{c.name}**: {c.measured}; target {c.target}." for c in shortfalls]
+    lines += [f"- {note}" for note in observations(result)]
+    if not shortfalls:
+        lines.append("- Every judged criterion is met on this run (small clip counts: see the intervals).")
+    cond = result.conditioning
+    lines += [
+        "",
+        "## Does the music steer the motion? (same noise, with vs without audio)",
+        "",
+        f"Mean per-joint distance after canonicalisation: **{_fmt(cond.with_vs_without_m, 3)} m** "
+        "between the headline guidance and no music from the same noise"
+        + (f"; {_fmt(cond.seed_to_seed_m, 3)} m between two noises with the same music." if cond.seed_to_seed_m is not None else "."),
+        "",
+    ]
+    if result.multimodality is not None:
+        lines += [f"Multimodality (same music, different noise; reference-normalised features): "
+                  f"MM_k {result.multimodality[0]:.2f}, MM_g {result.multimodality[1]:.2f}.", ""]
+    for name, rows in result.tables.items():
+        lines += [f"## {name}: rhythm", ""] + _rhythm_table(rows) + [""]
+        lines += [f"## {name}: motion quality and partnering", ""] + _quality_table(rows) + [""]
+    pooled = result.tables.get("all music") or next(iter(result.tables.values()))
+    lines += ["## Step tempo per song (median over its clips; fraction within 5%)", ""]
+    lines += _per_song_tempo_table(pooled) + [""]
+    lines += [
+        "## Plots",
+        "",
+        f"![per-clip step tempo vs music tempo]({relative(plots_dir / 'tempo.png')})",
+        "",
+        f"![generated frames beside real ones]({relative(plots_dir / 'frames.png')})",
+        "",
+        "## Definitions",
+        "",
+        "- Rows are scored on non-overlapping 5-s clips by the same code; the real-motion row is the "
+        "ceiling (its music is the music the data pipeline paired it with). FID reference: the "
+        "training takes' real clips; features normalised by them.",
+        "- Tempo within 5%: the dominant step tempo (ankle-speed autocorrelation, 1/2/4/8-beat comb, "
+        "`motion_tempo.py`) within 5% of the clip's music tempo, its half or double. Shuffled: the "
+        "same clips scored against another clip's music. Intervals: paired bootstrap over clips, "
+        f"{BOOTSTRAP_RESAMPLES} resamples.",
+        "- PLV: phase-locking value of foot landings (onsets of the training representation's foot-contact "
+        "labels) to the music's beats, pooled over clips.",
+        "- BAS (Bailando beat-align score): reported, not judged — jittery motion inflates it.",
+        "- FID_k/FID_g/Div (Bailando kinetic / geometric features, per dancer), FID_cd/Div_cd (Duolando "
+        "duet distance matrix), PFC (EDGE, Y-up), BED (Duolando beat echo), foot skating (Duolando), "
+        "penetration (a joint within 1 cm of a partner's bone), hand contact (wrists within 15 cm): "
+        "see `metrics.py` for each definition and its source.",
+        "- Acceleration: mean joint acceleration magnitude, m/s².",
+        "",
+    ]
+    out_md.write_text("\n".join(lines))
+
+
+def plot_tempo(result: EvaluationResult, path) -> None:
+    """Per-clip dominant step tempo against the music's tempo, real vs headline vs no music."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    table = result.tables.get("all music") or next(iter(result.tables.values()))
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    grid = np.linspace(80, 240, 2)
+    for octave in tempo.TEMPO_OCTAVES:
+        ax.fill_between(grid, grid * octave * (1 - tempo.TEMPO_TOLERANCE),
+                        grid * octave * (1 + tempo.TEMPO_TOLERANCE), color="0.9", zorder=0)
+    markers = ["o", "s", "^", "v", "x", "+"]
+    for row, marker in zip(table, markers):
+        pairs = np.array([(music, motion) for _, music, motion in row.clip_tempi])
+        if pairs.size:
+            ax.scatter(pairs[:, 0], pairs[:, 1], s=18, marker=marker,
+                       label=f"{row.label} ({row.tempo_fraction:.2f})", alpha=0.75)
+    ax.set_xlim(80, 200)
+    ax.set_ylim(tempo.TEMPO_SEARCH_MIN_BPM, tempo.TEMPO_SEARCH_MAX_BPM)
+    ax.set_xlabel("music tempo of the clip (bpm)")
+    ax.set_ylabel("dominant step tempo (bpm)")
+    ax.set_title("Tempo following per 5-s clip (grey: within 5% of 1×, ½×, 2×)")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_frames(result: EvaluationResult, path, instants: int = 6) -> None:
+    """Stick figures of both dancers at a few instants: real (top) and generated (bottom) on the
+    same test-take music, each canonicalised at frame 0 and seen from the side (x, y)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    song = next(s for s in result.songs if s.real_motion is not None)
+    headline = result.settings.guidances[0]
+    generated = result.generated[(song.name, headline, 0)]
+    frames = min(len(song.real_motion), len(generated))
+    times = np.linspace(0, frames - 1, instants).astype(int)
+    fig, axes = plt.subplots(2, instants, figsize=(2.0 * instants, 4.6), sharey=True)
+    for row, (label, motion) in enumerate((("real", song.real_motion[:frames]),
+                                           (row_label(headline), generated[:frames]))):
+        couple = couple_positions(canonicalize(np.asarray(motion, np.float64)))
+        for col, t in enumerate(times):
+            ax = axes[row, col]
+            for dancer, colour in ((0, "tab:blue"), (1, "tab:red")):
+                joints = couple[dancer, t]
+                for j, parent in enumerate(PARENTS):
+                    if parent >= 0:
+                        ax.plot(joints[[j, parent], 2], joints[[j, parent], 1], color=colour, lw=1.5)
+            centre = couple[:, t, 0, 2].mean()
+            ax.set_xlim(centre - 1.0, centre + 1.0)
+            ax.set_ylim(-0.05, 1.9)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_title(f"{label}\n{t / FPS:.1f} s" if col == 0 else f"{t / FPS:.1f} s", fontsize=8)
+    fig.suptitle(f"{song.name}: lead blue, follow red (side view, z → right, y up)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,121 @@
+"""The evaluation end to end in --quick size: a tiny random model, synthetic songs, the report."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from duodance_train import evaluate as ev
+from duodance_train.constants import FPS
+from duodance_train.evaluation_report import write_report
+from duodance_train.sampler import ModelDir
+from eval_synthetic import as_pair_motion, stepping_couple
+
+
+def _song(name, bpm, seconds, dims, seed, source):
+    frames = int(seconds * FPS) + 1
+    couple, beats = stepping_couple(bpm, frames=frames, phase_frames=2.0)
+    features = np.random.default_rng(seed).normal(size=(frames, dims)).astype(np.float32)
+    return ev.Song(name, source, features, beats / FPS, as_pair_motion(couple))
+
+
+# The committed tiny test model (random init, `duodance-train goldens`): a real ONNX graph and
+# manifest, not a dance model, so only the structure of the evaluation is checked with it.
+TINY_MODEL = Path(__file__).resolve().parents[2] / "tests" / "fixtures" / "models" / "tiny-test"
+
+
+@pytest.fixture(scope="module")
+def tiny_model():
+    return ModelDir.open(TINY_MODEL, threads=1)
+
+
+def test_quick_evaluation_scores_every_row_and_writes_the_report(tiny_model, tmp_path):
+    dims = len(tiny_model.normalizer.audio_mean)
+    songs = [_song("take-a", 120.0, 10.0, dims, 1, "test-take music"),
+             _song("take-b", 150.0, 10.0, dims, 2, "test-take music"),
+             _song("synth-100", 100.0, 10.0, dims, 3, "unseen music")]
+    songs[2] = ev.Song(songs[2].name, songs[2].source, songs[2].features, songs[2].beats_s, None)
+    reference = [clip for bpm in (110.0, 130.0, 160.0, 170.0)
+                 for clip in ev.cut_clips(ev.Performance(
+                     f"train-{bpm}", as_pair_motion(stepping_couple(bpm, frames=301)[0]),
+                     stepping_couple(bpm, frames=301)[1] / FPS, "train"))]
+    settings = ev.Settings(steps=2, guidances=(2.0, 0.0), seeds=2, song_seconds=10.0)
+    result = ev.run_evaluation(tiny_model, songs, reference, settings, progress=lambda _: None)
+
+    assert set(result.tables) == {"test-take music", "unseen music", "all music"}
+    real = result.tables["all music"][0]
+    assert real.label == ev.REAL_LABEL and real.clips == 4  # two 10-s takes → 2 clips each
+    # The synthetic "real" couples step exactly on their beats: the detectors' ceiling is perfect.
+    assert real.tempo_fraction == 1.0 and real.plv > 0.9
+    assert [r.label for r in result.tables["all music"][1:]] == [ev.row_label(2.0), ev.row_label(0.0)]
+    assert result.tables["all music"][1].clips == 6
+    assert np.isfinite(result.conditioning.with_vs_without_m)
+    assert result.conditioning.seed_to_seed_m > 0  # two noises give two motions
+    assert result.multimodality is not None and result.multimodality[0] > 0
+
+    report = tmp_path / "EVALUATION.md"
+    write_report(result, report, tmp_path / "docs" / "eval", command="pytest", commit="test",
+                    machine="test")
+    text = report.read_text()
+    assert "## Judged criteria" in text and "## Where the model falls short" in text
+    assert ev.REAL_LABEL in text and "model, no music (audio_mask = 0)" in text
+    assert (tmp_path / "docs" / "eval" / "tempo.png").stat().st_size > 1000
+    assert (tmp_path / "docs" / "eval" / "frames.png").stat().st_size > 1000
+
+
+def test_same_motion_has_zero_conditioning_distance_and_shifted_motion_does_not():
+    couple, _ = stepping_couple(120.0)
+    motion = as_pair_motion(couple)
+    assert ev.mean_joint_distance(motion, motion) == pytest.approx(0.0, abs=1e-12)
+    # A rigid move of the whole couple is undone by the canonicalisation …
+    moved = couple + np.array([1.0, 0.0, -2.0])
+    assert ev.mean_joint_distance(motion, as_pair_motion(moved)) == pytest.approx(0.0, abs=1e-9)
+    # … a change of the dance is not.
+    other = as_pair_motion(stepping_couple(150.0)[0])
+    assert ev.mean_joint_distance(motion, other) > 0.01
+
+
+def test_clips_skip_music_without_beats():
+    couple, beats = stepping_couple(120.0, frames=450)
+    performance = ev.Performance("p", as_pair_motion(couple), beats[beats < 150] / FPS, "x")
+    clips = ev.cut_clips(performance)
+    assert [c.start_frame for c in clips] == [0]
+    assert clips[0].music_bpm == pytest.approx(120.0)
+
+
+def _dataset_pair(take, split, bpm, seconds, source="synthetic"):
+    from duodance_train.dataset import Pair
+
+    frames = int(seconds * FPS)
+    couple, beats = stepping_couple(bpm, frames=frames)
+    features = {"mel": np.zeros((frames, 80), np.float32), "rhythm": np.ones((frames, 8), np.float32)}
+    return Pair(as_pair_motion(couple).astype(np.float32), features, beats / FPS, beats / FPS,
+                np.arange(len(beats)) % 8 + 1, bpm, take, split, source, f"{take}-{bpm}.wav", 1.0, 1.0)
+
+
+def test_songs_and_reference_come_from_the_dataset_splits():
+    from duodance_train.dataset import Dataset
+
+    pairs = [_dataset_pair("06", "test", bpm, 12.0) for bpm in (132, 147, 162, 177, 192)]
+    pairs += [_dataset_pair("01", "train", bpm, 20.0) for bpm in (125, 170)]
+    dataset = Dataset(pairs, {"takes": {"01": {"split": "train", "tempo_bpm": 163.6},
+                                        "06": {"split": "test", "tempo_bpm": 163.9}}})
+    songs = ev.held_out_songs(dataset, "mel+rhythm", max_songs=3)
+    assert [s.name for s in songs] == ["take 06 on 06-132.wav (132 bpm)", "take 06 on 06-162.wav (162 bpm)",
+                                       "take 06 on 06-192.wav (192 bpm)"]  # spread over the tempi
+    assert songs[0].features.shape == (360, 88) and songs[0].real_motion is not None
+    reference = ev.training_clips(dataset, max_clips=5)
+    assert len(reference) == 5 and all(c.performance == "01" for c in reference)
+    assert ev.training_take_tempo(dataset) == pytest.approx(163.6)
+
+
+def test_slow_music_is_danced_at_double_time():
+    beats = np.arange(0, 10, 60 / 90.0)  # 90 bpm
+    dance = ev.dance_beats_for(beats, take_bpm=165.0)
+    assert np.median(np.diff(dance)) == pytest.approx(60 / 180.0)
+    assert ev.dance_beats_for(np.arange(0, 10, 60 / 160.0), 165.0).size == np.arange(0, 10, 60 / 160.0).size
+
+
+def test_the_command_reports_a_missing_model_as_an_error(tmp_path, capsys):
+    assert ev.main([str(tmp_path / "no-such-model"), "--quick"]) == 1
+    assert "manifest.json" in capsys.readouterr().err

@@ -1,0 +1,74 @@
+"""Training on the synthetic stand-in: the loss falls, checkpoints resume exactly, losses behave."""
+
+import numpy as np
+import pytest
+import torch
+
+from duodance_train.losses import diffusion_losses
+from duodance_train.presets import LossWeights, get_preset
+from duodance_train.representation import canonicalize
+from duodance_train.train import TrainState, fit_normalizer, new_state, random_windows, synthetic_pairs, train
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def pairs():
+    return synthetic_pairs(takes=3, frames=400, audio_dims=80, seed=0)
+
+
+def test_random_windows_are_canonical_at_frame_0(pairs):
+    motion, audio = random_windows(pairs, 6, np.random.default_rng(0), mirror_prob=0.5)
+    assert motion.shape == (6, 150, 524) and audio.shape == (6, 150, 80)
+    for window in motion:
+        np.testing.assert_allclose(canonicalize(window, 0), window, atol=1e-5)
+
+
+def test_mirroring_flips_the_partner_side(pairs):
+    """Same draws with and without mirroring: the follow's x in the lead's frame changes sign."""
+    plain, _ = random_windows(pairs, 4, np.random.default_rng(5), mirror_prob=0.0)
+    mirrored, _ = random_windows(pairs, 4, np.random.default_rng(5), mirror_prob=1.0)
+    follow_pelvis_x = lambda m: m[:, 10, 262]  # noqa: E731
+    np.testing.assert_allclose(follow_pelvis_x(mirrored), -follow_pelvis_x(plain), atol=1e-4)
+
+
+def test_normalizer_has_positive_std_of_the_right_sizes(pairs):
+    n = fit_normalizer(pairs, seed=0, windows=100)
+    assert n.motion_mean.shape == n.motion_std.shape == (524,) and n.audio_std.shape == (80,)
+    assert np.all(n.motion_std > 0) and np.all(n.audio_std > 0)
+
+
+def test_perfect_prediction_has_zero_loss_and_a_wrong_one_does_not(pairs):
+    n = fit_normalizer(pairs, seed=0, windows=100)
+    motion, _ = random_windows(pairs, 2, np.random.default_rng(1))
+    mean, std = torch.tensor(n.motion_mean, dtype=torch.float32), torch.tensor(n.motion_std, dtype=torch.float32)
+    target = (torch.from_numpy(motion) - mean) / std
+    same = diffusion_losses(target, target, mean, std, LossWeights())
+    compared = ("simple", "velocity", "acceleration", "bone_length", "distance_map", "relative_orientation", "contact_label")
+    assert all(float(same[k]) < 1e-6 for k in compared)
+    jittered = target + 0.3 * torch.randn_like(target)
+    wrong = diffusion_losses(jittered, target, mean, std, LossWeights())
+    assert all(float(wrong[k]) > 1e-6 for k in compared)
+    # Foot contact is not a comparison: the target's own feet slide a little while in contact,
+    # and jitter makes the predicted feet slide more.
+    assert float(wrong["foot_contact"]) > float(same["foot_contact"])
+
+
+def test_short_training_run_lowers_the_loss(pairs):
+    state = new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=0, normalizer_windows=100)
+    state = train(state, pairs, minutes=2.0, max_steps=20, threads=1, log=lambda _: None)
+    totals = [h["total"] for h in state.history]  # logged at steps 1, 5, 10, 15, 20
+    assert state.step == 20 and len(totals) == 5
+    assert np.mean(totals[-2:]) < 0.5 * totals[0]
+
+
+def test_resumed_run_equals_a_straight_run(pairs, tmp_path):
+    straight = train(new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=1, normalizer_windows=100), pairs, minutes=1, max_steps=4,
+                     threads=1, log=lambda _: None)
+    checkpoint = tmp_path / "run.pt"
+    train(new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=1, normalizer_windows=100), pairs, minutes=1, max_steps=2,
+          checkpoint=checkpoint, threads=1, log=lambda _: None)
+    resumed = train(TrainState.load(checkpoint), pairs, minutes=1, max_steps=4, threads=1, log=lambda _: None)
+    assert resumed.step == 4 and resumed.feature_set == "mel" and resumed.preset == get_preset("tiny")
+    for a, b in zip(straight.model.state_dict().values(), resumed.model.state_dict().values()):
+        torch.testing.assert_close(a, b)

@@ -1,0 +1,313 @@
+//! Tempo and beats: librosa 0.11's `beat.beat_track` (Ellis 2007 dynamic programming) on its
+//! median-aggregated onset envelope, plus a tempo per 5-second window for drifting tracks.
+//!
+//! 1. Tempo: the autocorrelation tempogram (8 s Hann windows of the onset envelope, one per frame,
+//!    each normalised to its lag-0 maximum) averaged over the song, weighted by a log-normal prior
+//!    around 120 BPM (σ = 1 octave); the best lag `k` frames gives `1800 / k` BPM.
+//! 2. Beats: the envelope (scaled to unit standard deviation) is smoothed by a Gaussian of the beat
+//!    period; a DP picks the beat sequence maximising smoothed onset minus
+//!    `tightness · (log(interval / period))²`; weak leading and trailing beats are trimmed.
+
+use realfft::RealFftPlanner;
+
+use crate::constants::{
+    BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE, TEMPOGRAM_WINDOW_S,
+    TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
+};
+use crate::spectrum::periodic_hann;
+
+/// The beat of a song.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BeatInfo {
+    /// Global tempo, BPM (librosa's estimate; 0 when the song has no onsets at all).
+    pub tempo_bpm: f64,
+    /// Beat positions, feature frames (30 fps), ascending.
+    pub beat_frames: Vec<usize>,
+    /// Beat times, seconds (`frame / 30`).
+    pub beats_s: Vec<f64>,
+    /// Tempo of consecutive 5-second windows (the last one may be shorter).
+    pub window_tempos: Vec<WindowTempo>,
+}
+
+/// Tempo estimated from one window of the song only.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct WindowTempo {
+    pub start_s: f64,
+    pub end_s: f64,
+    pub tempo_bpm: f64,
+}
+
+/// Seconds of feature frame `frame`.
+pub fn frame_to_seconds(frame: usize) -> f64 {
+    (frame * HOP_LENGTH) as f64 / SAMPLE_RATE as f64
+}
+
+/// Tracks the beat given the median-aggregated onset envelope (one value per feature frame).
+pub fn track_beats_from_envelope(envelope: &[f32]) -> BeatInfo {
+    let envelope: Vec<f64> = envelope.iter().map(|&v| v as f64).collect();
+    if !envelope.iter().any(|&v| v != 0.0) {
+        return BeatInfo { tempo_bpm: 0.0, beat_frames: Vec::new(), beats_s: Vec::new(), window_tempos: Vec::new() };
+    }
+    let tempogram = Tempogram::new(&envelope);
+    let tempo_bpm = tempogram.tempo(0, envelope.len());
+    let window_frames = (TEMPO_WINDOW_S * FPS as f64) as usize;
+    let window_tempos = (0..envelope.len())
+        .step_by(window_frames)
+        .map(|start| {
+            let end = (start + window_frames).min(envelope.len());
+            WindowTempo {
+                start_s: frame_to_seconds(start),
+                end_s: frame_to_seconds(end),
+                tempo_bpm: tempogram.tempo(start, end),
+            }
+        })
+        .collect();
+    let beat_frames = dp_beats(&envelope, tempo_bpm);
+    BeatInfo {
+        tempo_bpm,
+        beats_s: beat_frames.iter().map(|&f| frame_to_seconds(f)).collect(),
+        beat_frames,
+        window_tempos,
+    }
+}
+
+/// Autocorrelation tempogram `[frames, lags]` (librosa `feature.tempogram`, `win_length` = 8 s).
+struct Tempogram {
+    lags: usize,
+    /// Row-major `[frames, lags]`, each row normalised to a maximum of 1.
+    rows: Vec<f64>,
+}
+
+impl Tempogram {
+    fn new(envelope: &[f64]) -> Self {
+        let lags = (TEMPOGRAM_WINDOW_S * FPS as f64) as usize;
+        let half = lags / 2;
+        let n = envelope.len();
+        // Linear ramps from 0 to the edge values (numpy `pad(mode="linear_ramp")`).
+        let mut padded = Vec::with_capacity(n + 2 * half);
+        padded.extend((0..half).map(|i| envelope[0] * i as f64 / half as f64));
+        padded.extend_from_slice(envelope);
+        padded.extend((0..half).map(|j| envelope[n - 1] * (half - 1 - j) as f64 / half as f64));
+        let window = periodic_hann(lags);
+        let fft_len = (2 * lags - 1).next_power_of_two();
+        let mut planner = RealFftPlanner::<f64>::new();
+        let forward = planner.plan_fft_forward(fft_len);
+        let inverse = planner.plan_fft_inverse(fft_len);
+        let mut buffer = forward.make_input_vec();
+        let mut spectrum = forward.make_output_vec();
+        let mut rows = vec![0.0; n * lags];
+        for (t, row) in rows.chunks_exact_mut(lags).enumerate() {
+            buffer.fill(0.0);
+            for (k, slot) in buffer[..lags].iter_mut().enumerate() {
+                *slot = padded[t + k] * window[k] as f64;
+            }
+            forward.process(&mut buffer, &mut spectrum).expect("buffers come from the same plan");
+            for bin in spectrum.iter_mut() {
+                *bin = bin.norm_sqr().into();
+            }
+            inverse.process(&mut spectrum, &mut buffer).expect("buffers come from the same plan");
+            let max = buffer[..lags].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let scale = if max > f64::from(f32::MIN_POSITIVE) { max } else { fft_len as f64 };
+            for (out, value) in row.iter_mut().zip(&buffer[..lags]) {
+                *out = value / scale;
+            }
+        }
+        Self { lags, rows }
+    }
+
+    /// Tempo (BPM) of the mean tempogram over frames `start..end` (librosa `feature.tempo`).
+    fn tempo(&self, start: usize, end: usize) -> f64 {
+        let count = (end - start) as f64;
+        let mut mean = vec![0.0; self.lags];
+        for row in self.rows[start * self.lags..end * self.lags].chunks_exact(self.lags) {
+            for (m, v) in mean.iter_mut().zip(row) {
+                *m += v / count;
+            }
+        }
+        let mut best = (f64::NEG_INFINITY, 0.0);
+        for (lag, &strength) in mean.iter().enumerate().skip(1) {
+            let bpm = lag_to_bpm(lag);
+            if bpm >= MAX_TEMPO_BPM {
+                continue;
+            }
+            let prior = -0.5 * ((bpm.log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2);
+            let score = (1e6 * strength).ln_1p() + prior;
+            if score > best.0 {
+                best = (score, bpm);
+            }
+        }
+        best.1
+    }
+}
+
+/// Tempo of a beat period of `lag` frames.
+fn lag_to_bpm(lag: usize) -> f64 {
+    60.0 * FPS as f64 / lag as f64
+}
+
+/// Round half to even (numpy `round`), for the beat-period arithmetic librosa does in floats.
+fn round_half_even(x: f64) -> f64 {
+    let rounded = x.round();
+    if (x - x.trunc()).abs() == 0.5 && rounded % 2.0 != 0.0 { rounded - x.signum() } else { rounded }
+}
+
+/// librosa's `__beat_tracker` with a fixed tempo: beat frames, ascending.
+fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
+    let n = envelope.len();
+    let period = round_half_even(60.0 * FPS as f64 / tempo_bpm);
+    let local = local_score(envelope, period);
+
+    // Forward pass: best predecessor in [i − 2·period, i − period/2].
+    let score_threshold = 0.01 * local.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let nearest = round_half_even(period / 2.0) as i64;
+    let farthest = 2 * period as i64;
+    let mut backlink = vec![-1i64; n];
+    let mut cumulative = vec![0.0f64; n];
+    let mut first_beat = true;
+    for i in 0..n {
+        let mut best = (f64::NEG_INFINITY, -1i64);
+        let mut loc = i as i64 - nearest;
+        while loc >= i as i64 - farthest && loc >= 0 {
+            let score = cumulative[loc as usize]
+                - BEAT_TIGHTNESS * (((i as i64 - loc) as f64).ln() - period.ln()).powi(2);
+            if score > best.0 {
+                best = (score, loc);
+            }
+            loc -= 1;
+        }
+        cumulative[i] = if best.1 >= 0 { local[i] + best.0 } else { local[i] };
+        if first_beat && local[i] < score_threshold {
+            backlink[i] = -1;
+        } else {
+            backlink[i] = best.1;
+            first_beat = false;
+        }
+    }
+
+    // The last beat: the last local maximum of the cumulative score above half their median.
+    let is_local_max = |i: usize| {
+        let before = if i == 0 { cumulative[0] } else { cumulative[i - 1] };
+        let after = if i + 1 == n { cumulative[n - 1] } else { cumulative[i + 1] };
+        cumulative[i] > before && cumulative[i] >= after
+    };
+    let mut maxima: Vec<f64> = (0..n).filter(|&i| is_local_max(i)).map(|i| cumulative[i]).collect();
+    maxima.sort_by(f64::total_cmp);
+    let median = match maxima.len() {
+        0 => f64::NAN,
+        m if m % 2 == 1 => maxima[m / 2],
+        m => 0.5 * (maxima[m / 2 - 1] + maxima[m / 2]),
+    };
+    let tail = (0..n)
+        .rev()
+        .find(|&i| is_local_max(i) && cumulative[i] >= 0.5 * median)
+        .unwrap_or(n - 1);
+    let mut is_beat = vec![false; n];
+    let mut at = tail as i64;
+    while at >= 0 {
+        is_beat[at as usize] = true;
+        at = backlink[at as usize];
+    }
+    trim_weak_edges(&local, &mut is_beat);
+    (0..n).filter(|&i| is_beat[i]).collect()
+}
+
+/// The onset envelope scaled to unit standard deviation (ddof 1), then smoothed by a Gaussian
+/// spanning ±1 beat period (σ = period / 32), as librosa's same-mode convolution (which never
+/// reads the envelope's first frame).
+fn local_score(envelope: &[f64], period: f64) -> Vec<f64> {
+    let n = envelope.len();
+    let mean = envelope.iter().sum::<f64>() / n as f64;
+    let variance = envelope.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0).max(1.0);
+    let scale = variance.sqrt() + f64::from(f32::MIN_POSITIVE);
+    let normalized: Vec<f64> = envelope.iter().map(|v| v / scale).collect();
+    let half = period as i64;
+    let window: Vec<f64> =
+        (-half..=half).map(|j| (-0.5 * (j as f64 * 32.0 / period).powi(2)).exp()).collect();
+    let centre = window.len() as i64 / 2;
+    (0..n as i64)
+        .map(|i| {
+            let first = (i + centre - n as i64 + 1).max(0);
+            let last = (i + centre).min(window.len() as i64);
+            (first..last).map(|k| window[k as usize] * normalized[(i + centre - k) as usize]).sum()
+        })
+        .collect()
+}
+
+/// Removes beats before the first and after the last frame whose smoothed onset exceeds half the
+/// RMS of the (Hann-smoothed) onset strength at the beats (librosa `__trim_beats`, `trim=True`).
+fn trim_weak_edges(local: &[f64], is_beat: &mut [bool]) {
+    let at_beats: Vec<f64> = (0..local.len()).filter(|&i| is_beat[i]).map(|i| local[i]).collect();
+    if at_beats.is_empty() {
+        return;
+    }
+    // np.convolve(at_beats, hanning(5)) with its first two values dropped (len + 2 values).
+    let hann5 = [0.0, 0.5, 1.0, 0.5, 0.0];
+    let full_len = at_beats.len() + hann5.len() - 1;
+    let smoothed: Vec<f64> = (2..full_len)
+        .map(|m| {
+            (0..hann5.len())
+                .filter(|&j| m >= j && m - j < at_beats.len())
+                .map(|j| hann5[j] * at_beats[m - j])
+                .sum()
+        })
+        .collect();
+    let threshold = 0.5 * (smoothed.iter().map(|v| v * v).sum::<f64>() / smoothed.len() as f64).sqrt();
+    for i in 0..local.len() {
+        if local[i] > threshold {
+            break;
+        }
+        is_beat[i] = false;
+    }
+    for i in (0..local.len()).rev() {
+        if local[i] > threshold {
+            break;
+        }
+        is_beat[i] = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An onset envelope with a pulse every `period` frames starting at `phase`.
+    fn pulses(frames: usize, period: usize, phase: usize) -> Vec<f32> {
+        (0..frames).map(|i| if i >= phase && (i - phase) % period == 0 { 1.0 } else { 0.05 }).collect()
+    }
+
+    #[test]
+    fn a_regular_pulse_train_gives_its_tempo_and_its_beats() {
+        // 15 frames per beat at 30 fps = 120 BPM.
+        let info = track_beats_from_envelope(&pulses(900, 15, 7));
+        assert!((info.tempo_bpm - 120.0).abs() < 1e-9, "tempo {}", info.tempo_bpm);
+        assert!(info.beat_frames.len() >= 55, "{} beats", info.beat_frames.len());
+        assert!(info.beat_frames.iter().all(|&f| f >= 7 && (f - 7) % 15 == 0), "{:?}", info.beat_frames);
+        assert!(info.window_tempos.iter().all(|w| (w.tempo_bpm - 120.0).abs() < 1e-9));
+        assert_eq!(info.window_tempos.len(), 6);
+    }
+
+    #[test]
+    fn window_tempos_follow_a_tempo_change() {
+        let mut envelope = pulses(600, 15, 0); // 120 BPM for 20 s
+        envelope.extend(pulses(600, 20, 0)); // then 90 BPM
+        let info = track_beats_from_envelope(&envelope);
+        let first = &info.window_tempos[0];
+        let last = info.window_tempos.last().unwrap();
+        assert!((first.tempo_bpm - 120.0).abs() < 1e-9, "{first:?}");
+        assert!((last.tempo_bpm - 90.0).abs() < 1e-9, "{last:?}");
+    }
+
+    #[test]
+    fn no_onsets_means_no_beats() {
+        let info = track_beats_from_envelope(&[0.0; 100]);
+        assert_eq!(info.tempo_bpm, 0.0);
+        assert!(info.beat_frames.is_empty());
+    }
+
+    #[test]
+    fn rounding_matches_numpy() {
+        assert_eq!(round_half_even(7.5), 8.0);
+        assert_eq!(round_half_even(6.5), 6.0);
+        assert_eq!(round_half_even(7.4), 7.0);
+    }
+}

@@ -1,0 +1,110 @@
+//! The public API: format parsing, the JSON document's shape and values, typed errors on
+//! malformed dances, and the PNG preview.
+
+use duodance_export::synthetic::synthetic_duet;
+use duodance_export::{encode, render_preview_png, Dancer, ExportError, ExportOptions, Format, PreviewOptions, RootMotion};
+use serde_json::Value;
+
+#[test]
+fn formats_parse_from_request_parameters() {
+    assert_eq!(Format::parse("glb", None).unwrap(), Format::Glb);
+    assert_eq!(Format::parse("bvh", Some("follow")).unwrap(), Format::Bvh(Dancer::Follow));
+    assert_eq!(Format::parse("bvh", None).unwrap(), Format::BvhZip);
+    assert!(matches!(Format::parse("fbx", None), Err(ExportError::UnknownFormat(_))));
+    assert!(matches!(Format::parse("bvh", Some("both")), Err(ExportError::UnknownDancer(_))));
+    let refused = Format::parse("gltf", Some("lead")).unwrap_err();
+    assert!(matches!(refused, ExportError::DancerNotApplicable { .. }));
+    assert_eq!(refused.code(), "invalid_parameter");
+    assert_eq!(Format::Glb.content_type(), "model/gltf-binary");
+    assert_eq!(Format::BvhZip.extension(), "zip");
+}
+
+#[test]
+fn the_json_document_holds_everything_the_dance_has() {
+    let dance = synthetic_duet(64);
+    let document: Value = serde_json::from_slice(&encode(&dance, Format::Json, &ExportOptions::default()).unwrap()).unwrap();
+    assert_eq!(document["format_version"], 1);
+    assert_eq!(document["frame_count"], 64);
+    assert_eq!(document["fps"], 30.0);
+    assert_eq!(document["root_motion"], "world");
+    assert_eq!(document["music"]["tempo_bpm"], 120.0);
+    assert_eq!(document["generation"]["model"], "synthetic");
+    assert_eq!(document["warnings"][0], dance.warnings[0].as_str());
+    for (role, motion) in dance.dancers() {
+        let dancer = &document["dancers"][role];
+        let parents: Vec<i64> = dancer["skeleton"]["parents"].as_array().unwrap().iter().map(|p| p.as_i64().unwrap()).collect();
+        assert_eq!(parents, [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19]);
+        let rows = |name: &str| dancer[name].as_array().unwrap().clone();
+        assert_eq!(rows("positions").len(), 64);
+        assert_eq!(rows("positions")[0].as_array().unwrap().len(), 22 * 3);
+        assert_eq!(rows("rotations")[10].as_array().unwrap().len(), 22 * 4);
+        assert_eq!(rows("root_translation")[63].as_array().unwrap().len(), 3);
+        // Values survive the rounding: 0.01 mm for positions.
+        let x = rows("positions")[40][3 * 18 + 2].as_f64().unwrap();
+        assert!((x - f64::from(motion.frame_positions(40)[18][2])).abs() <= 0.5e-5 + 1e-7);
+        for row in rows("rotations") {
+            for q in row.as_array().unwrap().chunks(4) {
+                let norm: f64 = q.iter().map(|c| c.as_f64().unwrap().powi(2)).sum::<f64>().sqrt();
+                assert!((norm - 1.0).abs() < 1e-5);
+            }
+        }
+        let contacts: Vec<u64> = rows("foot_contacts").iter().flat_map(|r| r.as_array().unwrap().clone()).map(|c| c.as_u64().unwrap()).collect();
+        let expected: Vec<u64> = motion.foot_contacts.iter().flatten().map(|&c| u64::from(c)).collect();
+        assert_eq!(contacts, expected);
+    }
+}
+
+#[test]
+fn in_place_json_says_so() {
+    let dance = synthetic_duet(10);
+    let options = ExportOptions { root_motion: RootMotion::InPlace };
+    let document: Value = serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
+    assert_eq!(document["root_motion"], "in_place");
+}
+
+#[test]
+fn malformed_dances_are_typed_errors_in_every_format() {
+    let mut short = synthetic_duet(20);
+    short.follow.positions.truncate(10);
+    let mut not_finite = synthetic_duet(20);
+    not_finite.lead.local_rotations[5] = [f32::NAN, 0.0, 0.0, 1.0];
+    let mut zero_quaternion = synthetic_duet(20);
+    zero_quaternion.lead.local_rotations[7] = [0.0; 4];
+    let mut empty = synthetic_duet(20);
+    for motion in [&mut empty.lead, &mut empty.follow] {
+        motion.positions.clear();
+        motion.local_rotations.clear();
+        motion.root_translation.clear();
+        motion.foot_contacts.clear();
+    }
+    let mut cyclic = synthetic_duet(20);
+    cyclic.lead.skeleton.parents[4] = Some(9);
+    for dance in [short, not_finite, zero_quaternion, empty, cyclic] {
+        for format in [Format::Json, Format::Gltf, Format::Glb, Format::Bvh(Dancer::Lead), Format::BvhZip] {
+            let error = encode(&dance, format, &ExportOptions::default()).unwrap_err();
+            assert!(matches!(error, ExportError::InvalidDance(_)), "{format:?}: {error}");
+        }
+        assert!(matches!(render_preview_png(&dance, &PreviewOptions::default()), Err(ExportError::InvalidDance(_))));
+    }
+}
+
+#[test]
+fn the_preview_is_a_png_with_both_dancers_colours() {
+    let dance = synthetic_duet(90);
+    let options = PreviewOptions { panels: 4, panel_px: 128 };
+    let png = render_preview_png(&dance, &options).unwrap();
+    let image = tiny_skia::Pixmap::decode_png(&png).expect("a PNG");
+    assert_eq!((image.width(), image.height()), (4 * 128, 2 * 128));
+    let count = |rgb: [u8; 3]| {
+        image.pixels().iter().filter(|p| {
+            let c = p.demultiply();
+            [c.red(), c.green(), c.blue()] == rgb
+        }).count()
+    };
+    // Every panel (4 instants × 2 views) draws both figures with opaque strokes.
+    assert!(count([26, 77, 217]) > 8 * 20, "lead pixels");
+    assert!(count([242, 102, 26]) > 8 * 20, "follow pixels");
+    for bad in [PreviewOptions { panels: 0, panel_px: 128 }, PreviewOptions { panels: 6, panel_px: 10_000 }] {
+        assert!(matches!(render_preview_png(&dance, &bad), Err(ExportError::InvalidPreviewOption { .. })));
+    }
+}

@@ -1,0 +1,270 @@
+//! `manifest.json` of a model directory (docs/contracts.md §4), parsed and checked against what
+//! this server can run. Every mismatch is a [`ManifestError`] naming the field, so a bad export
+//! fails at start instead of producing garbage motion.
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+
+use duodance_audio::constants::{FPS, HOP_LENGTH, N_FFT, SAMPLE_RATE};
+use duodance_audio::FeatureSet;
+use duodance_motion::representation::{DANCER_DIMS, PAIR_DIMS};
+
+/// The manifest layout this server reads.
+pub const FORMAT_VERSION: u32 = 1;
+/// Frames per 5 s window (30 fps).
+pub const WINDOW_FRAMES: usize = 150;
+/// Frames shared by consecutive windows (2.5 s).
+pub const OVERLAP_FRAMES: usize = 75;
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct Manifest {
+    pub format_version: u32,
+    pub name: String,
+    pub version: String,
+    pub description: String,
+    /// Optional: marks the model the engine serves when a request names none.
+    #[serde(default)]
+    pub default: bool,
+    pub features: FeaturesSpec,
+    pub motion: MotionSpec,
+    pub normalizer: NormalizerSpec,
+    pub diffusion: DiffusionSpec,
+    pub sampler: SamplerDefaults,
+    pub graphs: Graphs,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct FeaturesSpec {
+    /// Feature set name, e.g. `mel+rhythm`.
+    pub set: String,
+    pub dims: usize,
+    pub sample_rate: u32,
+    pub hop_length: usize,
+    pub n_fft: usize,
+    pub fps: u32,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct MotionSpec {
+    pub fps: u32,
+    pub window_frames: usize,
+    pub overlap_frames: usize,
+    pub dims_per_dancer: usize,
+    pub dancers: Vec<String>,
+    /// File name of the skeleton inside the model directory.
+    pub skeleton: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct NormalizerSpec {
+    pub motion_mean: Vec<f32>,
+    pub motion_std: Vec<f32>,
+    pub audio_mean: Vec<f32>,
+    pub audio_std: Vec<f32>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct DiffusionSpec {
+    pub train_steps: usize,
+    pub schedule: String,
+    pub prediction: String,
+    /// ᾱ_t for t = 0…train_steps−1.
+    pub alphas_cumprod: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct SamplerDefaults {
+    pub steps: u32,
+    pub eta: f32,
+    pub guidance: f32,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct Graphs {
+    pub denoiser: GraphSpec,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct GraphSpec {
+    pub file: String,
+    /// Input name → shape (`-1` = dynamic).
+    pub inputs: BTreeMap<String, Vec<i64>>,
+    pub outputs: BTreeMap<String, Vec<i64>>,
+}
+
+/// Why a manifest cannot be served.
+#[derive(Debug, thiserror::Error)]
+pub enum ManifestError {
+    #[error("manifest.json is not valid: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("manifest field `{field}`: {message}")]
+    Field { field: &'static str, message: String },
+    #[error("unknown feature set `{set}`: {reason}")]
+    UnknownFeatureSet { set: String, reason: String },
+}
+
+fn field(field: &'static str, message: impl Into<String>) -> ManifestError {
+    ManifestError::Field { field, message: message.into() }
+}
+
+fn expect_eq<T: PartialEq + std::fmt::Debug>(name: &'static str, got: T, want: T) -> Result<(), ManifestError> {
+    if got == want {
+        Ok(())
+    } else {
+        Err(field(name, format!("{got:?}, this server needs {want:?}")))
+    }
+}
+
+impl Manifest {
+    /// Parses and validates against the contract and the feature sets the audio crate computes.
+    pub fn from_json(text: &str) -> Result<Self, ManifestError> {
+        let manifest: Manifest = serde_json::from_str(text)?;
+        manifest.validate()?;
+        Ok(manifest)
+    }
+
+    /// The feature set the model was trained on (validated at load, so this cannot fail later).
+    pub fn feature_set(&self) -> Result<FeatureSet, ManifestError> {
+        FeatureSet::parse(&self.features.set)
+            .map_err(|e| ManifestError::UnknownFeatureSet { set: self.features.set.clone(), reason: e.to_string() })
+    }
+
+    fn validate(&self) -> Result<(), ManifestError> {
+        expect_eq("format_version", self.format_version, FORMAT_VERSION)?;
+        let f = &self.features;
+        let dims = self.feature_set()?.dims();
+        expect_eq("features.dims", f.dims, dims)?;
+        expect_eq("features.sample_rate", f.sample_rate, SAMPLE_RATE)?;
+        expect_eq("features.hop_length", f.hop_length, HOP_LENGTH)?;
+        expect_eq("features.n_fft", f.n_fft, N_FFT)?;
+        expect_eq("features.fps", f.fps, FPS)?;
+        let m = &self.motion;
+        expect_eq("motion.fps", m.fps, FPS)?;
+        expect_eq("motion.window_frames", m.window_frames, WINDOW_FRAMES)?;
+        expect_eq("motion.overlap_frames", m.overlap_frames, OVERLAP_FRAMES)?;
+        expect_eq("motion.dims_per_dancer", m.dims_per_dancer, DANCER_DIMS)?;
+        expect_eq("motion.dancers", m.dancers.as_slice(), &["lead".to_string(), "follow".to_string()][..])?;
+        let n = &self.normalizer;
+        check_normalizer("normalizer.motion_mean", &n.motion_mean, PAIR_DIMS, false)?;
+        check_normalizer("normalizer.motion_std", &n.motion_std, PAIR_DIMS, true)?;
+        check_normalizer("normalizer.audio_mean", &n.audio_mean, dims, false)?;
+        check_normalizer("normalizer.audio_std", &n.audio_std, dims, true)?;
+        let d = &self.diffusion;
+        expect_eq("diffusion.prediction", d.prediction.as_str(), "x0")?;
+        expect_eq("diffusion.alphas_cumprod (length)", d.alphas_cumprod.len(), d.train_steps)?;
+        if d.alphas_cumprod.iter().any(|a| !(a.is_finite() && *a > 0.0 && *a < 1.0)) {
+            return Err(field("diffusion.alphas_cumprod", "values must lie in (0, 1)"));
+        }
+        if d.alphas_cumprod.windows(2).any(|w| w[1] > w[0]) {
+            return Err(field("diffusion.alphas_cumprod", "must not increase with t"));
+        }
+        let s = &self.sampler;
+        if s.steps == 0 || s.steps as usize > d.train_steps {
+            return Err(field("sampler.steps", format!("{} is not in 1…{}", s.steps, d.train_steps)));
+        }
+        if !(0.0..=1.0).contains(&s.eta) {
+            return Err(field("sampler.eta", format!("{} is not in [0, 1]", s.eta)));
+        }
+        if !s.guidance.is_finite() {
+            return Err(field("sampler.guidance", "must be finite"));
+        }
+        let g = &self.graphs.denoiser;
+        let window = WINDOW_FRAMES as i64;
+        let expected_inputs = [
+            ("x_t", vec![-1, window, PAIR_DIMS as i64]),
+            ("timestep", vec![-1]),
+            ("audio", vec![-1, window, dims as i64]),
+            ("audio_mask", vec![-1]),
+        ];
+        for (name, shape) in expected_inputs {
+            match g.inputs.get(name) {
+                Some(got) if *got == shape => {}
+                got => return Err(field("graphs.denoiser.inputs", format!("`{name}` is {got:?}, expected {shape:?}"))),
+            }
+        }
+        if g.inputs.len() != 4 {
+            return Err(field("graphs.denoiser.inputs", format!("{} inputs, expected 4", g.inputs.len())));
+        }
+        match g.outputs.get("x0") {
+            Some(got) if *got == [-1, window, PAIR_DIMS as i64] => Ok(()),
+            got => Err(field("graphs.denoiser.outputs", format!("`x0` is {got:?}, expected [-1, 150, 524]"))),
+        }
+    }
+}
+
+fn check_normalizer(name: &'static str, values: &[f32], len: usize, positive: bool) -> Result<(), ManifestError> {
+    if values.len() != len {
+        return Err(field(name, format!("{} values, expected {len}", values.len())));
+    }
+    if values.iter().any(|v| !v.is_finite() || (positive && *v <= 0.0)) {
+        let what = if positive { "finite and > 0" } else { "finite" };
+        return Err(field(name, format!("every value must be {what}")));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A valid manifest for a `mel` (80-d) model, as JSON, for tests to edit.
+    pub(crate) fn manifest_json() -> serde_json::Value {
+        let alphas: Vec<f64> = (0..1000).map(|t| 1.0 - (t as f64 + 1.0) / 1001.0).collect();
+        serde_json::json!({
+            "format_version": 1, "name": "test", "version": "test-1", "description": "unit test",
+            "features": {"set": "mel", "dims": 80, "sample_rate": 15360, "hop_length": 512, "n_fft": 2048, "fps": 30},
+            "motion": {"fps": 30, "window_frames": 150, "overlap_frames": 75, "dims_per_dancer": 262,
+                       "dancers": ["lead", "follow"], "skeleton": "skeleton.json"},
+            "normalizer": {"motion_mean": vec![0.0; 524], "motion_std": vec![1.0; 524],
+                           "audio_mean": vec![0.0; 80], "audio_std": vec![1.0; 80]},
+            "diffusion": {"train_steps": 1000, "schedule": "cosine", "prediction": "x0", "alphas_cumprod": alphas},
+            "sampler": {"steps": 50, "eta": 0.0, "guidance": 2.0},
+            "graphs": {"denoiser": {"file": "denoiser.onnx",
+                "inputs": {"x_t": [-1, 150, 524], "timestep": [-1], "audio": [-1, 150, 80], "audio_mask": [-1]},
+                "outputs": {"x0": [-1, 150, 524]}}},
+            "training": {"preset": "tiny"}
+        })
+    }
+
+    fn parse(value: &serde_json::Value) -> Result<Manifest, ManifestError> {
+        Manifest::from_json(&value.to_string())
+    }
+
+    #[test]
+    fn accepts_a_contract_manifest() {
+        let manifest = parse(&manifest_json()).unwrap();
+        assert_eq!(manifest.sampler.steps, 50);
+        assert!(!manifest.default);
+    }
+
+    #[test]
+    fn names_the_offending_field() {
+        let cases: [(&str, fn(&mut serde_json::Value)); 6] = [
+            ("features.dims", |v| v["features"]["dims"] = 88.into()),
+            ("motion.window_frames", |v| v["motion"]["window_frames"] = 120.into()),
+            ("normalizer.motion_std", |v| v["normalizer"]["motion_std"][3] = 0.0.into()),
+            ("sampler.steps", |v| v["sampler"]["steps"] = 0.into()),
+            ("graphs.denoiser.inputs", |v| v["graphs"]["denoiser"]["inputs"]["audio"] = serde_json::json!([-1, 150, 35])),
+            ("diffusion.alphas_cumprod", |v| v["diffusion"]["alphas_cumprod"][10] = 0.9999.into()),
+        ];
+        for (name, edit) in cases {
+            let mut value = manifest_json();
+            edit(&mut value);
+            match parse(&value) {
+                Err(ManifestError::Field { field, .. }) => assert_eq!(field, name),
+                other => panic!("{name}: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn unknown_feature_sets_and_missing_fields_are_errors() {
+        let mut value = manifest_json();
+        value["features"]["set"] = "jukebox".into();
+        assert!(matches!(parse(&value), Err(ManifestError::UnknownFeatureSet { .. })));
+        let mut value = manifest_json();
+        value.as_object_mut().unwrap().remove("diffusion");
+        assert!(matches!(parse(&value), Err(ManifestError::Json(_))));
+    }
+}

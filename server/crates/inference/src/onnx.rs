@@ -1,0 +1,180 @@
+//! The ONNX Runtime backend: the only module that knows `ort`.
+//!
+//! ONNX Runtime is opened at run time (`load-dynamic`) from a library path, once per process
+//! (`ort` allows one environment per process, hence the `OnceLock`).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use ort::session::builder::GraphOptimizationLevel;
+use ort::session::Session;
+use ort::value::TensorRef;
+
+use crate::denoiser::{check_input, DenoiseError, Denoiser, DenoiserInput};
+use crate::manifest::WINDOW_FRAMES;
+use duodance_motion::representation::PAIR_DIMS;
+
+/// Environment variable naming the ONNX Runtime library (ort's own convention).
+pub const LIBRARY_ENV: &str = "ORT_DYLIB_PATH";
+/// Where `scripts/fetch-onnxruntime.sh` puts the library, relative to the working directory.
+pub const DEFAULT_LIBRARY: &str = ".ort/libonnxruntime.so";
+/// The library version this build is written against (ort rc.15 = API 1.31).
+pub const REQUIRED_MINOR_VERSION: u32 = 31;
+
+#[derive(Debug, thiserror::Error, Clone)]
+pub enum OnnxError {
+    #[error("cannot load ONNX Runtime from {path}: {message} (run scripts/fetch-onnxruntime.sh or set {LIBRARY_ENV})")]
+    Library { path: PathBuf, message: String },
+    #[error("ONNX Runtime was already initialised from {first}; cannot switch to {requested}")]
+    AlreadyInitialised { first: PathBuf, requested: PathBuf },
+    #[error("cannot open the ONNX graph {path}: {message}")]
+    Graph { path: PathBuf, message: String },
+    #[error("the ONNX graph {path} does not match the manifest: {message}")]
+    Signature { path: PathBuf, message: String },
+}
+
+/// The library path: an explicit one, else `$ORT_DYLIB_PATH`, else [`DEFAULT_LIBRARY`].
+pub fn resolve_library(explicit: Option<&Path>) -> PathBuf {
+    explicit
+        .map(Path::to_path_buf)
+        .or_else(|| std::env::var_os(LIBRARY_ENV).map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_LIBRARY))
+}
+
+struct Runtime {
+    library: PathBuf,
+    environment: Result<ort::environment::Environment, OnnxError>,
+}
+
+static RUNTIME: OnceLock<Runtime> = OnceLock::new();
+
+/// Opens ONNX Runtime from `library` (once per process; later calls must name the same file).
+/// A missing file, a file that is not ONNX Runtime, or a version older than 1.31 is an error,
+/// not a panic.
+pub fn init_runtime(library: &Path) -> Result<&'static ort::environment::Environment, OnnxError> {
+    let runtime = RUNTIME.get_or_init(|| Runtime {
+        library: library.to_path_buf(),
+        environment: open_environment(library),
+    });
+    if runtime.library != library {
+        return Err(OnnxError::AlreadyInitialised { first: runtime.library.clone(), requested: library.to_path_buf() });
+    }
+    runtime.environment.as_ref().map_err(Clone::clone)
+}
+
+fn open_environment(library: &Path) -> Result<ort::environment::Environment, OnnxError> {
+    let error = |message: String| OnnxError::Library { path: library.to_path_buf(), message };
+    if !library.is_file() {
+        return Err(error("no such file".into()));
+    }
+    let builder = ort::init_from(library).map_err(|e| error(e.to_string()))?;
+    builder.with_name("duodance").build().map_err(|e| error(e.to_string()))
+}
+
+/// A denoiser session. Not shared: `Session::run` takes `&mut self`.
+pub struct OnnxDenoiser {
+    session: Session,
+    audio_dims: usize,
+}
+
+impl OnnxDenoiser {
+    /// Opens `graph` with `intra_op_threads` threads (spinning off: several sessions may share
+    /// the cores) and checks its inputs and outputs against the contract (§4).
+    pub fn open(
+        environment: &ort::environment::Environment,
+        graph: &Path,
+        audio_dims: usize,
+        intra_op_threads: usize,
+    ) -> Result<Self, OnnxError> {
+        let graph_error = |message: String| OnnxError::Graph { path: graph.to_path_buf(), message };
+        if !graph.is_file() {
+            return Err(graph_error("no such file".into()));
+        }
+        let session = Session::builder(environment)
+            .map_err(|e| graph_error(e.to_string()))?
+            .with_optimization_level(GraphOptimizationLevel::Level3)
+            .and_then(|b| b.with_intra_threads(intra_op_threads.max(1)))
+            .and_then(|b| b.with_inter_threads(1))
+            .and_then(|b| b.with_intra_op_spinning(false))
+            .map_err(|e| graph_error(e.to_string()))?
+            .commit_from_file(graph)
+            .map_err(|e| graph_error(e.to_string()))?;
+        let denoiser = OnnxDenoiser { session, audio_dims };
+        denoiser.check_signature().map_err(|message| OnnxError::Signature { path: graph.to_path_buf(), message })?;
+        Ok(denoiser)
+    }
+
+    fn check_signature(&self) -> Result<(), String> {
+        let window = WINDOW_FRAMES as i64;
+        let expected_inputs: [(&str, Vec<i64>); 4] = [
+            ("x_t", vec![-1, window, PAIR_DIMS as i64]),
+            ("timestep", vec![-1]),
+            ("audio", vec![-1, window, self.audio_dims as i64]),
+            ("audio_mask", vec![-1]),
+        ];
+        for (name, want) in expected_inputs {
+            let outlet = self.session.inputs().iter().find(|o| o.name() == name).ok_or(format!("no input `{name}`"))?;
+            check_dims(name, outlet.dtype().tensor_shape().map(|s| s.to_vec()), &want)?;
+        }
+        let output = self.session.outputs().iter().find(|o| o.name() == "x0").ok_or("no output `x0`")?;
+        check_dims("x0", output.dtype().tensor_shape().map(|s| s.to_vec()), &[-1, window, PAIR_DIMS as i64])
+    }
+}
+
+/// Fixed dims must match; a dynamic graph dim (`-1`) matches anything, and the batch dim must be
+/// dynamic.
+fn check_dims(name: &str, got: Option<Vec<i64>>, want: &[i64]) -> Result<(), String> {
+    let got = got.ok_or(format!("`{name}` is not a tensor"))?;
+    let fits = got.len() == want.len()
+        && got.iter().zip(want).enumerate().all(|(i, (g, w))| if i == 0 { *g < 0 } else { *g < 0 || g == w });
+    if fits {
+        Ok(())
+    } else {
+        Err(format!("`{name}` has shape {got:?}, expected {want:?}"))
+    }
+}
+
+impl Denoiser for OnnxDenoiser {
+    fn audio_dims(&self) -> usize {
+        self.audio_dims
+    }
+
+    fn denoise(&mut self, input: &DenoiserInput<'_>, x0: &mut [f32]) -> Result<(), DenoiseError> {
+        check_input(input, self.audio_dims, x0.len())?;
+        let rows = input.rows();
+        let backend = |e: ort::Error| DenoiseError::Backend(e.to_string());
+        let x_t = TensorRef::from_array_view(([rows, WINDOW_FRAMES, PAIR_DIMS], input.x_t)).map_err(backend)?;
+        let timestep = TensorRef::from_array_view(([rows], input.timesteps)).map_err(backend)?;
+        let audio = TensorRef::from_array_view(([rows, WINDOW_FRAMES, self.audio_dims], input.audio)).map_err(backend)?;
+        let mask = TensorRef::from_array_view(([rows], input.audio_mask)).map_err(backend)?;
+        let outputs = self
+            .session
+            .run(ort::inputs!["x_t" => x_t, "timestep" => timestep, "audio" => audio, "audio_mask" => mask])
+            .map_err(backend)?;
+        let (_, values) = outputs["x0"].try_extract_tensor::<f32>().map_err(backend)?;
+        if values.len() != x0.len() {
+            return Err(DenoiseError::Backend(format!("x0 has {} values, expected {}", values.len(), x0.len())));
+        }
+        x0.copy_from_slice(values);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_library_is_an_error_not_a_panic() {
+        let error = open_environment(Path::new("/nonexistent/libonnxruntime.so")).unwrap_err();
+        assert!(matches!(error, OnnxError::Library { .. }), "{error}");
+    }
+
+    #[test]
+    fn batch_dims_must_be_dynamic_and_fixed_dims_equal() {
+        assert!(check_dims("x_t", Some(vec![-1, 150, 524]), &[-1, 150, 524]).is_ok());
+        assert!(check_dims("x_t", Some(vec![2, 150, 524]), &[-1, 150, 524]).is_err());
+        assert!(check_dims("audio", Some(vec![-1, 150, 35]), &[-1, 150, 80]).is_err());
+        assert!(check_dims("audio", None, &[-1]).is_err());
+    }
+}

@@ -1,0 +1,152 @@
+// A real client of the GLB: three.js GLTFLoader in headless Debian Chromium (playwright-core).
+// Loads the file from a localhost server, plays its animation, checks that both dancers'
+// skinned bounding boxes move and that both body colours reach the screen, and saves a
+// screenshot.
+//   node three-playback.mjs FILE.glb SCREENSHOT.png
+import { createServer } from "node:http";
+import { readFile, mkdir } from "node:fs/promises";
+import path from "node:path";
+import { fileURLToPath } from "node:url";
+import { chromium } from "playwright-core";
+
+const [glbPath, screenshotPath] = process.argv.slice(2);
+if (!glbPath || !screenshotPath) {
+  console.error("usage: node three-playback.mjs FILE.glb SCREENSHOT.png");
+  process.exit(2);
+}
+const here = path.dirname(fileURLToPath(import.meta.url));
+const threeRoot = path.join(here, "node_modules", "three");
+const MIME = { ".html": "text/html", ".js": "text/javascript", ".glb": "model/gltf-binary" };
+
+// The page: loads /asset.glb, samples the animation at a few times, renders one frame.
+const PAGE = `<!doctype html><html><body style="margin:0;background:#fff">
+<script type="importmap">{"imports": {"three": "/three/build/three.module.js",
+  "three/addons/": "/three/examples/jsm/"}}</script>
+<script type="module">
+import * as THREE from "three";
+import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
+try {
+  const gltf = await new GLTFLoader().loadAsync("/asset.glb");
+  const scene = gltf.scene;
+  const clip = gltf.animations[0];
+  const mixer = new THREE.AnimationMixer(scene);
+  mixer.clipAction(clip).play();
+  const bodies = { lead: scene.getObjectByName("lead_body"), follow: scene.getObjectByName("follow_body") };
+  const boxAt = (t) => {
+    mixer.setTime(t);
+    scene.updateMatrixWorld(true);
+    const out = {};
+    for (const [role, body] of Object.entries(bodies)) {
+      body.computeBoundingBox();  // skinned: uses the animated bones
+      const b = body.boundingBox;
+      out[role] = { min: b.min.toArray(), max: b.max.toArray() };
+    }
+    return out;
+  };
+  const times = [0, clip.duration / 2, clip.duration];
+  const boxes = times.map(boxAt);
+
+  mixer.setTime(clip.duration / 4);
+  const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
+  renderer.setSize(800, 600);
+  renderer.setClearColor(0xffffff);
+  document.body.appendChild(renderer.domElement);
+  scene.add(new THREE.HemisphereLight(0xffffff, 0x444444, 2.5));
+  const sun = new THREE.DirectionalLight(0xffffff, 2.0);
+  sun.position.set(2, 4, 3);
+  scene.add(sun);
+  scene.updateMatrixWorld(true);
+  const box = new THREE.Box3();
+  for (const body of Object.values(bodies)) { body.computeBoundingBox(); box.union(body.boundingBox); }
+  const centre = box.getCenter(new THREE.Vector3());
+  const camera = new THREE.PerspectiveCamera(45, 800 / 600, 0.1, 100);
+  camera.position.set(centre.x + 1.5, 1.4, centre.z + 4.0);
+  camera.lookAt(centre.x, 0.9, centre.z);
+  renderer.render(scene, camera);
+  const gl = renderer.getContext();
+  const pixels = new Uint8Array(800 * 600 * 4);
+  gl.readPixels(0, 0, 800, 600, gl.RGBA, gl.UNSIGNED_BYTE, pixels);
+  let bluish = 0, orangish = 0;
+  for (let i = 0; i < pixels.length; i += 4) {
+    const [r, g, b] = [pixels[i], pixels[i + 1], pixels[i + 2]];
+    if (b > r + 40 && b > g + 20) bluish++;
+    if (r > b + 60 && r > g + 20) orangish++;
+  }
+  window.result = { ok: true, duration: clip.duration, tracks: clip.tracks.length, times, boxes,
+                    userData: scene.userData, bluish, orangish };
+} catch (e) {
+  window.result = { ok: false, error: String(e && e.stack || e) };
+}
+</script></body></html>`;
+
+const server = createServer(async (req, res) => {
+  try {
+    const url = new URL(req.url, "http://localhost");
+    let file = null;
+    if (url.pathname === "/") {
+      res.writeHead(200, { "content-type": MIME[".html"] });
+      return res.end(PAGE);
+    } else if (url.pathname === "/asset.glb") {
+      file = glbPath;
+    } else if (url.pathname.startsWith("/three/")) {
+      file = path.join(threeRoot, path.normalize(url.pathname.slice("/three/".length)));
+      if (!file.startsWith(threeRoot)) throw new Error("outside three");
+    }
+    if (!file) throw new Error("not found");
+    const body = await readFile(file);
+    res.writeHead(200, { "content-type": MIME[path.extname(file)] ?? "application/octet-stream" });
+    res.end(body);
+  } catch {
+    res.writeHead(404);
+    res.end();
+  }
+});
+await new Promise((resolve) => server.listen(0, "127.0.0.1", resolve));
+const port = server.address().port;
+
+const failures = [];
+const browser = await chromium.launch({
+  executablePath: "/usr/bin/chromium",
+  args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+         "--disable-component-update", "--no-first-run", "--disable-sync",
+         // WebGL without a GPU runs on SwiftShader, which Chromium only enables when asked.
+         "--enable-unsafe-swiftshader"],
+});
+try {
+  const page = await browser.newPage({ viewport: { width: 800, height: 600 } });
+  page.on("pageerror", (e) => failures.push(`page error: ${e.message}`));
+  await page.goto(`http://127.0.0.1:${port}/`);
+  await page.waitForFunction(() => window.result !== undefined, null, { timeout: 120_000 });
+  const result = await page.evaluate(() => window.result);
+  await mkdir(path.dirname(screenshotPath), { recursive: true });
+  await page.screenshot({ path: screenshotPath });
+  if (!result.ok) {
+    failures.push(result.error);
+  } else {
+    console.log(`animation: ${result.duration.toFixed(3)} s, ${result.tracks} tracks; ` +
+                `tempo ${result.userData.tempo_bpm} bpm, ${result.userData.beats_s?.length} beats`);
+    const expected = (result.userData.frame_count - 1) / result.userData.fps;
+    if (!(Math.abs(result.duration - expected) < 1e-3)) failures.push(`clip lasts ${result.duration} s, expected ${expected} s`);
+    if (result.tracks !== 2 * 23) failures.push(`expected 46 tracks (22 rotations + 1 translation per dancer), got ${result.tracks}`);
+    for (const role of ["lead", "follow"]) {
+      const centres = result.boxes.map((b) => b[role].min.map((v, i) => (v + b[role].max[i]) / 2));
+      const heights = result.boxes.map((b) => b[role].max[1] - b[role].min[1]);
+      const moved = Math.hypot(...centres[2].map((v, i) => v - centres[0][i]));
+      console.log(`${role}: box centres ${centres.map((c) => c.map((v) => v.toFixed(2)).join(",")).join(" → ")}; ` +
+                  `heights ${heights.map((h) => h.toFixed(2)).join(", ")} m; moved ${moved.toFixed(2)} m`);
+      if (!(moved > 0.1)) failures.push(`${role}'s bounding box did not move (${moved} m)`);
+      if (!heights.every((h) => h > 1.0 && h < 2.5)) failures.push(`${role}'s height is implausible: ${heights}`);
+    }
+    console.log(`rendered pixels: ${result.bluish} lead-blue, ${result.orangish} follow-orange`);
+    if (result.bluish < 500 || result.orangish < 500) failures.push("a dancer is not visible in the rendered frame");
+  }
+} finally {
+  await browser.close();
+  server.close();
+}
+console.log(`screenshot: ${screenshotPath}`);
+if (failures.length > 0) {
+  for (const f of failures) console.error(`FAIL ${f}`);
+  process.exit(1);
+}
+console.log("ok   three.js loaded and played the GLB");

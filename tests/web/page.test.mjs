@@ -1,0 +1,155 @@
+// Browser test of the page at `/` (server/web/), as a person would use it: choose a short song,
+// generate, watch the progress bar, see both dancers move with the music, download the results.
+// Runs Debian's chromium through playwright-core against a live `duodance serve` on 127.0.0.1:0.
+//
+//   DUODANCE_BIN         server binary (default target/release/duodance)
+//   DUODANCE_MODELS_DIR  models to serve (default tests/fixtures/models, the tiny test model)
+//   CHROMIUM             browser executable (default /usr/bin/chromium)
+// A screenshot of the playing page goes to target/ci-artifacts/web-page.png.
+
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { spawn } from 'node:child_process';
+import { mkdtempSync, mkdirSync, readFileSync, rmSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const repo = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../..');
+const fromRepo = (p) => path.resolve(repo, p);
+const serverBin = fromRepo(process.env.DUODANCE_BIN ?? 'target/release/duodance');
+const modelsDir = fromRepo(process.env.DUODANCE_MODELS_DIR ?? 'tests/fixtures/models');
+const chromiumPath = process.env.CHROMIUM ?? '/usr/bin/chromium';
+const song = fromRepo('../shared/music/tracks/short_6s_22k_mono_chromium-bsu_music-game.wav');
+const artifacts = fromRepo('target/ci-artifacts');
+/** Few diffusion steps: the test is about the page, not the model. */
+const STEPS = '4';
+/** How far the animation clock may trail the audio clock, seconds (one rendered frame at ~10 fps). */
+const SYNC_TOLERANCE_S = 0.15;
+
+let server;
+let baseUrl;
+let browser;
+let dataDir;
+
+/** Starts `duodance serve` on a free port and resolves with its URL, read from its JSON log. */
+function startServer() {
+  dataDir = mkdtempSync(path.join(tmpdir(), 'duodance-web-test-'));
+  server = spawn(serverBin, ['serve', '--listen', '127.0.0.1:0', '--models-dir', modelsDir, '--data-dir', dataDir], {
+    env: { ...process.env, DUODANCE_LOG_FORMAT: 'json', DUODANCE_WORKERS: '1' },
+    stdio: ['ignore', 'inherit', 'pipe'],
+  });
+  return new Promise((resolve, reject) => {
+    let log = '';
+    const timer = setTimeout(() => reject(new Error(`server did not start in 60 s:\n${log}`)), 60_000);
+    server.on('exit', (code) => reject(new Error(`server exited with ${code}:\n${log}`)));
+    server.stderr.setEncoding('utf8');
+    server.stderr.on('data', (chunk) => {
+      log += chunk;
+      for (const line of log.split('\n')) {
+        let entry;
+        try {
+          entry = JSON.parse(line);
+        } catch {
+          continue;
+        }
+        const address = entry.fields?.address;
+        if (entry.fields?.message === 'listening' && address) {
+          clearTimeout(timer);
+          resolve(`http://${address}/`);
+        }
+      }
+    });
+  });
+}
+
+before(async () => {
+  baseUrl = await startServer();
+  browser = await chromium.launch({
+    executablePath: chromiumPath,
+    // Root in CI needs --no-sandbox; SwiftShader gives WebGL without a GPU; audio may start
+    // without a click, as it would after the user's click on "Generate".
+    args: ['--no-sandbox', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--autoplay-policy=no-user-gesture-required'],
+  });
+});
+
+after(async () => {
+  await browser?.close();
+  server?.kill('SIGTERM');
+  if (dataDir) rmSync(dataDir, { recursive: true, force: true });
+});
+
+test('a song becomes a dance that plays with the music and downloads', { timeout: 240_000 }, async () => {
+  const context = await browser.newContext({ acceptDownloads: true, viewport: { width: 1100, height: 1000 } });
+  const page = await context.newPage();
+  const pageErrors = [];
+  page.on('pageerror', (error) => pageErrors.push(error.message));
+  // Record every phase and progress value the page shows, however briefly.
+  await page.addInitScript(() => {
+    window.__seen = { phases: [], progress: [] };
+    document.addEventListener('DOMContentLoaded', () => {
+      const bar = document.getElementById('progress');
+      const observer = new MutationObserver(() => {
+        const phase = document.body.dataset.phase;
+        if (window.__seen.phases.at(-1) !== phase) window.__seen.phases.push(phase);
+        window.__seen.progress.push(Number(bar.value));
+      });
+      observer.observe(document.body, { attributes: true, attributeFilter: ['data-phase'] });
+      observer.observe(bar, { attributes: true, attributeFilter: ['value'] });
+    });
+  });
+
+  await page.goto(baseUrl);
+  assert.equal(await page.title(), 'DuoDance');
+  await page.setInputFiles('#song', song);
+  await page.locator('summary').click();
+  await page.fill('#steps', STEPS);
+  await page.click('#generate');
+
+  await page.waitForFunction(() => ['playing', 'ready', 'failed'].includes(document.body.dataset.phase), null, {
+    timeout: 180_000,
+  });
+  const status = await page.textContent('#status');
+  assert.notEqual(await page.getAttribute('body', 'data-phase'), 'failed', `the page reports: ${status}`);
+
+  const seen = await page.evaluate(() => window.__seen);
+  assert.ok(seen.phases.includes('uploading'), `phases: ${seen.phases}`);
+  assert.ok(seen.phases.includes('queued') || seen.phases.includes('running'), `phases: ${seen.phases}`);
+  assert.equal(await page.$eval('#progress', (bar) => bar.value), 1);
+  assert.equal(await page.getAttribute('#viewer', 'data-dancers'), '2');
+
+  // Playback: the audio clock runs and the dance follows it.
+  await page.waitForFunction(() => document.getElementById('player').currentTime > 1.0, null, { timeout: 20_000 });
+  const clocks = await page.evaluate(
+    () =>
+      new Promise((resolve) =>
+        requestAnimationFrame(() =>
+          requestAnimationFrame(() => {
+            const audio = document.getElementById('player');
+            resolve({ audio: audio.currentTime, anim: Number(document.getElementById('viewer').dataset.animTime) });
+          }),
+        ),
+      ),
+  );
+  assert.ok(clocks.anim > 0.5, `the animation clock is at ${clocks.anim} s`);
+  assert.ok(Math.abs(clocks.audio - clocks.anim) < SYNC_TOLERANCE_S, `audio ${clocks.audio} s, dance ${clocks.anim} s`);
+
+  mkdirSync(artifacts, { recursive: true });
+  await page.screenshot({ path: path.join(artifacts, 'web-page.png'), fullPage: true });
+
+  // Downloads, each recognisable by its format's own signature.
+  const downloaded = {};
+  for (const format of ['glb', 'bvh', 'json']) {
+    const [download] = await Promise.all([page.waitForEvent('download'), page.click(`#downloads [data-format=${format}]`)]);
+    assert.equal(path.extname(download.suggestedFilename()), `.${format}`);
+    downloaded[format] = readFileSync(await download.path());
+  }
+  assert.equal(downloaded.glb.subarray(0, 4).toString('latin1'), 'glTF');
+  assert.equal(downloaded.glb.readUInt32LE(8), downloaded.glb.length, 'GLB header length = file length');
+  assert.match(downloaded.bvh.toString('utf8'), /^HIERARCHY\s+ROOT /);
+  assert.doesNotThrow(() => JSON.parse(downloaded.json.toString('utf8')));
+
+  assert.deepEqual(pageErrors, []);
+  await context.close();
+});
