@@ -469,7 +469,121 @@ components:
     # Dance… schemas: owned by the export work (server/crates/export), edited there.
     Dance:
       type: object
-      description: A generated duet (the JSON export of `duodance_motion::Dance`).
-      required: [fps]
+      description: >-
+        A generated (or ground-truth) duet: the JSON export of `duodance_motion::Dance`. Small
+        metadata first, then per-frame arrays with one flat row of numbers per frame (compact,
+        and readable row by row by streaming parsers). Metres, Y-up, 30 fps; a dancer at rest
+        faces +Z with the left side at +X. Positions are rounded to 1e-5 m, quaternion
+        components to 1e-6.
+      required: [format, format_version, fps, frame_count, duration_s, root_motion, contact_joints,
+                 music, generation, warnings, dancers]
       properties:
-        fps: { type: number }
+        format: { const: duodance-dance }
+        format_version: { const: 1, description: Bumped on any incompatible change. }
+        fps: { type: number, exclusiveMinimum: 0, description: Frames per second of every per-frame array (30). }
+        frame_count: { type: integer, minimum: 1 }
+        duration_s: { type: number, description: "`frame_count / fps`." }
+        root_motion:
+          type: string
+          enum: [world, in_place]
+          description: >-
+            `in_place`: the couple's horizontal travel removed (the midpoint of the two pelvises
+            stays at x = z = 0 on every frame); heights, spacing and turns kept.
+        contact_joints:
+          description: The joints of the `foot_contacts` columns, in order.
+          type: array
+          items: { type: string }
+          minItems: 4
+          maxItems: 4
+        music: { $ref: "#/components/schemas/DanceMusic" }
+        generation: { $ref: "#/components/schemas/DanceGeneration" }
+        warnings:
+          type: array
+          items: { type: string }
+          description: Things the user should know, e.g. that the audio was truncated.
+        dancers:
+          type: object
+          required: [lead, follow]
+          properties:
+            lead: { $ref: "#/components/schemas/DanceDancer" }
+            follow: { $ref: "#/components/schemas/DanceDancer" }
+
+    DanceMusic:
+      type: object
+      description: The music as the beat tracker heard it.
+      required: [tempo_bpm, beats_s, duration_s]
+      properties:
+        tempo_bpm: { type: number }
+        beats_s: { type: array, items: { type: number }, description: Beat times, seconds from the start of the used audio. }
+        duration_s: { type: number }
+
+    DanceGeneration:
+      type: object
+      description: How the dance was made, enough to reproduce it with the same model version.
+      required: [model, model_version, seed, sampler]
+      properties:
+        model: { type: string }
+        model_version: { type: string }
+        seed: { type: integer, minimum: 0, description: "u64; JavaScript clients lose precision above 2^53." }
+        sampler:
+          type: object
+          required: [steps, eta, guidance]
+          properties:
+            steps: { type: integer, minimum: 0, description: DDIM steps. }
+            eta: { type: number, description: DDIM eta (0 = deterministic). }
+            guidance: { type: number, description: Classifier-free guidance weight. }
+
+    DanceSkeleton:
+      type: object
+      description: One dancer's joint hierarchy (SMPL order, docs/contracts.md §2).
+      required: [joint_names, parents, offsets]
+      properties:
+        joint_names: { type: array, items: { type: string }, minItems: 1 }
+        parents:
+          type: array
+          items: { type: integer, minimum: -1 }
+          description: Parent index per joint, -1 for the root (joint 0); every parent precedes its children.
+        offsets:
+          type: array
+          items: { $ref: "#/components/schemas/DanceVector3" }
+          description: >-
+            Rest position of each joint relative to its parent, in the parent's frame, metres
+            (`offsets[0]` = the pelvis above the floor origin). Rest pose = identity rotations.
+
+    DanceDancer:
+      type: object
+      description: >-
+        One dancer, per frame (`frames = frame_count` rows, `J` = joints). Invariant: `positions`
+        are the forward kinematics of `skeleton.offsets`, `root_translation` and `rotations`
+        (`p[j] = p[parent] + R_global[parent] · offsets[j]`, `R_global[0] = rotations[0]`).
+      required: [skeleton, positions, rotations, root_translation, foot_contacts]
+      properties:
+        skeleton: { $ref: "#/components/schemas/DanceSkeleton" }
+        positions:
+          type: array
+          description: "`[frames][J × 3]`: global joint positions, metres, joint-major (x, y, z of joint 0, then joint 1, …)."
+          items: { type: array, items: { type: number } }
+        rotations:
+          type: array
+          description: >-
+            `[frames][J × 4]`: local rotations relative to the parent as unit quaternions
+            `x, y, z, w` (glTF order), joint-major; joint 0's is the root's global rotation.
+          items: { type: array, items: { type: number } }
+        root_translation:
+          type: array
+          description: "`[frames][3]`: the pelvis position, metres, world frame."
+          items: { $ref: "#/components/schemas/DanceVector3" }
+        foot_contacts:
+          type: array
+          description: "`[frames][4]`: 1 = in contact with the floor, columns as `contact_joints`."
+          items:
+            type: array
+            items: { type: integer, enum: [0, 1] }
+            minItems: 4
+            maxItems: 4
+
+    DanceVector3:
+      type: array
+      items: { type: number }
+      minItems: 3
+      maxItems: 3

@@ -3,10 +3,10 @@
 # help, so the reference cannot drift from the code.
 #   scripts/gen-cli-docs.sh           regenerate docs/cli.md
 #   scripts/gen-cli-docs.sh --check   fail if docs/cli.md differs from what the code says (CI)
-# Uses target/release/duodance, building it when missing.
+# Uses $DUODANCE_BIN or target/release/duodance, building the latter when missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BIN=target/release/duodance
+BIN=${DUODANCE_BIN:-target/release/duodance}
 OUT=docs/cli.md
 MODE=${1:-write}
 case "$MODE" in write|--check) ;; *) echo "usage: $0 [--check]" >&2; exit 2 ;; esac

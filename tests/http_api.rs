@@ -251,7 +251,7 @@ async fn metrics_count_requests_stages_and_the_queue() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn readiness_turns_off_when_shutdown_begins_and_health_stays_on() {
+async fn health_readiness_and_models_answer() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(1)), data.path(), &[]).await;
     let ready = server.client.get(server.url("/readyz")).send().await.unwrap();

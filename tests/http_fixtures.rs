@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use duodance_e2e::{repo_root, shared_music_dir, FakeEngine, TestServer};
+use duodance_e2e::{repo_root, shared_music_dir, tiny_model_engine, FakeEngine, TestServer};
 use serde::Deserialize;
 
 #[derive(Debug, Deserialize)]
@@ -184,9 +184,8 @@ async fn fixtures_of_the_http_layer() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "needs pipeline::Engine (being written) and tests/fixtures/models/tiny-test"]
 async fn fixtures_of_every_shared_music_file() {
-    run_fixtures(Engine::Model, || panic!("the real engine is not wired in yet")).await;
+    run_fixtures(Engine::Model, || tiny_model_engine(2, 8)).await;
 }
 
 #[test]

@@ -117,6 +117,8 @@ elif args[0] == "beats":
     duration = soundfile.info(args[1]).duration
     beats = list(np.arange(0.25, duration, 60 / 80.7))
     print(json.dumps({{"tempo_bpm": 80.7, "beats_s": beats, "duration_s": duration, "warnings": []}}))
+elif args == ["--version"]:
+    print("duodance 0.0.0-fake")
 '''
 
 

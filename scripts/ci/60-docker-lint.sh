@@ -9,7 +9,7 @@ cd "$(dirname "$0")/../.."
 # Oldest Kubernetes minor the manifests must work on (preStop `sleep` needs 1.30).
 KUBERNETES_VERSION=1.30.0
 TOOLS=target/ci-tools/venv
-BIN=target/release/duodance
+BIN=${DUODANCE_BIN:-target/release/duodance}
 
 if [ ! -x "$TOOLS/bin/python" ]; then python3 -m venv "$TOOLS"; fi
 timeout 300 "$TOOLS/bin/pip" install -q --disable-pip-version-check -r docker/lint-requirements.txt
@@ -17,9 +17,10 @@ timeout 300 "$TOOLS/bin/pip" install -q --disable-pip-version-check -r docker/li
 
 passed=0
 failed=0
-check() { # check NAME COMMAND…
+check() { # check NAME COMMAND…: programs get a time bound; the local functions only grep
   local name=$1; shift
-  if timeout 120 "$@"; then
+  [ "$(type -t "$1")" = function ] || set -- timeout 120 "$@"
+  if "$@"; then
     passed=$((passed + 1)); echo "ok   $name"
   else
     failed=$((failed + 1)); echo "FAIL $name"
@@ -43,7 +44,7 @@ kustomization_is_complete() {
 settings_exist() {
   local known used unknown
   known=$("$BIN" serve --help | grep -o 'env: DUODANCE_[A-Z0-9_]*' | cut -d' ' -f2 | sort -u)
-  used=$(grep -ho 'DUODANCE_[A-Z0-9_]*' docker/Dockerfile docker/compose.yaml "${manifests[@]}" | sort -u)
+  used=$(grep -ho 'DUODANCE_[A-Z0-9][A-Z0-9_]*' docker/Dockerfile docker/compose.yaml "${manifests[@]}" | sort -u)
   unknown=$(comm -23 <(echo "$used") <(echo "$known"))
   if [ -n "$unknown" ]; then echo "not settings of duodance serve: $unknown"; return 1; fi
 }

@@ -69,6 +69,13 @@ pub struct ServeConfig {
     #[arg(long, env = "DUODANCE_DATA_DIR", default_value = "data")]
     pub data_dir: PathBuf,
 
+    /// Keep results and job records in a bucket instead of --data-dir: `s3://BUCKET[/PREFIX]`.
+    /// Every replica given the same URL answers for every job. Credentials, region and endpoint
+    /// come from the standard AWS_* variables (AWS_ENDPOINT_URL and AWS_ALLOW_HTTP=true for a
+    /// non-AWS server); see server/src/store/s3.rs.
+    #[arg(long, env = "DUODANCE_STORE_URL")]
+    pub store_url: Option<String>,
+
     /// Bearer tokens accepted on `/v1/*` (comma-separated). Empty = no authentication.
     /// `/healthz`, `/readyz` and `/metrics` stay open so probes and scrapers need no secret.
     #[arg(long, env = "DUODANCE_API_KEYS", value_delimiter = ',', hide_env_values = true)]

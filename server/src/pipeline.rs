@@ -5,11 +5,19 @@
 //! inference work (owner: inference) and the HTTP work (owner: http). The inference owner fills in
 //! the bodies; changing a signature means telling the other side.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use duodance_motion::Dance;
+use anyhow::Context as _;
+use duodance_audio::{constants::SAMPLE_RATE, Analysis, DecodeLimits};
+use duodance_inference::onnx::{init_runtime, resolve_library};
+use duodance_inference::pool::{PoolError, Ticket, WorkerPool};
+use duodance_inference::{sample_song, Constraints, Denoiser, Model, SampleError, SamplerSettings, SeededNoise, StepHooks};
+use duodance_motion::representation::{decode_dancer, RotationSource, DANCER_DIMS, PAIR_DIMS};
+use duodance_motion::{Dance, GenerationInfo, MusicInfo};
+use tokio::sync::oneshot;
 
 /// What a caller may choose per request. `None` = the model manifest's default.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -124,25 +132,420 @@ impl GenerateError {
     }
 }
 
-// To be provided by the inference owner (signatures are the contract):
-//
-// pub struct Engine { .. }                       // cheap to share: wrap in Arc
-// impl Engine {
-//     /// Loads and validates every model under `models_dir`, starts the worker threads.
-//     pub fn start(config: EngineConfig) -> anyhow::Result<Engine>;
-//     pub fn models(&self) -> &[ModelInfo];
-//     /// Resolves `None` to the default model.
-//     pub fn model(&self, name: Option<&str>) -> Result<&ModelInfo, GenerateError>;
-//     /// Queues a generation; `Err(Overloaded)` at once when the queue is full. Never blocks.
-//     pub fn submit(&self, audio: Vec<u8>, options: GenerateOptions, progress: ProgressFn,
-//                   cancel: CancelToken) -> Result<Pending, GenerateError>;
-//     pub fn queue_depth(&self) -> usize;          // waiting, not running
-//     pub fn in_flight(&self) -> usize;            // running now
-// }
-// pub struct Pending { .. }
-// impl Pending {
-//     pub fn queue_position(&self) -> usize;       // 0 = running or next
-//     pub async fn wait(self) -> Result<Dance, GenerateError>;
-//     pub fn wait_blocking(self) -> Result<Dance, GenerateError>;
-// }
-// Dropping a `Pending` does not cancel; cancel through the `CancelToken`.
+/// Most windows per denoiser call: bounds the batch buffers (`rows × 150 × 524` f32, 0.3 MB per
+/// row) while keeping calls large enough to use the cores well.
+pub const MAX_BATCH_ROWS: usize = 16;
+/// Largest accepted guidance weight: beyond this, x0 extrapolates far outside the data.
+pub const MAX_GUIDANCE: f32 = 20.0;
+
+/// The generation engine: every model loaded and validated at start, and worker threads that
+/// each own one ONNX Runtime session per model (`Session::run` takes `&mut self`). Cheap to
+/// share behind an `Arc`; dropping it finishes accepted work and joins the workers.
+pub struct Engine {
+    models: Vec<ModelInfo>,
+    loaded: BTreeMap<String, Arc<Model>>,
+    default_model: String,
+    pool: WorkerPool<WorkerState>,
+    max_audio_s: f32,
+}
+
+/// What one worker thread owns: a denoiser per model name.
+struct WorkerState {
+    denoisers: BTreeMap<String, Box<dyn Denoiser>>,
+}
+
+impl Engine {
+    /// Loads and validates every model under `models_dir`, starts the worker threads. ONNX
+    /// Runtime comes from `$ORT_DYLIB_PATH`, else `.ort/libonnxruntime.so`.
+    pub fn start(config: EngineConfig) -> anyhow::Result<Engine> {
+        Self::start_with_onnxruntime(config, None)
+    }
+
+    /// [`Engine::start`] with an explicit ONNX Runtime library path.
+    pub fn start_with_onnxruntime(config: EngineConfig, onnxruntime: Option<&Path>) -> anyhow::Result<Engine> {
+        anyhow::ensure!(config.workers >= 1, "at least one worker is needed (got {})", config.workers);
+        let loaded = load_models(&config.models_dir)?;
+        let default_model = choose_default(&loaded, config.default_model.as_deref())?;
+        let environment = init_runtime(&resolve_library(onnxruntime))?;
+        let mut states = Vec::with_capacity(config.workers);
+        for _ in 0..config.workers {
+            let mut denoisers: BTreeMap<String, Box<dyn Denoiser>> = BTreeMap::new();
+            for (name, model) in &loaded {
+                let denoiser = model.open_denoiser(environment, config.intra_op_threads)?;
+                denoisers.insert(name.clone(), Box::new(denoiser));
+            }
+            states.push(WorkerState { denoisers });
+        }
+        let pool = WorkerPool::start(states, config.queue_capacity, "generate").context("starting worker threads")?;
+        let models = loaded.iter().map(|(name, model)| model_info(name, model, *name == default_model)).collect();
+        tracing::info!(models = ?loaded.keys().collect::<Vec<_>>(), default = %default_model, workers = config.workers, "engine started");
+        Ok(Engine { models, loaded, default_model, pool, max_audio_s: config.max_audio_s })
+    }
+
+    pub fn models(&self) -> &[ModelInfo] {
+        &self.models
+    }
+
+    /// Resolves `None` to the default model.
+    pub fn model(&self, name: Option<&str>) -> Result<&ModelInfo, GenerateError> {
+        let name = name.unwrap_or(&self.default_model);
+        self.models.iter().find(|m| m.name == name).ok_or_else(|| GenerateError::UnknownModel(name.to_string()))
+    }
+
+    /// Queues a generation; `Err(Overloaded)` at once when the queue is full. Never blocks.
+    pub fn submit(
+        &self,
+        audio: Vec<u8>,
+        options: GenerateOptions,
+        progress: ProgressFn,
+        cancel: CancelToken,
+    ) -> Result<Pending, GenerateError> {
+        let info = self.model(options.model.as_deref())?;
+        let model = self.loaded[&info.name].clone();
+        let request = Request::resolve(info, &model, options, self.max_audio_s)?;
+        let (reply, receiver) = oneshot::channel();
+        let job = Box::new(move |state: &mut WorkerState| {
+            let result = if cancel.is_canceled() {
+                Err(GenerateError::Canceled)
+            } else {
+                generate(state, &model, &audio, &request, &progress, &cancel)
+            };
+            // The caller may have stopped waiting; nothing to do then.
+            let _ = reply.send(result);
+        });
+        match self.pool.try_submit(job) {
+            Ok(ticket) => Ok(Pending { receiver, ticket }),
+            Err(PoolError::Full) => Err(GenerateError::Overloaded),
+            Err(PoolError::ShutDown) => Err(GenerateError::Internal("the engine is shutting down".into())),
+        }
+    }
+
+    /// Generations waiting for a worker, not running.
+    pub fn queue_depth(&self) -> usize {
+        self.pool.queue_depth()
+    }
+
+    /// Generations running now.
+    pub fn in_flight(&self) -> usize {
+        self.pool.in_flight()
+    }
+}
+
+/// A queued or running generation. Dropping a `Pending` does not cancel; cancel through the
+/// [`CancelToken`].
+pub struct Pending {
+    receiver: oneshot::Receiver<Result<Dance, GenerateError>>,
+    ticket: Ticket,
+}
+
+impl Pending {
+    /// Generations ahead of this one that have not started; 0 = running or next.
+    pub fn queue_position(&self) -> usize {
+        self.ticket.queue_position()
+    }
+
+    pub async fn wait(self) -> Result<Dance, GenerateError> {
+        self.receiver.await.unwrap_or_else(|_| Err(worker_lost()))
+    }
+
+    /// Blocks the calling thread (not for use on an async runtime thread).
+    pub fn wait_blocking(self) -> Result<Dance, GenerateError> {
+        self.receiver.blocking_recv().unwrap_or_else(|_| Err(worker_lost()))
+    }
+}
+
+fn worker_lost() -> GenerateError {
+    GenerateError::Internal("the worker stopped before finishing (see the server log)".into())
+}
+
+/// Every sub-directory of `models_dir` with a `manifest.json`, opened and validated, by
+/// directory name (the name clients use).
+fn load_models(models_dir: &Path) -> anyhow::Result<BTreeMap<String, Arc<Model>>> {
+    let entries = std::fs::read_dir(models_dir)
+        .with_context(|| format!("cannot read the models directory {}", models_dir.display()))?;
+    let mut loaded = BTreeMap::new();
+    for entry in entries {
+        let dir = entry?.path();
+        if !dir.join(duodance_inference::model::MANIFEST_FILE).is_file() {
+            continue;
+        }
+        let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let model = Model::open(&dir)?;
+        loaded.insert(name, Arc::new(model));
+    }
+    anyhow::ensure!(!loaded.is_empty(), "no model (a directory with manifest.json) under {}", models_dir.display());
+    Ok(loaded)
+}
+
+/// The configured default, else the one model whose manifest says `"default": true`, else the
+/// only model.
+fn choose_default(loaded: &BTreeMap<String, Arc<Model>>, configured: Option<&str>) -> anyhow::Result<String> {
+    if let Some(name) = configured {
+        anyhow::ensure!(loaded.contains_key(name), "the default model `{name}` is not among {:?}", loaded.keys().collect::<Vec<_>>());
+        return Ok(name.to_string());
+    }
+    let marked: Vec<&String> = loaded.iter().filter(|(_, m)| m.manifest.default).map(|(n, _)| n).collect();
+    match (marked.as_slice(), loaded.len()) {
+        ([one], _) => Ok((*one).clone()),
+        ([], 1) => Ok(loaded.keys().next().cloned().unwrap_or_default()),
+        _ => anyhow::bail!(
+            "cannot choose a default among {:?}: configure one, or mark exactly one manifest `\"default\": true`",
+            loaded.keys().collect::<Vec<_>>()
+        ),
+    }
+}
+
+fn model_info(name: &str, model: &Model, default: bool) -> ModelInfo {
+    let m = &model.manifest;
+    ModelInfo {
+        name: name.to_string(),
+        version: m.version.clone(),
+        description: m.description.clone(),
+        feature_set: m.features.set.clone(),
+        default,
+        steps: m.sampler.steps,
+        eta: m.sampler.eta,
+        guidance: m.sampler.guidance,
+    }
+}
+
+/// A request with every option resolved and checked, so the worker only fails on the audio.
+struct Request {
+    model_name: String,
+    seed: u64,
+    settings: SamplerSettings,
+    start_s: f32,
+    duration_s: Option<f32>,
+    max_audio_s: f32,
+}
+
+impl Request {
+    fn resolve(info: &ModelInfo, model: &Model, options: GenerateOptions, max_audio_s: f32) -> Result<Self, GenerateError> {
+        let invalid = |name: &'static str, message: String| GenerateError::InvalidParameter { name, message };
+        let train_steps = model.manifest.diffusion.train_steps as u32;
+        let steps = options.steps.unwrap_or(info.steps);
+        if !(1..=train_steps).contains(&steps) {
+            return Err(invalid("steps", format!("{steps} is not in 1…{train_steps}")));
+        }
+        let guidance = options.guidance.unwrap_or(info.guidance);
+        if !(guidance.is_finite() && (0.0..=MAX_GUIDANCE).contains(&guidance)) {
+            return Err(invalid("guidance", format!("{guidance} is not in 0…{MAX_GUIDANCE}")));
+        }
+        let eta = options.eta.unwrap_or(info.eta);
+        if !(0.0..=1.0).contains(&eta) {
+            return Err(invalid("eta", format!("{eta} is not in 0…1")));
+        }
+        let start_s = options.start_s.unwrap_or(0.0);
+        if !(start_s.is_finite() && start_s >= 0.0) {
+            return Err(invalid("start_s", format!("{start_s} is not a time ≥ 0")));
+        }
+        if let Some(d) = options.duration_s {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(invalid("duration_s", format!("{d} is not a duration > 0")));
+            }
+        }
+        Ok(Request {
+            model_name: info.name.clone(),
+            seed: options.seed,
+            settings: SamplerSettings { steps, guidance, eta, max_batch: MAX_BATCH_ROWS },
+            start_s,
+            duration_s: options.duration_s,
+            max_audio_s,
+        })
+    }
+}
+
+/// One generation, on a worker thread: decode → crop → features → sample → decode motion.
+fn generate(
+    state: &mut WorkerState,
+    model: &Model,
+    audio: &[u8],
+    request: &Request,
+    progress: &ProgressFn,
+    cancel: &CancelToken,
+) -> Result<Dance, GenerateError> {
+    let limits = DecodeLimits { max_duration_s: request.max_audio_s, ..DecodeLimits::default() };
+    let decoded = duodance_audio::decode(audio, &limits)?;
+    let samples = crop(&decoded.samples_15360, request)?;
+    let analysis = Analysis::new(samples);
+    let features = analysis.features(&model.feature_set);
+    let beats = analysis.beats();
+    progress(Progress::FeaturesReady);
+
+    let denoiser = state
+        .denoisers
+        .get_mut(&request.model_name)
+        .ok_or_else(|| GenerateError::Internal(format!("worker has no session for `{}`", request.model_name)))?;
+    let on_step = |step, of| progress(Progress::Denoising { step, of });
+    let is_canceled = || cancel.is_canceled();
+    let output = sample_song(
+        denoiser.as_mut(),
+        &features.data,
+        &model.normalizer,
+        &model.manifest.diffusion.alphas_cumprod,
+        &request.settings,
+        &Constraints::default(),
+        &mut SeededNoise::new(request.seed),
+        &StepHooks { on_step: &on_step, is_canceled: &is_canceled },
+    )
+    .map_err(|e| match e {
+        SampleError::Canceled => GenerateError::Canceled,
+        other => GenerateError::Internal(other.to_string()),
+    })?;
+
+    let decode = |offset: usize, skeleton| {
+        decode_dancer(&output.motion, PAIR_DIMS, offset, skeleton, RotationSource::default())
+            .map_err(|e| GenerateError::Internal(format!("decoding the motion: {e}")))
+    };
+    let dance = Dance {
+        fps: model.manifest.motion.fps as f32,
+        lead: decode(0, &model.skeleton.lead)?,
+        follow: decode(DANCER_DIMS, &model.skeleton.follow)?,
+        music: MusicInfo {
+            tempo_bpm: beats.tempo_bpm as f32,
+            beats_s: beats.beats_s.iter().map(|&b| b as f32).collect(),
+            duration_s: samples.len() as f32 / SAMPLE_RATE as f32,
+        },
+        generation: GenerationInfo {
+            model: request.model_name.clone(),
+            model_version: model.manifest.version.clone(),
+            seed: request.seed,
+            steps: request.settings.steps,
+            eta: request.settings.eta,
+            guidance: request.settings.guidance,
+        },
+        warnings: decoded.warnings,
+    };
+    progress(Progress::Done);
+    Ok(dance)
+}
+
+/// The samples of `[start_s, start_s + duration_s)`; at least one second must remain.
+fn crop<'a>(samples: &'a [f32], request: &Request) -> Result<&'a [f32], GenerateError> {
+    let rate = SAMPLE_RATE as f64;
+    let start = (f64::from(request.start_s) * rate).round() as usize;
+    let end = request.duration_s.map_or(samples.len(), |d| start.saturating_add((f64::from(d) * rate).round() as usize));
+    let end = end.min(samples.len());
+    if end < start + SAMPLE_RATE as usize {
+        return Err(GenerateError::InvalidParameter {
+            name: if start >= samples.len() { "start_s" } else { "duration_s" },
+            message: format!(
+                "less than 1 s of audio from {:.2} s (the song lasts {:.2} s)",
+                request.start_s,
+                samples.len() as f64 / rate
+            ),
+        });
+    }
+    Ok(&samples[start..end])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny_models_dir() -> PathBuf {
+        // The fixtures folder holds one model directory, tiny-test.
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/models")
+    }
+
+    fn config(workers: usize, queue_capacity: usize) -> EngineConfig {
+        EngineConfig {
+            models_dir: tiny_models_dir(),
+            default_model: None,
+            workers,
+            queue_capacity,
+            intra_op_threads: 1,
+            max_audio_s: 60.0,
+        }
+    }
+
+    /// A 16-bit mono WAV at 15,360 Hz: a tone with a click every half second.
+    fn wav(seconds: f32) -> Vec<u8> {
+        let n = (seconds * SAMPLE_RATE as f32) as usize;
+        let samples: Vec<i16> = (0..n)
+            .map(|i| {
+                let t = i as f32 / SAMPLE_RATE as f32;
+                let click = if i % (SAMPLE_RATE as usize / 2) < 200 { 0.5 } else { 0.0 };
+                (((t * 440.0 * std::f32::consts::TAU).sin() * 0.3 + click) * 20000.0) as i16
+            })
+            .collect();
+        let data_len = (samples.len() * 2) as u32;
+        let mut out = Vec::new();
+        out.extend_from_slice(b"RIFF");
+        out.extend_from_slice(&(36 + data_len).to_le_bytes());
+        out.extend_from_slice(b"WAVEfmt ");
+        out.extend_from_slice(&16u32.to_le_bytes());
+        out.extend_from_slice(&1u16.to_le_bytes());
+        out.extend_from_slice(&1u16.to_le_bytes());
+        out.extend_from_slice(&SAMPLE_RATE.to_le_bytes());
+        out.extend_from_slice(&(SAMPLE_RATE * 2).to_le_bytes());
+        out.extend_from_slice(&2u16.to_le_bytes());
+        out.extend_from_slice(&16u16.to_le_bytes());
+        out.extend_from_slice(b"data");
+        out.extend_from_slice(&data_len.to_le_bytes());
+        samples.iter().for_each(|s| out.extend_from_slice(&s.to_le_bytes()));
+        out
+    }
+
+    fn no_progress() -> ProgressFn {
+        Arc::new(|_| {})
+    }
+
+    #[test]
+    fn generates_a_deterministic_dance_of_the_song_length() {
+        let engine = Engine::start(config(1, 2)).unwrap();
+        assert_eq!(engine.model(None).unwrap().name, "tiny-test");
+        let options = GenerateOptions { seed: 5, steps: Some(3), ..Default::default() };
+        let steps_seen = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let seen = steps_seen.clone();
+        let progress: ProgressFn = Arc::new(move |p| seen.lock().unwrap().push(p));
+        let audio = wav(6.0);
+        let a = engine.submit(audio.clone(), options.clone(), progress, CancelToken::new()).unwrap().wait_blocking().unwrap();
+        let b = engine.submit(audio.clone(), options.clone(), no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
+        let other_seed = GenerateOptions { seed: 6, ..options };
+        let c = engine.submit(audio, other_seed, no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
+        // 6 s at 15,360 Hz = 92,160 samples → 1 + 92160 / 512 = 181 frames.
+        assert_eq!(a.frame_count(), 181);
+        assert_eq!(a.lead.positions.len(), 181 * 22);
+        assert_eq!(serde_json::to_vec(&a).unwrap(), serde_json::to_vec(&b).unwrap());
+        assert_ne!(a.lead.positions, c.lead.positions);
+        assert_eq!(a.generation.steps, 3);
+        let seen = steps_seen.lock().unwrap();
+        assert_eq!(seen.first(), Some(&Progress::FeaturesReady));
+        assert!(seen.contains(&Progress::Denoising { step: 3, of: 3 }));
+        assert_eq!(seen.last(), Some(&Progress::Done));
+    }
+
+    #[test]
+    fn bad_requests_fail_before_queueing_and_cancellation_is_reported() {
+        let engine = Engine::start(config(1, 1)).unwrap();
+        let submit = |options: GenerateOptions, cancel: CancelToken| engine.submit(wav(2.0), options, no_progress(), cancel);
+        let unknown = GenerateOptions { model: Some("nope".into()), ..Default::default() };
+        assert!(matches!(submit(unknown, CancelToken::new()), Err(GenerateError::UnknownModel(_))));
+        for bad in [
+            GenerateOptions { steps: Some(0), ..Default::default() },
+            GenerateOptions { guidance: Some(f32::NAN), ..Default::default() },
+            GenerateOptions { eta: Some(2.0), ..Default::default() },
+            GenerateOptions { start_s: Some(-1.0), ..Default::default() },
+        ] {
+            assert_eq!(submit(bad, CancelToken::new()).err().map(|e| e.code()), Some("invalid_parameter"));
+        }
+        let late_start = GenerateOptions { start_s: Some(1.5), ..Default::default() };
+        let result = submit(late_start, CancelToken::new()).unwrap().wait_blocking();
+        assert!(matches!(result, Err(GenerateError::InvalidParameter { name: "start_s" | "duration_s", .. })), "{result:?}");
+        let canceled = CancelToken::new();
+        canceled.cancel();
+        assert!(matches!(submit(GenerateOptions::default(), canceled).unwrap().wait_blocking(), Err(GenerateError::Canceled)));
+        let garbage = engine.submit(b"not audio at all".to_vec(), GenerateOptions::default(), no_progress(), CancelToken::new());
+        assert_eq!(garbage.unwrap().wait_blocking().err().map(|e| e.code()), Some("not_audio"));
+    }
+
+    #[test]
+    fn start_fails_clearly_without_models_or_runtime() {
+        let empty = EngineConfig { models_dir: PathBuf::from("/nonexistent/models"), ..config(1, 1) };
+        let message = Engine::start(empty).err().unwrap().to_string();
+        assert!(message.contains("/nonexistent/models"), "{message}");
+        let wrong_default = EngineConfig { default_model: Some("salsa".into()), ..config(1, 1) };
+        assert!(Engine::start(wrong_default).err().unwrap().to_string().contains("salsa"));
+    }
+}

@@ -14,11 +14,6 @@ import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 const TERMINAL_STATES = new Set(['succeeded', 'failed', 'canceled']);
 /** How often to poll GET v1/jobs/{id} when the event stream is unavailable, milliseconds. */
 const POLL_INTERVAL_MS = 1000;
-/** Dancer colours in output order (lead, follow); the page legend uses the same ones. */
-const DANCER_COLOURS = [0x2563eb, 0xea580c];
-/** Stick-figure sizes, metres. */
-const BONE_RADIUS_M = 0.025;
-const JOINT_RADIUS_M = 0.04;
 
 // ---------------------------------------------------------------------------------------------
 // API client
@@ -73,8 +68,10 @@ function cancelJob(id) {
   return api(`v1/jobs/${encodeURIComponent(id)}`, { method: 'DELETE' });
 }
 
-function resultPath(id, format) {
-  return `v1/jobs/${encodeURIComponent(id)}/result?format=${format}`;
+/** `dancer` (lead | follow) picks one skeleton for BVH, which holds only one. */
+function resultPath(id, format, dancer) {
+  const query = new URLSearchParams(dancer ? { format, dancer } : { format });
+  return `v1/jobs/${encodeURIComponent(id)}/result?${query}`;
 }
 
 /**
@@ -138,9 +135,8 @@ async function followJob(id, onUpdate) {
 // Viewer
 
 /**
- * Draws every dancer of a glTF result as a stick figure: a sphere per joint and a cylinder per bone.
- * The joints are the nodes the animation moves; a bone joins a joint to its nearest moved
- * ancestor; a dancer is a top-level node of the scene. This needs no mesh or skin in the file.
+ * Shows a GLB result (two skinned bodies, one animation clip; see server/crates/export) posed at
+ * any time of the song. Time comes from outside (the audio clock), never from a clock of its own.
  */
 class DuetViewer {
   constructor(container) {
@@ -164,7 +160,6 @@ class DuetViewer {
 
     this.mixer = null;
     this.duration_s = 0;
-    this.figures = [];
     this.content = null;
     new ResizeObserver(() => this.resize()).observe(container);
     this.resize();
@@ -182,13 +177,11 @@ class DuetViewer {
   async show(bytes) {
     const gltf = await new GLTFLoader().parseAsync(bytes, '');
     if (this.content) this.scene.remove(this.content);
-    for (const figure of this.figures) this.scene.remove(figure.group);
     this.content = gltf.scene;
     this.scene.add(gltf.scene);
 
     this.mixer = new THREE.AnimationMixer(gltf.scene);
     this.duration_s = 0;
-    const animated = new Set();
     for (const clip of gltf.animations) {
       const action = this.mixer.clipAction(clip);
       // Play once and hold the last pose: the audio clock, not the mixer, decides the time.
@@ -196,13 +189,12 @@ class DuetViewer {
       action.clampWhenFinished = true;
       action.play();
       this.duration_s = Math.max(this.duration_s, clip.duration);
-      for (const track of clip.tracks) {
-        animated.add(THREE.PropertyBinding.parseTrackName(track.name).nodeName);
-      }
     }
-    this.figures = buildStickFigures(gltf.scene, animated);
-    for (const figure of this.figures) this.scene.add(figure.group);
-    this.container.dataset.dancers = String(this.figures.length);
+    let bodies = 0;
+    gltf.scene.traverse((node) => {
+      if (node.isSkinnedMesh) bodies += 1;
+    });
+    this.container.dataset.dancers = String(bodies);
     this.seek(0);
     this.frameCamera();
   }
@@ -211,8 +203,6 @@ class DuetViewer {
   seek(time_s) {
     const clamped = Math.min(Math.max(time_s, 0), this.duration_s);
     if (this.mixer) this.mixer.setTime(clamped);
-    this.scene.updateMatrixWorld(true);
-    for (const figure of this.figures) figure.update();
     this.container.dataset.animTime = clamped.toFixed(3);
     this.controls.update();
     this.renderer.render(this.scene, this.camera);
@@ -220,73 +210,13 @@ class DuetViewer {
 
   /** Points the camera at both dancers as they stand at the current time. */
   frameCamera() {
-    const box = new THREE.Box3();
-    for (const figure of this.figures) box.expandByObject(figure.group);
+    const box = new THREE.Box3().setFromObject(this.content, true);
     if (box.isEmpty()) return;
     const centre = box.getCenter(new THREE.Vector3());
     const size = box.getSize(new THREE.Vector3()).length();
     this.controls.target.copy(centre);
-    this.camera.position.set(centre.x, centre.y + size * 0.4, centre.z + Math.max(size * 2.2, 3));
+    this.camera.position.set(centre.x, centre.y + size * 0.25, centre.z + Math.max(size * 1.5, 2.5));
     this.controls.update();
-  }
-}
-
-/**
- * One stick figure per top-level node of `root` that holds animated nodes (names in `animated`).
- * Answers [{group, update()}]; update() moves the spheres and cylinders to the nodes' world poses.
- */
-function buildStickFigures(root, animated) {
-  const figures = [];
-  for (const [index, dancer] of root.children.entries()) {
-    const joints = [];
-    dancer.traverse((node) => {
-      if (animated.has(node.name)) joints.push(node);
-    });
-    if (joints.length === 0) continue;
-    const colour = DANCER_COLOURS[figures.length % DANCER_COLOURS.length];
-    figures.push(new StickFigure(joints, new Set(joints), colour, dancer.name || `dancer ${index}`));
-  }
-  return figures;
-}
-
-class StickFigure {
-  constructor(joints, jointSet, colour, name) {
-    this.group = new THREE.Group();
-    this.group.name = `${name} (stick figure)`;
-    const material = new THREE.MeshStandardMaterial({ color: colour, roughness: 0.6 });
-    const sphere = new THREE.SphereGeometry(JOINT_RADIUS_M, 12, 8);
-    // A unit-height cylinder along +Y, scaled to each bone's length every frame.
-    const cylinder = new THREE.CylinderGeometry(BONE_RADIUS_M, BONE_RADIUS_M, 1, 8);
-    this.joints = joints.map((node) => ({ node, mesh: this.add(new THREE.Mesh(sphere, material)) }));
-    this.bones = [];
-    for (const node of joints) {
-      let parent = node.parent;
-      while (parent && !jointSet.has(parent)) parent = parent.parent;
-      if (parent) this.bones.push({ from: parent, to: node, mesh: this.add(new THREE.Mesh(cylinder, material)) });
-    }
-  }
-
-  add(mesh) {
-    this.group.add(mesh);
-    return mesh;
-  }
-
-  update() {
-    const from = new THREE.Vector3();
-    const to = new THREE.Vector3();
-    const up = new THREE.Vector3(0, 1, 0);
-    for (const { node, mesh } of this.joints) node.getWorldPosition(mesh.position);
-    for (const { from: a, to: b, mesh } of this.bones) {
-      a.getWorldPosition(from);
-      b.getWorldPosition(to);
-      const along = to.clone().sub(from);
-      const length = along.length();
-      mesh.visible = length > 1e-6;
-      if (!mesh.visible) continue;
-      mesh.position.copy(from).addScaledVector(along, 0.5);
-      mesh.quaternion.setFromUnitVectors(up, along.divideScalar(length));
-      mesh.scale.set(1, length, 1);
-    }
   }
 }
 
@@ -375,12 +305,12 @@ async function generate(file) {
 }
 
 /** Saves one format of the current result through fetch(), so the API key is sent too. */
-async function download(format) {
+async function download(format, dancer) {
   try {
-    const blob = await (await api(resultPath(current.jobId, format))).blob();
+    const blob = await (await api(resultPath(current.jobId, format, dancer))).blob();
     const link = document.createElement('a');
     link.href = URL.createObjectURL(blob);
-    link.download = `${current.songName}.${format}`;
+    link.download = dancer ? `${current.songName}-${dancer}.${format}` : `${current.songName}.${format}`;
     link.click();
     setTimeout(() => URL.revokeObjectURL(link.href), 10_000);
   } catch (error) {
@@ -409,8 +339,8 @@ cancelButton.addEventListener('click', () => {
   if (current.jobId) cancelJob(current.jobId).catch((error) => console.warn('cancel failed:', error));
 });
 downloads.addEventListener('click', (event) => {
-  const format = event.target.dataset?.format;
-  if (format && current.jobId) download(format);
+  const { format, dancer } = event.target.dataset ?? {};
+  if (format && current.jobId) download(format, dancer);
 });
 apiKeyInput.value = sessionStorage.getItem('duodance-api-key') || '';
 apiKeyInput.addEventListener('change', () => {

@@ -30,7 +30,10 @@ try {
   const scene = gltf.scene;
   const clip = gltf.animations[0];
   const mixer = new THREE.AnimationMixer(scene);
-  mixer.clipAction(clip).play();
+  const action = mixer.clipAction(clip);
+  action.setLoop(THREE.LoopOnce, 1);
+  action.clampWhenFinished = true;  // setTime(duration) shows the last frame, not the first
+  action.play();
   const bodies = { lead: scene.getObjectByName("lead_body"), follow: scene.getObjectByName("follow_body") };
   const boxAt = (t) => {
     mixer.setTime(t);
@@ -131,7 +134,7 @@ try {
     for (const role of ["lead", "follow"]) {
       const centres = result.boxes.map((b) => b[role].min.map((v, i) => (v + b[role].max[i]) / 2));
       const heights = result.boxes.map((b) => b[role].max[1] - b[role].min[1]);
-      const moved = Math.hypot(...centres[2].map((v, i) => v - centres[0][i]));
+      const moved = Math.max(...centres.map((c) => Math.hypot(...c.map((v, i) => v - centres[0][i]))));
       console.log(`${role}: box centres ${centres.map((c) => c.map((v) => v.toFixed(2)).join(",")).join(" → ")}; ` +
                   `heights ${heights.map((h) => h.toFixed(2)).join(", ")} m; moved ${moved.toFixed(2)} m`);
       if (!(moved > 0.1)) failures.push(`${role}'s bounding box did not move (${moved} m)`);

@@ -9,7 +9,9 @@ use std::time::Duration;
 use clap::Parser;
 use duodance::config::ServeConfig;
 use duodance::http::{AppState, DanceService, SubmittedDance};
-use duodance::pipeline::{CancelToken, GenerateError, GenerateOptions, ModelInfo, Progress, ProgressFn};
+use duodance::pipeline::{
+    CancelToken, Engine, EngineConfig, GenerateError, GenerateOptions, ModelInfo, Progress, ProgressFn,
+};
 use duodance::store::{LocalDirStore, Store};
 use duodance_audio::AudioError;
 use duodance_motion::GenerationInfo;
@@ -28,6 +30,19 @@ pub fn shared_music_dir() -> PathBuf {
 /// The small model the model work exports for tests.
 pub fn tiny_model_dir() -> PathBuf {
     repo_root().join("tests/fixtures/models")
+}
+
+/// The real engine on the tiny test model, `workers` worker threads, one ONNX thread each.
+pub fn tiny_model_engine(workers: usize, queue_capacity: usize) -> Arc<dyn DanceService> {
+    let config = EngineConfig {
+        models_dir: tiny_model_dir(),
+        default_model: None,
+        workers,
+        queue_capacity,
+        intra_op_threads: 1,
+        max_audio_s: 600.0,
+    };
+    Arc::new(Engine::start(config).expect("the tiny test model loads (run scripts/fetch-onnxruntime.sh)"))
 }
 
 /// A stand-in for the ONNX engine with the same admission behaviour: `workers` generations run

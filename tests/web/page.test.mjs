@@ -2,6 +2,7 @@
 // generate, watch the progress bar, see both dancers move with the music, download the results.
 // Runs Debian's chromium through playwright-core against a live `duodance serve` on 127.0.0.1:0.
 //
+//   DUODANCE_URL         test a server that is already running instead of starting one
 //   DUODANCE_BIN         server binary (default target/release/duodance)
 //   DUODANCE_MODELS_DIR  models to serve (default tests/fixtures/models, the tiny test model)
 //   CHROMIUM             browser executable (default /usr/bin/chromium)
@@ -37,13 +38,18 @@ let dataDir;
 function startServer() {
   dataDir = mkdtempSync(path.join(tmpdir(), 'duodance-web-test-'));
   server = spawn(serverBin, ['serve', '--listen', '127.0.0.1:0', '--models-dir', modelsDir, '--data-dir', dataDir], {
+    // From the repository root, where the server finds .ort/libonnxruntime.so by default.
+    cwd: repo,
     env: { ...process.env, DUODANCE_LOG_FORMAT: 'json', DUODANCE_WORKERS: '1' },
     stdio: ['ignore', 'inherit', 'pipe'],
   });
   return new Promise((resolve, reject) => {
     let log = '';
     const timer = setTimeout(() => reject(new Error(`server did not start in 60 s:\n${log}`)), 60_000);
-    server.on('exit', (code) => reject(new Error(`server exited with ${code}:\n${log}`)));
+    server.on('exit', (code) => {
+      clearTimeout(timer);
+      reject(new Error(`server exited with ${code}:\n${log}`));
+    });
     server.stderr.setEncoding('utf8');
     server.stderr.on('data', (chunk) => {
       log += chunk;
@@ -65,7 +71,7 @@ function startServer() {
 }
 
 before(async () => {
-  baseUrl = await startServer();
+  baseUrl = process.env.DUODANCE_URL ?? (await startServer());
   browser = await chromium.launch({
     executablePath: chromiumPath,
     // Root in CI needs --no-sandbox; SwiftShader gives WebGL without a GPU; audio may start
@@ -139,16 +145,21 @@ test('a song becomes a dance that plays with the music and downloads', { timeout
   await page.screenshot({ path: path.join(artifacts, 'web-page.png'), fullPage: true });
 
   // Downloads, each recognisable by its format's own signature.
-  const downloaded = {};
-  for (const format of ['glb', 'bvh', 'json']) {
-    const [download] = await Promise.all([page.waitForEvent('download'), page.click(`#downloads [data-format=${format}]`)]);
-    assert.equal(path.extname(download.suggestedFilename()), `.${format}`);
-    downloaded[format] = readFileSync(await download.path());
+  const download = async (selector, extension) => {
+    const [file] = await Promise.all([page.waitForEvent('download'), page.click(`#downloads ${selector}`)]);
+    assert.equal(path.extname(file.suggestedFilename()), extension);
+    return readFileSync(await file.path());
+  };
+  const glb = await download('[data-format=glb]', '.glb');
+  assert.equal(glb.subarray(0, 4).toString('latin1'), 'glTF');
+  assert.equal(glb.readUInt32LE(8), glb.length, 'GLB header length = file length');
+  for (const dancer of ['lead', 'follow']) {
+    const bvh = await download(`[data-format=bvh][data-dancer=${dancer}]`, '.bvh');
+    assert.match(bvh.toString('utf8'), /^HIERARCHY\s+ROOT /);
   }
-  assert.equal(downloaded.glb.subarray(0, 4).toString('latin1'), 'glTF');
-  assert.equal(downloaded.glb.readUInt32LE(8), downloaded.glb.length, 'GLB header length = file length');
-  assert.match(downloaded.bvh.toString('utf8'), /^HIERARCHY\s+ROOT /);
-  assert.doesNotThrow(() => JSON.parse(downloaded.json.toString('utf8')));
+  const json = JSON.parse((await download('[data-format=json]', '.json')).toString('utf8'));
+  assert.deepEqual(Object.keys(json.dancers), ['lead', 'follow']);
+  assert.equal(json.fps, 30);
 
   assert.deepEqual(pageErrors, []);
   await context.close();

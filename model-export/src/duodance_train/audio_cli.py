@@ -60,6 +60,11 @@ def beats(audio: Path, binary: Path = DEFAULT_BINARY) -> dict:
     return result
 
 
+def version(binary: Path = DEFAULT_BINARY) -> str:
+    """``duodance --version`` (for the dataset index: which implementation made the features)."""
+    return _run(binary, ["--version"]).strip()
+
+
 def available(binary: Path = DEFAULT_BINARY) -> bool:
     """Whether ``duodance features`` is implemented (its ``--help`` lists ``--set``)."""
     try:

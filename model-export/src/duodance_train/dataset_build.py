@@ -237,6 +237,8 @@ class _Builder:
                 self.refused.append(f"track {audio.path.name}: {exc}")
                 self.drop_audio(audio.audio_id)
                 continue
+            if audio.source == "synthetic":  # what the tracker hears in music whose beats we know
+                audio.details["tracked_tempo_bpm"] = round(audio_cli.beats(audio.path, self.config.binary)["tempo_bpm"], 2)
             frames = min(len(f) for f in features.values())
             for name, array in features.items():
                 self.arrays[f"features__{audio.audio_id}__{name}"] = array
@@ -268,6 +270,8 @@ class _Builder:
             "test_takes": list(self.config.takes["test"]), "takes": self.takes,
             "audio": {key: audio.summary() for key, audio in self.audios.items()},
             "amc_take12_hands": _hand_holding(self.config.data_dir),
+            "features_binary": ({"file": str(self.config.binary), "sha256": sha256_of(self.config.binary),
+                                 "version": audio_cli.version(self.config.binary)} if self.config.with_features else None),
             "pairs": self.pairs, "refused": self.refused, "acknowledgment": CMU_ACKNOWLEDGMENT,
         }
         npz_path.with_suffix(".json").write_text(json.dumps(index, indent=1) + "\n")

@@ -76,6 +76,11 @@ def card_text(index: dict, command: str) -> str:
         lines.append(f"| {take} | {info['split']} | {info['tempo_bpm']:.1f} | {info['beats']} | "
                      f"{info['pause_contrast']:.2f} | {info['left_right_contrast']:.2f} | "
                      f"{info['median_root_distance_m']:.3f} | {info['fk_max_error_m']:.1e} | {repaired} |")
+    pause = [info["pause_contrast"] for info in index["takes"].values()]
+    weak_one = sorted(t for t, info in index["takes"].items() if info["left_right_contrast"] < 1.5)
+    lines += ["", f"Honestly: the pause is visible but weak (contrast {min(pause):.2f}–{max(pause):.2f}, the prototype "
+              "found 0.6–0.9), so which beats are 4 and 8 is a majority vote over a take; the left-foot cue that "
+              f"tells 1 from 5 is weak (< 1.5) in take(s) {', '.join(weak_one) or 'none'}."]
     hands = index["amc_take12_hands"]
     lines += ["", f"Hand holding, trial 12 on the original CMU skeletons (ASF/AMC): the closest lead–follow hands are "
               f"within 15 cm in {100 * hands['frames_within_15cm']:.1f}% of frames (median {hands['median_m']:.3f} m); "

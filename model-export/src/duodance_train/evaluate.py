@@ -461,9 +461,11 @@ def dance_beats_for(music_beats_s: np.ndarray, take_bpm: float) -> np.ndarray:
 
 
 def unseen_synthetic_songs(feature_set: str, seconds: float, workdir, take_bpm: float,
-                           tempos: tuple[float, ...] = UNSEEN_TEMPOS_BPM) -> list[Song]:
+                           tempos: tuple[float, ...] = UNSEEN_TEMPOS_BPM,
+                           binary=None) -> list[Song]:
     """Synthesised latin pieces (``synth_music``) at ``tempos``, features by the ``duodance``
-    binary on the rendered WAV (the same front end as training and serving)."""
+    binary (default: the release build) on the rendered WAV, the front end of training and
+    serving."""
     from pathlib import Path
 
     from . import audio_cli, synth_music
@@ -473,7 +475,8 @@ def unseen_synthetic_songs(feature_set: str, seconds: float, workdir, take_bpm: 
         piece = synth_music.synthesize(bpm, seconds, seed=UNSEEN_SEED_BASE + index)
         wav = Path(workdir) / f"unseen-{bpm:g}bpm.wav"
         synth_music.write_wav(wav, piece.samples)
-        features = audio_cli.features(wav, feature_set, wav.with_suffix(".npy"))
+        features = audio_cli.features(wav, feature_set, wav.with_suffix(".npy"),
+                                      binary or audio_cli.DEFAULT_BINARY)
         songs.append(Song(f"synthetic {bpm:g} bpm (seed {UNSEEN_SEED_BASE + index})",
                           "unseen synthetic music", features,
                           dance_beats_for(piece.beats_s, take_bpm)))
@@ -585,6 +588,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=repo / "EVALUATION.md")
     parser.add_argument("--plots", type=Path, default=repo / "docs" / "eval")
     parser.add_argument("--threads", type=int, default=2, help="onnxruntime intra-op threads")
+    parser.add_argument("--binary", type=Path, default=None,
+                        help="the duodance binary for the unseen music's features (default: target/release/duodance)")
     args = parser.parse_args(argv)
 
     if args.detectors:
@@ -617,7 +622,8 @@ def main(argv: list[str] | None = None) -> int:
         songs = held_out_songs(dataset, feature_set, plan["held_out_songs"])
         with tempfile.TemporaryDirectory() as workdir:
             songs += unseen_synthetic_songs(feature_set, plan["song_seconds"] + 1.0, workdir,
-                                            training_take_tempo(dataset), plan["unseen_tempos"])
+                                            training_take_tempo(dataset), plan["unseen_tempos"],
+                                            args.binary)
         reference = training_clips(dataset, plan["reference_clips"])
         result = run_evaluation(model, songs, reference, settings,
                                 progress=lambda line: print(line, file=sys.stderr, flush=True))

@@ -129,8 +129,8 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
 
 - Architecture: DuoDance duet denoiser (InterGen-style shared block: self-attention with rotary
   positions, cross-attention to a 2-layer audio encoder, mutual attention to the partner, FiLM by
-  timestep), preset `{t['preset']}`, {params:,} parameters; predicts x0; cosine schedule,
-  {manifest['diffusion']['train_steps']} training steps.
+  timestep), preset `{t['preset']}`, {params:,} parameters; predicts x0; cosine schedule
+  over {manifest['diffusion']['train_steps']} diffusion steps.
 - Audio features: `{manifest['features']['set']}` ({manifest['features']['dims']} dims, 30 fps).
 - Default sampler: DDIM {s['steps']} steps, eta {s['eta']}, guidance {s['guidance']}; 5 s windows
   stitched with 2.5 s overlap (docs/contracts.md §5).

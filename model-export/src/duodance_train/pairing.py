@@ -12,7 +12,7 @@
    feature frame ``n`` ↔ motion frame ``n`` (both at ``n / 30`` s).
 3. **Warp.** Source frame ``s(t)`` is piecewise linear through the anchors ``(music time, motion
    frame)`` and extended beyond the first/last anchor with the mean slope; a beat interval warped
-   by more than :data:`LOCAL_SPEED_RANGE` refuses the pair. Output frame ``n`` (time
+   by more than :data:`LOCAL_SPEED_SPREAD` × the median refuses the pair. Output frame ``n`` (time
    ``n/30``) shows the motion at ``s(n/30)``; the pair ends where the motion or the music ends.
 4. **Resampling.** Positions are interpolated linearly between the two neighbouring source frames;
    bone rotations by slerp; then the 262-d representation is re-encoded, so velocities, local
@@ -32,9 +32,9 @@ from .rotations import slerp_matrices
 
 WARP_RATIO_RANGE = (0.75, 1.33)  # music (dance) tempo / motion tempo
 BEAT_MULTIPLIERS = (1.0, 2.0, 0.5)  # preferred order: as is, double time, half time
-# One beat interval may be sped up or slowed down this much at most (the dancers' own beat-to-beat
-# jitter is ±20%; a factor of 2 means the music tracker skipped or doubled a beat).
-LOCAL_SPEED_RANGE = (0.5, 2.0)
+# One beat interval's warp speed relative to the pair's median: the dancers' own beat-to-beat jitter
+# is about ±20%; 0.5 or 2 means the music tracker skipped or doubled a beat.
+LOCAL_SPEED_SPREAD = (0.6, 1.6)
 
 
 class PairingError(ValueError):
@@ -113,10 +113,11 @@ def plan_warp(
             break
     else:
         raise PairingError("the motion has no count 1 late enough to start with the music")
-    local_speed = np.diff(anchor_f) / (np.diff(anchor_t) * FPS)  # motion seconds per music second
-    if local_speed.min() < LOCAL_SPEED_RANGE[0] or local_speed.max() > LOCAL_SPEED_RANGE[1]:
-        raise PairingError(f"beat-to-beat warp speed {local_speed.min():.2f}…{local_speed.max():.2f} outside "
-                           f"{LOCAL_SPEED_RANGE} (skipped or doubled music beats?)")
+    local_speed = np.diff(anchor_f) / np.diff(anchor_t)  # motion frames per music second, per beat
+    relative = local_speed / np.median(local_speed)
+    if relative.min() < LOCAL_SPEED_SPREAD[0] or relative.max() > LOCAL_SPEED_SPREAD[1]:
+        raise PairingError(f"beat-to-beat warp speed {relative.min():.2f}…{relative.max():.2f} × its median, "
+                           f"outside {LOCAL_SPEED_SPREAD} (skipped or doubled music beats?)")
     out_frames = int(np.floor(music_duration_s * FPS))
     t = np.arange(out_frames) / FPS
     source = np.interp(t, anchor_t, anchor_f)

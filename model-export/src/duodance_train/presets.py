@@ -47,7 +47,7 @@ class Preset:
     grad_clip: float = 1.0  # max gradient norm
     max_steps: int = 100_000  # optimiser steps unless the --minutes budget ends first
     log_every: int = 25  # steps between loss-curve points
-    checkpoint_every: int = 250  # steps between checkpoints
+    checkpoint_minutes: float = 10.0  # wall-clock minutes between checkpoints (a CPU step takes seconds)
     bf16: bool = True  # bf16 autocast on CPU (≈1.5× faster training, fp32 master weights)
     mirror_prob: float = 0.5  # left/right mirrored windows (roles kept): doubles the 7.6 min of data
     losses: LossWeights = field(default_factory=LossWeights)
@@ -77,7 +77,6 @@ PRESETS: dict[str, Preset] = {
         dropout=0.0,  # tests compare train and eval outputs
         batch=8,
         lr=1e-3,  # a tiny model tolerates (and needs) a larger rate to move within a minute
-        checkpoint_every=100,
         log_every=5,
         sampler_steps=10,  # the HTTP tests want a dance in well under a second
         sampler_guidance=2.0,

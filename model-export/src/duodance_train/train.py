@@ -209,7 +209,7 @@ def new_state(preset: Preset, feature_set: str, pairs: list[TrainingPair], datas
 def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_steps: int | None = None,
           checkpoint: Path | None = None, threads: int = 2, log=print) -> TrainState:
     """Runs until `minutes` of wall time (this session) or `max_steps` total steps; checkpoints
-    every preset.checkpoint_every steps and at the end."""
+    every preset.checkpoint_minutes of wall time and at the end."""
     torch.set_num_threads(threads)
     preset, model = state.preset, state.model
     max_steps = preset.max_steps if max_steps is None else max_steps
@@ -219,6 +219,7 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
     a_mean, a_std = torch.tensor(n.audio_mean, dtype=torch.float32), torch.tensor(n.audio_std, dtype=torch.float32)
     model.train()
     started, deadline = time.monotonic(), time.monotonic() + 60 * minutes
+    last_save = started
     session_start_minutes = state.minutes
     while state.step < max_steps and time.monotonic() < deadline:
         rng = np.random.default_rng([state.seed, state.step])  # per-step seed: resumable draws
@@ -242,8 +243,9 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
             point = {"step": state.step, "minutes": round(state.minutes, 3), **{k: float(v.detach()) for k, v in terms.items()}}
             state.history.append(point)
             log(f"step {state.step} total {point['total']:.4f} simple {point['simple']:.4f} ({state.minutes:.1f} min)")
-        if checkpoint is not None and state.step % preset.checkpoint_every == 0:
+        if checkpoint is not None and time.monotonic() - last_save > 60 * preset.checkpoint_minutes:
             state.save(checkpoint)
+            last_save = time.monotonic()
     if checkpoint is not None:
         state.save(checkpoint)
     model.eval()

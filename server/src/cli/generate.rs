@@ -1,8 +1,108 @@
-//! `duodance generate` (being written).
+//! `duodance generate AUDIO --out FILE`: one song → one dance file, with a progress bar.
+//! The format follows the file extension (`.json`, `.gltf`, `.glb`, `.bvh` = a zip of both
+//! dancers); anything else is JSON.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use duodance_export::{ExportOptions, Format};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::pipeline::{CancelToken, Engine, EngineConfig, GenerateOptions, Progress};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The song (any format the audio decoder reads: WAV, FLAC, MP3, OGG, AAC/M4A, …).
+    pub audio: PathBuf,
+    /// Where to write the dance.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// RNG seed: the same song, options, seed and model version give byte-identical output.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// DDIM steps (default: the model's manifest).
+    #[arg(long)]
+    pub steps: Option<u32>,
+    /// Classifier-free guidance weight (default: the model's manifest).
+    #[arg(long)]
+    pub guidance: Option<f32>,
+    /// DDIM eta, 0…1 (default: the model's manifest).
+    #[arg(long)]
+    pub eta: Option<f32>,
+    /// Model name, a directory under --models-dir (default: the default model).
+    #[arg(long)]
+    pub model: Option<String>,
+    #[arg(long, env = "DUODANCE_MODELS_DIR", default_value = "server/models")]
+    pub models_dir: PathBuf,
+    /// ONNX Runtime intra-op threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// The ONNX Runtime library (default: $ORT_DYLIB_PATH, else .ort/libonnxruntime.so).
+    #[arg(long)]
+    pub onnxruntime: Option<PathBuf>,
+    /// Longest song accepted, seconds.
+    #[arg(long, default_value_t = 600.0)]
+    pub max_audio_s: f32,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`duodance generate` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let format = args
+        .out
+        .extension()
+        .and_then(|e| Format::parse(&e.to_string_lossy().to_lowercase(), None).ok())
+        .unwrap_or(Format::Json);
+    let audio = std::fs::read(&args.audio).with_context(|| format!("cannot read {}", args.audio.display()))?;
+    let config = EngineConfig {
+        models_dir: args.models_dir.clone(),
+        default_model: None,
+        workers: 1,
+        queue_capacity: 0,
+        intra_op_threads: args.threads,
+        max_audio_s: args.max_audio_s,
+    };
+    let engine = Engine::start_with_onnxruntime(config, args.onnxruntime.as_deref())?;
+    let options = GenerateOptions {
+        model: args.model.clone(),
+        seed: args.seed,
+        steps: args.steps,
+        guidance: args.guidance,
+        eta: args.eta,
+        start_s: None,
+        duration_s: None,
+    };
+    let bar = ProgressBar::new(1);
+    bar.set_style(ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta}")?.progress_chars("=> "));
+    bar.set_message("decoding");
+    let progress_bar = bar.clone();
+    let progress = Arc::new(move |p: Progress| match p {
+        Progress::FeaturesReady => progress_bar.set_message("denoising"),
+        Progress::Denoising { step, of } => {
+            progress_bar.set_length(u64::from(of));
+            progress_bar.set_position(u64::from(step));
+        }
+        Progress::Done => progress_bar.set_message("decoded"),
+    });
+    let started = Instant::now();
+    let dance = engine.submit(audio, options, progress, CancelToken::new())?.wait_blocking()?;
+    bar.finish();
+    let bytes = duodance_export::encode(&dance, format, &ExportOptions::default())?;
+    std::fs::write(&args.out, bytes).with_context(|| format!("cannot write {}", args.out.display()))?;
+    let seconds = started.elapsed().as_secs_f64();
+    eprintln!(
+        "{}: {:.1} s of music, {} frames, model {} ({}), {} steps, {:.1} s ({:.2}× real time)",
+        args.out.display(),
+        dance.music.duration_s,
+        dance.frame_count(),
+        dance.generation.model,
+        dance.generation.model_version,
+        dance.generation.steps,
+        seconds,
+        f64::from(dance.music.duration_s) / seconds
+    );
+    for warning in &dance.warnings {
+        eprintln!("warning: {warning}");
+    }
+    Ok(())
 }

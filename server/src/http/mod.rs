@@ -36,10 +36,11 @@ use axum::Router;
 use tokio::net::TcpListener;
 use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
-use tower_http::trace::TraceLayer;
+use tower_http::trace::{DefaultOnResponse, TraceLayer};
+use tower_http::LatencyUnit;
 
 use crate::config::ServeConfig;
-use crate::store::{LocalDirStore, Store};
+use crate::store::{LocalDirStore, S3Store, Store};
 pub use service::{DanceService, SubmittedDance};
 pub use state::AppState;
 
@@ -71,19 +72,23 @@ pub fn router(state: AppState) -> Router {
         .layer(TraceLayer::new_for_http().make_span_with(|request: &Request| {
             let request_id = request.headers().get("x-request-id").and_then(|v| v.to_str().ok()).unwrap_or("");
             tracing::info_span!("request", method = %request.method(), path = %request.uri().path(), request_id)
-        }))
+        })
+        .on_response(DefaultOnResponse::new().level(tracing::Level::INFO).latency_unit(LatencyUnit::Millis)))
         .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
         .with_state(state)
 }
 
 /// Starts the engine and the store from `config`, then [`serve`]s.
 pub async fn run(config: ServeConfig, listener: TcpListener, shutdown: impl Future<Output = ()> + Send + 'static) -> anyhow::Result<()> {
-    let service = service::start_engine(&config)?;
-    let store: Arc<dyn Store> = Arc::new(
-        LocalDirStore::open(&config.data_dir)
-            .await
-            .with_context(|| format!("opening the data directory {}", config.data_dir.display()))?,
-    );
+    let service = service::start_engine(&config).await?;
+    let store: Arc<dyn Store> = match &config.store_url {
+        Some(url) => Arc::new(S3Store::open(url).await?),
+        None => Arc::new(
+            LocalDirStore::open(&config.data_dir)
+                .await
+                .with_context(|| format!("opening the data directory {}", config.data_dir.display()))?,
+        ),
+    };
     serve(AppState::new(&config, service, store), listener, config.shutdown_grace(), shutdown).await
 }
 

@@ -5,7 +5,7 @@
 
 use futures_util::future::BoxFuture;
 
-use crate::pipeline::{CancelToken, GenerateError, GenerateOptions, ModelInfo, ProgressFn};
+use crate::pipeline::{CancelToken, Engine, GenerateError, GenerateOptions, ModelInfo, ProgressFn};
 use duodance_motion::Dance;
 
 /// A generation that has been admitted to the engine's queue.
@@ -37,14 +37,39 @@ pub trait DanceService: Send + Sync + 'static {
     fn in_flight(&self) -> usize;
 }
 
-/// The engine `duodance serve` runs, as a [`DanceService`].
-///
-/// The ONNX-backed `pipeline::Engine` is being written (see the signatures at the end of
-/// `pipeline.rs`); until it exists the service cannot generate, and says so at start instead of
-/// answering every request with an error.
-pub fn start_engine(config: &crate::config::ServeConfig) -> anyhow::Result<std::sync::Arc<dyn DanceService>> {
-    anyhow::bail!(
-        "the generation engine (pipeline::Engine) is not part of this build yet; models dir {}",
-        config.models_dir.display()
-    )
+impl DanceService for Engine {
+    fn models(&self) -> Vec<ModelInfo> {
+        Engine::models(self).to_vec()
+    }
+
+    fn model(&self, name: Option<&str>) -> Result<ModelInfo, GenerateError> {
+        Engine::model(self, name).cloned()
+    }
+
+    fn submit(
+        &self,
+        audio: Vec<u8>,
+        options: GenerateOptions,
+        progress: ProgressFn,
+        cancel: CancelToken,
+    ) -> Result<SubmittedDance, GenerateError> {
+        let pending = Engine::submit(self, audio, options, progress, cancel)?;
+        Ok(SubmittedDance { queue_position: pending.queue_position(), dance: Box::pin(pending.wait()) })
+    }
+
+    fn queue_depth(&self) -> usize {
+        Engine::queue_depth(self)
+    }
+
+    fn in_flight(&self) -> usize {
+        Engine::in_flight(self)
+    }
+}
+
+/// Starts the ONNX-backed engine `duodance serve` runs (loads and validates every model; off
+/// the async threads, since loading reads and checks files).
+pub async fn start_engine(config: &crate::config::ServeConfig) -> anyhow::Result<std::sync::Arc<dyn DanceService>> {
+    let engine_config = config.engine_config();
+    let engine = tokio::task::spawn_blocking(move || Engine::start(engine_config)).await??;
+    Ok(std::sync::Arc::new(engine))
 }

@@ -43,8 +43,8 @@ impl StreamResampler {
             let resampler = FftFixedIn::<f32>::new(
                 input_rate as usize,
                 SAMPLE_RATE as usize,
-                RESAMPLER_CHUNK_FRAMES,
-                2,
+                chunk_frames_with_even_fft(input_rate),
+                1,
                 1,
             )
             .map_err(|error| AudioError::Corrupt {
@@ -111,6 +111,24 @@ impl StreamResampler {
         self.output.truncate(wanted);
         Ok(self.output)
     }
+}
+
+/// Input chunk for rubato's FFT resampler such that its FFT length (a multiple of
+/// `input_rate / gcd(input_rate, SAMPLE_RATE)`) is even: with an odd length the filter's centre
+/// sits half an input sample off the delay rubato reports (up to 0.7 output samples at 11,025 Hz).
+fn chunk_frames_with_even_fft(input_rate: u32) -> usize {
+    let gcd = greatest_common_divisor(input_rate as usize, SAMPLE_RATE as usize);
+    let period = input_rate as usize / gcd;
+    let periods = RESAMPLER_CHUNK_FRAMES.div_ceil(period).max(1);
+    let even_periods = if period % 2 == 1 { periods + periods % 2 } else { periods };
+    even_periods * period
+}
+
+fn greatest_common_divisor(mut a: usize, mut b: usize) -> usize {
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    a
 }
 
 /// Output length for `input_frames` at `input_rate`: the duration rounded to the nearest sample.

@@ -83,9 +83,11 @@ pub fn quat_to_matrix(q: Quat) -> [[f32; 3]; 3] {
 pub fn quat_to_euler_zxy(q: Quat) -> Vec3 {
     let m = quat_to_matrix(q);
     // Rz·Rx·Ry has m[2][1] = sin x, m[0][1] = −sin z cos x, m[1][1] = cos z cos x,
-    // m[2][0] = −cos x sin y, m[2][2] = cos x cos y.
-    let x = m[2][1].clamp(-1.0, 1.0).asin();
-    if m[2][1].abs() < 0.999_999 {
+    // m[2][0] = −cos x sin y, m[2][2] = cos x cos y. atan2 keeps x accurate near ±90°, where
+    // asin(m[2][1]) would lose half of f32's digits.
+    let cos_x = m[0][1].hypot(m[1][1]);
+    let x = m[2][1].atan2(cos_x);
+    if cos_x > 1e-6 {
         let z = (-m[0][1]).atan2(m[1][1]);
         let y = (-m[2][0]).atan2(m[2][2]);
         [z, x, y]

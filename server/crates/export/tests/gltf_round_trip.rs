@@ -46,7 +46,7 @@ fn read(bytes: &[u8]) -> Asset {
             ReadOutputs::Rotations(values) => {
                 rotations.insert(node, values.into_f32().map(|q| q.map(f64::from)).collect());
             }
-            ReadOutputs::MorphTargetWeights(_) => panic!("unexpected morph-target weights channel"),
+            ReadOutputs::Scales(_) | ReadOutputs::MorphTargetWeights(_) => panic!("only rotations and translations are animated"),
         }
     }
     Asset { document, parent, translations, rotations, key_times }

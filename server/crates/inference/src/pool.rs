@@ -146,26 +146,23 @@ mod tests {
 
     #[test]
     fn a_full_queue_is_refused_at_once_and_positions_count_down() {
-        let pool = WorkerPool::start(vec![()], 1, "busy").unwrap();
+        let pool = WorkerPool::start(vec![()], 2, "busy").unwrap();
         let (release_tx, release_rx) = channel::<()>();
         let (started_tx, started_rx) = channel::<()>();
-        let release_rx = Arc::new(Mutex::new(release_rx));
-        let blocker = {
-            let release_rx = release_rx.clone();
-            move |_: &mut ()| {
-                started_tx.send(()).unwrap();
-                release_rx.lock().unwrap().recv().unwrap();
-            }
+        let blocker = move |_: &mut ()| {
+            started_tx.send(()).unwrap();
+            let _ = release_rx.recv();
         };
         let first = pool.try_submit(Box::new(blocker)).unwrap();
         started_rx.recv_timeout(Duration::from_secs(10)).unwrap();
         assert_eq!((pool.in_flight(), first.queue_position()), (1, 0));
         let second = pool.try_submit(Box::new(|_: &mut ()| {})).unwrap();
-        assert_eq!((pool.queue_depth(), second.queue_position()), (1, 1));
+        let third = pool.try_submit(Box::new(|_: &mut ()| {})).unwrap();
+        assert_eq!((pool.queue_depth(), second.queue_position(), third.queue_position()), (2, 0, 1));
         assert_eq!(pool.try_submit(Box::new(|_: &mut ()| {})).unwrap_err(), PoolError::Full);
         release_tx.send(()).unwrap();
-        drop(pool); // joins: both accepted jobs finish
-        assert_eq!(second.queue_position(), 0);
+        drop(pool); // joins: every accepted job finishes
+        assert_eq!(third.queue_position(), 0);
     }
 
     #[test]

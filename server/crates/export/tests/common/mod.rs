@@ -48,21 +48,14 @@ impl Rigid {
 
     /// `self ∘ other` (apply `other` first).
     pub fn then_local(&self, other: &Rigid) -> Rigid {
-        let mut rotation = [[0.0; 3]; 3];
-        for r in 0..3 {
-            for c in 0..3 {
-                rotation[r][c] = (0..3).map(|k| self.rotation[r][k] * other.rotation[k][c]).sum();
-            }
-        }
+        let rotation = std::array::from_fn(|r| {
+            std::array::from_fn(|c| (0..3).map(|k| self.rotation[r][k] * other.rotation[k][c]).sum())
+        });
         Rigid { rotation, translation: self.apply(other.translation) }
     }
 
     pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
-        let mut out = self.translation;
-        for r in 0..3 {
-            out[r] += (0..3).map(|k| self.rotation[r][k] * p[k]).sum::<f64>();
-        }
-        out
+        std::array::from_fn(|r| self.translation[r] + (0..3).map(|k| self.rotation[r][k] * p[k]).sum::<f64>())
     }
 }
 
