@@ -12,8 +12,12 @@ MODE=${1:-write}
 case "$MODE" in write|--check) ;; *) echo "usage: $0 [--check]" >&2; exit 2 ;; esac
 [ -x "$BIN" ] || cargo build --release --locked -p duodance
 
-# A clean environment: clap prints the current value of every [env: …] variable that is set.
-help_of() { env -i PATH="$PATH" COLUMNS=100 "$BIN" "$@" --help; }
+# A clean environment, since clap prints the current value of every [env: …] variable that is
+# set; and argv[0] = duodance, since clap's usage lines name the binary as it was called.
+help_of() {
+  # shellcheck disable=SC2016  # "$0" and "$@" belong to the inner shell.
+  env -i PATH="$PATH" COLUMNS=100 bash -c 'exec -a duodance "$0" "$@"' "$BIN" "$@" --help
+}
 
 # Subcommand names from the "Commands:" section of the top-level help (without `help`).
 subcommands() {

@@ -17,7 +17,7 @@ steps=${STEPS:-4}
 clip=${CLIP:-../shared/music/tracks/short_6s_22k_mono_chromium-bsu_music-game.wav}
 
 command -v wrk >/dev/null || apt-get install -y -qq wrk >/dev/null
-cargo build --release --locked --bin duodance
+cargo build --release --locked -p duodance --bin duodance
 
 port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 data_dir=$(mktemp -d)

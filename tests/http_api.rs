@@ -262,3 +262,24 @@ async fn health_readiness_and_models_answer() {
     assert_eq!(models["models"][0]["name"], "fake");
     server.stop().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_on_the_tiny_model_reports_progress_and_serves_every_format() {
+    let data = tempfile::tempdir().unwrap();
+    let server = TestServer::start(duodance_e2e::tiny_model_engine(1, 4), data.path(), &[]).await;
+    let created = post(&server, "/v1/jobs?steps=3&duration_s=3", clip()).await;
+    assert_eq!(created.status(), 202);
+    let location = created.headers()["location"].to_str().unwrap().to_owned();
+    let events = server.client.get(server.url(&format!("{location}/events"))).send().await.unwrap().text().await.unwrap();
+    let last: Value = serde_json::from_str(events.lines().filter_map(|l| l.strip_prefix("data: ")).last().unwrap()).unwrap();
+    assert_eq!(last["state"], "succeeded", "{events}");
+    assert_eq!(last["progress"], 1.0);
+    assert_eq!(last["model"], "tiny-test");
+    for (format, content_type) in [("json", "application/json"), ("glb", "model/gltf-binary"), ("bvh", "application/zip")] {
+        let result = server.client.get(server.url(&format!("{location}/result?format={format}"))).send().await.unwrap();
+        assert_eq!(result.status(), 200, "{format}");
+        assert_eq!(result.headers()["content-type"], content_type);
+        assert!(!result.bytes().await.unwrap().is_empty());
+    }
+    server.stop().await.unwrap();
+}

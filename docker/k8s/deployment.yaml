@@ -51,10 +51,11 @@ spec:
             - secretRef:
                 name: duodance-s3
                 optional: true
-          # Sizing: see benchmarks/ (the numbers and the commands that measured them).
-          # CPU: the entrypoint starts one worker per whole CPU of the limit, so request = limit
-          # = the worker count. Memory: the model and ONNX Runtime plus one song's tensors per
-          # worker and one upload per queued request (DUODANCE_QUEUE_CAPACITY × upload size).
+          # Sizing: benchmarks/shipping.md (docker/bench/peak-rss.sh). CPU: the entrypoint starts
+          # one worker per whole CPU of the limit, so request = limit = the worker count.
+          # Memory: ~41 MiB + ~1.2 MiB per second of audio per worker (tiny model; a real one
+          # adds its weights), plus one upload per queued request: 2 × 600 s songs + 4 queued
+          # 64 MiB uploads ≈ 1.7 GiB at worst (limit), two typical songs ≈ 0.6 GiB (request).
           resources:
             requests:
               cpu: "2"

@@ -91,9 +91,13 @@ def test_missing_binary_is_a_clear_error(tmp_path):
         build(config)
 
 
-@pytest.mark.skipif(not audio_cli.available(), reason="`duodance features` not built yet")
+BUILT_BINARIES = [b for b in (audio_cli.DEFAULT_BINARY, audio_cli.REPO_ROOT / "target" / "debug" / "duodance")
+                  if audio_cli.available(b)]
+
+
+@pytest.mark.skipif(not BUILT_BINARIES, reason="`duodance features` not built yet (release or debug)")
 def test_features_of_every_pair_come_from_the_cli(tmp_path):
-    npz = build(BuildConfig.tiny(out_dir=tmp_path))
+    npz = build(BuildConfig.tiny(out_dir=tmp_path, binary=BUILT_BINARIES[0]))
     for pair in load_dataset(npz).pairs:
         assert set(pair.features) == {"baseline", "mel", "rhythm"}
         assert pair.features["baseline"].shape == (pair.motion.shape[0], 35)

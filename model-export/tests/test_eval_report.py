@@ -100,7 +100,8 @@ def test_songs_and_reference_come_from_the_dataset_splits():
     pairs += [_dataset_pair("01", "train", bpm, 20.0) for bpm in (125, 170)]
     dataset = Dataset(pairs, {"takes": {"01": {"split": "train", "tempo_bpm": 163.6},
                                         "06": {"split": "test", "tempo_bpm": 163.9}}})
-    songs = ev.held_out_songs(dataset, "mel+rhythm", max_songs=3)
+    pairs.append(_dataset_pair("14", "test", 150, 4.0, source="real"))  # too short: left out
+    songs = ev.held_out_songs(dataset, "mel+rhythm", max_songs=3, min_seconds=10.0)
     assert [s.name for s in songs] == ["take 06 on 06-132.wav (132 bpm)", "take 06 on 06-162.wav (162 bpm)",
                                        "take 06 on 06-192.wav (192 bpm)"]  # spread over the tempi
     assert songs[0].features.shape == (360, 88) and songs[0].real_motion is not None

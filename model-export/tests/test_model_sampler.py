@@ -157,6 +157,9 @@ def test_bad_inputs_raise_sampler_errors():
         sample_song(denoise, audio, identity_normalizer(), ALPHAS, steps=2, guidance=1, eta=0, noise=np.zeros((2, 150, 524)))
     with pytest.raises(SamplerError, match="step_noise"):
         sample_song(denoise, audio, identity_normalizer(), ALPHAS, steps=2, guidance=1, eta=0.5, noise=np.zeros((1, 150, 524)))
+    with pytest.raises(SamplerError, match="audio features"):
+        sample_song(denoise, np.zeros((100, 3), np.float32), identity_normalizer(), ALPHAS, steps=2, guidance=1, eta=0,
+                    noise=np.zeros((1, 150, 524)))
     with pytest.raises(SamplerError, match="prefix"):
         sample_song(denoise, audio, identity_normalizer(), ALPHAS, steps=2, guidance=1, eta=0, noise=np.zeros((1, 150, 524)),
                     constraints=Constraints(prefix=np.zeros((151, 524))))

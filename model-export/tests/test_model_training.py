@@ -43,23 +43,29 @@ def test_perfect_prediction_has_zero_loss_and_a_wrong_one_does_not(pairs):
     motion, _ = random_windows(pairs, 2, np.random.default_rng(1))
     mean, std = torch.tensor(n.motion_mean, dtype=torch.float32), torch.tensor(n.motion_std, dtype=torch.float32)
     target = (torch.from_numpy(motion) - mean) / std
-    same = diffusion_losses(target, target, mean, std, LossWeights())
+    low_noise = torch.zeros(len(target), dtype=torch.int64)
+    same = diffusion_losses(target, target, low_noise, mean, std, LossWeights(), geometric_max_t=700)
     compared = ("simple", "velocity", "acceleration", "bone_length", "distance_map", "relative_orientation", "contact_label")
     assert all(float(same[k]) < 1e-6 for k in compared)
     jittered = target + 0.3 * torch.randn_like(target)
-    wrong = diffusion_losses(jittered, target, mean, std, LossWeights())
+    wrong = diffusion_losses(jittered, target, low_noise, mean, std, LossWeights(), geometric_max_t=700)
     assert all(float(wrong[k]) > 1e-6 for k in compared)
+    high_noise = diffusion_losses(jittered, target, low_noise + 999, mean, std, LossWeights(), geometric_max_t=700)
+    assert float(high_noise["velocity"]) == 0 and float(high_noise["simple"]) == float(wrong["simple"])
     # Foot contact is not a comparison: the target's own feet slide a little while in contact,
     # and jitter makes the predicted feet slide more.
     assert float(wrong["foot_contact"]) > float(same["foot_contact"])
 
 
 def test_short_training_run_lowers_the_loss(pairs):
+    held_out = synthetic_pairs(takes=1, frames=300, audio_dims=80, seed=9)
     state = new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=0, normalizer_windows=100)
-    state = train(state, pairs, minutes=2.0, max_steps=20, threads=1, log=lambda _: None)
+    state = train(state, pairs, minutes=2.0, max_steps=20, threads=1, held_out=held_out, log=lambda _: None)
     totals = [h["total"] for h in state.history]  # logged at steps 1, 5, 10, 15, 20
-    assert state.step == 20 and len(totals) == 5
+    held = [h["held_out_total"] for h in state.history]
+    assert state.step == 20 and len(totals) == len(held) == 5
     assert np.mean(totals[-2:]) < 0.5 * totals[0]
+    assert held[-1] < 0.5 * held[0]  # a fixed held-out batch: the fall is not batch noise
 
 
 def test_resumed_run_equals_a_straight_run(pairs, tmp_path):

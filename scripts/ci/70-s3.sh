@@ -53,9 +53,10 @@ until curl -s -o /dev/null "$AWS_ENDPOINT_URL"; do
 done
 echo "s3s-fs $S3S_VERSION on $AWS_ENDPOINT_URL"
 
-# 2. The store against it.
+# 2. The store against it. `--workspace` selects what `cargo test --workspace --release` built,
+# so the same feature set is reused and nothing is compiled again.
 DUODANCE_TEST_S3_URL="s3://$BUCKET/store-test" timeout 900 \
-  cargo test --release --locked -p duodance --lib store::s3 -- --ignored
+  cargo test --workspace --release --locked --lib -- --ignored store::s3
 
 # 3. Two replicas, one bucket.
 start_replica() { # start_replica NAME: exports URL_<NAME>

@@ -18,22 +18,13 @@ const POLL_INTERVAL_MS = 1000;
 // ---------------------------------------------------------------------------------------------
 // API client
 
-/** An error answer of the API (application/problem+json), or a network failure. */
-class ApiError extends Error {
-  constructor(message, code, status) {
-    super(message);
-    this.code = code;
-    this.status = status;
-  }
-}
-
 /** Reads the `Authorization` header to send: the API key field, kept for this browser tab. */
 function authHeaders() {
   const key = sessionStorage.getItem('duodance-api-key');
   return key ? { Authorization: `Bearer ${key}` } : {};
 }
 
-/** fetch() with the API key; a non-2xx answer becomes an ApiError carrying the problem's code. */
+/** fetch() with the API key; a non-2xx answer throws an Error with the problem's detail. */
 async function api(path, init = {}) {
   const response = await fetch(path, { ...init, headers: { ...authHeaders(), ...init.headers } });
   if (response.ok) return response;
@@ -43,14 +34,12 @@ async function api(path, init = {}) {
   } catch {
     // Not problem+json (e.g. a proxy's error page): fall back to the status line below.
   }
-  const message = problem.detail || problem.title || `${response.status} ${response.statusText}`;
-  throw new ApiError(message, problem.code || 'http_error', response.status);
+  throw new Error(problem.detail || problem.title || `${response.status} ${response.statusText}`);
 }
 
-/** The models the server offers, for the model picker: [{name, default, ...}]. */
+/** The models the server offers, for the model picker: [{name, description, default, …}]. */
 async function listModels() {
-  const body = await (await api('v1/models')).json();
-  return Array.isArray(body) ? body : body.models || [];
+  return (await (await api('v1/models')).json()).models;
 }
 
 /** Queues a generation of `file` with the given query parameters; answers the job ({id, state, …}). */
@@ -270,6 +259,7 @@ async function generate(file) {
   downloads.hidden = true;
   progressBar.value = 0;
   current = { jobId: null, songName: file.name.replace(/\.[^.]+$/, '') || 'dance' };
+  URL.revokeObjectURL(player.src);
   player.src = URL.createObjectURL(file);
   try {
     setPhase('uploading', `Uploading ${file.name}…`);

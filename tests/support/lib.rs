@@ -164,9 +164,7 @@ impl DanceService for FakeEngine {
             .await;
             let _ = done.send(outcome);
         });
-        let position = queued.saturating_sub(self.workers.available_permits());
         Ok(SubmittedDance {
-            queue_position: position,
             dance: Box::pin(async move { result.await.unwrap_or(Err(GenerateError::Internal("fake worker vanished".into()))) }),
         })
     }

@@ -23,6 +23,7 @@ const serverBin = fromRepo(process.env.DUODANCE_BIN ?? 'target/release/duodance'
 const modelsDir = fromRepo(process.env.DUODANCE_MODELS_DIR ?? 'tests/fixtures/models');
 const chromiumPath = process.env.CHROMIUM ?? '/usr/bin/chromium';
 const song = fromRepo('../shared/music/tracks/short_6s_22k_mono_chromium-bsu_music-game.wav');
+const notAudio = fromRepo('../shared/music/edge/edge_not-audio_text.mp3');
 const artifacts = fromRepo('target/ci-artifacts');
 /** Few diffusion steps: the test is about the page, not the model. */
 const STEPS = '4';
@@ -163,4 +164,33 @@ test('a song becomes a dance that plays with the music and downloads', { timeout
 
   assert.deepEqual(pageErrors, []);
   await context.close();
+});
+
+test('an upload that is not audio shows the server\'s reason', { timeout: 60_000 }, async () => {
+  const page = await browser.newPage();
+  await page.goto(baseUrl);
+  await page.setInputFiles('#song', notAudio);
+  await page.click('#generate');
+  await page.waitForFunction(() => document.body.dataset.phase === 'failed', null, { timeout: 30_000 });
+  // The same upload straight to the API: the page must show the reason the API gives, whether
+  // the submission itself is refused (problem+json) or the job fails (its `error`).
+  const submitted = await page.request.post(`${baseUrl}v1/jobs`, {
+    headers: { 'Content-Type': 'audio/mpeg' },
+    data: readFileSync(notAudio),
+  });
+  let reason = submitted.ok() ? null : await submitted.json();
+  if (submitted.ok()) {
+    const { id } = await submitted.json();
+    for (let tries = 0; !reason && tries < 100; tries += 1) {
+      const job = await (await page.request.get(`${baseUrl}v1/jobs/${id}`)).json();
+      if (job.state === 'failed') reason = job.error;
+      else await new Promise((resolve) => setTimeout(resolve, 100));
+    }
+  }
+  assert.equal(reason?.code, 'not_audio');
+  const status = await page.textContent('#status');
+  assert.ok(status.includes(reason.detail), `page: "${status}", API: "${reason.detail}"`);
+  assert.equal(await page.getAttribute('#status', 'class'), 'error');
+  assert.equal(await page.isDisabled('#generate'), false, 'the form is usable again');
+  await page.close();
 });

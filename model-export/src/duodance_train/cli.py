@@ -38,16 +38,18 @@ def _train(args) -> None:
         feature_set = args.features
     if args.synthetic:
         pairs = synthetic_pairs(takes=6, frames=1800, audio_dims=feature_dims(feature_set), seed=args.seed)
+        held_out = synthetic_pairs(takes=2, frames=600, audio_dims=feature_dims(feature_set), seed=args.seed + 1)
         dataset, sha256 = "synthetic stand-in (train.synthetic_pairs)", array_checksum(pairs)
     else:
-        pairs, sha256 = load_pairs(Path(args.dataset), feature_set, split="train")
+        pairs, held_out, sha256 = load_pairs(Path(args.dataset), feature_set)
         dataset = f"{Path(args.dataset).name} (split train)"
     if args.resume and sha256 != state.dataset_sha256:
         sys.exit(f"--resume: the dataset changed since the checkpoint (sha256 {sha256[:12]} ≠ {state.dataset_sha256[:12]})")
     if not args.resume:
         state = new_state(get_preset(args.preset), feature_set, pairs, dataset, sha256, args.seed)
     checkpoint = Path(args.resume or args.checkpoint)
-    state = train(state, pairs, minutes=args.minutes, max_steps=args.max_steps, checkpoint=checkpoint, threads=args.threads)
+    state = train(state, pairs, minutes=args.minutes, max_steps=args.max_steps, checkpoint=checkpoint, threads=args.threads,
+                  held_out=held_out)
     plot_loss(state.history, checkpoint.with_suffix(".loss.png"))
     print(json.dumps({"checkpoint": str(checkpoint), "step": state.step, "minutes": round(state.minutes, 2),
                       "last": state.history[-1] if state.history else None}))

@@ -6,6 +6,7 @@ import json
 from collections import Counter
 from pathlib import Path
 
+from .audio_cli import DEFAULT_BINARY
 from .cmu_salsa import METRES_PER_UNIT, take_pair_motion
 from .constants import CMU_ACKNOWLEDGMENT, FPS
 from .contact_sheet import render
@@ -18,6 +19,13 @@ def _minutes(pairs: list[dict]) -> float:
     return sum(p["frames"] for p in pairs) / FPS / 60
 
 
+def _features_line(binary: dict | None) -> str:
+    if binary is None:
+        return "Features: none (built with `--skip-features`; real tracks need `duodance beats` and are absent)."
+    return (f"Features: `{binary['version']}` at `{binary['file']}` (sha256 `{binary['sha256'][:16]}…`); "
+            "rebuild when the audio front-end changes.")
+
+
 def card_text(index: dict, command: str) -> str:
     pairs = index["pairs"]
     lines = [
@@ -26,6 +34,7 @@ def card_text(index: dict, command: str) -> str:
         f"Built {index['created_utc']} in {index['build_seconds']} s by `{command}` (from `model-export/`).",
         f"File `data/build/{index['npz']}` (sha256 `{index['npz_sha256']}`), index `{Path(index['npz']).stem}.json`",
         "(every audio file's sha256 is in it). Loader: `duodance_train.dataset.load_dataset`.",
+        _features_line(index.get("features_binary")),
         "",
         "## Contents",
         "Two-person salsa (lead | follow, 524 values per frame at 30 fps, docs/contracts.md §2) from the",
@@ -101,6 +110,13 @@ def card_text(index: dict, command: str) -> str:
             seeds = sorted(a["seed"] for a in chosen)
             lines.append(f"| {len(chosen)} synthetic pieces | `synth_music` | {split} | {', '.join(map(str, tempos))} "
                          f"| {len(chosen)} | generated here (seeds {seeds[0]}–{seeds[-1]}) |")
+    tracked = [(a["tempo_bpm"], a["tracked_tempo_bpm"]) for a in synth if "tracked_tempo_bpm" in a]
+    if tracked:
+        same = sum(abs(t - heard) < 0.04 * t for t, heard in tracked)
+        half = sum(abs(t / 2 - heard) < 0.02 * t for t, heard in tracked)
+        lines += ["", f"What `duodance beats` hears in the synthetic pieces (exact tempo known): the tempo within 4% in "
+                  f"{same} of {len(tracked)}, half the tempo in {half}, something else in {len(tracked) - same - half}. "
+                  "The `rhythm` features follow the tracker, so on fast pieces they beat at half the dancers' step rate."]
     lines += ["", "Real tracks are test material from Debian/PyPI packages: keep them beside the code with their",
               "attribution; they are not bundled into shipped models. Their beats come from `duodance beats`.",
               "", "## Refused or skipped pairings", ""]
@@ -115,6 +131,11 @@ def card_text(index: dict, command: str) -> str:
 def write_card_and_sheet(npz_path: Path, target_dir: Path, config) -> None:
     index = json.loads(Path(npz_path).with_suffix(".json").read_text())
     command = "python -m duodance_train.dataset build" + (" --tiny" if "tiny" in index["name"] else "")
+    binary = index.get("features_binary")
+    if binary is None:
+        command += " --skip-features"
+    elif Path(binary["file"]).resolve() != DEFAULT_BINARY.resolve():
+        command += f" --binary {binary['file']}"
     target_dir = Path(target_dir)
     target_dir.mkdir(parents=True, exist_ok=True)
     (target_dir / "DATASET_CARD.md").write_text(card_text(index, command))

@@ -368,8 +368,13 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
     for name, selected in groups.items():
         rows = [real_row]
         for guidance in settings.guidances:
-            rows.append(score_row(row_label(guidance), clips_of(selected, guidance), reference))
-        tables[name] = rows
+            clips = clips_of(selected, guidance)
+            if len(clips) < 2:  # FID and the bootstrap need two clips
+                progress(f"{name}: only {len(clips)} clip(s), no table")
+                break
+            rows.append(score_row(row_label(guidance), clips, reference))
+        else:
+            tables[name] = rows
 
     mm = None
     if settings.seeds >= 2:
@@ -405,15 +410,18 @@ UNSEEN_TEMPOS_BPM = (90.0, 108.0, 126.0, 144.0, 162.0, 180.0)
 UNSEEN_SEED_BASE = 7_000_000
 
 
-def held_out_songs(dataset: "Dataset", feature_set: str, max_songs: int) -> list[Song]:
+def held_out_songs(dataset: "Dataset", feature_set: str, max_songs: int,
+                   min_seconds: float) -> list[Song]:
     """The test split's pairs (held-out takes on held-out music: synthetic pieces at tempos between
-    the training tempos and real test tracks), real motion included, at most ``max_songs`` of them
-    spread evenly over the split (tempo order) so every tempo region is represented."""
+    the training tempos and real test tracks) of at least ``min_seconds``, real motion included,
+    at most ``max_songs`` of them spread evenly over the split (source, then tempo order) so every
+    tempo region is represented."""
     from .train import compose_features
 
-    pairs = sorted(dataset.split("test"), key=lambda p: (p.source, p.tempo_bpm, p.take))
+    pairs = sorted((p for p in dataset.split("test") if len(p.motion) >= min_seconds * FPS),
+                   key=lambda p: (p.source, p.tempo_bpm, p.take))
     if not pairs:
-        raise EvaluationError("the dataset has no test pairs")
+        raise EvaluationError(f"the dataset has no test pairs of {min_seconds:g} s or more")
     if not all(feature_set.split("+")[0] in p.features for p in pairs):
         raise EvaluationError("the dataset was built without features (--skip-features)")
     chosen = [pairs[i] for i in np.unique(np.linspace(0, len(pairs) - 1, max_songs).round().astype(int))]
@@ -581,7 +589,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--detectors", action="store_true",
                         help="no model: the rhythm detectors on the raw CMU takes (the ceiling), as JSON")
     parser.add_argument("--dataset", type=Path, default=DEFAULT_OUT / "duodance-salsa-v1.npz")
-    parser.add_argument("--steps", type=int, help="DDIM steps (default 20; --quick 2)")
+    parser.add_argument("--steps", type=int,
+                        help="DDIM steps (default: 20 or the manifest's if fewer; --quick 2)")
     parser.add_argument("--guidance", type=float, action="append",
                         help="guidance weights, repeatable; default: the manifest's, 1 and 0 (no music)")
     parser.add_argument("--seeds", type=int, help="noises per song at the headline guidance (≥ 2 for multimodality)")
@@ -615,11 +624,13 @@ def main(argv: list[str] | None = None) -> int:
     manifest_guidance = float(model.manifest["sampler"]["guidance"])
     default_guidances = (manifest_guidance, NO_MUSIC_GUIDANCE) if args.quick else (manifest_guidance, 1.0, NO_MUSIC_GUIDANCE)
     guidances = tuple(dict.fromkeys(args.guidance or default_guidances))
-    settings = Settings(steps=args.steps or plan["steps"], guidances=guidances,
+    # The budget's steps, but never more than the model's own default.
+    steps = args.steps or min(plan["steps"], int(model.manifest["sampler"]["steps"]))
+    settings = Settings(steps=steps, guidances=guidances,
                         seeds=args.seeds or plan["seeds"], song_seconds=plan["song_seconds"])
     feature_set = model.manifest["features"]["set"]
     try:
-        songs = held_out_songs(dataset, feature_set, plan["held_out_songs"])
+        songs = held_out_songs(dataset, feature_set, plan["held_out_songs"], plan["song_seconds"])
         with tempfile.TemporaryDirectory() as workdir:
             songs += unseen_synthetic_songs(feature_set, plan["song_seconds"] + 1.0, workdir,
                                             training_take_tempo(dataset), plan["unseen_tempos"],

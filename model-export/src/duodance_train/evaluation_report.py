@@ -243,7 +243,7 @@ def plot_tempo(result: EvaluationResult, path) -> None:
 
     table = result.tables.get("all music") or next(iter(result.tables.values()))
     fig, ax = plt.subplots(figsize=(6.5, 5))
-    grid = np.linspace(80, 240, 2)
+    grid = np.linspace(80, 230, 2)
     for octave in tempo.TEMPO_OCTAVES:
         ax.fill_between(grid, grid * octave * (1 - tempo.TEMPO_TOLERANCE),
                         grid * octave * (1 + tempo.TEMPO_TOLERANCE), color="0.9", zorder=0)
@@ -253,9 +253,9 @@ def plot_tempo(result: EvaluationResult, path) -> None:
         if pairs.size:
             ax.scatter(pairs[:, 0], pairs[:, 1], s=18, marker=marker,
                        label=f"{row.label} ({row.tempo_fraction:.2f})", alpha=0.75)
-    ax.set_xlim(80, 200)
+    ax.set_xlim(80, 230)
     ax.set_ylim(tempo.TEMPO_SEARCH_MIN_BPM, tempo.TEMPO_SEARCH_MAX_BPM)
-    ax.set_xlabel("music tempo of the clip (bpm)")
+    ax.set_xlabel("dance tempo of the clip's music (bpm)")
     ax.set_ylabel("dominant step tempo (bpm)")
     ax.set_title("Tempo following per 5-s clip (grey: within 5% of 1×, ½×, 2×)")
     ax.legend(fontsize=7, loc="upper left")

@@ -3,7 +3,8 @@
 All geometric terms work on denormalised values: metres, metres per frame at 30 fps, except the
 acceleration (m/s², so its weight reads on the scale of real motion's ≈ 3 m/s² mean). Per dancer
 (lead and follow alike): velocity, acceleration, foot contact, bone length; between the dancers:
-the masked distance map and the relative orientation. The simple term is the MSE on normalised x0.
+the masked distance map and the relative orientation, only at low noise (t ≤ 700, InterGen's
+T_BAR). The simple term is the MSE on normalised x0.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from .constants import CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, FPS, N_JOINTS, 
 from .presets import LossWeights
 
 DISTANCE_MAP_RADIUS = 1.0  # m: InterGen compares only lead–follow joint pairs predicted closer than this
+GEOMETRIC_TERMS = ("velocity", "acceleration", "foot_contact", "bone_length", "distance_map", "relative_orientation")
 _BONES = [(joint, parent) for joint, parent in enumerate(PARENTS) if parent >= 0]  # 21 (child, parent)
 
 
@@ -42,45 +44,60 @@ def _relative_heading(joints: torch.Tensor) -> torch.Tensor:
 
 
 def diffusion_losses(
-    pred_norm: torch.Tensor, target_norm: torch.Tensor, motion_mean: torch.Tensor, motion_std: torch.Tensor, weights: LossWeights
+    pred_norm: torch.Tensor, target_norm: torch.Tensor, timestep: torch.Tensor, motion_mean: torch.Tensor,
+    motion_std: torch.Tensor, weights: LossWeights, geometric_max_t: int,
 ) -> dict[str, torch.Tensor]:
-    """pred_norm, target_norm: (B, 150, 524) normalised x0; motion_mean, motion_std: (524,).
+    """pred_norm, target_norm: (B, 150, 524) normalised x0; timestep: (B,); motion_mean, motion_std:
+    (524,). The geometric terms count only rows with timestep ≤ geometric_max_t (InterGen's T_BAR:
+    at high noise the best x0 is a blur, and bone or contact terms on it only add noise).
     Returns the weighted terms and their sum under "total" (all scalars)."""
     pred = pred_norm.float() * motion_std + motion_mean
     target = target_norm.float() * motion_std + motion_mean
-    p, g = _positions(pred), _positions(target)  # (B, T, 2, 22, 3)
+    pred_contact = pred.view(*pred.shape[:2], 2, DIMS_PER_DANCER)[..., CONTACT]
+    target_contact = target.view(*target.shape[:2], 2, DIMS_PER_DANCER)[..., CONTACT]
+    terms = {
+        "simple": ((pred_norm.float() - target_norm.float()) ** 2).mean(),
+        # Contact labels in 0/1 units (denormalised), so rare contacts are not drowned by the std.
+        "contact_label": ((pred_contact - target_contact) ** 2).mean(),
+    }
+    low_noise = timestep <= geometric_max_t
+    if low_noise.any():
+        terms.update(_geometric_terms(pred[low_noise], target[low_noise]))
+    else:
+        terms.update({name: pred.new_zeros(()) for name in GEOMETRIC_TERMS})
+    weighted = {name: getattr(weights, name) * value for name, value in terms.items()}
+    weighted["total"] = sum(weighted.values())
+    return weighted
+
+
+def _geometric_terms(pred: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:
+    """pred, target: (B', 150, 524) denormalised → the unweighted terms of GEOMETRIC_TERMS."""
+    p, g = _positions(pred), _positions(target)  # (B', T, 2, 22, 3)
 
     p_vel, g_vel = p[:, 1:] - p[:, :-1], g[:, 1:] - g[:, :-1]  # m/frame (InterGen's unit)
     p_acc = (p_vel[:, 1:] - p_vel[:, :-1]) * FPS**2  # m/s²: per-frame units would make it ~1e-6
     g_acc = (g_vel[:, 1:] - g_vel[:, :-1]) * FPS**2
 
     # Foot contact: predicted foot joints should not move on frames where the data says contact.
-    target_contact = target.view(*target.shape[:2], 2, DIMS_PER_DANCER)[..., CONTACT]  # (B, T, 2, 4)
+    target_contact = target.view(*target.shape[:2], 2, DIMS_PER_DANCER)[..., CONTACT]  # (B', T, 2, 4)
     in_contact = (target_contact[:, :-1] > 0.5).float()
-    foot_speed_sq = (p_vel[..., CONTACT_JOINTS, :] ** 2).sum(-1)  # (B, T−1, 2, 4)
+    foot_speed_sq = (p_vel[..., CONTACT_JOINTS, :] ** 2).sum(-1)  # (B', T−1, 2, 4)
     foot_contact = (foot_speed_sq * in_contact).sum() / in_contact.sum().clamp_min(1)
 
     def bone_lengths(joints):
         return torch.stack([(joints[..., c, :] - joints[..., q, :]).norm(dim=-1) for c, q in _BONES], dim=-1)
 
     # Distance map between the dancers' joints, only where the prediction puts them within 1 m.
-    p_dist = torch.cdist(p[:, :, 0].flatten(0, 1), p[:, :, 1].flatten(0, 1))  # (B·T, 22, 22)
+    p_dist = torch.cdist(p[:, :, 0].flatten(0, 1), p[:, :, 1].flatten(0, 1))  # (B'·T, 22, 22)
     g_dist = torch.cdist(g[:, :, 0].flatten(0, 1), g[:, :, 1].flatten(0, 1))
     near = (p_dist < DISTANCE_MAP_RADIUS).float()
     distance_map = (((p_dist - g_dist) ** 2) * near).sum() / near.sum().clamp_min(1)
 
-    # Contact labels in 0/1 units (denormalised), so rare contacts are not drowned by the std.
-    pred_contact = pred.view(*pred.shape[:2], 2, DIMS_PER_DANCER)[..., CONTACT]
-    terms = {
-        "simple": ((pred_norm.float() - target_norm.float()) ** 2).mean(),
+    return {
         "velocity": ((p_vel - g_vel) ** 2).mean(),
         "acceleration": ((p_acc - g_acc) ** 2).mean(),
         "foot_contact": foot_contact,
         "bone_length": ((bone_lengths(p) - bone_lengths(g)) ** 2).mean(),
         "distance_map": distance_map,
         "relative_orientation": ((_relative_heading(p) - _relative_heading(g)) ** 2).mean(),
-        "contact_label": ((pred_contact - target_contact) ** 2).mean(),
     }
-    weighted = {name: getattr(weights, name) * value for name, value in terms.items()}
-    weighted["total"] = sum(weighted.values())
-    return weighted

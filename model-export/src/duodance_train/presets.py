@@ -51,6 +51,7 @@ class Preset:
     bf16: bool = True  # bf16 autocast on CPU (≈1.5× faster training, fp32 master weights)
     mirror_prob: float = 0.5  # left/right mirrored windows (roles kept): doubles the 7.6 min of data
     losses: LossWeights = field(default_factory=LossWeights)
+    geometric_max_t: int = 700  # geometric loss terms only for t ≤ this (InterGen's T_BAR)
     # --- default sampler written into the manifest (docs/contracts.md §5) ---
     sampler_steps: int = 50  # DDIM steps
     sampler_eta: float = 0.0  # 0 = deterministic given the initial noise

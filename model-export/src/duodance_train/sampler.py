@@ -199,6 +199,10 @@ def sample_song(
     """
     constraints = constraints or Constraints()
     _check_constraints(constraints)
+    if audio_features.ndim != 2 or audio_features.shape[1] != len(normalizer.audio_mean):
+        raise SamplerError(f"audio features must be (frames, {len(normalizer.audio_mean)}), got {audio_features.shape}")
+    if not np.isfinite(guidance):
+        raise SamplerError(f"guidance must be finite, got {guidance}")
     frames = audio_features.shape[0]
     k_windows = window_count(frames)
     if noise.shape != (k_windows, WINDOW_FRAMES, PAIR_DIMS):

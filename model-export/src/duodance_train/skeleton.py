@@ -22,9 +22,10 @@ parent's rotation for leaves (head, wrists, toes), i.e. identity relative to the
 :data:`SPINE3_FRACTION` of the chest → neck bone, and the pelvis at the CMU root, i.e. the DAZ hip
 moved by ``−d`` in the hip's frame, ``d`` being the README's per-subject fit of
 ``P_bvh = s·P_cmu + R_root·d``. The CMU root sits ~10 cm above the hip joints like SMPL's pelvis
-(the DAZ hip is 3 cm below them), and it is the root of the README's distance checks. Its bone rotation is the DAZ global rotation of
-the segment carrying the bone, so FK reproduces the DAZ positions exactly (float error): the DAZ
-buttock joints between hip and thighs have constant zero rotation in every file.
+(the DAZ hip is 3 cm below them), and it is the root of the README's distance checks (its lateral
+3 mm of ``d`` is dropped to keep the skeleton symmetric). Each SMPL joint's bone rotation is the DAZ
+global rotation of the segment carrying the bone, so FK reproduces the DAZ positions exactly (float
+error): the DAZ buttock joints between hip and thighs have constant zero rotation in every file.
 """
 
 from __future__ import annotations

@@ -26,13 +26,11 @@ from .losses import diffusion_losses
 from .model import DuetDenoiser
 from .presets import Preset
 from .representation import canonicalize, mirror_pair
-from .skeleton import load_skeleton_offsets
 from .sampler import Normalizer
+from .skeleton import load_skeleton_offsets
 
 STD_FLOOR = 1e-3  # channels that barely vary (contacts of a rarely lifted foot) would blow up x/std
 NORMALIZER_WINDOWS = 2000  # random windows the mean/std are estimated on
-
-
 SKELETON_JSON = Path(__file__).resolve().parents[2] / "data" / "skeleton.json"  # the data pipeline's
 DEFAULT_DATASET = Path(__file__).resolve().parents[2] / "data" / "build" / "duodance-salsa-v1.npz"
 
@@ -54,14 +52,16 @@ def compose_features(features: dict[str, np.ndarray], feature_set: str) -> np.nd
     return np.concatenate([features[name] for name in feature_set.split("+")], axis=-1).astype(np.float32)
 
 
-def load_pairs(dataset_path: Path, feature_set: str, split: str) -> tuple[list[TrainingPair], str]:
-    """The data pipeline's dataset (dataset.load_dataset) → pairs of the split and the npz sha256."""
+def load_pairs(dataset_path: Path, feature_set: str) -> tuple[list[TrainingPair], list[TrainingPair], str]:
+    """The data pipeline's dataset (dataset.load_dataset) → (train pairs, test pairs, npz sha256)."""
     from .dataset import load_dataset
 
     data = load_dataset(dataset_path)
-    pairs = [TrainingPair(f"{p.take}@{p.tempo_bpm:g}", p.motion, compose_features(p.features, feature_set))
-             for p in data.split(split)]
-    return pairs, data.index["npz_sha256"]
+    splits = [
+        [TrainingPair(f"{p.take}@{p.tempo_bpm:g}", p.motion, compose_features(p.features, feature_set)) for p in data.split(name)]
+        for name in ("train", "test")
+    ]
+    return splits[0], splits[1], data.index["npz_sha256"]
 
 
 def array_checksum(pairs: list[TrainingPair]) -> str:
@@ -152,6 +152,8 @@ def fit_normalizer(pairs: list[TrainingPair], seed: int, windows: int = NORMALIZ
 
 @dataclass
 class TrainState:
+    """Everything a run needs to continue or to be exported; `save`/`load` round-trip it."""
+
     model: DuetDenoiser
     optimizer: torch.optim.Optimizer
     preset: Preset
@@ -206,10 +208,39 @@ def new_state(preset: Preset, feature_set: str, pairs: list[TrainingPair], datas
     )
 
 
+HELD_OUT_WINDOWS = 32  # fixed held-out windows (with fixed steps and noise) scored at every log point
+
+
+class HeldOutLoss:
+    """The loss on a fixed batch of held-out windows, timesteps, noise and audio masks, so points of
+    the curve are comparable across steps and across resumed sessions."""
+
+    def __init__(self, pairs: list[TrainingPair], state: TrainState, alphas: torch.Tensor):
+        rng = np.random.default_rng([state.seed, 1_000_000_007])
+        motion, audio = random_windows(pairs, HELD_OUT_WINDOWS, rng)
+        n = state.normalizer
+        self.x0 = torch.from_numpy(((motion - n.motion_mean) / n.motion_std).astype(np.float32))  # (32, 150, 524)
+        self.audio = torch.from_numpy(((audio - n.audio_mean) / n.audio_std).astype(np.float32))  # (32, 150, A)
+        self.timestep = torch.from_numpy(rng.integers(0, state.preset.train_steps, HELD_OUT_WINDOWS))
+        noise = torch.from_numpy(rng.standard_normal(self.x0.shape, dtype=np.float32))
+        self.x_t = q_sample(self.x0, self.timestep, noise, alphas)
+        self.audio_mask = torch.ones(HELD_OUT_WINDOWS)
+
+    def __call__(self, state: TrainState, mean: torch.Tensor, std: torch.Tensor) -> dict[str, float]:
+        state.model.eval()
+        with torch.no_grad():
+            pred = state.model(self.x_t, self.timestep, self.audio, self.audio_mask)
+            terms = diffusion_losses(pred, self.x0, self.timestep, mean, std, state.preset.losses, state.preset.geometric_max_t)
+        state.model.train()
+        return {"held_out_total": float(terms["total"]), "held_out_simple": float(terms["simple"])}
+
+
 def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_steps: int | None = None,
-          checkpoint: Path | None = None, threads: int = 2, log=print) -> TrainState:
+          checkpoint: Path | None = None, threads: int = 2, held_out: list[TrainingPair] | None = None,
+          log=print) -> TrainState:
     """Runs until `minutes` of wall time (this session) or `max_steps` total steps; checkpoints
-    every preset.checkpoint_minutes of wall time and at the end."""
+    every preset.checkpoint_minutes of wall time and at the end. With `held_out` pairs (the test
+    split), every log point also records the loss on a fixed held-out batch."""
     torch.set_num_threads(threads)
     preset, model = state.preset, state.model
     max_steps = preset.max_steps if max_steps is None else max_steps
@@ -217,6 +248,7 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
     n = state.normalizer
     m_mean, m_std = torch.tensor(n.motion_mean, dtype=torch.float32), torch.tensor(n.motion_std, dtype=torch.float32)
     a_mean, a_std = torch.tensor(n.audio_mean, dtype=torch.float32), torch.tensor(n.audio_std, dtype=torch.float32)
+    held_out_loss = HeldOutLoss(held_out, state, alphas) if held_out else None
     model.train()
     started, deadline = time.monotonic(), time.monotonic() + 60 * minutes
     last_save = started
@@ -232,7 +264,7 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
         x_t = q_sample(x0, timestep, noise, alphas)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=preset.bf16):
             pred = model(x_t, timestep, audio, audio_mask)
-        terms = diffusion_losses(pred, x0, m_mean, m_std, preset.losses)
+        terms = diffusion_losses(pred, x0, timestep, m_mean, m_std, preset.losses, preset.geometric_max_t)
         state.optimizer.zero_grad(set_to_none=True)
         terms["total"].backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), preset.grad_clip)
@@ -241,8 +273,11 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
         state.minutes = session_start_minutes + (time.monotonic() - started) / 60
         if state.step % preset.log_every == 0 or state.step == 1:
             point = {"step": state.step, "minutes": round(state.minutes, 3), **{k: float(v.detach()) for k, v in terms.items()}}
+            if held_out_loss is not None:
+                point.update(held_out_loss(state, m_mean, m_std))
             state.history.append(point)
-            log(f"step {state.step} total {point['total']:.4f} simple {point['simple']:.4f} ({state.minutes:.1f} min)")
+            held = f" held-out {point['held_out_total']:.4f}" if held_out_loss is not None else ""
+            log(f"step {state.step} total {point['total']:.4f} simple {point['simple']:.4f}{held} ({state.minutes:.1f} min)")
         if checkpoint is not None and time.monotonic() - last_save > 60 * preset.checkpoint_minutes:
             state.save(checkpoint)
             last_save = time.monotonic()
@@ -253,16 +288,17 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
 
 
 def plot_loss(history: list[dict], path: Path) -> None:
-    """Loss curve PNG: the total and the simple term against the step, log scale."""
+    """Loss curve PNG: total and simple terms (training batch; held-out dashed) per step, log scale."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps = [h["step"] for h in history]
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
-    for key in ("total", "simple"):
-        ax.plot(steps, [h[key] for h in history], label=key)
+    for key in ("total", "simple", "held_out_total", "held_out_simple"):
+        points = [(h["step"], h[key]) for h in history if key in h]
+        if points:
+            ax.plot(*zip(*points), label=key.replace("_", " "), linestyle="--" if key.startswith("held") else "-")
     ax.set_xlabel("optimiser step")
     ax.set_ylabel("loss")
     ax.set_yscale("log")

@@ -58,7 +58,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         models_dir: args.models_dir.clone(),
         default_model: None,
         workers: 1,
-        queue_capacity: 0,
+        queue_capacity: 1,
         intra_op_threads: args.threads,
         max_audio_s: args.max_audio_s,
     };

@@ -110,7 +110,7 @@ pub struct AudioUpload {
 }
 
 /// Extra bytes a multipart body may carry beyond the audio itself (boundaries, part headers).
-const MULTIPART_OVERHEAD_BYTES: usize = 64 * 1024;
+pub(crate) const MULTIPART_OVERHEAD_BYTES: usize = 64 * 1024;
 
 impl FromRequest<AppState> for AudioUpload {
     type Rejection = ApiError;

@@ -152,7 +152,7 @@ impl Default for Metrics {
     }
 }
 
-/// Measures `duration` from the moment it is created to the moment `stop` is called.
+/// Times consecutive stages: each [`lap`](Self::lap) is the time since the previous one.
 pub struct StageClock {
     started: Mutex<Instant>,
 }

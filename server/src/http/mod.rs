@@ -44,9 +44,6 @@ use crate::store::{LocalDirStore, S3Store, Store};
 pub use service::{DanceService, SubmittedDance};
 pub use state::AppState;
 
-/// Bytes a multipart upload may add around the audio (boundaries, part headers).
-const MULTIPART_OVERHEAD_BYTES: usize = 64 * 1024;
-
 /// Every route of the service, with its layers.
 pub fn router(state: AppState) -> Router {
     let api = Router::new()
@@ -66,7 +63,7 @@ pub fn router(state: AppState) -> Router {
         .route_layer(from_fn_with_state(state.clone(), metrics::track_requests))
         .fallback(meta::not_found)
         .method_not_allowed_fallback(meta::method_not_allowed)
-        .layer(DefaultBodyLimit::max(state.limits.max_body_bytes + MULTIPART_OVERHEAD_BYTES))
+        .layer(DefaultBodyLimit::max(state.limits.max_body_bytes + extract::MULTIPART_OVERHEAD_BYTES))
         .layer(CatchPanicLayer::custom(|_| problem::ApiError::Internal("a handler panicked".into()).into_response()))
         .layer(PropagateRequestIdLayer::x_request_id())
         .layer(TraceLayer::new_for_http().make_span_with(|request: &Request| {

@@ -111,10 +111,9 @@ pub fn status_of(code: &str) -> StatusCode {
     }
 }
 
-/// Codes after which the same request may succeed later (sent as `Retry-After`, and as the
-/// `retryable` flag of a failed job).
+/// Codes after which the same request may succeed later: a failed job's `retryable` flag.
 pub fn is_retryable(code: &str) -> bool {
-    matches!(code, "overloaded" | "not_ready" | "timeout" | "interrupted" | "internal")
+    matches!(code, "overloaded" | "not_ready" | "timeout" | "interrupted")
 }
 
 /// The `application/problem+json` body.

@@ -10,8 +10,6 @@ use duodance_motion::Dance;
 
 /// A generation that has been admitted to the engine's queue.
 pub struct SubmittedDance {
-    /// Generations ahead of this one when it was admitted (0 = running or next).
-    pub queue_position: usize,
     /// Resolves when the generation ends; dropping it does not cancel (use the `CancelToken`).
     pub dance: BoxFuture<'static, Result<Dance, GenerateError>>,
 }
@@ -54,7 +52,7 @@ impl DanceService for Engine {
         cancel: CancelToken,
     ) -> Result<SubmittedDance, GenerateError> {
         let pending = Engine::submit(self, audio, options, progress, cancel)?;
-        Ok(SubmittedDance { queue_position: pending.queue_position(), dance: Box::pin(pending.wait()) })
+        Ok(SubmittedDance { dance: Box::pin(pending.wait()) })
     }
 
     fn queue_depth(&self) -> usize {

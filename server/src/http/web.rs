@@ -48,10 +48,22 @@ const ASSETS: &[Asset] = &[
     asset!("vendor/three-0.187.0/LICENSE", TEXT),
     asset!("vendor/three-0.187.0/build/three.module.js", JAVASCRIPT),
     asset!("vendor/three-0.187.0/build/three.core.js", JAVASCRIPT),
-    asset!("vendor/three-0.187.0/examples/jsm/loaders/GLTFLoader.js", JAVASCRIPT),
-    asset!("vendor/three-0.187.0/examples/jsm/utils/BufferGeometryUtils.js", JAVASCRIPT),
-    asset!("vendor/three-0.187.0/examples/jsm/utils/SkeletonUtils.js", JAVASCRIPT),
-    asset!("vendor/three-0.187.0/examples/jsm/controls/OrbitControls.js", JAVASCRIPT),
+    asset!(
+        "vendor/three-0.187.0/examples/jsm/loaders/GLTFLoader.js",
+        JAVASCRIPT
+    ),
+    asset!(
+        "vendor/three-0.187.0/examples/jsm/utils/BufferGeometryUtils.js",
+        JAVASCRIPT
+    ),
+    asset!(
+        "vendor/three-0.187.0/examples/jsm/utils/SkeletonUtils.js",
+        JAVASCRIPT
+    ),
+    asset!(
+        "vendor/three-0.187.0/examples/jsm/controls/OrbitControls.js",
+        JAVASCRIPT
+    ),
 ];
 
 /// Routes of the page: `GET /` and `GET /web/{*path}` (HEAD too). Stateless, so it merges into a
@@ -64,7 +76,9 @@ pub fn router<S: Clone + Send + Sync + 'static>() -> Router<S> {
 
 async fn web_file(Path(path): Path<String>) -> Result<Response, ApiError> {
     let asset = ASSETS.iter().find(|asset| asset.path == path);
-    asset.map(serve).ok_or_else(|| ApiError::NotFound(format!("web page file `{path}`")))
+    asset
+        .map(serve)
+        .ok_or_else(|| ApiError::NotFound(format!("web page file `{path}`")))
 }
 
 fn serve(asset: &Asset) -> Response {
@@ -75,9 +89,18 @@ fn serve(asset: &Asset) -> Response {
     };
     (
         [
-            (header::CONTENT_TYPE, HeaderValue::from_static(asset.content_type)),
-            (header::CACHE_CONTROL, HeaderValue::from_static(cache_control)),
-            (header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff")),
+            (
+                header::CONTENT_TYPE,
+                HeaderValue::from_static(asset.content_type),
+            ),
+            (
+                header::CACHE_CONTROL,
+                HeaderValue::from_static(cache_control),
+            ),
+            (
+                header::X_CONTENT_TYPE_OPTIONS,
+                HeaderValue::from_static("nosniff"),
+            ),
         ],
         asset.body,
     )
@@ -93,15 +116,19 @@ mod tests {
 
     async fn get(uri: &str) -> Response {
         let app: Router = router();
-        app.oneshot(Request::get(uri).body(Body::empty()).unwrap()).await.unwrap()
+        app.oneshot(Request::get(uri).body(Body::empty()).unwrap())
+            .await
+            .unwrap()
     }
 
     async fn body_text(response: Response) -> String {
-        let bytes = axum::body::to_bytes(response.into_body(), usize::MAX).await.unwrap();
+        let bytes = axum::body::to_bytes(response.into_body(), usize::MAX)
+            .await
+            .unwrap();
         String::from_utf8(bytes.to_vec()).unwrap()
     }
 
-    fn header_of<'r>(response: &'r Response, name: header::HeaderName) -> &'r str {
+    fn header_of(response: &Response, name: header::HeaderName) -> &str {
         response.headers().get(name).unwrap().to_str().unwrap()
     }
 
@@ -127,32 +154,55 @@ mod tests {
 
     #[tokio::test]
     async fn unknown_files_and_escapes_are_not_found_problems() {
-        for uri in ["/web/nope.js", "/web/../Cargo.toml", "/web/vendor/", "/web/index.html/x"] {
+        for uri in [
+            "/web/nope.js",
+            "/web/../Cargo.toml",
+            "/web/vendor/",
+            "/web/index.html/x",
+        ] {
             let response = get(uri).await;
             assert_eq!(response.status(), StatusCode::NOT_FOUND, "{uri}");
-            assert_eq!(header_of(&response, header::CONTENT_TYPE), "application/problem+json");
-            let problem: serde_json::Value = serde_json::from_str(&body_text(response).await).unwrap();
+            assert_eq!(
+                header_of(&response, header::CONTENT_TYPE),
+                "application/problem+json"
+            );
+            let problem: serde_json::Value =
+                serde_json::from_str(&body_text(response).await).unwrap();
             assert_eq!(problem["code"], "not_found", "{uri}");
         }
     }
 
     /// The import map of index.html: (specifier or prefix, URL relative to the page).
     fn import_map(html: &str) -> Vec<(String, String)> {
-        let start = html.find(r#"<script type="importmap">"#).expect("index.html has an import map");
+        let start = html
+            .find(r#"<script type="importmap">"#)
+            .expect("index.html has an import map");
         let json_start = start + html[start..].find('{').unwrap();
         let json_end = json_start + html[json_start..].find("</script>").unwrap();
         let map: serde_json::Value = serde_json::from_str(&html[json_start..json_end]).unwrap();
         let imports = map["imports"].as_object().unwrap();
-        imports.iter().map(|(k, v)| (k.clone(), v.as_str().unwrap().to_owned())).collect()
+        imports
+            .iter()
+            .map(|(k, v)| (k.clone(), v.as_str().unwrap().to_owned()))
+            .collect()
     }
 
     /// Module specifiers of the top-level `import … from '…'` / `export … from '…'` statements.
     fn static_imports(source: &str) -> Vec<String> {
         source
             .lines()
-            .filter(|line| ["import ", "export ", "} "].iter().any(|start| line.starts_with(start)))
+            .filter(|line| {
+                ["import ", "export ", "} "]
+                    .iter()
+                    .any(|start| line.starts_with(start))
+            })
             .filter_map(|line| {
-                let rest = line.trim_end().strip_suffix(';').unwrap_or(line).split(" from ").nth(1)?;
+                let rest = line
+                    .trim_end()
+                    .strip_suffix(';')
+                    .unwrap_or(line)
+                    .split(" from ")
+                    .nth(1)?;
                 Some(rest.trim_matches(|c| c == '\'' || c == '"').to_owned())
             })
             .collect()
@@ -175,16 +225,21 @@ mod tests {
             }
             return segments.join("/");
         }
-        let exact = map.iter().find(|(key, _)| key == specifier).map(|(_, target)| target.clone());
+        let exact = map
+            .iter()
+            .find(|(key, _)| key == specifier)
+            .map(|(_, target)| target.clone());
         let by_prefix = || {
             map.iter()
                 .find(|(key, _)| key.ends_with('/') && specifier.starts_with(key.as_str()))
                 .map(|(key, target)| format!("{target}{}", &specifier[key.len()..]))
         };
-        let url = exact
-            .or_else(by_prefix)
-            .unwrap_or_else(|| panic!("`{importer}` imports `{specifier}`, which the import map does not map"));
-        url.strip_prefix("./web/").unwrap_or_else(|| panic!("{url} is not under ./web/")).to_owned()
+        let url = exact.or_else(by_prefix).unwrap_or_else(|| {
+            panic!("`{importer}` imports `{specifier}`, which the import map does not map")
+        });
+        url.strip_prefix("./web/")
+            .unwrap_or_else(|| panic!("{url} is not under ./web/"))
+            .to_owned()
     }
 
     #[test]
@@ -197,7 +252,10 @@ mod tests {
             if seen.contains(&path) {
                 continue;
             }
-            let asset = ASSETS.iter().find(|a| a.path == path).unwrap_or_else(|| panic!("{path} not embedded"));
+            let asset = ASSETS
+                .iter()
+                .find(|a| a.path == path)
+                .unwrap_or_else(|| panic!("{path} not embedded"));
             for specifier in static_imports(std::str::from_utf8(asset.body).unwrap()) {
                 pending.push(resolve(&specifier, &path, &map));
             }
@@ -205,8 +263,14 @@ mod tests {
         }
         // app.js, three (module + core), GLTFLoader and its two utils, OrbitControls.
         assert_eq!(seen.len(), 7, "modules reached: {seen:?}");
-        let unreached: Vec<_> =
-            ASSETS.iter().filter(|a| a.content_type == JAVASCRIPT && !seen.contains(&a.path.to_owned())).collect();
-        assert!(unreached.is_empty(), "embedded but never loaded: {:?}", unreached.iter().map(|a| a.path).collect::<Vec<_>>());
+        let unreached: Vec<_> = ASSETS
+            .iter()
+            .filter(|a| a.content_type == JAVASCRIPT && !seen.contains(&a.path.to_owned()))
+            .collect();
+        assert!(
+            unreached.is_empty(),
+            "embedded but never loaded: {:?}",
+            unreached.iter().map(|a| a.path).collect::<Vec<_>>()
+        );
     }
 }

@@ -67,17 +67,17 @@ pub struct SourceInfo {
 /// Why a file on disk could not be decoded (the CLI's entry point).
 #[derive(Debug, thiserror::Error)]
 pub enum DecodeFileError {
-    #[error("cannot read {}: {source}", path.display())]
-    Read { path: PathBuf, source: std::io::Error },
-    #[error("{}: {source} [{}]", path.display(), source.code())]
-    Audio { path: PathBuf, source: AudioError },
+    #[error("cannot read {}: {error}", path.display())]
+    Read { path: PathBuf, error: std::io::Error },
+    #[error("{}: {error} [{}]", path.display(), error.code())]
+    Audio { path: PathBuf, error: AudioError },
 }
 
 /// Reads and decodes a file (see [`decode`]).
 pub fn decode_file(path: &Path, limits: &DecodeLimits) -> Result<DecodedAudio, DecodeFileError> {
     let bytes = std::fs::read(path)
-        .map_err(|source| DecodeFileError::Read { path: path.to_path_buf(), source })?;
-    decode(&bytes, limits).map_err(|source| DecodeFileError::Audio { path: path.to_path_buf(), source })
+        .map_err(|error| DecodeFileError::Read { path: path.to_path_buf(), error })?;
+    decode(&bytes, limits).map_err(|error| DecodeFileError::Audio { path: path.to_path_buf(), error })
 }
 
 /// Decodes a whole upload. Never panics; every failure is an [`AudioError`] with a stable code.

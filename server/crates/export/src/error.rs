@@ -4,7 +4,7 @@
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
     /// The requested format name is not one of [`crate::Format::NAMES`].
-    #[error("unknown format `{0}` (expected one of json, gltf, glb, bvh)")]
+    #[error("unknown format `{0}` (expected one of {names})", names = crate::Format::NAMES.join(", "))]
     UnknownFormat(String),
     /// The requested dancer is neither `lead` nor `follow`.
     #[error("unknown dancer `{0}` (expected lead or follow)")]

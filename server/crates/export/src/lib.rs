@@ -141,8 +141,8 @@ pub fn encode(dance: &Dance, format: Format, options: &ExportOptions) -> Result<
     };
     match format {
         Format::Json => json::encode(&dance, options.root_motion),
-        Format::Gltf => gltf::encode_gltf(&dance),
-        Format::Glb => gltf::encode_glb(&dance),
+        Format::Gltf => gltf::encode_gltf(&dance, options.root_motion),
+        Format::Glb => gltf::encode_glb(&dance, options.root_motion),
         Format::Bvh(dancer) => Ok(bvh::encode(&dance, dancer)),
         Format::BvhZip => bvh::encode_zip(&dance),
     }

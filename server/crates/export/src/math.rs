@@ -35,8 +35,8 @@ pub fn normalize(a: Vec3) -> Vec3 {
     scale(a, 1.0 / length(a))
 }
 
-/// `q / |q|`, computed in f64 so that the result passes glTF-Validator's unit-length check
-/// (|1 − |q|| < 5e-4 after the f32 round trip) even for inputs that drifted.
+/// `q / |q|`, computed in f64 so that the stored f32 result is as close to unit length as f32
+/// allows (glTF-Validator checks animation rotations for unit length).
 pub fn normalize_quat(q: Quat) -> Quat {
     let n = q.iter().map(|&c| f64::from(c) * f64::from(c)).sum::<f64>().sqrt();
     q.map(|c| (f64::from(c) / n) as f32)
@@ -58,13 +58,6 @@ pub fn quat_mul(a: Quat, b: Quat) -> Quat {
 pub fn quat_from_axis_angle(axis: Vec3, angle: f32) -> Quat {
     let (s, c) = (angle * 0.5).sin_cos();
     [axis[0] * s, axis[1] * s, axis[2] * s, c]
-}
-
-/// `q · v · q⁻¹` for a unit `q`.
-pub fn rotate(q: Quat, v: Vec3) -> Vec3 {
-    let u = [q[0], q[1], q[2]];
-    let t = scale(cross(u, v), 2.0);
-    add(add(v, scale(t, q[3])), cross(u, t))
 }
 
 /// Row-major 3×3 rotation matrix of a unit quaternion: `m[row][col]`, `v' = m · v`.
@@ -114,15 +107,10 @@ mod tests {
     }
 
     #[test]
-    fn rotate_matches_matrix_and_right_hand_rule() {
-        // A quarter turn about +Y takes +Z to +X (right-handed).
-        let q = quat_from_axis_angle([0.0, 1.0, 0.0], std::f32::consts::FRAC_PI_2);
-        assert_close(&rotate(q, [0.0, 0.0, 1.0]), &[1.0, 0.0, 0.0], 1e-6);
-        let q = normalize_quat([0.3, -0.2, 0.5, 0.7]);
-        let m = quat_to_matrix(q);
-        let v = [0.4, -1.1, 2.0];
-        let mv = [dot(m[0], v), dot(m[1], v), dot(m[2], v)];
-        assert_close(&rotate(q, v), &mv, 1e-5);
+    fn quarter_turn_about_y_takes_z_to_x() {
+        // Right-handed: +Z → +X, i.e. column 2 of the matrix is +X.
+        let m = quat_to_matrix(quat_from_axis_angle([0.0, 1.0, 0.0], std::f32::consts::FRAC_PI_2));
+        assert_close(&[m[0][2], m[1][2], m[2][2]], &[1.0, 0.0, 0.0], 1e-6);
     }
 
     #[test]
@@ -143,8 +131,7 @@ mod tests {
                 quat_mul(quat_from_axis_angle(axis(2), z), quat_from_axis_angle(axis(0), x)),
                 quat_from_axis_angle(axis(1), y),
             );
-            let v = [0.3, 0.9, -0.4];
-            assert_close(&rotate(r, v), &rotate(q, v), 1e-4);
+            assert_close(&quat_to_matrix(r).concat(), &quat_to_matrix(q).concat(), 1e-5);
         }
     }
 }

@@ -1,24 +1,18 @@
-//! A procedural, forward-kinematics-consistent duet: lets the encoders, their round-trip tests,
-//! the CI sample files and the HTTP layer's tests run without a model or motion-capture data.
+//! A procedural duet whose positions are `duodance_motion::kinematics::forward_kinematics` of its
+//! rotations: lets the encoders, their round-trip tests, the CI sample files and the HTTP layer's
+//! tests run without a model or motion-capture data.
 //!
 //! Two SMPL-ordered skeletons (docs/contracts.md §2; the follow 8 % smaller), swinging legs and
 //! arms, a bobbing and twisting torso, and a couple that travels forward while it turns, the two
 //! dancers facing each other 0.7 m apart.
 
+use duodance_motion::kinematics::forward_kinematics;
+use duodance_motion::rotation::Mat3;
+use duodance_motion::skeleton::smpl_skeleton;
 use duodance_motion::{Dance, DancerMotion, GenerationInfo, MusicInfo, Skeleton};
 
 use crate::math::{self, Quat, Vec3};
-
-/// SMPL joint names in contract order.
-pub const SMPL_JOINT_NAMES: [&str; 22] = [
-    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
-    "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot", "neck", "left_collar",
-    "right_collar", "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
-    "left_wrist", "right_wrist",
-];
-
-/// SMPL parents in contract order (`-1` = root).
-pub const SMPL_PARENTS: [i32; 22] = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19];
+use crate::Dancer;
 
 /// Rest offsets of an adult of about 1.7 m in SMPL's T-pose, metres, Y-up, facing +Z, left = +X
 /// (rounded from the SMPL neutral body; `[0]` puts the pelvis 0.93 m above the floor).
@@ -62,8 +56,8 @@ pub fn synthetic_duet(frames: usize) -> Dance {
     let beats_s = (0..).map(|i| i as f32 * beat_s).take_while(|&b| b < duration_s).collect();
     Dance {
         fps,
-        lead: dancer_motion(frames, fps, 1.0, Role::Lead),
-        follow: dancer_motion(frames, fps, 0.92, Role::Follow),
+        lead: dancer_motion(frames, fps, 1.0, Dancer::Lead),
+        follow: dancer_motion(frames, fps, 0.92, Dancer::Follow),
         music: MusicInfo { tempo_bpm: TEMPO_BPM, beats_s, duration_s },
         generation: GenerationInfo {
             model: "synthetic".into(),
@@ -77,23 +71,13 @@ pub fn synthetic_duet(frames: usize) -> Dance {
     }
 }
 
-/// An SMPL skeleton scaled uniformly from the adult rest offsets.
-pub fn smpl_skeleton(scale: f32) -> Skeleton {
-    Skeleton {
-        joint_names: SMPL_JOINT_NAMES.iter().map(|n| n.to_string()).collect(),
-        parents: SMPL_PARENTS.iter().map(|&p| usize::try_from(p).ok()).collect(),
-        offsets: ADULT_OFFSETS.iter().map(|&o| math::scale(o, scale)).collect(),
-    }
+/// The SMPL skeleton of an adult of about 1.7 m, scaled uniformly by `scale`.
+pub fn adult_skeleton(scale: f32) -> Skeleton {
+    smpl_skeleton(ADULT_OFFSETS.iter().map(|&o| math::scale(o, scale)).collect())
 }
 
-#[derive(Clone, Copy, PartialEq)]
-enum Role {
-    Lead,
-    Follow,
-}
-
-fn dancer_motion(frames: usize, fps: f32, body_scale: f32, role: Role) -> DancerMotion {
-    let skeleton = smpl_skeleton(body_scale);
+fn dancer_motion(frames: usize, fps: f32, body_scale: f32, dancer: Dancer) -> DancerMotion {
+    let skeleton = adult_skeleton(body_scale);
     let joints = skeleton.joint_count();
     let mut motion = DancerMotion {
         positions: Vec::with_capacity(frames * joints),
@@ -104,8 +88,9 @@ fn dancer_motion(frames: usize, fps: f32, body_scale: f32, role: Role) -> Dancer
     };
     for frame in 0..frames {
         let t = frame as f32 / fps;
-        let (root, rotations) = pose(t, role, motion.skeleton.offsets[0][1]);
-        let positions = forward_kinematics(&motion.skeleton, root, &rotations);
+        let (root, rotations) = pose(t, dancer, motion.skeleton.offsets[0][1]);
+        let local: Vec<Mat3> = rotations.iter().map(|&q| Mat3::from_quat(q)).collect();
+        let positions = forward_kinematics(&motion.skeleton, root, &local).position;
         let low = |joint: usize| positions[joint][1] < CONTACT_HEIGHT_M;
         motion.foot_contacts.push([low(7), low(10), low(8), low(11)]);
         motion.root_translation.push(root);
@@ -116,18 +101,18 @@ fn dancer_motion(frames: usize, fps: f32, body_scale: f32, role: Role) -> Dancer
 }
 
 /// Root translation and the 22 local rotations at time `t` seconds.
-fn pose(t: f32, role: Role, pelvis_height: f32) -> (Vec3, Vec<Quat>) {
+fn pose(t: f32, dancer: Dancer, pelvis_height: f32) -> (Vec3, Vec<Quat>) {
     use std::f32::consts::{FRAC_PI_2, PI};
     const X: Vec3 = [1.0, 0.0, 0.0];
     const Y: Vec3 = [0.0, 1.0, 0.0];
     const Z: Vec3 = [0.0, 0.0, 1.0];
     let beat = 2.0 * PI * t * TEMPO_BPM / 60.0; // one radian-cycle per beat
     let step = beat / 2.0; // a step every two beats
-    let phase = if role == Role::Lead { 0.0 } else { PI };
+    let phase = if dancer == Dancer::Lead { 0.0 } else { PI };
     // The couple turns (yaw ψ) while its centre travels forward and sways sideways.
     let couple_yaw = 0.6 * t + 0.5 * (0.4 * t).sin();
     let centre = [0.4 * (0.3 * t).sin(), 0.0, 0.25 * t];
-    let facing = if role == Role::Lead { couple_yaw } else { couple_yaw + PI };
+    let facing = if dancer == Dancer::Lead { couple_yaw } else { couple_yaw + PI };
     let forward = [facing.sin(), 0.0, facing.cos()];
     let bob = 0.03 * beat.cos() - 0.02;
     let root = math::add(
@@ -159,36 +144,14 @@ fn pose(t: f32, role: Role, pelvis_height: f32) -> (Vec3, Vec<Quat>) {
     (root, rotations)
 }
 
-/// Global joint positions from the root translation and local rotations (the invariant of
-/// [`DancerMotion`]): `p[j] = p[parent] + R_global[parent] · offset[j]`, `R_global[0] = local[0]`.
-fn forward_kinematics(skeleton: &Skeleton, root: Vec3, local: &[Quat]) -> Vec<Vec3> {
-    let joints = skeleton.joint_count();
-    let mut global_rotation = vec![math::IDENTITY; joints];
-    let mut positions = vec![[0.0; 3]; joints];
-    for joint in 0..joints {
-        match skeleton.parents[joint] {
-            None => {
-                global_rotation[joint] = local[joint];
-                positions[joint] = root;
-            }
-            Some(parent) => {
-                global_rotation[joint] = math::quat_mul(global_rotation[parent], local[joint]);
-                let offset = math::rotate(global_rotation[parent], skeleton.offsets[joint]);
-                positions[joint] = math::add(positions[parent], offset);
-            }
-        }
-    }
-    positions
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn the_rest_pose_stands_on_the_floor_facing_plus_z() {
-        let skeleton = smpl_skeleton(1.0);
-        let positions = forward_kinematics(&skeleton, skeleton.offsets[0], &[math::IDENTITY; 22]);
+        let skeleton = adult_skeleton(1.0);
+        let positions = forward_kinematics(&skeleton, skeleton.offsets[0], &[Mat3::IDENTITY; 22]).position;
         let lowest = positions.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
         assert!(lowest.abs() < 0.01, "feet at {lowest} m");
         assert!(positions[1][0] > 0.0, "left hip must be at +X");

@@ -123,6 +123,7 @@ fn check_round_trip(root_motion: RootMotion) {
         let joints = json_joint_names(&document, dancer.name());
         let (error, frame, joint) = max_error(&bvh.positions(&joints), &json_positions(&document, dancer.name()));
         assert!(error < ROUND_TRIP_TOLERANCE_M, "{dancer:?}: {error} m at frame {frame} joint {joint}");
+        println!("BVH {root_motion:?} {dancer:?}: largest joint error {error:.2e} m (frame {frame}, joint {joint})");
     }
 }
 

@@ -62,6 +62,23 @@ fn in_place_json_says_so() {
     assert_eq!(document["root_motion"], "in_place");
 }
 
+const ALL_FORMATS: [Format; 5] = [Format::Json, Format::Gltf, Format::Glb, Format::Bvh(Dancer::Lead), Format::BvhZip];
+
+#[test]
+fn encoding_is_deterministic_and_a_single_frame_is_enough() {
+    // Results are cached and tagged by content: the same dance must give the same bytes.
+    let dance = synthetic_duet(45);
+    for format in ALL_FORMATS {
+        let options = ExportOptions { root_motion: RootMotion::InPlace };
+        assert_eq!(encode(&dance, format, &options).unwrap(), encode(&dance, format, &options).unwrap(), "{format:?}");
+    }
+    let still = synthetic_duet(1);
+    for format in ALL_FORMATS {
+        assert!(!encode(&still, format, &ExportOptions::default()).unwrap().is_empty(), "{format:?}");
+    }
+    assert!(render_preview_png(&still, &PreviewOptions::default()).is_ok());
+}
+
 #[test]
 fn malformed_dances_are_typed_errors_in_every_format() {
     let mut short = synthetic_duet(20);
@@ -80,7 +97,7 @@ fn malformed_dances_are_typed_errors_in_every_format() {
     let mut cyclic = synthetic_duet(20);
     cyclic.lead.skeleton.parents[4] = Some(9);
     for dance in [short, not_finite, zero_quaternion, empty, cyclic] {
-        for format in [Format::Json, Format::Gltf, Format::Glb, Format::Bvh(Dancer::Lead), Format::BvhZip] {
+        for format in ALL_FORMATS {
             let error = encode(&dance, format, &ExportOptions::default()).unwrap_err();
             assert!(matches!(error, ExportError::InvalidDance(_)), "{format:?}: {error}");
         }

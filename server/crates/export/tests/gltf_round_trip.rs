@@ -87,6 +87,7 @@ fn check_round_trip(format: Format, root_motion: RootMotion) {
         let joints = json_joint_names(&document, role);
         let (error, frame, joint) = max_error(&asset.joint_positions(role, &joints, FRAMES), &json_positions(&document, role));
         assert!(error < ROUND_TRIP_TOLERANCE_M, "{format:?} {role}: {error} m at frame {frame} joint {joint}");
+        println!("{format:?} {root_motion:?} {role}: largest joint error {error:.2e} m (frame {frame}, joint {joint})");
     }
 }
 
@@ -129,5 +130,6 @@ fn the_skins_bind_the_rest_pose_and_the_scene_carries_the_music() {
     }
     let extras: serde_json::Value = serde_json::from_str(scene.extras().as_ref().expect("scene extras").get()).unwrap();
     assert_eq!(extras["tempo_bpm"], 120.0);
+    assert_eq!(extras["root_motion"], "world");
     assert_eq!(extras["beats_s"].as_array().unwrap().len(), dance.music.beats_s.len());
 }

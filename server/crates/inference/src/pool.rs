@@ -52,7 +52,8 @@ pub struct WorkerPool<S> {
 
 impl<S: Send + 'static> WorkerPool<S> {
     /// One OS thread per state in `states`; at most `queue_capacity` jobs wait beyond those
-    /// running (0 = a job is accepted only when a worker is idle).
+    /// running (0 = a job is accepted only when a worker is idle *and already waiting* for work,
+    /// which right after start it may not be yet: use ≥ 1 unless refusing is the point).
     pub fn start(states: Vec<S>, queue_capacity: usize, name: &str) -> std::io::Result<Self> {
         let (sender, receiver) = sync_channel::<(u64, Job<S>)>(queue_capacity);
         let receiver = Arc::new(Mutex::new(receiver));

@@ -104,11 +104,11 @@ impl BodyMesh {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synthetic::smpl_skeleton;
+    use crate::synthetic::adult_skeleton;
 
     #[test]
     fn faces_wind_counter_clockwise_around_their_outward_normals() {
-        let mesh = build(&smpl_skeleton(1.0)).expect("22 joints fit");
+        let mesh = build(&adult_skeleton(1.0)).expect("22 joints fit");
         assert!(!mesh.indices.is_empty());
         for triangle in mesh.indices.chunks(3) {
             let [a, b, c] = [0, 1, 2].map(|k| mesh.positions[usize::from(triangle[k])]);
@@ -121,7 +121,7 @@ mod tests {
 
     #[test]
     fn every_bone_has_a_box_and_leaves_get_an_extra_one() {
-        let skeleton = smpl_skeleton(1.0);
+        let skeleton = adult_skeleton(1.0);
         let mesh = build(&skeleton).expect("22 joints fit");
         // 21 bones + 5 leaves (head, 2 toes, 2 wrists), 24 vertices per box.
         assert_eq!(mesh.positions.len(), (21 + 5) * 24);

@@ -9,7 +9,7 @@
 //!
 //! One animation `dance`, LINEAR, keyframes at `frame / fps` s for the whole song: a rotation
 //! channel per joint and a translation channel for each pelvis. The scene's `extras` carry the
-//! music's tempo and beat times and the generation settings.
+//! music's tempo and beat times, the root-motion mode and the generation settings.
 
 mod body;
 mod buffer;
@@ -27,27 +27,29 @@ use gltf_json::{Accessor, Animation, Index, Material, Mesh, Node, Root, Scene, S
 
 use crate::error::ExportError;
 use crate::math;
+use crate::RootMotion;
 use buffer::{BufferBuilder, Usage};
 
 /// Linear RGBA base colours: blue for the lead, orange for the follow.
 const COLOURS: [[f32; 4]; 2] = [[0.10, 0.30, 0.85, 1.0], [0.95, 0.40, 0.10, 1.0]];
 
 /// `.gltf`: the document with its buffer as a base64 data URI.
-pub fn encode_gltf(dance: &Dance) -> Result<Vec<u8>, ExportError> {
-    let (mut root, bin) = build(dance)?;
+pub fn encode_gltf(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportError> {
+    let (mut root, bin) = build(dance, root_motion)?;
     let encoded = base64::engine::general_purpose::STANDARD.encode(&bin);
     root.buffers[0].uri = Some(format!("data:application/octet-stream;base64,{encoded}"));
     Ok(root.to_vec()?)
 }
 
 /// `.glb`: the document and its buffer in one binary container.
-pub fn encode_glb(dance: &Dance) -> Result<Vec<u8>, ExportError> {
-    let (root, bin) = build(dance)?;
+pub fn encode_glb(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportError> {
+    let (root, bin) = build(dance, root_motion)?;
     glb::container(&root.to_vec()?, &bin)
 }
 
-/// The document (buffer 0 without a URI) and the bytes of buffer 0.
-fn build(dance: &Dance) -> Result<(Root, Vec<u8>), ExportError> {
+/// The document (buffer 0 without a URI) and the bytes of buffer 0. `root_motion` only labels
+/// the scene's extras: the caller has already applied it to `dance`.
+fn build(dance: &Dance, root_motion: RootMotion) -> Result<(Root, Vec<u8>), ExportError> {
     let mut root = Root {
         asset: gltf_json::Asset {
             generator: Some(format!("DuoDance {}", env!("CARGO_PKG_VERSION"))),
@@ -78,6 +80,7 @@ fn build(dance: &Dance) -> Result<(Root, Vec<u8>), ExportError> {
     let extras = serde_json::json!({
         "fps": dance.fps,
         "frame_count": frames,
+        "root_motion": root_motion,
         "tempo_bpm": dance.music.tempo_bpm,
         "beats_s": dance.music.beats_s,
         "duration_s": dance.music.duration_s,
