@@ -154,10 +154,19 @@ paths:
         denoiser.
       responses:
         "200":
-          description: An event stream.
+          description: "An event stream: each event is `status`, its data a `Job`."
           content:
             text/event-stream:
-              schema: { type: string }
+              schema:
+                description: One parsed event (OpenAPI 3.1 has no `itemSchema`; this is per event).
+                type: object
+                required: [event, data]
+                properties:
+                  event: { const: status }
+                  data:
+                    type: string
+                    contentMediaType: application/json
+                    contentSchema: { $ref: "#/components/schemas/Job" }
         "400": { $ref: "#/components/responses/Problem" }
         "401": { $ref: "#/components/responses/Problem" }
         "404": { $ref: "#/components/responses/Problem" }

@@ -18,16 +18,14 @@ cleanup() {
 }
 trap cleanup EXIT
 
-port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+# shellcheck source=docker/tests/lib.sh
+. docker/tests/lib.sh
+port=$(free_port)
 base="http://127.0.0.1:$port"
 "$BIN" serve --listen "127.0.0.1:$port" --models-dir "$MODELS_DIR" --data-dir "$work/data" --workers 1 \
   >"$work/server.log" 2>&1 &
 server=$!
-deadline=$((SECONDS + 60))
-until curl -fs -o /dev/null "$base/readyz"; do
-  [ "$SECONDS" -lt "$deadline" ] || { echo "server not ready in 60 s" >&2; tail "$work/server.log" >&2; exit 1; }
-  sleep 0.2
-done
+wait_for_http "$base/readyz" 60 "$work/server.log"
 peak_mib() { awk '/^VmHWM/ { printf "%.0f", $2 / 1024 }' "/proc/$server/status"; }
 
 echo "| song | seconds of audio | job wall time, s | peak RSS so far, MiB |"

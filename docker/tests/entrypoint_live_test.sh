@@ -14,7 +14,9 @@ cleanup() {
 }
 trap cleanup EXIT
 
-port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+# shellcheck source=docker/tests/lib.sh
+. docker/tests/lib.sh
+port=$(free_port)
 export DUODANCE_LISTEN="127.0.0.1:$port" DUODANCE_LOG_FORMAT=json
 DUODANCE_BIN="$BIN" DUODANCE_MODELS_DIR=tests/fixtures/models DUODANCE_DATA_DIR="$work/data" \
   docker/entrypoint.sh serve >"$work/server.log" 2>&1 &

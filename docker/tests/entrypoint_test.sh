@@ -5,6 +5,8 @@
 set -uo pipefail
 cd "$(dirname "$0")/../.." || exit 1
 ENTRYPOINT=docker/entrypoint.sh
+# shellcheck source=docker/tests/lib.sh
+. docker/tests/lib.sh
 work=$(mktemp -d)
 server_pids=()
 cleanup() {
@@ -79,7 +81,7 @@ check "healthcheck passes on 200" healthy "$(health "127.0.0.1:$healthy_port")"
 check "healthcheck reads a 0.0.0.0 listen address as loopback" healthy "$(health "0.0.0.0:$healthy_port")"
 check "healthcheck fails on 503" unhealthy "$(health "127.0.0.1:$sick_port")"
 # A port that was just free: nothing listens there.
-closed_port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+closed_port=$(free_port)
 check "healthcheck fails when nothing listens" unhealthy "$(health "127.0.0.1:$closed_port")"
 
 echo "entrypoint: $passed passed, $failed failed"

@@ -42,13 +42,14 @@ def test_quick_evaluation_scores_every_row_and_writes_the_report(tiny_model, tmp
     settings = ev.Settings(steps=2, guidances=(2.0, 0.0), seeds=2, song_seconds=10.0)
     result = ev.run_evaluation(tiny_model, songs, reference, settings, progress=lambda _: None)
 
-    assert set(result.tables) == {"test-take music", "unseen music", "all music"}
-    real = result.tables["all music"][0]
+    assert set(result.tables) == {ev.HELD_OUT_TABLE, "unseen music", ev.ALL_TABLE}
+    real = result.tables[ev.ALL_TABLE][0]
     assert real.label == ev.REAL_LABEL and real.clips == 4  # two 10-s takes → 2 clips each
     # The synthetic "real" couples step exactly on their beats: the detectors' ceiling is perfect.
     assert real.tempo_fraction == 1.0 and real.plv > 0.9
-    assert [r.label for r in result.tables["all music"][1:]] == [ev.row_label(2.0), ev.row_label(0.0)]
-    assert result.tables["all music"][1].clips == 6
+    assert [r.label for r in result.tables[ev.ALL_TABLE][1:]] == [ev.row_label(2.0), ev.row_label(0.0)]
+    assert result.tables[ev.ALL_TABLE][1].clips == 6
+    assert result.tables[ev.HELD_OUT_TABLE][1].clips == real.clips  # like with like
     assert np.isfinite(result.conditioning.with_vs_without_m)
     assert result.conditioning.seed_to_seed_m > 0  # two noises give two motions
     assert result.multimodality is not None and result.multimodality[0] > 0

@@ -113,7 +113,7 @@ def write_goldens(binary: Path) -> None:
             if spectral:
                 features = librosa_features(y)
                 for key in ("mel", "mfcc", "chroma_cens"):
-                    np.save(out / f"{key}.npy", features[key][::FRAME_STRIDE].astype(np.float16))
+                    np.save(out / f"{key}.npy", np.ascontiguousarray(features[key][::FRAME_STRIDE], dtype=np.float16))
                 np.save(out / "onset_env.npy", features["onset_env"].astype(np.float16))
             (out / "reference.json").write_text(json.dumps(reference, indent=1) + "\n")
             print(f"{name}: {reference['frames']} frames, tempo {reference['tempo_bpm']:.1f}, "

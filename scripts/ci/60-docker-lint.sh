@@ -3,7 +3,8 @@
 #   hadolint (Dockerfile), shellcheck (entrypoint and CI scripts), the Kubernetes manifests
 #   against the Kubernetes JSON schemas (strict: unknown fields fail), compose.yaml against the
 #   compose-spec schema, every DUODANCE_* variable the files set being a real `duodance serve`
-#   setting, and the entrypoint's tests (with a stub, then with the real server and tiny model).
+#   setting, the Dockerfile's COPY sources and build-stage workspace (docker/tests/
+#   build_context_test.py), and the entrypoint's tests (a stub, then the real server).
 #   Idempotent; the tools come from PyPI into target/ci-tools.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -59,6 +60,7 @@ check "kubernetes schemas (strict, $KUBERNETES_VERSION)" \
 check "kustomization lists every manifest" kustomization_is_complete
 check "compose-spec schema" "$TOOLS/bin/check-jsonschema" --builtin-schema vendor.compose-spec docker/compose.yaml
 check "DUODANCE_* names are serve settings" settings_exist
+check "Dockerfile COPY sources and build-stage workspace" python3 docker/tests/build_context_test.py
 check "entrypoint tests" docker/tests/entrypoint_test.sh
 check "entrypoint runs the real server" docker/tests/entrypoint_live_test.sh "$BIN"
 

@@ -29,14 +29,8 @@ cleanup() {
 }
 trap cleanup EXIT
 
-free_port() { python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
-wait_for() { # wait_for URL SECONDS LOG: until URL answers 2xx
-  local deadline=$((SECONDS + $2))
-  until curl -fsS -o /dev/null "$1"; do
-    if [ "$SECONDS" -ge "$deadline" ]; then echo "no answer from $1 in $2 s; log:" >&2; tail -n 30 "$3" >&2; return 1; fi
-    sleep 0.2
-  done
-}
+# shellcheck source=docker/tests/lib.sh
+. docker/tests/lib.sh
 
 # 1. The S3 server. A bucket of s3s-fs is a directory of its root.
 mkdir -p "$work/s3/$BUCKET"
@@ -67,7 +61,7 @@ start_replica() { # start_replica NAME: exports URL_<NAME>
     "$BIN" serve >"$work/replica-$1.log" 2>&1 &
   pids+=($!)
   printf -v "URL_$1" '%s' "http://127.0.0.1:$port"
-  wait_for "http://127.0.0.1:$port/readyz" 60 "$work/replica-$1.log"
+  wait_for_http "http://127.0.0.1:$port/readyz" 60 "$work/replica-$1.log"
 }
 start_replica A
 start_replica B

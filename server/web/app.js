@@ -204,7 +204,8 @@ class DuetViewer {
     const centre = box.getCenter(new THREE.Vector3());
     const size = box.getSize(new THREE.Vector3()).length();
     this.controls.target.copy(centre);
-    this.camera.position.set(centre.x, centre.y + size * 0.25, centre.z + Math.max(size * 1.5, 2.5));
+    const distance = Math.max(size * 1.6, 2.5);
+    this.camera.position.set(centre.x + distance * 0.5, centre.y + distance * 0.35, centre.z + distance);
     this.controls.update();
   }
 }

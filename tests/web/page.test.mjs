@@ -25,8 +25,15 @@ const chromiumPath = process.env.CHROMIUM ?? '/usr/bin/chromium';
 const song = fromRepo('../shared/music/tracks/short_6s_22k_mono_chromium-bsu_music-game.wav');
 const notAudio = fromRepo('../shared/music/edge/edge_not-audio_text.mp3');
 const artifacts = fromRepo('target/ci-artifacts');
-/** Few diffusion steps: the test is about the page, not the model. */
-const STEPS = '4';
+/**
+ * Diffusion steps: enough for the tiny test model to take a few seconds on a 6 s song, so the
+ * page has progress to show between queued and done (its default of 10 finishes first).
+ */
+const STEPS_TO_WATCH = '60';
+/** Where only the outcome matters. */
+const FEW_STEPS = '2';
+/** Long enough to press Cancel while it runs (about a minute for the tiny model). */
+const STEPS_TO_CANCEL = '1000';
 /** How far the animation clock may trail the audio clock, seconds (one rendered frame at ~10 fps). */
 const SYNC_TOLERANCE_S = 0.15;
 
@@ -35,15 +42,23 @@ let baseUrl;
 let browser;
 let dataDir;
 
-/** Starts `duodance serve` on a free port and resolves with its URL, read from its JSON log. */
-function startServer() {
-  dataDir = mkdtempSync(path.join(tmpdir(), 'duodance-web-test-'));
-  server = spawn(serverBin, ['serve', '--listen', '127.0.0.1:0', '--models-dir', modelsDir, '--data-dir', dataDir], {
+/** Servers started by this file, stopped after the tests. */
+const servers = [];
+
+/**
+ * Starts `duodance serve` on a free port with `extraArgs` and resolves with its URL, read from
+ * its JSON log.
+ */
+function startServer(extraArgs = []) {
+  const dataDir = mkdtempSync(path.join(tmpdir(), 'duodance-web-test-'));
+  const args = ['serve', '--listen', '127.0.0.1:0', '--models-dir', modelsDir, '--data-dir', dataDir, ...extraArgs];
+  const server = spawn(serverBin, args, {
     // From the repository root, where the server finds .ort/libonnxruntime.so by default.
     cwd: repo,
     env: { ...process.env, DUODANCE_LOG_FORMAT: 'json', DUODANCE_WORKERS: '1' },
     stdio: ['ignore', 'inherit', 'pipe'],
   });
+  servers.push({ server, dataDir });
   return new Promise((resolve, reject) => {
     let log = '';
     const timer = setTimeout(() => reject(new Error(`server did not start in 60 s:\n${log}`)), 60_000);
@@ -71,6 +86,24 @@ function startServer() {
   });
 }
 
+/** Chooses `file`, sets the options, presses Generate and waits until the page settles. */
+async function generateOnPage(page, file, { steps = FEW_STEPS, apiKey } = {}) {
+  await page.setInputFiles('#song', file);
+  await page.$eval('details', (options) => {
+    options.open = true;
+  });
+  await page.fill('#steps', steps);
+  if (apiKey) {
+    await page.fill('#api-key', apiKey);
+    await page.dispatchEvent('#api-key', 'change');
+  }
+  await page.click('#generate');
+  await page.waitForFunction(() => ['playing', 'ready', 'failed'].includes(document.body.dataset.phase), null, {
+    timeout: 180_000,
+  });
+  return page.getAttribute('body', 'data-phase');
+}
+
 before(async () => {
   baseUrl = process.env.DUODANCE_URL ?? (await startServer());
   browser = await chromium.launch({
@@ -83,8 +116,10 @@ before(async () => {
 
 after(async () => {
   await browser?.close();
-  server?.kill('SIGTERM');
-  if (dataDir) rmSync(dataDir, { recursive: true, force: true });
+  for (const { server, dataDir } of servers) {
+    server.kill('SIGTERM');
+    rmSync(dataDir, { recursive: true, force: true });
+  }
 });
 
 test('a song becomes a dance that plays with the music and downloads', { timeout: 240_000 }, async () => {
@@ -109,20 +144,13 @@ test('a song becomes a dance that plays with the music and downloads', { timeout
 
   await page.goto(baseUrl);
   assert.equal(await page.title(), 'DuoDance');
-  await page.setInputFiles('#song', song);
-  await page.locator('summary').click();
-  await page.fill('#steps', STEPS);
-  await page.click('#generate');
-
-  await page.waitForFunction(() => ['playing', 'ready', 'failed'].includes(document.body.dataset.phase), null, {
-    timeout: 180_000,
-  });
-  const status = await page.textContent('#status');
-  assert.notEqual(await page.getAttribute('body', 'data-phase'), 'failed', `the page reports: ${status}`);
+  const phase = await generateOnPage(page, song, { steps: STEPS_TO_WATCH });
+  assert.notEqual(phase, 'failed', `the page reports: ${await page.textContent('#status')}`);
 
   const seen = await page.evaluate(() => window.__seen);
-  assert.ok(seen.phases.includes('uploading'), `phases: ${seen.phases}`);
-  assert.ok(seen.phases.includes('queued') || seen.phases.includes('running'), `phases: ${seen.phases}`);
+  assert.deepEqual(seen.phases.slice(0, 2), ['uploading', 'queued'], `phases: ${seen.phases}`);
+  assert.ok(seen.phases.includes('running'), `phases: ${seen.phases}`);
+  assert.ok(seen.progress.some((value) => value > 0 && value < 1), `progress shown: ${seen.progress}`);
   assert.equal(await page.$eval('#progress', (bar) => bar.value), 1);
   assert.equal(await page.getAttribute('#viewer', 'data-dancers'), '2');
 
@@ -169,9 +197,7 @@ test('a song becomes a dance that plays with the music and downloads', { timeout
 test('an upload that is not audio shows the server\'s reason', { timeout: 60_000 }, async () => {
   const page = await browser.newPage();
   await page.goto(baseUrl);
-  await page.setInputFiles('#song', notAudio);
-  await page.click('#generate');
-  await page.waitForFunction(() => document.body.dataset.phase === 'failed', null, { timeout: 30_000 });
+  assert.equal(await generateOnPage(page, notAudio), 'failed');
   // The same upload straight to the API: the page must show the reason the API gives, whether
   // the submission itself is refused (problem+json) or the job fails (its `error`).
   const submitted = await page.request.post(`${baseUrl}v1/jobs`, {
@@ -192,5 +218,34 @@ test('an upload that is not audio shows the server\'s reason', { timeout: 60_000
   assert.ok(status.includes(reason.detail), `page: "${status}", API: "${reason.detail}"`);
   assert.equal(await page.getAttribute('#status', 'class'), 'error');
   assert.equal(await page.isDisabled('#generate'), false, 'the form is usable again');
+  await page.close();
+});
+
+test('with API keys the page works once the key is entered', { skip: Boolean(process.env.DUODANCE_URL) && 'needs a server of its own' }, async () => {
+  const key = 'web-test-key';
+  const url = await startServer(['--api-keys', key]);
+  const page = await browser.newPage();
+  await page.goto(url);
+  assert.equal(await generateOnPage(page, song), 'failed', 'no key: refused');
+  // The problem's detail for `unauthorized` (server/src/http/problem.rs).
+  assert.match(await page.textContent('#status'), /bearer token/);
+  assert.equal(await generateOnPage(page, song, { apiKey: key }), 'playing', await page.textContent('#status'));
+  await page.close();
+});
+
+test('Cancel stops a running job and says so', async () => {
+  const page = await browser.newPage();
+  await page.goto(baseUrl);
+  await page.setInputFiles('#song', song);
+  await page.$eval('details', (options) => {
+    options.open = true;
+  });
+  await page.fill('#steps', STEPS_TO_CANCEL);
+  await page.click('#generate');
+  await page.waitForFunction(() => document.body.dataset.phase === 'running', null, { timeout: 30_000 });
+  await page.click('#cancel');
+  await page.waitForFunction(() => document.body.dataset.phase === 'failed', null, { timeout: 30_000 });
+  assert.match(await page.textContent('#status'), /cancel/);
+  assert.equal(await page.isHidden('#cancel'), true);
   await page.close();
 });

@@ -284,6 +284,8 @@ def generate(model: ModelDir, song: Song, seed: int, guidance: float, steps: int
 # ---------------------------------------------------------------------------------------------
 
 REAL_LABEL = "real motion (test takes, their music)"
+HELD_OUT_TABLE = "held-out takes' music"
+ALL_TABLE = "all music"
 NO_MUSIC_GUIDANCE = 0.0
 
 
@@ -311,7 +313,7 @@ class EvaluationResult:
     model_name: str
     manifest: dict
     settings: Settings
-    # Music set (each Song.source, plus "all music" pooled) → rows, the real-motion row first.
+    # HELD_OUT_TABLE, each unseen Song.source, ALL_TABLE → rows, the real-motion row first.
     tables: dict[str, list[RowScores]]
     multimodality: tuple[float, float] | None
     conditioning: Conditioning
@@ -360,10 +362,14 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
         return out
 
     real_row = score_row(REAL_LABEL, clips_of(real_songs, None), reference)
-    sources = sorted({s.source for s in songs})
-    groups = {source: [s for s in songs if s.source == source] for source in sources}
-    if len(sources) > 1:
-        groups["all music"] = songs
+    # The held-out table scores the model on exactly the real row's songs (FID depends on the
+    # sample count, so only this table compares like with like); the others add unseen music.
+    groups = {HELD_OUT_TABLE: real_songs}
+    unseen = [s for s in songs if s.real_motion is None]
+    for source in sorted({s.source for s in unseen}):
+        groups[source] = [s for s in unseen if s.source == source]
+    if unseen:
+        groups[ALL_TABLE] = songs
     tables = {}
     for name, selected in groups.items():
         rows = [real_row]
@@ -547,8 +553,11 @@ def detector_ceiling(clips: list[Clip], take_bpm: dict[str, float], seed: int = 
 # Command line
 # ---------------------------------------------------------------------------------------------
 
+# --quick: the whole pipeline in seconds (2 songs, 2 DDIM steps): tests the plumbing, not the model.
 QUICK = dict(steps=2, held_out_songs=2, unseen_tempos=(), seeds=2, song_seconds=10.0,
-             reference_clips=40)
+             reference_clips=100)
+# Full: 6 held-out pairs + 6 unseen songs of 10 s (2 clips each → 24 clips per row), guidances
+# manifest/1/0 and a second seed = 48 generations at 20 DDIM steps: under 10 min on this machine.
 FULL = dict(steps=20, held_out_songs=6, unseen_tempos=UNSEEN_TEMPOS_BPM, seeds=2,
             song_seconds=10.0, reference_clips=400)
 

@@ -10,6 +10,7 @@ figures of generated frames beside real ones) and the definitions.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,8 +18,8 @@ import numpy as np
 
 from . import motion_tempo as tempo
 from .constants import FPS, PARENTS
-from .evaluate import (BOOTSTRAP_RESAMPLES, NO_MUSIC_GUIDANCE, EvaluationResult, RowScores,
-                       couple_positions, row_label)
+from .evaluate import (ALL_TABLE, BOOTSTRAP_RESAMPLES, HELD_OUT_TABLE, NO_MUSIC_GUIDANCE,
+                       EvaluationResult, RowScores, couple_positions, row_label)
 from .representation import canonicalize
 
 
@@ -42,10 +43,16 @@ def _interval(iv: tempo.Interval) -> str:
     return f"{iv.estimate:+.2f} [{iv.low:+.2f}, {iv.high:+.2f}]"
 
 
+def _pooled(result: EvaluationResult) -> list[RowScores]:
+    return result.tables.get(ALL_TABLE) or result.tables[HELD_OUT_TABLE]
+
+
 def criteria(result: EvaluationResult) -> list[Criterion]:
-    """Issue 7's pass/fail list on the pooled table (all music) at the headline guidance."""
-    table = result.tables.get("all music") or next(iter(result.tables.values()))
+    """Issue 7's pass/fail list at the headline guidance: rhythm on all music pooled; FID,
+    smoothness and partnering on the held-out table, whose songs are the real row's songs."""
+    table = _pooled(result)
     real, model = table[0], table[1]
+    held_out = result.tables[HELD_OUT_TABLE][1]
     no_music = next((r for r in table if r.label == row_label(NO_MUSIC_GUIDANCE)), None)
     out = [
         Criterion("tempo following", "≥ 0.50 of clips", f"{model.tempo_fraction:.2f} "
@@ -57,26 +64,26 @@ def criteria(result: EvaluationResult) -> list[Criterion]:
         Criterion("matched beats shuffled music (PLV)", "95% interval of the difference > 0",
                   _interval(model.plv_gap), model.plv_gap.low > 0),
         Criterion("smoothness", "acceleration ≤ 1.5× real",
-                  f"{model.acceleration:.1f} m/s² = {model.acceleration / real.acceleration:.2f}× real",
-                  model.acceleration <= 1.5 * real.acceleration),
+                  f"{held_out.acceleration:.1f} m/s² = {held_out.acceleration / real.acceleration:.2f}× real",
+                  held_out.acceleration <= 1.5 * real.acceleration),
         Criterion("FID_k", "≤ 2× ground truth (test vs train)",
-                  f"{model.fid_k:.1f} vs {real.fid_k:.1f}", model.fid_k <= 2 * real.fid_k),
+                  f"{held_out.fid_k:.1f} vs {real.fid_k:.1f}", held_out.fid_k <= 2 * real.fid_k),
         Criterion("FID_g", "≤ 2× ground truth (test vs train)",
-                  f"{model.fid_g:.1f} vs {real.fid_g:.1f}", model.fid_g <= 2 * real.fid_g),
+                  f"{held_out.fid_g:.1f} vs {real.fid_g:.1f}", held_out.fid_g <= 2 * real.fid_g),
         Criterion("hand contact", "within 25% of ground truth",
-                  f"{model.hand_contact_pct:.1f}% vs {real.hand_contact_pct:.1f}%",
-                  abs(model.hand_contact_pct - real.hand_contact_pct)
+                  f"{held_out.hand_contact_pct:.1f}% vs {real.hand_contact_pct:.1f}%",
+                  abs(held_out.hand_contact_pct - real.hand_contact_pct)
                   <= 0.25 * real.hand_contact_pct),
         Criterion("cross-penetration", "≤ ground truth + 1 point",
-                  f"{model.penetration_pct:.1f}% vs {real.penetration_pct:.1f}%",
-                  model.penetration_pct <= real.penetration_pct + 1.0),
+                  f"{held_out.penetration_pct:.1f}% vs {real.penetration_pct:.1f}%",
+                  held_out.penetration_pct <= real.penetration_pct + 1.0),
     ]
     return out
 
 
 def observations(result: EvaluationResult) -> list[str]:
     """Weaknesses the judged list does not name, read off the numbers of the pooled table."""
-    table = result.tables.get("all music") or next(iter(result.tables.values()))
+    table = _pooled(result)
     model = table[1]
     no_music = next((r for r in table if r.label == row_label(NO_MUSIC_GUIDANCE)), None)
     notes = []
@@ -151,7 +158,9 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
     plots_dir.mkdir(parents=True, exist_ok=True)
     plot_tempo(result, plots_dir / "tempo.png")
     plot_frames(result, plots_dir / "frames.png")
-    relative = lambda p: Path(p).resolve().relative_to(out_md.parent.resolve()).as_posix()  # noqa: E731
+
+    def relative(path: Path) -> str:  # image links relative to the report
+        return Path(os.path.relpath(Path(path).resolve(), out_md.parent.resolve())).as_posix()
 
     training = result.manifest.get("training", {})
     sampler = result.manifest.get("sampler", {})
@@ -169,11 +178,14 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
         f"- sampling: DDIM {s.steps} steps (manifest default {sampler.get('steps', '?')}), eta "
         f"{sampler.get('eta', '?')}, guidances {', '.join(f'{g:g}' for g in s.guidances)}; "
         f"{s.seeds} seed(s) per song; songs cut to {s.song_seconds:g} s, scored in 5-s clips",
-        f"- songs: " + ", ".join(f"{sum(1 for x in result.songs if x.source == src)} {src}"
+        "- songs: " + ", ".join(f"{sum(1 for x in result.songs if x.source == src)} {src}"
                                  for src in sorted({x.source for x in result.songs})),
         f"- wall time {result.seconds / 60:.1f} min on {machine}",
         "",
-        "## Judged criteria (issue 7), all music pooled, headline guidance",
+        "## Judged criteria (issue 7), headline guidance",
+        "",
+        "Rhythm on all music pooled; FID, smoothness and partnering on the held-out table (the "
+        "real row's own songs, so both sides have the same number of clips).",
         "",
         "| criterion | target | measured | met |",
         "|---|---|---|---|",
@@ -202,7 +214,7 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
     for name, rows in result.tables.items():
         lines += [f"## {name}: rhythm", ""] + _rhythm_table(rows) + [""]
         lines += [f"## {name}: motion quality and partnering", ""] + _quality_table(rows) + [""]
-    pooled = result.tables.get("all music") or next(iter(result.tables.values()))
+    pooled = _pooled(result)
     lines += ["## Step tempo per song (median over its clips; fraction within 5%)", ""]
     lines += _per_song_tempo_table(pooled) + [""]
     lines += [
@@ -229,6 +241,9 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
         "penetration (a joint within 1 cm of a partner's bone), hand contact (wrists within 15 cm): "
         "see `metrics.py` for each definition and its source.",
         "- Acceleration: mean joint acceleration magnitude, m/s².",
+        "- Sample sizes are small (see the clips column): FID from a few dozen clips against 66- and "
+        "32-d features is a noisy, upward-biased estimate, which is why the FID criteria compare the "
+        "model with the real row on the same songs and clip count.",
         "",
     ]
     out_md.write_text("\n".join(lines))
@@ -241,7 +256,7 @@ def plot_tempo(result: EvaluationResult, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    table = result.tables.get("all music") or next(iter(result.tables.values()))
+    table = _pooled(result)
     fig, ax = plt.subplots(figsize=(6.5, 5))
     grid = np.linspace(80, 230, 2)
     for octave in tempo.TEMPO_OCTAVES:

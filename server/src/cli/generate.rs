@@ -3,7 +3,7 @@
 //! dancers); anything else is JSON.
 
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::Context as _;
@@ -76,20 +76,39 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     bar.set_style(ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta}")?.progress_chars("=> "));
     bar.set_message("decoding");
     let progress_bar = bar.clone();
-    let progress = Arc::new(move |p: Progress| match p {
-        Progress::FeaturesReady => progress_bar.set_message("denoising"),
-        Progress::Denoising { step, of } => {
-            progress_bar.set_length(u64::from(of));
-            progress_bar.set_position(u64::from(step));
-        }
-        Progress::Done => progress_bar.set_message("decoded"),
-    });
     let started = Instant::now();
+    // Seconds since start at which features were ready and the last step finished.
+    let stages = Arc::new(Mutex::new([0.0f64; 2]));
+    let stage_times = stages.clone();
+    let progress = Arc::new(move |p: Progress| {
+        let now = started.elapsed().as_secs_f64();
+        let mut stages = stage_times.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        match p {
+            Progress::FeaturesReady => {
+                stages[0] = now;
+                progress_bar.set_message("denoising");
+            }
+            Progress::Denoising { step, of } => {
+                stages[1] = now;
+                progress_bar.set_length(u64::from(of));
+                progress_bar.set_position(u64::from(step));
+            }
+            Progress::Done => progress_bar.set_message("decoded"),
+        }
+    });
     let dance = engine.submit(audio, options, progress, CancelToken::new())?.wait_blocking()?;
     bar.finish();
+    let generated = started.elapsed().as_secs_f64();
     let bytes = duodance_export::encode(&dance, format, &ExportOptions::default())?;
     std::fs::write(&args.out, bytes).with_context(|| format!("cannot write {}", args.out.display()))?;
     let seconds = started.elapsed().as_secs_f64();
+    let [features_s, denoised_s] = *stages.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    eprintln!(
+        "stages: decode + features {features_s:.2} s, denoising {:.2} s, motion decode {:.2} s, export {:.2} s",
+        denoised_s - features_s,
+        generated - denoised_s,
+        seconds - generated
+    );
     eprintln!(
         "{}: {:.1} s of music, {} frames, model {} ({}), {} steps, {:.1} s ({:.2}× real time)",
         args.out.display(),

@@ -11,6 +11,7 @@ use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
+use tower_http::compression::CompressionLayer;
 
 use super::problem::ApiError;
 
@@ -67,11 +68,13 @@ const ASSETS: &[Asset] = &[
 ];
 
 /// Routes of the page: `GET /` and `GET /web/{*path}` (HEAD too). Stateless, so it merges into a
-/// router of any state: `app.merge(web::router())`.
+/// router of any state: `app.merge(web::router())`. Gzip when the browser accepts it: the page
+/// loads 2.3 MB of JavaScript, 0.48 MB gzipped (benchmarks/shipping.md).
 pub fn router<S: Clone + Send + Sync + 'static>() -> Router<S> {
     Router::new()
         .route("/", get(|| async { serve(&INDEX) }))
         .route("/web/{*path}", get(web_file))
+        .layer(CompressionLayer::new())
 }
 
 async fn web_file(Path(path): Path<String>) -> Result<Response, ApiError> {
@@ -150,6 +153,38 @@ mod tests {
         assert!(header_of(&vendored, header::CACHE_CONTROL).contains("immutable"));
         let module = get("/web/app.js").await;
         assert_eq!(header_of(&module, header::CACHE_CONTROL), "no-cache");
+    }
+
+    #[tokio::test]
+    async fn files_are_gzipped_only_for_browsers_that_accept_it() {
+        let uri = "/web/vendor/three-0.187.0/build/three.core.js";
+        let asset = ASSETS.iter().find(|a| uri.ends_with(a.path)).unwrap();
+        let app: Router = router();
+        let request = Request::get(uri)
+            .header(header::ACCEPT_ENCODING, "gzip")
+            .body(Body::empty())
+            .unwrap();
+        let gzipped = app.oneshot(request).await.unwrap();
+        assert_eq!(header_of(&gzipped, header::CONTENT_ENCODING), "gzip");
+        let compressed = axum::body::to_bytes(gzipped.into_body(), usize::MAX)
+            .await
+            .unwrap();
+        assert_eq!(&compressed[..2], [0x1f, 0x8b], "gzip magic");
+        assert!(
+            compressed.len() < asset.body.len() / 3,
+            "{} of {} bytes",
+            compressed.len(),
+            asset.body.len()
+        );
+
+        let plain = get(uri).await;
+        assert!(plain.headers().get(header::CONTENT_ENCODING).is_none());
+        assert_eq!(
+            axum::body::to_bytes(plain.into_body(), usize::MAX)
+                .await
+                .unwrap(),
+            asset.body
+        );
     }
 
     #[tokio::test]

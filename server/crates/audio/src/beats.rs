@@ -11,8 +11,8 @@
 use realfft::RealFftPlanner;
 
 use crate::constants::{
-    BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE, TEMPOGRAM_WINDOW_S,
-    TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
+    BEAT_LATENCY_FRAMES, BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE,
+    TEMPOGRAM_WINDOW_S, TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
 };
 use crate::spectrum::periodic_hann;
 
@@ -21,7 +21,8 @@ use crate::spectrum::periodic_hann;
 pub struct BeatInfo {
     /// Global tempo, BPM (librosa's estimate; 0 when the song has no onsets at all).
     pub tempo_bpm: f64,
-    /// Beat positions, feature frames (30 fps), ascending.
+    /// Beat positions, feature frames (30 fps), ascending: librosa's beat frames moved
+    /// [`BEAT_LATENCY_FRAMES`] earlier, onto the attacks.
     pub beat_frames: Vec<usize>,
     /// Beat times, seconds (`frame / 30`).
     pub beats_s: Vec<f64>,
@@ -42,11 +43,16 @@ pub fn frame_to_seconds(frame: usize) -> f64 {
     (frame * HOP_LENGTH) as f64 / SAMPLE_RATE as f64
 }
 
-/// Tracks the beat given the median-aggregated onset envelope (one value per feature frame).
+/// Tracks the beat given the (librosa-aligned) median-aggregated onset envelope (one value per feature frame).
 pub fn track_beats_from_envelope(envelope: &[f32]) -> BeatInfo {
     let envelope: Vec<f64> = envelope.iter().map(|&v| v as f64).collect();
     if !envelope.iter().any(|&v| v != 0.0) {
-        return BeatInfo { tempo_bpm: 0.0, beat_frames: Vec::new(), beats_s: Vec::new(), window_tempos: Vec::new() };
+        return BeatInfo {
+            tempo_bpm: 0.0,
+            beat_frames: Vec::new(),
+            beats_s: Vec::new(),
+            window_tempos: Vec::new(),
+        };
     }
     let tempogram = Tempogram::new(&envelope);
     let tempo_bpm = tempogram.tempo(0, envelope.len());
@@ -62,7 +68,10 @@ pub fn track_beats_from_envelope(envelope: &[f32]) -> BeatInfo {
             }
         })
         .collect();
-    let beat_frames = dp_beats(&envelope, tempo_bpm);
+    let beat_frames: Vec<usize> = dp_beats(&envelope, tempo_bpm)
+        .into_iter()
+        .map(|frame| frame.saturating_sub(BEAT_LATENCY_FRAMES))
+        .collect();
     BeatInfo {
         tempo_bpm,
         beats_s: beat_frames.iter().map(|&f| frame_to_seconds(f)).collect(),
@@ -101,13 +110,21 @@ impl Tempogram {
             for (k, slot) in buffer[..lags].iter_mut().enumerate() {
                 *slot = padded[t + k] * window[k] as f64;
             }
-            forward.process(&mut buffer, &mut spectrum).expect("buffers come from the same plan");
+            forward
+                .process(&mut buffer, &mut spectrum)
+                .expect("buffers come from the same plan");
             for bin in spectrum.iter_mut() {
                 *bin = bin.norm_sqr().into();
             }
-            inverse.process(&mut spectrum, &mut buffer).expect("buffers come from the same plan");
+            inverse
+                .process(&mut spectrum, &mut buffer)
+                .expect("buffers come from the same plan");
             let max = buffer[..lags].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let scale = if max > f64::from(f32::MIN_POSITIVE) { max } else { fft_len as f64 };
+            let scale = if max > f64::from(f32::MIN_POSITIVE) {
+                max
+            } else {
+                fft_len as f64
+            };
             for (out, value) in row.iter_mut().zip(&buffer[..lags]) {
                 *out = value / scale;
             }
@@ -130,7 +147,8 @@ impl Tempogram {
             if bpm >= MAX_TEMPO_BPM {
                 continue;
             }
-            let prior = -0.5 * ((bpm.log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2);
+            let prior =
+                -0.5 * ((bpm.log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2);
             let score = (1e6 * strength).ln_1p() + prior;
             if score > best.0 {
                 best = (score, bpm);
@@ -148,7 +166,11 @@ fn lag_to_bpm(lag: usize) -> f64 {
 /// Round half to even (numpy `round`), for the beat-period arithmetic librosa does in floats.
 fn round_half_even(x: f64) -> f64 {
     let rounded = x.round();
-    if (x - x.trunc()).abs() == 0.5 && rounded % 2.0 != 0.0 { rounded - x.signum() } else { rounded }
+    if (x - x.trunc()).abs() == 0.5 && rounded % 2.0 != 0.0 {
+        rounded - x.signum()
+    } else {
+        rounded
+    }
 }
 
 /// librosa's `__beat_tracker` with a fixed tempo: beat frames, ascending.
@@ -175,7 +197,11 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
             }
             loc -= 1;
         }
-        cumulative[i] = if best.1 >= 0 { local[i] + best.0 } else { local[i] };
+        cumulative[i] = if best.1 >= 0 {
+            local[i] + best.0
+        } else {
+            local[i]
+        };
         if first_beat && local[i] < score_threshold {
             backlink[i] = -1;
         } else {
@@ -186,11 +212,22 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
 
     // The last beat: the last local maximum of the cumulative score above half their median.
     let is_local_max = |i: usize| {
-        let before = if i == 0 { cumulative[0] } else { cumulative[i - 1] };
-        let after = if i + 1 == n { cumulative[n - 1] } else { cumulative[i + 1] };
+        let before = if i == 0 {
+            cumulative[0]
+        } else {
+            cumulative[i - 1]
+        };
+        let after = if i + 1 == n {
+            cumulative[n - 1]
+        } else {
+            cumulative[i + 1]
+        };
         cumulative[i] > before && cumulative[i] >= after
     };
-    let mut maxima: Vec<f64> = (0..n).filter(|&i| is_local_max(i)).map(|i| cumulative[i]).collect();
+    let mut maxima: Vec<f64> = (0..n)
+        .filter(|&i| is_local_max(i))
+        .map(|i| cumulative[i])
+        .collect();
     maxima.sort_by(f64::total_cmp);
     let median = match maxima.len() {
         0 => f64::NAN,
@@ -217,18 +254,22 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
 fn local_score(envelope: &[f64], period: f64) -> Vec<f64> {
     let n = envelope.len();
     let mean = envelope.iter().sum::<f64>() / n as f64;
-    let variance = envelope.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0).max(1.0);
+    let variance =
+        envelope.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0).max(1.0);
     let scale = variance.sqrt() + f64::from(f32::MIN_POSITIVE);
     let normalized: Vec<f64> = envelope.iter().map(|v| v / scale).collect();
     let half = period as i64;
-    let window: Vec<f64> =
-        (-half..=half).map(|j| (-0.5 * (j as f64 * 32.0 / period).powi(2)).exp()).collect();
+    let window: Vec<f64> = (-half..=half)
+        .map(|j| (-0.5 * (j as f64 * 32.0 / period).powi(2)).exp())
+        .collect();
     let centre = window.len() as i64 / 2;
     (0..n as i64)
         .map(|i| {
             let first = (i + centre - n as i64 + 1).max(0);
             let last = (i + centre).min(window.len() as i64);
-            (first..last).map(|k| window[k as usize] * normalized[(i + centre - k) as usize]).sum()
+            (first..last)
+                .map(|k| window[k as usize] * normalized[(i + centre - k) as usize])
+                .sum()
         })
         .collect()
 }
@@ -236,7 +277,10 @@ fn local_score(envelope: &[f64], period: f64) -> Vec<f64> {
 /// Removes beats before the first and after the last frame whose smoothed onset exceeds half the
 /// RMS of the (Hann-smoothed) onset strength at the beats (librosa `__trim_beats`, `trim=True`).
 fn trim_weak_edges(local: &[f64], is_beat: &mut [bool]) {
-    let at_beats: Vec<f64> = (0..local.len()).filter(|&i| is_beat[i]).map(|i| local[i]).collect();
+    let at_beats: Vec<f64> = (0..local.len())
+        .filter(|&i| is_beat[i])
+        .map(|i| local[i])
+        .collect();
     if at_beats.is_empty() {
         return;
     }
@@ -251,7 +295,8 @@ fn trim_weak_edges(local: &[f64], is_beat: &mut [bool]) {
                 .sum()
         })
         .collect();
-    let threshold = 0.5 * (smoothed.iter().map(|v| v * v).sum::<f64>() / smoothed.len() as f64).sqrt();
+    let threshold =
+        0.5 * (smoothed.iter().map(|v| v * v).sum::<f64>() / smoothed.len() as f64).sqrt();
     for i in 0..local.len() {
         if local[i] > threshold {
             break;
@@ -272,17 +317,44 @@ mod tests {
 
     /// An onset envelope with a pulse every `period` frames starting at `phase`.
     fn pulses(frames: usize, period: usize, phase: usize) -> Vec<f32> {
-        (0..frames).map(|i| if i >= phase && (i - phase) % period == 0 { 1.0 } else { 0.05 }).collect()
+        (0..frames)
+            .map(|i| {
+                if i >= phase && (i - phase).is_multiple_of(period) {
+                    1.0
+                } else {
+                    0.05
+                }
+            })
+            .collect()
     }
 
     #[test]
     fn a_regular_pulse_train_gives_its_tempo_and_its_beats() {
         // 15 frames per beat at 30 fps = 120 BPM.
         let info = track_beats_from_envelope(&pulses(900, 15, 7));
-        assert!((info.tempo_bpm - 120.0).abs() < 1e-9, "tempo {}", info.tempo_bpm);
-        assert!(info.beat_frames.len() >= 55, "{} beats", info.beat_frames.len());
-        assert!(info.beat_frames.iter().all(|&f| f >= 7 && (f - 7) % 15 == 0), "{:?}", info.beat_frames);
-        assert!(info.window_tempos.iter().all(|w| (w.tempo_bpm - 120.0).abs() < 1e-9));
+        assert!(
+            (info.tempo_bpm - 120.0).abs() < 1e-9,
+            "tempo {}",
+            info.tempo_bpm
+        );
+        assert!(
+            info.beat_frames.len() >= 55,
+            "{} beats",
+            info.beat_frames.len()
+        );
+        // Pulses at 7 + 15k; librosa's tracker lands on them, reported one latency frame earlier.
+        let on_pulse = |f: usize| {
+            f + BEAT_LATENCY_FRAMES >= 7 && (f + BEAT_LATENCY_FRAMES - 7).is_multiple_of(15)
+        };
+        assert!(
+            info.beat_frames.iter().all(|&f| on_pulse(f)),
+            "{:?}",
+            info.beat_frames
+        );
+        assert!(info
+            .window_tempos
+            .iter()
+            .all(|w| (w.tempo_bpm - 120.0).abs() < 1e-9));
         assert_eq!(info.window_tempos.len(), 6);
     }
 

@@ -32,7 +32,11 @@ pub fn chroma_cens(samples: &[f32]) -> Features {
         normalize(chroma.frame_mut(t), 1);
     }
     for value in chroma.data.iter_mut() {
-        *value = 0.25 * CENS_QUANT_STEPS.iter().filter(|&&step| *value > step).count() as f32;
+        *value = 0.25
+            * CENS_QUANT_STEPS
+                .iter()
+                .filter(|&&step| *value > step)
+                .count() as f32;
     }
     let mut cens = smooth_over_time(&chroma);
     for t in 0..cens.frames {
@@ -86,11 +90,13 @@ pub fn constant_q_magnitude(samples: &[f32]) -> Features {
     out
 }
 
+/// One constant-Q bin as sparse Fourier weights: `(column in the CQT, [(fft_bin, weight)])`.
+type SparseFilter = (usize, Vec<(usize, Complex<f32>)>);
+
 /// Sparse Fourier-domain filters of one octave at one sample rate.
 struct OctaveKernels {
     n_fft: usize,
-    /// Per output bin: its column in the CQT and `(fft_bin, weight)` pairs.
-    filters: Vec<(usize, Vec<(usize, Complex<f32>)>)>,
+    filters: Vec<SparseFilter>,
 }
 
 impl OctaveKernels {
@@ -135,7 +141,11 @@ impl OctaveKernels {
             let start = (t * hop) as isize - half;
             for (k, slot) in frame.iter_mut().enumerate() {
                 let index = start + k as isize;
-                *slot = if index >= 0 && (index as usize) < signal.len() { signal[index as usize] } else { 0.0 };
+                *slot = if index >= 0 && (index as usize) < signal.len() {
+                    signal[index as usize]
+                } else {
+                    0.0
+                };
             }
             fft.process_with_scratch(&mut frame, &mut spectrum, &mut scratch)
                 .expect("buffers come from the same plan");
@@ -192,9 +202,14 @@ fn decimate_by_two(signal: &[f32]) -> Vec<f32> {
     let taps: Vec<(i64, f32)> = (-HALF_TAPS..=HALF_TAPS)
         .filter(|j| *j == 0 || j % 2 != 0)
         .map(|j| {
-            let sinc = if j == 0 { 0.5 } else { (PI * j as f64 / 2.0).sin() / (PI * j as f64) };
+            let sinc = if j == 0 {
+                0.5
+            } else {
+                (PI * j as f64 / 2.0).sin() / (PI * j as f64)
+            };
             let ratio = j as f64 / HALF_TAPS as f64;
-            let window = bessel_i0(KAISER_BETA * (1.0 - ratio * ratio).sqrt()) / bessel_i0(KAISER_BETA);
+            let window =
+                bessel_i0(KAISER_BETA * (1.0 - ratio * ratio).sqrt()) / bessel_i0(KAISER_BETA);
             (j, (sinc * window * 2f64.sqrt()) as f32)
         })
         .collect();
@@ -204,7 +219,11 @@ fn decimate_by_two(signal: &[f32]) -> Vec<f32> {
             taps.iter()
                 .map(|&(j, h)| {
                     let index = 2 * m + j;
-                    if (0..n).contains(&index) { h * signal[index as usize] } else { 0.0 }
+                    if (0..n).contains(&index) {
+                        h * signal[index as usize]
+                    } else {
+                        0.0
+                    }
                 })
                 .sum()
         })
@@ -239,8 +258,9 @@ fn normalize(values: &mut [f32], p: i32) {
 /// [`CENS_SMOOTHING_FRAMES`] non-zero taps, zero outside the song (scipy `ndimage.convolve`).
 fn smooth_over_time(chroma: &Features) -> Features {
     let len = CENS_SMOOTHING_FRAMES + 2;
-    let window: Vec<f64> =
-        (0..len).map(|i| 0.5 - 0.5 * (TAU * i as f64 / (len - 1) as f64).cos()).collect();
+    let window: Vec<f64> = (0..len)
+        .map(|i| 0.5 - 0.5 * (TAU * i as f64 / (len - 1) as f64).cos())
+        .collect();
     let total: f64 = window.iter().sum();
     let half = (len / 2) as isize;
     let mut out = Features::zeros(chroma.frames, chroma.dims);
@@ -265,7 +285,9 @@ mod tests {
 
     fn sine(freq: f64, seconds: f64) -> Vec<f32> {
         let n = (SAMPLE_RATE as f64 * seconds) as usize;
-        (0..n).map(|i| (TAU * freq * i as f64 / SAMPLE_RATE as f64).sin() as f32 * 0.5).collect()
+        (0..n)
+            .map(|i| (TAU * freq * i as f64 / SAMPLE_RATE as f64).sin() as f32 * 0.5)
+            .collect()
     }
 
     #[test]
@@ -282,7 +304,9 @@ mod tests {
         for (bin, label) in [(3 * 36 + 27, "A4"), (5 * 36 + 12, "E6"), (36 + 7, "~C#2")] {
             let cqt = constant_q_magnitude(&sine(cqt_bin_hz(bin), 3.0));
             let frame = cqt.frame(cqt.frames / 2);
-            let peak = (0..N_CQT_BINS).max_by(|&a, &b| frame[a].total_cmp(&frame[b])).unwrap();
+            let peak = (0..N_CQT_BINS)
+                .max_by(|&a, &b| frame[a].total_cmp(&frame[b]))
+                .unwrap();
             assert_eq!(peak, bin, "{label}");
         }
     }
@@ -292,10 +316,18 @@ mod tests {
         // librosa 0.11 `abs(cqt(0.5·sin(2π f t), sr=15360, n_bins=252, bins_per_octave=36,
         // tuning=0))` at the centre frame, f = the bin's frequency (computed once with librosa):
         // √2 less per octave up, as its `scale=True` divides by √(filter length).
-        for (bin, librosa) in [(45, 25.318_607f32), (81, 17.902_958), (153, 8.951_484), (225, 4.475_741_4)] {
+        for (bin, librosa) in [
+            (45, 25.318_607f32),
+            (81, 17.902_958),
+            (153, 8.951_484),
+            (225, 4.475_741_4),
+        ] {
             let cqt = constant_q_magnitude(&sine(cqt_bin_hz(bin), 4.0));
             let ours = cqt.frame(cqt.frames / 2)[bin];
-            assert!((ours / librosa - 1.0).abs() < 0.02, "bin {bin}: {ours} vs librosa {librosa}");
+            assert!(
+                (ours / librosa - 1.0).abs() < 0.02,
+                "bin {bin}: {ours} vs librosa {librosa}"
+            );
         }
     }
 
@@ -306,7 +338,9 @@ mod tests {
             let cens = chroma_cens(&sine(freq, 3.0));
             assert_eq!(cens.dims, 12);
             let frame = cens.frame(cens.frames / 2);
-            let peak = (0..12).max_by(|&a, &b| frame[a].total_cmp(&frame[b])).unwrap();
+            let peak = (0..12)
+                .max_by(|&a, &b| frame[a].total_cmp(&frame[b]))
+                .unwrap();
             assert_eq!(peak, class, "{freq} Hz");
             let norm: f32 = frame.iter().map(|v| v * v).sum();
             assert!((norm - 1.0).abs() < 1e-4);

@@ -12,7 +12,7 @@ pub const HOP_LENGTH: usize = 512;
 pub const N_FFT: usize = 2048;
 /// Feature (and motion) frames per second.
 pub const FPS: u32 = SAMPLE_RATE / HOP_LENGTH as u32;
-const _: () = assert!(SAMPLE_RATE as usize % HOP_LENGTH == 0 && FPS == 30);
+const _: () = assert!((SAMPLE_RATE as usize).is_multiple_of(HOP_LENGTH) && FPS == 30);
 
 /// Bands of the `mel` feature set.
 pub const N_MELS_FEATURE: usize = 80;
@@ -86,6 +86,11 @@ pub const MAX_TEMPO_BPM: f64 = 320.0;
 pub const TEMPOGRAM_WINDOW_S: f64 = 8.0;
 /// How strictly the DP beat tracker keeps the tempo (Ellis 2007's `tightness`).
 pub const BEAT_TIGHTNESS: f64 = 100.0;
+/// Frames by which librosa's beat frames trail the beat itself: its onset envelope puts the flux
+/// between frames `m − 1` and `m` at `m + 2`, so a sharp attack at frame `c` peaks at `c + 1`
+/// (librosa's own `beat_track` on `clicks` at 0.5 s says 0.533 s). Beat frames and times are
+/// reported this much earlier; the onset envelope and onset peaks stay exactly librosa's.
+pub const BEAT_LATENCY_FRAMES: usize = 1;
 /// Length of the windows of the per-window tempo (the model's 5-second window), seconds.
 pub const TEMPO_WINDOW_S: f64 = 5.0;
 

@@ -6,8 +6,8 @@
 //! header's claims. Header claims are only used to *report* truncation.
 
 use std::io::Cursor;
-use std::path::{Path, PathBuf};
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
 
 use symphonia::core::audio::SampleBuffer;
 use symphonia::core::codecs::{self, CodecType, DecoderOptions, CODEC_TYPE_NULL};
@@ -35,7 +35,10 @@ pub struct DecodeLimits {
 
 impl Default for DecodeLimits {
     fn default() -> Self {
-        Self { max_duration_s: DEFAULT_MAX_DURATION_S, min_duration_s: MIN_DURATION_S }
+        Self {
+            max_duration_s: DEFAULT_MAX_DURATION_S,
+            min_duration_s: MIN_DURATION_S,
+        }
     }
 }
 
@@ -68,16 +71,24 @@ pub struct SourceInfo {
 #[derive(Debug, thiserror::Error)]
 pub enum DecodeFileError {
     #[error("cannot read {}: {error}", path.display())]
-    Read { path: PathBuf, error: std::io::Error },
+    Read {
+        path: PathBuf,
+        error: std::io::Error,
+    },
     #[error("{}: {error} [{}]", path.display(), error.code())]
     Audio { path: PathBuf, error: AudioError },
 }
 
 /// Reads and decodes a file (see [`decode`]).
 pub fn decode_file(path: &Path, limits: &DecodeLimits) -> Result<DecodedAudio, DecodeFileError> {
-    let bytes = std::fs::read(path)
-        .map_err(|error| DecodeFileError::Read { path: path.to_path_buf(), error })?;
-    decode(&bytes, limits).map_err(|error| DecodeFileError::Audio { path: path.to_path_buf(), error })
+    let bytes = std::fs::read(path).map_err(|error| DecodeFileError::Read {
+        path: path.to_path_buf(),
+        error,
+    })?;
+    decode(&bytes, limits).map_err(|error| DecodeFileError::Audio {
+        path: path.to_path_buf(),
+        error,
+    })
 }
 
 /// Decodes a whole upload. Never panics; every failure is an [`AudioError`] with a stable code.
@@ -88,15 +99,25 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, Audio
     // Symphonia is the only code here that could panic on hostile input; real checks come first,
     // this is the last line of defence.
     catch_unwind(AssertUnwindSafe(|| decode_checked(bytes, limits))).unwrap_or_else(|_| {
-        Err(AudioError::Corrupt { detail: "the decoder failed on this stream".to_string() })
+        Err(AudioError::Corrupt {
+            detail: "the decoder failed on this stream".to_string(),
+        })
     })
 }
 
 fn decode_checked(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, AudioError> {
     let stream = MediaSourceStream::new(Box::new(Cursor::new(bytes.to_vec())), Default::default());
-    let format_options = FormatOptions { enable_gapless: true, ..Default::default() };
+    let format_options = FormatOptions {
+        enable_gapless: true,
+        ..Default::default()
+    };
     let probed = symphonia::default::get_probe()
-        .format(&Hint::new(), stream, &format_options, &MetadataOptions::default())
+        .format(
+            &Hint::new(),
+            stream,
+            &format_options,
+            &MetadataOptions::default(),
+        )
         .map_err(|_| AudioError::NotAudio)?;
     let mut reader = probed.format;
 
@@ -110,7 +131,9 @@ fn decode_checked(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, A
     let codec = codec_name(params.codec);
     let mut decoder = symphonia::default::get_codecs()
         .make(&params, &DecoderOptions::default())
-        .map_err(|_| AudioError::UnsupportedCodec { codec: codec.clone() })?;
+        .map_err(|_| AudioError::UnsupportedCodec {
+            codec: codec.clone(),
+        })?;
 
     let declared_duration_s = match (params.n_frames, params.sample_rate) {
         (Some(frames), Some(rate)) if rate > 0 => Some(frames as f64 / rate as f64),
@@ -128,7 +151,11 @@ fn decode_checked(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, A
                 }
                 continue;
             }
-            Err(error) => return Err(AudioError::Corrupt { detail: error.to_string() }),
+            Err(error) => {
+                return Err(AudioError::Corrupt {
+                    detail: error.to_string(),
+                })
+            }
         };
         if packet.track_id() != track_id {
             continue;
@@ -147,15 +174,23 @@ fn decode_checked(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, A
                 }
             }
             Err(SymphoniaError::Unsupported(feature)) => {
-                return Err(AudioError::UnsupportedCodec { codec: format!("{codec} ({feature})") })
+                return Err(AudioError::UnsupportedCodec {
+                    codec: format!("{codec} ({feature})"),
+                })
             }
-            Err(error) => return Err(AudioError::Corrupt { detail: error.to_string() }),
+            Err(error) => {
+                return Err(AudioError::Corrupt {
+                    detail: error.to_string(),
+                })
+            }
         }
     }
 
     let Some(resampler) = stream.resampler else {
         return Err(if stream.skipped_packets > 0 {
-            AudioError::Corrupt { detail: "no packet could be decoded".to_string() }
+            AudioError::Corrupt {
+                detail: "no packet could be decoded".to_string(),
+            }
         } else {
             AudioError::NotAudio
         });
@@ -173,7 +208,10 @@ fn decode_checked(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, A
         }
     }
     if stream.skipped_packets > 0 {
-        warnings.push(format!("damaged: skipped {} undecodable packets", stream.skipped_packets));
+        warnings.push(format!(
+            "damaged: skipped {} undecodable packets",
+            stream.skipped_packets
+        ));
     }
     if duration_s < limits.min_duration_s as f64 {
         return Err(AudioError::TooShort {
@@ -181,7 +219,10 @@ fn decode_checked(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, A
             min_s: limits.min_duration_s,
         });
     }
-    if samples_15360.iter().all(|sample| sample.abs() <= SILENCE_PEAK) {
+    if samples_15360
+        .iter()
+        .all(|sample| sample.abs() <= SILENCE_PEAK)
+    {
         return Err(AudioError::Silent);
     }
     Ok(DecodedAudio {
@@ -227,7 +268,9 @@ impl StreamState {
         let spec = *buffer.spec();
         let channels = spec.channels.count();
         if channels == 0 {
-            return Err(AudioError::Corrupt { detail: "a packet has no channels".to_string() });
+            return Err(AudioError::Corrupt {
+                detail: "a packet has no channels".to_string(),
+            });
         }
         let resampler = match self.resampler.as_mut() {
             Some(resampler) => {
@@ -250,7 +293,9 @@ impl StreamState {
         let frames = buffer.frames();
         let interleaved = match self.interleaved.as_mut() {
             Some(existing) if existing.capacity() >= frames * channels => existing,
-            _ => self.interleaved.insert(SampleBuffer::new(buffer.capacity() as u64, spec)),
+            _ => self
+                .interleaved
+                .insert(SampleBuffer::new(buffer.capacity() as u64, spec)),
         };
         interleaved.copy_interleaved_ref(buffer);
         self.mono.clear();
@@ -262,7 +307,9 @@ impl StreamState {
         resampler.push(&self.mono)?;
         let decoded_s = resampler.input_frames() as f64 / self.sample_rate as f64;
         if decoded_s > limits.max_duration_s as f64 {
-            return Err(AudioError::TooLong { max_s: limits.max_duration_s });
+            return Err(AudioError::TooLong {
+                max_s: limits.max_duration_s,
+            });
         }
         Ok(())
     }
@@ -293,5 +340,8 @@ fn codec_name(codec: CodecType) -> String {
     known_undecodable
         .iter()
         .find(|(known, _)| *known == codec)
-        .map_or_else(|| format!("unknown codec {codec}"), |(_, name)| name.to_string())
+        .map_or_else(
+            || format!("unknown codec {codec}"),
+            |(_, name)| name.to_string(),
+        )
 }

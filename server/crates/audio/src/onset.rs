@@ -2,7 +2,7 @@
 //! `onset.onset_detect` with their defaults at 30 fps).
 
 use crate::constants::{
-    N_FFT, HOP_LENGTH, ONSET_PEAK_DELTA, ONSET_PEAK_POST_AVG, ONSET_PEAK_POST_MAX,
+    HOP_LENGTH, N_FFT, ONSET_PEAK_DELTA, ONSET_PEAK_POST_AVG, ONSET_PEAK_POST_MAX,
     ONSET_PEAK_PRE_AVG, ONSET_PEAK_PRE_MAX, ONSET_PEAK_WAIT,
 };
 use crate::features::Features;
@@ -25,14 +25,17 @@ pub fn onset_strength(log_mel: &Features, aggregate: BandAggregate) -> Vec<f32> 
     let mut envelope = vec![0.0f32; log_mel.frames];
     let mut differences = vec![0.0f32; log_mel.dims];
     for t in LAG..log_mel.frames {
-        let Some(slot) = envelope.get_mut(t - LAG + pad) else { break };
+        let Some(slot) = envelope.get_mut(t - LAG + pad) else {
+            break;
+        };
         let (now, before) = (log_mel.frame(t), log_mel.frame(t - LAG));
         for ((d, a), b) in differences.iter_mut().zip(now).zip(before) {
             *d = (a - b).max(0.0);
         }
         *slot = match aggregate {
             BandAggregate::Mean => {
-                (differences.iter().map(|&d| d as f64).sum::<f64>() / differences.len() as f64) as f32
+                (differences.iter().map(|&d| d as f64).sum::<f64>() / differences.len() as f64)
+                    as f32
             }
             BandAggregate::Median => median(&mut differences),
         };
@@ -63,12 +66,20 @@ pub fn onset_peaks(envelope: &[f32]) -> Vec<usize> {
     }
     let min = envelope.iter().copied().fold(f32::INFINITY, f32::min);
     let max = envelope.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let x: Vec<f32> = envelope.iter().map(|&v| (v - min) / ((max - min) + f32::MIN_POSITIVE)).collect();
+    let x: Vec<f32> = envelope
+        .iter()
+        .map(|&v| (v - min) / ((max - min) + f32::MIN_POSITIVE))
+        .collect();
     if !x.iter().any(|&v| v != 0.0) || !x.iter().all(|v| v.is_finite()) {
         return Vec::new();
     }
     let n = x.len();
-    let window_max = |from: usize, to: usize| x[from..to.min(n)].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let window_max = |from: usize, to: usize| {
+        x[from..to.min(n)]
+            .iter()
+            .copied()
+            .fold(f32::NEG_INFINITY, f32::max)
+    };
     let window_mean = |from: usize, to: usize| {
         let window = &x[from..to.min(n)];
         window.iter().map(|&v| v as f64).sum::<f64>() / window.len() as f64
@@ -84,10 +95,15 @@ pub fn onset_peaks(envelope: &[f32]) -> Vec<usize> {
         1
     };
     while i < n {
-        let is_peak = x[i] == window_max(i.saturating_sub(ONSET_PEAK_PRE_MAX), i + ONSET_PEAK_POST_MAX)
-            && x[i] as f64
-                >= window_mean(i.saturating_sub(ONSET_PEAK_PRE_AVG), i + ONSET_PEAK_POST_AVG)
-                    + ONSET_PEAK_DELTA as f64;
+        let is_peak =
+            x[i] == window_max(
+                i.saturating_sub(ONSET_PEAK_PRE_MAX),
+                i + ONSET_PEAK_POST_MAX,
+            ) && x[i] as f64
+                >= window_mean(
+                    i.saturating_sub(ONSET_PEAK_PRE_AVG),
+                    i + ONSET_PEAK_POST_AVG,
+                ) + ONSET_PEAK_DELTA as f64;
         if is_peak {
             peaks.push(i);
             i += ONSET_PEAK_WAIT + 1;

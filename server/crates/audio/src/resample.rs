@@ -52,7 +52,9 @@ impl StreamResampler {
             })?;
             Some(resampler)
         };
-        let chunk_out = resampler.as_ref().map_or_else(Vec::new, |r| r.output_buffer_allocate(true));
+        let chunk_out = resampler
+            .as_ref()
+            .map_or_else(Vec::new, |r| r.output_buffer_allocate(true));
         Ok(Self {
             input_rate,
             resampler,
@@ -100,7 +102,11 @@ impl StreamResampler {
         let mut tail = std::mem::take(&mut self.pending);
         // Zero-pad until the delayed output covers every input sample.
         while self.output.len() < delay + wanted {
-            let input = if tail.is_empty() { None } else { Some(&[tail.as_slice()][..]) };
+            let input = if tail.is_empty() {
+                None
+            } else {
+                Some(&[tail.as_slice()][..])
+            };
             let (_, written) = resampler
                 .process_partial_into_buffer(input, &mut self.chunk_out, None)
                 .map_err(resample_failed)?;
@@ -120,7 +126,11 @@ fn chunk_frames_with_even_fft(input_rate: u32) -> usize {
     let gcd = greatest_common_divisor(input_rate as usize, SAMPLE_RATE as usize);
     let period = input_rate as usize / gcd;
     let periods = RESAMPLER_CHUNK_FRAMES.div_ceil(period).max(1);
-    let even_periods = if period % 2 == 1 { periods + periods % 2 } else { periods };
+    let even_periods = if period % 2 == 1 {
+        periods + periods % 2
+    } else {
+        periods
+    };
     even_periods * period
 }
 
@@ -139,7 +149,9 @@ pub fn expected_output_len(input_frames: u64, input_rate: u32) -> usize {
 }
 
 fn resample_failed(error: rubato::ResampleError) -> AudioError {
-    AudioError::Corrupt { detail: format!("resampling failed: {error}") }
+    AudioError::Corrupt {
+        detail: format!("resampling failed: {error}"),
+    }
 }
 
 /// Resamples a whole mono signal (tests, synthetic input).
@@ -155,15 +167,23 @@ mod tests {
 
     fn sine(rate: u32, freq: f32, seconds: f32) -> Vec<f32> {
         let n = (rate as f32 * seconds) as usize;
-        (0..n).map(|i| (std::f32::consts::TAU * freq * i as f32 / rate as f32).sin()).collect()
+        (0..n)
+            .map(|i| (std::f32::consts::TAU * freq * i as f32 / rate as f32).sin())
+            .collect()
     }
 
     #[test]
     fn output_length_is_the_rounded_duration_for_common_rates() {
-        for rate in [8_000, 11_025, 15_360, 16_000, 22_050, 32_000, 44_100, 48_000, 96_000] {
+        for rate in [
+            8_000, 11_025, 15_360, 16_000, 22_050, 32_000, 44_100, 48_000, 96_000,
+        ] {
             for n in [0usize, 1, 999, 44_100, 100_003] {
                 let out = resample_to_feature_rate(&vec![0.1; n], rate).unwrap();
-                assert_eq!(out.len(), expected_output_len(n as u64, rate), "rate {rate}, n {n}");
+                assert_eq!(
+                    out.len(),
+                    expected_output_len(n as u64, rate),
+                    "rate {rate}, n {n}"
+                );
             }
         }
     }
@@ -188,7 +208,10 @@ mod tests {
                 .map(|tenths| (error_at_shift(tenths as f32 / 10.0), tenths as f32 / 10.0))
                 .min_by(|a, b| a.0.total_cmp(&b.0))
                 .unwrap();
-            assert!(best_shift.abs() <= 0.5, "rate {rate}: shifted by {best_shift} samples");
+            assert!(
+                best_shift.abs() <= 0.5,
+                "rate {rate}: shifted by {best_shift} samples"
+            );
             assert!(best_error < 0.01, "rate {rate}: max error {best_error}");
         }
     }
@@ -207,7 +230,10 @@ mod tests {
     #[test]
     fn absurd_rates_are_rejected_not_allocated() {
         for rate in [0, 999, 768_001, u32::MAX] {
-            assert_eq!(StreamResampler::new(rate).err().map(|e| e.code()), Some("corrupt"));
+            assert_eq!(
+                StreamResampler::new(rate).err().map(|e| e.code()),
+                Some("corrupt")
+            );
         }
     }
 }

@@ -75,11 +75,17 @@ mod tests {
             .collect();
         let power = power_spectrogram(&samples);
         let frame = power.frame(15);
-        let peak = (0..N_BINS).max_by(|&a, &b| frame[a].total_cmp(&frame[b])).unwrap();
+        let peak = (0..N_BINS)
+            .max_by(|&a, &b| frame[a].total_cmp(&frame[b]))
+            .unwrap();
         assert_eq!(peak, 100);
         // Amplitude 1 sine, Hann window: |X[k]| = sum(w) / 2 = N/4 → power N²/16.
         let expected = (N_FFT * N_FFT) as f32 / 16.0;
-        assert!((frame[100] / expected - 1.0).abs() < 1e-3, "{} vs {expected}", frame[100]);
+        assert!(
+            (frame[100] / expected - 1.0).abs() < 1e-3,
+            "{} vs {expected}",
+            frame[100]
+        );
     }
 
     #[test]

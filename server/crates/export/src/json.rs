@@ -47,7 +47,10 @@ pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportE
             },
         },
         warnings: &dance.warnings,
-        dancers: Dancers { lead: Dancer::new(&dance.lead), follow: Dancer::new(&dance.follow) },
+        dancers: Dancers {
+            lead: Dancer::new(&dance.lead),
+            follow: Dancer::new(&dance.follow),
+        },
     };
     Ok(serde_json::to_vec(&document)?)
 }
@@ -115,12 +118,33 @@ impl<'a> Dancer<'a> {
         Dancer {
             skeleton: SkeletonJson {
                 joint_names: &motion.skeleton.joint_names,
-                parents: motion.skeleton.parents.iter().map(|p| p.map_or(-1, |p| p as i64)).collect(),
-                offsets: Rows { values: &motion.skeleton.offsets, per_row: 1, decimals: POSITION_DECIMALS },
+                parents: motion
+                    .skeleton
+                    .parents
+                    .iter()
+                    .map(|p| p.map_or(-1, |p| p as i64))
+                    .collect(),
+                offsets: Rows {
+                    values: &motion.skeleton.offsets,
+                    per_row: 1,
+                    decimals: POSITION_DECIMALS,
+                },
             },
-            positions: Rows { values: &motion.positions, per_row: joints, decimals: POSITION_DECIMALS },
-            rotations: Rows { values: &motion.local_rotations, per_row: joints, decimals: ROTATION_DECIMALS },
-            root_translation: Rows { values: &motion.root_translation, per_row: 1, decimals: POSITION_DECIMALS },
+            positions: Rows {
+                values: &motion.positions,
+                per_row: joints,
+                decimals: POSITION_DECIMALS,
+            },
+            rotations: Rows {
+                values: &motion.local_rotations,
+                per_row: joints,
+                decimals: ROTATION_DECIMALS,
+            },
+            root_translation: Rows {
+                values: &motion.root_translation,
+                per_row: 1,
+                decimals: POSITION_DECIMALS,
+            },
             foot_contacts: &motion.foot_contacts,
         }
     }
@@ -148,15 +172,21 @@ impl<const N: usize> Serialize for Rows<'_, N> {
         let mut rows = serializer.serialize_seq(Some(self.values.len() / self.per_row))?;
         for chunk in self.values.chunks(self.per_row) {
             // `+ 0.0` turns −0.0 into 0.0 so rounding does not print "-0.0".
-            let row: Vec<f64> =
-                chunk.iter().flatten().map(|&v| (f64::from(v) * scale).round() / scale + 0.0).collect();
+            let row: Vec<f64> = chunk
+                .iter()
+                .flatten()
+                .map(|&v| (f64::from(v) * scale).round() / scale + 0.0)
+                .collect();
             rows.serialize_element(&row)?;
         }
         rows.end()
     }
 }
 
-fn serialize_contacts<S: Serializer>(contacts: &&[[bool; 4]], serializer: S) -> Result<S::Ok, S::Error> {
+fn serialize_contacts<S: Serializer>(
+    contacts: &&[[bool; 4]],
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
     let mut rows = serializer.serialize_seq(Some(contacts.len()))?;
     for frame in contacts.iter() {
         rows.serialize_element(&frame.map(u8::from))?;

@@ -18,10 +18,20 @@ pub fn check_dance(dance: &Dance) -> Result<(), ExportError> {
         return invalid("the dance has no frames".into());
     }
     for (role, motion) in dance.dancers() {
-        check_dancer(motion, frames).map_err(|message| ExportError::InvalidDance(format!("{role}: {message}")))?;
+        check_dancer(motion, frames)
+            .map_err(|message| ExportError::InvalidDance(format!("{role}: {message}")))?;
     }
-    if !dance.music.tempo_bpm.is_finite() || dance.music.beats_s.iter().any(|b| !b.is_finite()) {
-        return invalid("tempo and beat times must be finite".into());
+    // JSON has no NaN or infinity (serde_json would write `null`, which the schema refuses).
+    let music = &dance.music;
+    let generation = &dance.generation;
+    let scalars = [
+        music.tempo_bpm,
+        music.duration_s,
+        generation.eta,
+        generation.guidance,
+    ];
+    if scalars.iter().chain(&music.beats_s).any(|v| !v.is_finite()) {
+        return invalid("tempo, beat times, duration, eta and guidance must be finite".into());
     }
     Ok(())
 }
@@ -45,20 +55,30 @@ fn check_dancer(motion: &DancerMotion, frames: usize) -> Result<(), String> {
             (0, None) => {}
             (0, Some(_)) => return Err("joint 0 must be the root".into()),
             (_, Some(p)) if *p < joint => {}
-            (_, _) => return Err(format!("joint {joint} must have a parent with a smaller index")),
+            (_, _) => {
+                return Err(format!(
+                    "joint {joint} must have a parent with a smaller index"
+                ))
+            }
         }
     }
     for name in &skeleton.joint_names {
         // BVH separates tokens by whitespace; glTF node names are prefixed with the role.
         if name.is_empty() || name.chars().any(|c| c.is_whitespace() || c.is_control()) {
-            return Err(format!("joint name {name:?} must be non-empty without whitespace"));
+            return Err(format!(
+                "joint name {name:?} must be non-empty without whitespace"
+            ));
         }
     }
     let lengths = [
         ("root_translation", motion.root_translation.len(), frames),
         ("foot_contacts", motion.foot_contacts.len(), frames),
         ("positions", motion.positions.len(), frames * joints),
-        ("local_rotations", motion.local_rotations.len(), frames * joints),
+        (
+            "local_rotations",
+            motion.local_rotations.len(),
+            frames * joints,
+        ),
     ];
     for (field, actual, expected) in lengths {
         if actual != expected {
@@ -73,9 +93,11 @@ fn check_dancer(motion: &DancerMotion, frames: usize) -> Result<(), String> {
     {
         return Err("offsets, positions, translations and rotations must be finite".into());
     }
-    if let Some(index) = motion.local_rotations.iter().position(|q| {
-        q.iter().map(|c| c * c).sum::<f32>().sqrt() < MIN_QUATERNION_NORM
-    }) {
+    if let Some(index) = motion
+        .local_rotations
+        .iter()
+        .position(|q| q.iter().map(|c| c * c).sum::<f32>().sqrt() < MIN_QUATERNION_NORM)
+    {
         return Err(format!(
             "rotation of frame {} joint {} is not a unit quaternion",
             index / joints,
