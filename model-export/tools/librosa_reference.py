@@ -120,7 +120,7 @@ def write_goldens(binary: Path) -> None:
                   f"{len(reference['beat_frames'])} beats, spectral={spectral}")
 
 
-def benchmark(binary: Path, seconds: float) -> None:
+def benchmark(binary: Path, seconds: float, repeats: int) -> None:
     """Times the same features (baseline + mel + rhythm inputs) in librosa and in Rust."""
     with tempfile.TemporaryDirectory() as tmp:
         workdir = Path(tmp)
@@ -134,18 +134,25 @@ def benchmark(binary: Path, seconds: float) -> None:
         clip = workdir / "clip.wav"
         soundfile.write(clip, y, SAMPLE_RATE, subtype="FLOAT")
 
-        start = time.perf_counter()
-        features = librosa_features(y)
-        librosa_beats(y, features["onset_env"])
-        librosa_s = time.perf_counter() - start
+        # Warm librosa up first (numba compiles its beat tracker on first use), then take the
+        # median of `repeats` runs of each side.
+        warm = y[: 10 * SAMPLE_RATE]
+        librosa_beats(warm, librosa_features(warm)["onset_env"])
+        librosa_times, rust_times = [], []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            features = librosa_features(y)
+            librosa_beats(y, features["onset_env"])
+            librosa_times.append(time.perf_counter() - start)
 
-        start = time.perf_counter()
-        subprocess.run([str(binary), "features", str(clip), "--set", "baseline+mel+rhythm",
-                        "--out", str(workdir / "all.npy")], check=True)
-        rust_s = time.perf_counter() - start
+            start = time.perf_counter()
+            subprocess.run([str(binary), "features", str(clip), "--set", "baseline+mel+rhythm",
+                            "--out", str(workdir / "all.npy")], check=True)
+            rust_times.append(time.perf_counter() - start)
+        librosa_s, rust_s = float(np.median(librosa_times)), float(np.median(rust_times))
         frames = np.load(workdir / "all.npy").shape
-        print(f"| {seconds:.0f} s clip, frames×dims {frames} | librosa {librosa_s:.2f} s | "
-              f"duodance features {rust_s:.2f} s | ratio {librosa_s / rust_s:.1f}× |")
+        print(f"| {seconds:.0f} s clip, [frames, dims] = {list(frames)} | librosa {librosa_s:.2f} s | "
+              f"duodance features {rust_s:.2f} s | {librosa_s / rust_s:.1f}× |")
 
 
 def main() -> int:
@@ -153,13 +160,14 @@ def main() -> int:
     parser.add_argument("--binary", type=Path, default=BINARY, help="the duodance binary")
     parser.add_argument("--benchmark", action="store_true", help="time librosa vs Rust instead")
     parser.add_argument("--seconds", type=float, default=180.0, help="benchmark clip length")
+    parser.add_argument("--repeats", type=int, default=3, help="benchmark runs per side (median)")
     args = parser.parse_args()
     if not args.binary.exists():
         sys.exit(f"{args.binary} not found: run `cargo build --release -p duodance` first")
     if not TRACKS_DIR.is_dir():
         sys.exit(f"{TRACKS_DIR} not found (the shared music set)")
     if args.benchmark:
-        benchmark(args.binary, args.seconds)
+        benchmark(args.binary, args.seconds, args.repeats)
     else:
         write_goldens(args.binary)
     return 0
