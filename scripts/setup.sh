@@ -3,12 +3,16 @@
 # the ONNX Runtime library (from the pinned PyPI wheel), the Python training/evaluation venv, and a
 # release build of the `duodance` binary. Idempotent: a second run only checks.
 #   --no-python   skip the Python venv (serving needs none of it)
+#   --serve       then start the server with the shipped default model (127.0.0.1:8080;
+#                 any DUODANCE_* variable of `duodance serve --help` applies)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WITH_PYTHON=1
+SERVE=0
 for arg in "$@"; do
   case "$arg" in
     --no-python) WITH_PYTHON=0 ;;
+    --serve) SERVE=1 ;;
     *) echo "unknown option $arg" >&2; exit 2 ;;
   esac
 done
@@ -26,3 +30,6 @@ fi
 
 cargo build --release --locked -p duodance
 echo "setup done: target/release/duodance"
+if [ "$SERVE" = 1 ]; then
+  exec target/release/duodance serve
+fi

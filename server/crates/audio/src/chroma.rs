@@ -20,7 +20,7 @@ use crate::constants::{
     CQT_SPARSITY, HOP_LENGTH, N_CHROMA, SAMPLE_RATE,
 };
 use crate::features::Features;
-use crate::spectrum::{frame_count, periodic_hann};
+use crate::spectrum::{centred_frame, frame_count, periodic_hann};
 
 const N_CQT_BINS: usize = CQT_BINS_PER_OCTAVE * CQT_OCTAVES;
 
@@ -105,7 +105,7 @@ impl OctaveKernels {
         let longest = lengths.iter().copied().fold(0.0, f64::max);
         let n_fft = 2usize.pow(longest.log2().ceil() as u32);
         let fft = FftPlanner::<f64>::new().plan_fft_forward(n_fft);
-        let filters = bins
+        let filters: Vec<SparseFilter> = bins
             .iter()
             .zip(&lengths)
             .map(|(&bin, &length)| {
@@ -136,17 +136,9 @@ impl OctaveKernels {
         let mut frame = fft.make_input_vec();
         let mut spectrum = fft.make_output_vec();
         let mut scratch = fft.make_scratch_vec();
-        let half = (self.n_fft / 2) as isize;
+        let rectangular = vec![1.0f32; self.n_fft];
         for t in 0..out.frames {
-            let start = (t * hop) as isize - half;
-            for (k, slot) in frame.iter_mut().enumerate() {
-                let index = start + k as isize;
-                *slot = if index >= 0 && (index as usize) < signal.len() {
-                    signal[index as usize]
-                } else {
-                    0.0
-                };
-            }
+            centred_frame(signal, t * hop, &rectangular, &mut frame);
             fft.process_with_scratch(&mut frame, &mut spectrum, &mut scratch)
                 .expect("buffers come from the same plan");
             let row = out.frame_mut(t);
@@ -183,12 +175,13 @@ fn sparsify(spectrum: &[Complex<f64>], gain: f64) -> Vec<(usize, Complex<f32>)> 
         .collect()
 }
 
-/// Half-rate signal: a zero-phase 65-tap Kaiser-windowed half-band low-pass, every other sample,
-/// `ceil(n / 2)` samples, scaled by √2 to keep the energy (librosa `resample(scale=True)`).
-/// Only the band below ~0.55 × the new Nyquist feeds the next octave's filters, which the
-/// half-band passes flat while rejecting its aliases.
+/// Half-rate signal: a zero-phase 33-tap Kaiser-windowed half-band low-pass (≈80 dB stop band
+/// from 0.33 of the input rate), every other sample, `ceil(n / 2)` samples, scaled by √2 to keep
+/// the energy (librosa `resample(scale=True)`). Only the band below ~0.55 × the new Nyquist feeds
+/// the next octave's filters, which the half-band passes flat (to 0.17 of the input rate) while
+/// rejecting its aliases.
 fn decimate_by_two(signal: &[f32]) -> Vec<f32> {
-    const HALF_TAPS: i64 = 32;
+    const HALF_TAPS: usize = 16;
     const KAISER_BETA: f64 = 8.0;
     let bessel_i0 = |x: f64| {
         let (mut sum, mut term, mut k) = (1.0, 1.0, 1.0);
@@ -199,33 +192,27 @@ fn decimate_by_two(signal: &[f32]) -> Vec<f32> {
         }
         sum
     };
-    let taps: Vec<(i64, f32)> = (-HALF_TAPS..=HALF_TAPS)
-        .filter(|j| *j == 0 || j % 2 != 0)
-        .map(|j| {
-            let sinc = if j == 0 {
-                0.5
-            } else {
-                (PI * j as f64 / 2.0).sin() / (PI * j as f64)
-            };
-            let ratio = j as f64 / HALF_TAPS as f64;
-            let window =
-                bessel_i0(KAISER_BETA * (1.0 - ratio * ratio).sqrt()) / bessel_i0(KAISER_BETA);
-            (j, (sinc * window * 2f64.sqrt()) as f32)
-        })
-        .collect();
-    let n = signal.len() as i64;
-    (0..(n + 1) / 2)
+    // A half-band filter is symmetric and zero at even offsets other than 0: keep h(0) and
+    // h(k) = h(−k) for odd k, and fold the two sides of each pair into one multiply.
+    let tap = |k: usize| {
+        let j = k as f64;
+        let sinc = if k == 0 { 0.5 } else { (PI * j / 2.0).sin() / (PI * j) };
+        let ratio = j / HALF_TAPS as f64;
+        let window = bessel_i0(KAISER_BETA * (1.0 - ratio * ratio).sqrt()) / bessel_i0(KAISER_BETA);
+        (sinc * window * 2f64.sqrt()) as f32
+    };
+    let centre_tap = tap(0);
+    let odd_taps: Vec<(usize, f32)> = (1..=HALF_TAPS).step_by(2).map(|k| (k, tap(k))).collect();
+    let mut padded = vec![0.0f32; signal.len() + 2 * HALF_TAPS + 1];
+    padded[HALF_TAPS..HALF_TAPS + signal.len()].copy_from_slice(signal);
+    (0..signal.len().div_ceil(2))
         .map(|m| {
-            taps.iter()
-                .map(|&(j, h)| {
-                    let index = 2 * m + j;
-                    if (0..n).contains(&index) {
-                        h * signal[index as usize]
-                    } else {
-                        0.0
-                    }
-                })
-                .sum()
+            let centre = 2 * m + HALF_TAPS;
+            let sides: f32 = odd_taps
+                .iter()
+                .map(|&(k, h)| h * (padded[centre - k] + padded[centre + k]))
+                .sum();
+            centre_tap * padded[centre] + sides
         })
         .collect()
 }

@@ -252,26 +252,27 @@ impl<'a> Analysis<'a> {
     }
 
     /// EDGE's 35 dims: envelope, MFCC, chroma CENS, onset peak one-hot, beat one-hot.
+    /// Chroma (the constant-Q transform, the costliest part) runs on a second thread meanwhile.
     fn baseline(&self) -> Features {
-        let frames = self.frames();
-        let envelope = self.onset_envelope();
-        let mut envelope_block = Features::zeros(frames, 1);
-        envelope_block.data.copy_from_slice(envelope);
-        let mut peaks = Features::zeros(frames, 1);
-        for frame in onset_peaks(envelope) {
-            peaks.data[frame] = 1.0;
-        }
-        let mut beat = Features::zeros(frames, 1);
-        for &frame in &self.beats().beat_frames {
-            beat.data[frame] = 1.0;
-        }
-        Features::concat(&[
-            envelope_block,
-            mfcc(self.mel128_db(), N_MFCC),
-            chroma_cens(self.samples),
-            peaks,
-            beat,
-        ])
+        let samples = self.samples;
+        std::thread::scope(|scope| {
+            let chroma = scope.spawn(move || chroma_cens(samples));
+            let frames = self.frames();
+            let envelope = self.onset_envelope();
+            let mut envelope_block = Features::zeros(frames, 1);
+            envelope_block.data.copy_from_slice(envelope);
+            let mut peaks = Features::zeros(frames, 1);
+            for frame in onset_peaks(envelope) {
+                peaks.data[frame] = 1.0;
+            }
+            let mut beat = Features::zeros(frames, 1);
+            for &frame in &self.beats().beat_frames {
+                beat.data[frame] = 1.0;
+            }
+            let mfcc = mfcc(self.mel128_db(), N_MFCC);
+            let chroma = chroma.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            Features::concat(&[envelope_block, mfcc, chroma, peaks, beat])
+        })
     }
 }
 

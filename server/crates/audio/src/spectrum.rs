@@ -24,6 +24,27 @@ pub fn periodic_hann(len: usize) -> Vec<f32> {
         .collect()
 }
 
+/// Fills `frame` with `samples` around `centre` (zeros beyond the signal's ends), times `window`
+/// (`window.len() == frame.len()`, even).
+pub fn centred_frame(samples: &[f32], centre: usize, window: &[f32], frame: &mut [f32]) {
+    let half = frame.len() / 2;
+    frame.fill(0.0);
+    // The part of [centre − half, centre + half) that lies inside the signal.
+    let first = centre.saturating_sub(half);
+    let last = (centre + half).min(samples.len());
+    if first >= last {
+        return;
+    }
+    let offset = first + half - centre;
+    for ((slot, &sample), &w) in frame[offset..offset + last - first]
+        .iter_mut()
+        .zip(&samples[first..last])
+        .zip(&window[offset..])
+    {
+        *slot = sample * w;
+    }
+}
+
 /// Power spectrogram `|STFT|²`: `[frames, N_BINS]`, frames from [`frame_count`].
 pub fn power_spectrogram(samples: &[f32]) -> Features {
     let frames = frame_count(samples.len());
@@ -33,17 +54,8 @@ pub fn power_spectrogram(samples: &[f32]) -> Features {
     let mut spectrum = fft.make_output_vec();
     let mut scratch = fft.make_scratch_vec();
     let mut power = Features::zeros(frames, N_BINS);
-    let half = (N_FFT / 2) as isize;
     for t in 0..frames {
-        let start = (t * HOP_LENGTH) as isize - half;
-        for (k, slot) in input.iter_mut().enumerate() {
-            let index = start + k as isize;
-            *slot = if index >= 0 && (index as usize) < samples.len() {
-                samples[index as usize] * window[k]
-            } else {
-                0.0
-            };
-        }
+        centred_frame(samples, t * HOP_LENGTH, &window, &mut input);
         fft.process_with_scratch(&mut input, &mut spectrum, &mut scratch)
             .expect("buffers come from the same plan");
         for (out, bin) in power.frame_mut(t).iter_mut().zip(&spectrum) {

@@ -240,7 +240,8 @@ pub(crate) mod tests {
 
     #[test]
     fn names_the_offending_field() {
-        let cases: [(&str, fn(&mut serde_json::Value)); 6] = [
+        type Edit = fn(&mut serde_json::Value);
+        let cases: [(&str, Edit); 6] = [
             ("features.dims", |v| v["features"]["dims"] = 88.into()),
             ("motion.window_frames", |v| v["motion"]["window_frames"] = 120.into()),
             ("normalizer.motion_std", |v| v["normalizer"]["motion_std"][3] = 0.0.into()),

@@ -90,13 +90,17 @@ impl OnnxDenoiser {
         if !graph.is_file() {
             return Err(graph_error("no such file".into()));
         }
+        let option_error = |e: ort::Error<_>| graph_error(e.to_string());
         let session = Session::builder(environment)
             .map_err(|e| graph_error(e.to_string()))?
             .with_optimization_level(GraphOptimizationLevel::Level3)
-            .and_then(|b| b.with_intra_threads(intra_op_threads.max(1)))
-            .and_then(|b| b.with_inter_threads(1))
-            .and_then(|b| b.with_intra_op_spinning(false))
-            .map_err(|e| graph_error(e.to_string()))?
+            .map_err(option_error)?
+            .with_intra_threads(intra_op_threads.max(1))
+            .map_err(option_error)?
+            .with_inter_threads(1)
+            .map_err(option_error)?
+            .with_intra_op_spinning(false)
+            .map_err(option_error)?
             .commit_from_file(graph)
             .map_err(|e| graph_error(e.to_string()))?;
         let denoiser = OnnxDenoiser { session, audio_dims };

@@ -88,7 +88,7 @@ pub fn sample_song(
     check_settings(settings, alphas_cumprod.len())?;
     constraints.check()?;
     let dims = denoiser.audio_dims();
-    if dims == 0 || audio_features.is_empty() || audio_features.len() % dims != 0 || normalizer.audio_mean.len() != dims {
+    if dims == 0 || audio_features.is_empty() || !audio_features.len().is_multiple_of(dims) || normalizer.audio_mean.len() != dims {
         return Err(SampleError::Audio { got: audio_features.len(), dims });
     }
     let frames = audio_features.len() / dims;

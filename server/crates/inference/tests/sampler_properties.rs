@@ -146,7 +146,7 @@ fn stitched_windows_assemble_into_one_continuous_walk() {
         let x = if dancer == 0 { 0.0 } else { 0.7 };
         match d {
             0..=65 => walker(speed * frame as f32, x)[d / 3][d % 3],
-            66..=131 => if d % 3 == 2 { speed } else { 0.0 },
+            66..=131 if d % 3 == 2 => speed,
             _ => 0.0,
         }
     };

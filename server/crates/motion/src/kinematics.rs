@@ -19,16 +19,16 @@ pub fn forward_kinematics(skeleton: &Skeleton, root_translation: [f32; 3], local
     let joints = skeleton.joint_count();
     let mut global = Vec::with_capacity(joints);
     let mut position = Vec::with_capacity(joints);
-    for j in 0..joints {
+    for (j, local_rotation) in local.iter().enumerate().take(joints) {
         match skeleton.parents[j] {
             None => {
-                global.push(local[j]);
+                global.push(*local_rotation);
                 position.push(root_translation);
             }
             Some(p) => {
                 let parent_rotation: Mat3 = global[p];
                 position.push(add(position[p], parent_rotation.apply(skeleton.offsets[j])));
-                global.push(parent_rotation.mul(&local[j]));
+                global.push(parent_rotation.mul(local_rotation));
             }
         }
     }

@@ -64,7 +64,7 @@ pub fn decode_dancer(
     skeleton: &Skeleton,
     source: RotationSource,
 ) -> Result<DancerMotion, DecodeError> {
-    if stride < offset + DANCER_DIMS || frames.len() % stride != 0 {
+    if stride < offset + DANCER_DIMS || !frames.len().is_multiple_of(stride) {
         return Err(DecodeError::Ragged { len: frames.len(), stride });
     }
     if skeleton.joint_count() != JOINT_COUNT {

@@ -24,7 +24,7 @@ fn fk_reproduces_the_captured_positions_within_a_centimetre() {
         for source in [RotationSource::SixD, RotationSource::FitToPositions] {
             let motion = decode_dancer(&frames, PAIR_DIMS, offset, skeleton, source).unwrap();
             let error = position_error(&motion, &frames, PAIR_DIMS, offset);
-            eprintln!("{role} {source:?}: mean {:.2} mm, max {:.2} mm", error.mean_m * 1e3, error.max_m * 1e3);
+            eprintln!("{role} {source:?}: mean {:.2} µm, max {:.2} µm", error.mean_m * 1e6, error.max_m * 1e6);
             assert!(error.max_m < 0.01, "{role} {source:?}: {error:?}");
         }
     }
