@@ -541,6 +541,14 @@ mod tests {
     }
 
     #[test]
+    fn the_engine_can_be_shared_across_async_tasks() {
+        fn shareable<T: Send + Sync + 'static>() {}
+        shareable::<Engine>();
+        fn sendable<T: Send + 'static>() {}
+        sendable::<Pending>();
+    }
+
+    #[test]
     fn start_fails_clearly_without_models_or_runtime() {
         let empty = EngineConfig { models_dir: PathBuf::from("/nonexistent/models"), ..config(1, 1) };
         let message = Engine::start(empty).err().unwrap().to_string();
