@@ -56,6 +56,7 @@ paths:
         "400": { $ref: "#/components/responses/Problem" }
         "401": { $ref: "#/components/responses/Problem" }
         "404": { $ref: "#/components/responses/Problem" }
+        "408": { $ref: "#/components/responses/Problem" }
         "413": { $ref: "#/components/responses/Problem" }
         "415": { $ref: "#/components/responses/Problem" }
         "422": { $ref: "#/components/responses/Problem" }
@@ -105,6 +106,7 @@ paths:
         "400": { $ref: "#/components/responses/Problem" }
         "401": { $ref: "#/components/responses/Problem" }
         "404": { $ref: "#/components/responses/Problem" }
+        "408": { $ref: "#/components/responses/Problem" }
         "409": { $ref: "#/components/responses/Problem" }
         "413": { $ref: "#/components/responses/Problem" }
         "415": { $ref: "#/components/responses/Problem" }
@@ -117,6 +119,9 @@ paths:
     get:
       operationId: getJob
       summary: A job's state and progress
+      description: |
+        Any replica sharing the store answers. For a job running on another replica, state and
+        progress are that replica's last store write (at most about 1 s old).
       responses:
         "200":
           description: The job.
@@ -151,7 +156,8 @@ paths:
       description: |
         One `status` event (data: a `Job`) at once and after every change; the stream ends after
         the job's final state. Progress events are coalesced when the reader is slower than the
-        denoiser.
+        denoiser. On a replica other than the one running the job, the stream follows the job's
+        stored record, which that replica updates at most once per second.
       responses:
         "200":
           description: "An event stream: each event is `status`, its data a `Job`."
@@ -401,7 +407,8 @@ components:
           enum: [empty_file, not_audio, unsupported_codec, too_short, too_long, silent, corrupt,
                  invalid_parameter, model_not_found, overloaded, canceled, internal,
                  payload_too_large, unsupported_media_type, not_found, unauthorized, timeout,
-                 method_not_allowed, job_not_ready, job_failed, idempotency_conflict, not_ready]
+                 method_not_allowed, job_not_ready, job_failed, idempotency_conflict, not_ready,
+                 upload_timeout]
         detail: { type: string }
 
     Job:

@@ -26,6 +26,8 @@ if [ "$WITH_PYTHON" = 1 ]; then
   fi
   # requirements.txt pins every direct dependency; pip skips what is already satisfied.
   "$VENV/bin/pip" install -q -r model-export/requirements.txt
+  # Make `python -m duodance_train.…` work from anywhere (an editable install without a build step).
+  "$VENV/bin/python" -c 'import sys, sysconfig, pathlib; pathlib.Path(sysconfig.get_paths()["purelib"], "duodance_train.pth").write_text(sys.argv[1] + "\n")' "$PWD/model-export/src"
 fi
 
 cargo build --release --locked -p duodance

@@ -6,6 +6,7 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use duodance_e2e::{problem_code, shared_music_dir, FakeEngine, TestServer};
+use futures_util::StreamExt;
 use serde_json::Value;
 
 fn clip() -> Vec<u8> {
@@ -226,6 +227,60 @@ async fn finished_jobs_survive_a_restart_and_interrupted_ones_are_failed_and_ret
     assert_eq!(slow["state"], "failed");
     assert_eq!(slow["error"]["code"], "interrupted");
     assert_eq!(slow["error"]["retryable"], true);
+    server.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_replica_that_starts_leaves_another_replicas_running_job_alone_and_reports_its_progress() {
+    // Two servers on one data directory stand for two replicas on one bucket.
+    let data = tempfile::tempdir().unwrap();
+    let owner = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(100)), data.path(), &[]).await;
+    let created: Value = post(&owner, "/v1/jobs?seed=3&steps=40", clip()).await.json().await.unwrap();
+    let id = created["id"].as_str().unwrap().to_owned();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while job(&owner, &id).await["state"] != "running" {
+        assert!(Instant::now() < deadline, "the job never started");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+
+    let other = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(1)), data.path(), &[]).await;
+    let events = other.client.get(other.url(&format!("/v1/jobs/{id}/events"))).send().await.unwrap();
+    // The owner writes state and progress to the store about once a second.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let seen = job(&other, &id).await;
+        assert_ne!(seen["state"], "failed", "the starting replica failed a live job: {seen}");
+        if seen["state"] == "running" && seen["progress"].as_f64().unwrap() > 0.05 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the other replica never saw progress: {seen}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert_eq!(wait_for_end(&other, &id).await["state"], "succeeded");
+    // SSE on the replica that does not run the job follows the store to the end.
+    let text = events.text().await.unwrap();
+    let states: Vec<Value> =
+        text.lines().filter_map(|line| line.strip_prefix("data: ")).map(|data| serde_json::from_str(data).unwrap()).collect();
+    assert_eq!(states.last().unwrap()["state"], "succeeded", "{text}");
+    assert!(states.iter().any(|s| s["state"] == "running"), "{text}");
+    other.stop().await.unwrap();
+    owner.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stalled_upload_gets_408_and_frees_its_upload_slot() {
+    let data = tempfile::tempdir().unwrap();
+    let args = ["--upload-timeout-s", "1", "--max-concurrent-uploads", "1"];
+    let server = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(1)), data.path(), &args).await;
+    // The first kilobyte, then nothing more, ever.
+    let head = clip()[..1024].to_vec();
+    let stalled = futures_util::stream::once(async move { Ok::<_, std::io::Error>(head) })
+        .chain(futures_util::stream::pending());
+    let response = server.client.post(server.url("/v1/dances")).header("content-type", "audio/wav")
+        .body(reqwest::Body::wrap_stream(stalled)).send().await.unwrap();
+    assert_eq!(problem_code(response).await, (408, "upload_timeout".into()));
+    // The only upload slot is free again.
+    assert_eq!(post(&server, "/v1/dances", clip()).await.status(), 200);
     server.stop().await.unwrap();
 }
 

@@ -80,8 +80,10 @@ def dataset():
 def test_unseen_music_was_never_paired_in_the_dataset(dataset):
     seeds = [info["seed"] for info in dataset.index["audio"].values() if "seed" in info]
     assert seeds and max(seeds) < ev.UNSEEN_SEED_BASE
-    train_tempi = {p.tempo_bpm for p in dataset.split("train")}
-    assert not train_tempi & set(ev.UNSEEN_TEMPOS_BPM)
+    # New pieces at tempos no training piece was synthesised at (real training tracks may share a
+    # tempo with them; they are other music).
+    train_tempi = {p.tempo_bpm for p in dataset.split("train") if p.source == "synthetic"}
+    assert train_tempi and not train_tempi & set(ev.UNSEEN_TEMPOS_BPM)
 
 
 def test_ground_truth_row_of_the_built_dataset(dataset):

@@ -3,7 +3,9 @@
 #   1. s3s-fs (crates.io, the s3s project's file-system S3 server) on a loopback port;
 #   2. the S3 store's own test against it (`store::s3` ignored test);
 #   3. two `duodance serve` processes sharing one bucket: a job submitted to either is answered
-#      (status and result, byte for byte) by the other, and its record is in the bucket.
+#      (status and result, byte for byte) by the other, and its record is in the bucket;
+#   4. a long job on one replica: another reports its progress, and a third replica started
+#      while it runs leaves it alone (its owner's heartbeat is fresh), so it still succeeds.
 # Idempotent; installs s3s-fs with cargo when missing; every wait is bounded.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -14,6 +16,9 @@ SONG=../shared/music/tracks/short_6s_22k_mono_chromium-bsu_music-game.wav
 BUCKET=duodance-ci
 # Few diffusion steps: this is about where results live, not about the model.
 STEPS=4
+# Enough steps that the job of check 4 runs for a while (about 40 ms a step here) after the
+# third replica is ready; the check fails, rather than passing vacuously, if it ends sooner.
+LONG_STEPS=400
 
 if ! s3s-fs --version 2>/dev/null | grep -q " $S3S_VERSION$"; then
   timeout 1800 cargo install --locked s3s-fs --version "$S3S_VERSION" --features binary
@@ -96,10 +101,39 @@ cross_replica() { # cross_replica SUBMIT_URL READ_URL SEED
 }
 check "a job submitted to A is answered by B" cross_replica "$URL_A" "$URL_B" 1
 check "a job submitted to B is answered by A" cross_replica "$URL_B" "$URL_A" 2
-check "the replicas wrote nothing locally" bash -c "[ -z \"\$(find '$work/data-A' '$work/data-B' -type f 2>/dev/null)\" ]"
+# Submits a long job to A, sees its progress on B, starts replica C while it runs, and follows
+# the job to its end on C.
+job_survives_a_new_replica() {
+  local job id state deadline
+  job=$(curl -fsS -X POST -H 'Content-Type: audio/wav' --data-binary "@$SONG" "$URL_A/v1/jobs?steps=$LONG_STEPS&seed=3") || return 1
+  id=$(jq -er .id <<<"$job") || return 1
+  deadline=$((SECONDS + 60))
+  until [ "$(curl -fsS "$URL_B/v1/jobs/$id" | jq -r '.state == "running" and .progress > 0.05')" = true ]; do
+    [ "$SECONDS" -lt "$deadline" ] || { echo "job $id: B never saw it running with progress" >&2; return 1; }
+    sleep 0.5
+  done
+  start_replica C
+  state=$(curl -fsS "$URL_A/v1/jobs/$id" | jq -er .state) || return 1
+  [ "$state" = running ] || { echo "job $id was $state once C was ready: raise LONG_STEPS" >&2; return 1; }
+  deadline=$((SECONDS + 300))
+  while :; do
+    state=$(curl -fsS "$URL_C/v1/jobs/$id" | jq -er .state) || return 1
+    case "$state" in
+      succeeded) return 0 ;;
+      failed | canceled) echo "job $id $state: $(curl -fsS "$URL_C/v1/jobs/$id")" >&2; return 1 ;;
+    esac
+    [ "$SECONDS" -lt "$deadline" ] || { echo "job $id still $state after 300 s" >&2; return 1; }
+    sleep 0.5
+  done
+}
+check "a replica started while A runs a job leaves it alone" job_survives_a_new_replica
+check "the replicas wrote nothing locally" bash -c "[ -z \"\$(find '$work/data-A' '$work/data-B' '$work/data-C' -type f 2>/dev/null)\" ]"
 
 echo "s3: $passed passed, $failed failed"
 if [ "$failed" != 0 ]; then
-  for name in A B; do echo "--- replica $name log (tail)"; tail -n 20 "$work/replica-$name.log"; done
+  for name in A B C; do
+    [ -f "$work/replica-$name.log" ] || continue
+    echo "--- replica $name log (tail)"; tail -n 20 "$work/replica-$name.log"
+  done
   exit 1
 fi

@@ -76,6 +76,21 @@ pub struct ServeConfig {
     #[arg(long, env = "DUODANCE_STORE_URL")]
     pub store_url: Option<String>,
 
+    /// This replica's name among the replicas sharing one store, written as the owner of its jobs.
+    /// Keep it stable across restarts (e.g. a StatefulSet pod name) and unique per replica: a
+    /// restarted replica then reports its interrupted jobs as failed at once, while jobs of a
+    /// replica under another name are failed only after 60 s without its heartbeat. Two live
+    /// replicas with one name would fail each other's jobs at start. Unset = `HOSTNAME:PORT`
+    /// (a random suffix when the port is 0).
+    #[arg(long, env = "DUODANCE_INSTANCE_ID")]
+    pub instance_id: Option<String>,
+
+    /// Longest the body of one upload may take to arrive, seconds; a slower client gets 408
+    /// `upload_timeout` and frees its upload slot. Too low refuses clients on slow links (a 64 MiB
+    /// upload in 120 s needs about 0.5 MB/s); too high lets stalled clients hold upload slots.
+    #[arg(long, env = "DUODANCE_UPLOAD_TIMEOUT_S", default_value_t = 120)]
+    pub upload_timeout_s: u64,
+
     /// Bearer tokens accepted on `/v1/*` (comma-separated). Empty = no authentication.
     /// `/healthz`, `/readyz` and `/metrics` stay open so probes and scrapers need no secret.
     #[arg(long, env = "DUODANCE_API_KEYS", value_delimiter = ',', hide_env_values = true)]
@@ -114,6 +129,28 @@ impl ServeConfig {
 
     pub fn request_timeout(&self) -> Duration {
         Duration::from_secs(self.request_timeout_s)
+    }
+
+    pub fn upload_timeout(&self) -> Duration {
+        Duration::from_secs(self.upload_timeout_s)
+    }
+
+    /// `--instance-id`, or `HOSTNAME:PORT` of this machine and the listen port.
+    pub fn instance_id(&self) -> String {
+        if let Some(id) = self.instance_id.as_ref().filter(|id| !id.is_empty()) {
+            return id.clone();
+        }
+        let host = std::env::var("HOSTNAME")
+            .ok()
+            .or_else(|| std::fs::read_to_string("/proc/sys/kernel/hostname").ok())
+            .map(|h| h.trim().to_owned())
+            .filter(|h| !h.is_empty())
+            .unwrap_or_else(|| "localhost".into());
+        match self.listen.port() {
+            // A free port is picked at random: no later run can be told apart by it.
+            0 => format!("{host}:0-{}", uuid::Uuid::new_v4().simple()),
+            port => format!("{host}:{port}"),
+        }
     }
 
     pub fn shutdown_grace(&self) -> Duration {

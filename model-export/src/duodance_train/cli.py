@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -46,7 +47,10 @@ def _train(args) -> None:
     if args.resume and sha256 != state.dataset_sha256:
         sys.exit(f"--resume: the dataset changed since the checkpoint (sha256 {sha256[:12]} ≠ {state.dataset_sha256[:12]})")
     if not args.resume:
-        state = new_state(get_preset(args.preset), feature_set, pairs, dataset, sha256, args.seed)
+        preset = get_preset(args.preset)
+        if args.batch is not None:  # recorded in the checkpoint's preset, so a resume keeps it
+            preset = dataclasses.replace(preset, batch=args.batch)
+        state = new_state(preset, feature_set, pairs, dataset, sha256, args.seed)
     checkpoint = Path(args.resume or args.checkpoint)
     state = train(state, pairs, minutes=args.minutes, max_steps=args.max_steps, checkpoint=checkpoint, threads=args.threads,
                   held_out=held_out)
@@ -195,6 +199,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--dataset", default=str(DEFAULT_DATASET), help="dataset .npz (python -m duodance_train.dataset build)")
     p.add_argument("--synthetic", action="store_true", help="train on the synthetic stand-in data instead")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch", type=int, default=None, help="windows per step (default: the preset's; ignored with --resume)")
     p.add_argument("--threads", type=int, default=2)
     p.set_defaults(run=_train)
 

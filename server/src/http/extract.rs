@@ -142,14 +142,21 @@ impl FromRequest<AppState> for AudioUpload {
             .clone()
             .try_acquire_owned()
             .map_err(|_| ApiError::Generate(GenerateError::Overloaded))?;
-        let bytes = if is_raw_audio {
-            read_limited(request.into_body().into_data_stream(), limit).await?
-        } else {
-            read_multipart_audio(Multipart::from_request(request, state).await.map_err(|e| {
-                ApiError::invalid("body", e.body_text())
-            })?, limit)
-            .await?
+        let read = async {
+            if is_raw_audio {
+                read_limited(request.into_body().into_data_stream(), limit).await
+            } else {
+                let multipart = Multipart::from_request(request, state)
+                    .await
+                    .map_err(|e| ApiError::invalid("body", e.body_text()))?;
+                read_multipart_audio(multipart, limit).await
+            }
         };
+        // A stalled client would otherwise hold its slot for as long as it keeps the connection.
+        let timeout = state.limits.upload_timeout;
+        let bytes = tokio::time::timeout(timeout, read)
+            .await
+            .map_err(|_| ApiError::UploadTimeout { limit_s: timeout.as_secs() })??;
         Ok(Self { bytes, _slot: slot })
     }
 }

@@ -91,7 +91,8 @@ pub async fn run(config: ServeConfig, listener: TcpListener, shutdown: impl Futu
 
 /// Serves `state` on `listener` until `shutdown` resolves; then stops accepting, lets open
 /// requests and live jobs finish for up to `grace`, and records the jobs still running as
-/// interrupted (failed, retryable).
+/// interrupted (failed, retryable). Meanwhile live jobs' progress and heartbeats go to the store
+/// (`JobRegistry::sync_to_store`) for the other replicas.
 pub async fn serve(
     state: AppState,
     listener: TcpListener,
@@ -100,9 +101,10 @@ pub async fn serve(
 ) -> anyhow::Result<()> {
     let interrupted = state.jobs.recover_interrupted().await.context("recovering job records")?;
     if interrupted > 0 {
-        tracing::warn!(interrupted, "jobs left unfinished by the previous run are now failed (retryable)");
+        tracing::warn!(interrupted, "pending jobs without a live owner (stopped replica) are now failed (retryable)");
     }
     let stopping = state.shutdown.clone();
+    tokio::spawn(state.jobs.clone().sync_to_store(stopping.clone()));
     tokio::spawn({
         let stopping = stopping.clone();
         async move {

@@ -39,6 +39,8 @@ pub enum ApiError {
     MethodNotAllowed,
     #[error("missing or invalid bearer token")]
     Unauthorized,
+    #[error("the upload did not arrive within {limit_s} s")]
+    UploadTimeout { limit_s: u64 },
     #[error("the request took longer than {limit_s} s and was canceled")]
     Timeout { limit_s: u64 },
     #[error("the job is {state}; its result is not available yet")]
@@ -72,6 +74,7 @@ impl ApiError {
             ApiError::NotFound(_) => "not_found",
             ApiError::MethodNotAllowed => "method_not_allowed",
             ApiError::Unauthorized => "unauthorized",
+            ApiError::UploadTimeout { .. } => "upload_timeout",
             ApiError::Timeout { .. } => "timeout",
             ApiError::JobNotReady { .. } => "job_not_ready",
             ApiError::JobFailed { .. } => "job_failed",
@@ -99,6 +102,7 @@ pub fn status_of(code: &str) -> StatusCode {
         "unauthorized" => StatusCode::UNAUTHORIZED,
         "not_found" | "model_not_found" => StatusCode::NOT_FOUND,
         "method_not_allowed" => StatusCode::METHOD_NOT_ALLOWED,
+        "upload_timeout" => StatusCode::REQUEST_TIMEOUT,
         "job_not_ready" | "job_failed" | "idempotency_conflict" | "canceled" => StatusCode::CONFLICT,
         "payload_too_large" => StatusCode::PAYLOAD_TOO_LARGE,
         "unsupported_media_type" => StatusCode::UNSUPPORTED_MEDIA_TYPE,
@@ -168,6 +172,7 @@ mod tests {
             "empty_file", "not_audio", "unsupported_codec", "too_short", "too_long", "silent",
             "corrupt", "invalid_parameter", "model_not_found", "overloaded", "canceled",
             "payload_too_large", "unsupported_media_type", "not_found", "unauthorized", "timeout",
+            "upload_timeout",
         ] {
             assert_ne!(status_of(code), StatusCode::INTERNAL_SERVER_ERROR, "{code}");
         }

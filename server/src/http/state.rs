@@ -19,6 +19,8 @@ pub struct Limits {
     pub max_body_bytes: usize,
     pub max_sync_audio_s: f32,
     pub request_timeout: Duration,
+    /// Longest the body of one upload may take to arrive.
+    pub upload_timeout: Duration,
     /// sha256 of each accepted API key; empty = no authentication. Comparing digests keeps the
     /// comparison's timing independent of how much of a guessed key is right.
     pub api_key_digests: Vec<[u8; 32]>,
@@ -44,11 +46,12 @@ impl AppState {
             max_body_bytes: config.max_body_bytes,
             max_sync_audio_s: config.max_sync_audio_s,
             request_timeout: config.request_timeout(),
+            upload_timeout: config.upload_timeout(),
             api_key_digests: config.api_keys.iter().filter(|k| !k.is_empty()).map(|k| digest(k)).collect(),
         };
         Self {
             service,
-            jobs: Arc::new(JobRegistry::new(store.clone())),
+            jobs: Arc::new(JobRegistry::new(store.clone(), config.instance_id())),
             store,
             metrics: Arc::new(Metrics::new()),
             limits: Arc::new(limits),

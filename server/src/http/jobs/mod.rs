@@ -1,16 +1,23 @@
 //! Asynchronous jobs: a generation that outlives its request, observed by polling or SSE.
 //!
-//! Live jobs are in memory (a `watch` channel each, so SSE streams see every change without
-//! polling); every job's record is also written to the store when it is created and when it
-//! ends, so finished jobs survive a restart and any replica sharing the store can answer for it.
-//! A job found queued or running at start was interrupted by a restart: it is recorded as failed
-//! with the retryable code `interrupted`, never left "running" forever.
+//! Live jobs are in memory (a `watch` channel each, so SSE streams on the owning replica see
+//! every change without polling). Every job's record is also written to the store when it is
+//! created, while it is pending (state and progress at most once per [`SYNC_INTERVAL`], and a
+//! heartbeat every [`HEARTBEAT_INTERVAL`] even without change) and when it ends, so finished jobs
+//! survive a restart and any replica sharing the store can answer for it, progress included.
+//!
+//! Each stored record names its owner (replica instance id + a per-process incarnation id) and
+//! the owner's last heartbeat. A pending record whose heartbeat is older than [`STALE_AFTER`], or
+//! that was written by an earlier incarnation of this very replica, has no live owner: it is
+//! answered, and at start recorded, as failed with the retryable code `interrupted`, never left
+//! "running" forever. Jobs other replicas are running keep fresh heartbeats and are left alone.
+//! Replica clocks must agree to well within [`STALE_AFTER`].
 
 pub mod routes;
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use bytes::Bytes;
@@ -93,6 +100,48 @@ pub struct JobRecord {
 /// Share of the progress bar given to decoding and features (the rest is denoising).
 const FEATURES_PROGRESS: f32 = 0.05;
 
+/// Shortest time between two store writes of one pending job's state and progress: bounds the
+/// store traffic to one small PUT per second per job, however fast the denoiser steps.
+pub const SYNC_INTERVAL: Duration = Duration::from_secs(1);
+/// Longest time between two store writes of a pending job even when nothing changed (a queued
+/// job, a slow denoising step): the heartbeat that tells other replicas its owner is alive.
+pub const HEARTBEAT_INTERVAL: Duration = Duration::from_secs(5);
+/// A pending job whose heartbeat is older than this has no live owner. 12 heartbeats: far more
+/// than one slow store write may take (10 s request timeout, 15 s of retries, see
+/// `store/s3.rs`), so a live owner is never declared dead by a hiccup of the store.
+pub const STALE_AFTER: Duration = Duration::from_secs(60);
+
+/// The replica running a job, as stored beside its record (not part of the API answer).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct JobOwner {
+    /// The replica's `--instance-id`: stable across its restarts, unique among replicas.
+    instance: String,
+    /// Random per process, so a restarted replica recognises its previous run's jobs.
+    incarnation: String,
+    /// When the owner last wrote the record, ms since the Unix epoch.
+    heartbeat_at_ms: u64,
+}
+
+/// A job record as stored: the record plus its owner. Records written before owners were
+/// stored have none; their `updated_at_ms` then serves as the heartbeat.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct StoredJob {
+    #[serde(flatten)]
+    record: JobRecord,
+    #[serde(default)]
+    owner: Option<JobOwner>,
+}
+
+/// The last store write of a live job; its mutex serialises that job's writes, so a periodic
+/// write can never land after (and hide) the final one.
+#[derive(Debug)]
+struct LastWrite {
+    state: JobState,
+    progress: f32,
+    /// `None` until the job's first record is written (by the submitting request).
+    at: Option<tokio::time::Instant>,
+}
+
 fn now_ms() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
 }
@@ -125,17 +174,48 @@ impl JobRecord {
     }
 }
 
+impl LastWrite {
+    /// Whether a periodic write of `record` is due at `now`: never before the first write or
+    /// after the end (those are written by their own calls), else when it changed and
+    /// [`SYNC_INTERVAL`] has passed, or when [`HEARTBEAT_INTERVAL`] has.
+    fn sync_due(&self, record: &JobRecord, now: tokio::time::Instant) -> bool {
+        let Some(at) = self.at else { return false };
+        let since = now.saturating_duration_since(at);
+        let changed = record.state != self.state || record.progress != self.progress;
+        !record.state.is_terminal() && ((changed && since >= SYNC_INTERVAL) || since >= HEARTBEAT_INTERVAL)
+    }
+}
+
 /// A job this replica is running.
 struct LiveJob {
     status: watch::Sender<JobRecord>,
     cancel: CancelToken,
     /// Submission order, for queue positions.
     seq: u64,
+    last_write: Arc<tokio::sync::Mutex<LastWrite>>,
+}
+
+/// What a store write of a live job needs, taken out of the live map (which no `.await` holds).
+struct LiveWriter {
+    status: watch::Receiver<JobRecord>,
+    last_write: Arc<tokio::sync::Mutex<LastWrite>>,
+}
+
+/// Which writes of a live job [`JobRegistry::write_live`] makes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum WriteWhen {
+    /// Now, whatever the record (creation, cancel, end).
+    Always,
+    /// Only a pending record that changed, or whose heartbeat is due ([`JobRegistry::sync_to_store`]).
+    SyncDue,
 }
 
 /// The jobs of this replica, and the store every replica's finished jobs are in.
 pub struct JobRegistry {
-    store: std::sync::Arc<dyn Store>,
+    store: Arc<dyn Store>,
+    /// This replica's id and this process's incarnation, written as every record's owner.
+    instance: String,
+    incarnation: String,
     /// A std `Mutex`: held only for map operations, never across an `.await`.
     live: Mutex<HashMap<String, LiveJob>>,
     next_seq: AtomicU64,
@@ -148,15 +228,32 @@ fn job_key(id: &str) -> Result<StoreKey, StoreError> {
     StoreKey::new(format!("jobs/{id}.json"))
 }
 
+/// The error of a pending job whose owner stopped without recording its end.
+fn interrupted_error() -> JobError {
+    JobError::new("interrupted", "the server running the job stopped or restarted while it was pending; submit it again")
+}
+
 /// Job ids are UUIDv4 in simple form (32 lowercase hex digits).
 pub fn is_job_id(id: &str) -> bool {
     id.len() == 32 && id.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
 }
 
+/// Whether a pending record read from the store still has a live owner other than this process.
+fn has_live_owner(stored: &StoredJob, instance: &str, incarnation: &str, now_ms: u64) -> bool {
+    let heartbeat = stored.owner.as_ref().map_or(stored.record.updated_at_ms, |o| o.heartbeat_at_ms);
+    let fresh = now_ms.saturating_sub(heartbeat) <= STALE_AFTER.as_millis() as u64;
+    let earlier_run_of_this_replica =
+        stored.owner.as_ref().is_some_and(|o| o.instance == instance && o.incarnation != incarnation);
+    fresh && !earlier_run_of_this_replica
+}
+
 impl JobRegistry {
-    pub fn new(store: std::sync::Arc<dyn Store>) -> Self {
+    /// Jobs of the replica `instance` (unique among the replicas sharing `store`).
+    pub fn new(store: Arc<dyn Store>, instance: String) -> Self {
         Self {
             store,
+            instance,
+            incarnation: uuid::Uuid::new_v4().simple().to_string(),
             live: Mutex::new(HashMap::new()),
             next_seq: AtomicU64::new(0),
             idempotency_lock: tokio::sync::Mutex::new(()),
@@ -195,17 +292,87 @@ impl JobRegistry {
         }
     }
 
-    /// Writes a record to the store.
+    /// Writes a record to the store, owned by this process, heartbeat now. A live job's
+    /// record is written by [`Self::write_live`] instead, which orders its writes.
     pub async fn persist(&self, record: &JobRecord) -> Result<(), StoreError> {
-        let bytes = serde_json::to_vec(record).expect("a job record always serialises");
+        let stored = StoredJob {
+            record: record.clone(),
+            owner: Some(JobOwner {
+                instance: self.instance.clone(),
+                incarnation: self.incarnation.clone(),
+                heartbeat_at_ms: now_ms(),
+            }),
+        };
+        let bytes = serde_json::to_vec(&stored).expect("a job record always serialises");
         self.store.put(&job_key(&record.id)?, Bytes::from(bytes)).await
     }
 
-    /// Registers a job that is now running here; `cancel` stops its generation.
+    /// Registers a job that is now running here; `cancel` stops its generation. Its record
+    /// reaches the store with the first [`Self::write_created`].
     pub fn track(&self, record: JobRecord, cancel: CancelToken) {
         let seq = self.next_seq.fetch_add(1, Ordering::Relaxed);
+        let last_write = LastWrite { state: record.state, progress: record.progress, at: None };
         let (status, _) = watch::channel(record.clone());
-        self.live().insert(record.id.clone(), LiveJob { status, cancel, seq });
+        let last_write = Arc::new(tokio::sync::Mutex::new(last_write));
+        self.live().insert(record.id.clone(), LiveJob { status, cancel, seq, last_write });
+    }
+
+    fn writer(&self, id: &str) -> Option<LiveWriter> {
+        self.live()
+            .get(id)
+            .map(|job| LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() })
+    }
+
+    /// Writes a live job's current record (`when` decides whether it is due), after every
+    /// earlier write of the job has finished. Returns whether it wrote.
+    async fn write_live(&self, writer: &LiveWriter, when: WriteWhen) -> Result<bool, StoreError> {
+        let mut last = writer.last_write.lock().await;
+        // Read under the lock: a record that ended meanwhile is written by its own `end`.
+        let record = writer.status.borrow().clone();
+        if when == WriteWhen::SyncDue && !last.sync_due(&record, tokio::time::Instant::now()) {
+            return Ok(false);
+        }
+        self.persist(&record).await?;
+        *last = LastWrite { state: record.state, progress: record.progress, at: Some(tokio::time::Instant::now()) };
+        Ok(true)
+    }
+
+    /// Writes the first record of a job just [`Self::track`]ed (from then on it is synced).
+    pub async fn write_created(&self, id: &str) -> Result<(), StoreError> {
+        match self.writer(id) {
+            Some(writer) => self.write_live(&writer, WriteWhen::Always).await.map(|_| ()),
+            None => Ok(()),
+        }
+    }
+
+    /// Until `shutdown` and the end of the last live job: writes each pending job's state and
+    /// progress when changed (at most once per [`SYNC_INTERVAL`]) and its heartbeat every
+    /// [`HEARTBEAT_INTERVAL`], so other replicas report it as it is and never recover it.
+    pub async fn sync_to_store(self: Arc<Self>, shutdown: tokio_util::sync::CancellationToken) {
+        let mut tick = tokio::time::interval(SYNC_INTERVAL);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        loop {
+            tick.tick().await;
+            let writers: Vec<(String, LiveWriter)> = {
+                let live = self.live();
+                if shutdown.is_cancelled() && live.is_empty() {
+                    return;
+                }
+                live.iter()
+                    .map(|(id, job)| {
+                        (id.clone(), LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() })
+                    })
+                    .collect()
+            };
+            // Concurrently: one slow write must not delay the other jobs' heartbeats.
+            let registry = &self;
+            let writes = writers.iter().map(|(id, writer)| async move {
+                if let Err(e) = registry.write_live(writer, WriteWhen::SyncDue).await {
+                    tracing::warn!(job = %id, error = %e, "could not write a job's progress to the store");
+                }
+            });
+            futures_util::future::join_all(writes).await;
+        }
     }
 
     /// Drops a live job that never reached the engine (its submission was refused).
@@ -222,7 +389,7 @@ impl JobRegistry {
 
     /// Ends a live job (unless it was already canceled), persists and forgets it.
     pub async fn end(&self, id: &str, state: JobState, error: Option<JobError>) -> Result<(), StoreError> {
-        let ended = {
+        let writer = {
             let live = self.live();
             let Some(job) = live.get(id) else { return Ok(()) };
             job.status.send_if_modified(|record| {
@@ -232,12 +399,11 @@ impl JobRegistry {
                 record.end(state, error);
                 true
             });
-            let record = job.status.borrow().clone();
-            record
+            LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() }
         };
-        let persisted = self.persist(&ended).await;
+        let persisted = self.write_live(&writer, WriteWhen::Always).await;
         self.live().remove(id);
-        persisted
+        persisted.map(|_| ())
     }
 
     /// Cancels a live job: it is `canceled` at once, its worker stops at the next step.
@@ -254,20 +420,21 @@ impl JobRegistry {
                     record.end(JobState::Canceled, Some(JobError::new("canceled", "canceled by the client")));
                     true
                 });
-                let record = job.status.borrow().clone();
-                record
+                LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() }
             })
         };
         match canceled {
-            Some(record) => {
-                self.persist(&record).await?;
+            Some(writer) => {
+                self.write_live(&writer, WriteWhen::Always).await?;
+                let record = writer.status.borrow().clone();
                 Ok(Some(record))
             }
             None => self.get(id).await,
         }
     }
 
-    /// The job's current record, from memory if live here, else from the store.
+    /// The job's current record, from memory if live here, else from the store (where a
+    /// pending record without a live owner reads as failed, `interrupted`).
     pub async fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
         if let Some(job) = self.live().get(id) {
             return Ok(Some(job.status.borrow().clone()));
@@ -275,12 +442,13 @@ impl JobRegistry {
         if !is_job_id(id) {
             return Ok(None);
         }
-        match self.store.get(&job_key(id)?).await? {
-            Some(bytes) => serde_json::from_slice(&bytes)
-                .map(Some)
-                .map_err(|e| StoreError::Backend(format!("job record {id} is unreadable: {e}"))),
-            None => Ok(None),
+        let Some(bytes) = self.store.get(&job_key(id)?).await? else { return Ok(None) };
+        let mut stored: StoredJob = serde_json::from_slice(&bytes)
+            .map_err(|e| StoreError::Backend(format!("job record {id} is unreadable: {e}")))?;
+        if !stored.record.state.is_terminal() && !has_live_owner(&stored, &self.instance, &self.incarnation, now_ms()) {
+            stored.record.end(JobState::Failed, Some(interrupted_error()));
         }
+        Ok(Some(stored.record))
     }
 
     /// A receiver of every change of a live job; `None` if it is not live here.
@@ -299,19 +467,20 @@ impl JobRegistry {
         Some(live.values().filter(|other| other.seq < job.seq && other.status.borrow().state == JobState::Queued).count())
     }
 
-    /// At start: every stored job still queued or running was interrupted by a restart.
-    /// Returns how many were marked failed.
+    /// At start: records as failed (`interrupted`, retryable) every stored pending job without
+    /// a live owner — stale heartbeat, or left by this replica's previous run. Jobs that other
+    /// replicas are running are left to them. Returns how many were marked failed.
     pub async fn recover_interrupted(&self) -> Result<usize, StoreError> {
         let mut recovered = 0;
         for key in self.store.list(&StoreKey::new("jobs")?).await? {
             let Some(bytes) = self.store.get(&key).await? else { continue };
-            let Ok(mut record) = serde_json::from_slice::<JobRecord>(&bytes) else {
+            let Ok(mut stored) = serde_json::from_slice::<StoredJob>(&bytes) else {
                 tracing::warn!(%key, "skipping an unreadable job record");
                 continue;
             };
-            if !record.state.is_terminal() {
-                record.end(JobState::Failed, Some(JobError::new("interrupted", "the server restarted while the job was pending; submit it again")));
-                self.persist(&record).await?;
+            if !stored.record.state.is_terminal() && !has_live_owner(&stored, &self.instance, &self.incarnation, now_ms()) {
+                stored.record.end(JobState::Failed, Some(interrupted_error()));
+                self.persist(&stored.record).await?;
                 recovered += 1;
             }
         }
@@ -335,5 +504,133 @@ impl JobRegistry {
                 tracing::error!(job = %id, error = %e, "could not record an interrupted job");
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::LocalDirStore;
+
+    struct TempDir(std::path::PathBuf);
+
+    impl Drop for TempDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    async fn shared_store() -> (Arc<dyn Store>, TempDir) {
+        let dir = std::env::temp_dir().join(format!("duodance-jobs-test-{}", uuid::Uuid::new_v4().simple()));
+        let store: Arc<dyn Store> = Arc::new(LocalDirStore::open(&dir).await.unwrap());
+        (store, TempDir(dir))
+    }
+
+    fn queued_record() -> JobRecord {
+        let key = ResultKey::parse(&"ab".repeat(32)).expect("a 64-digit hex key");
+        let format = ResultFormat { format: "json".into(), dancer: None };
+        JobRegistry::new_record(key, format, "tiny".into(), "1".into(), GenerateOptions::default())
+    }
+
+    /// Stores `record` as pending, owned by `owner`, with a heartbeat `age` ago.
+    async fn store_pending(store: &Arc<dyn Store>, record: &JobRecord, owner: Option<(&str, &str)>, age: Duration) {
+        let heartbeat_at_ms = now_ms() - age.as_millis() as u64;
+        let mut record = record.clone();
+        record.updated_at_ms = heartbeat_at_ms;
+        let owner = owner.map(|(instance, incarnation)| JobOwner {
+            instance: instance.into(),
+            incarnation: incarnation.into(),
+            heartbeat_at_ms,
+        });
+        let bytes = serde_json::to_vec(&StoredJob { record, owner }).unwrap();
+        store.put(&job_key(&record_id(&bytes)).unwrap(), Bytes::from(bytes)).await.unwrap();
+    }
+
+    fn record_id(stored: &[u8]) -> String {
+        serde_json::from_slice::<JobRecord>(stored).unwrap().id
+    }
+
+    async fn stored_state(store: &Arc<dyn Store>, id: &str) -> JobState {
+        let bytes = store.get(&job_key(id).unwrap()).await.unwrap().unwrap();
+        serde_json::from_slice::<JobRecord>(&bytes).unwrap().state
+    }
+
+    #[tokio::test]
+    async fn recovery_fails_only_jobs_without_a_live_owner() {
+        let (store, _dir) = shared_store().await;
+        let fresh = Duration::from_secs(1);
+        let stale = STALE_AFTER + Duration::from_secs(5);
+        let other_replica_running = queued_record();
+        store_pending(&store, &other_replica_running, Some(("b:8080", "run-1")), fresh).await;
+        let other_replica_dead = queued_record();
+        store_pending(&store, &other_replica_dead, Some(("c:8080", "run-1")), stale).await;
+        let my_previous_run = queued_record();
+        store_pending(&store, &my_previous_run, Some(("a:8080", "run-0")), fresh).await;
+        let legacy_without_owner = queued_record();
+        store_pending(&store, &legacy_without_owner, None, stale).await;
+
+        let replica_a = JobRegistry::new(store.clone(), "a:8080".into());
+        assert_eq!(replica_a.recover_interrupted().await.unwrap(), 3);
+        assert_eq!(stored_state(&store, &other_replica_running.id).await, JobState::Queued);
+        for id in [&other_replica_dead.id, &my_previous_run.id, &legacy_without_owner.id] {
+            assert_eq!(stored_state(&store, id).await, JobState::Failed);
+            let error = replica_a.get(id).await.unwrap().unwrap().error.unwrap();
+            assert_eq!((error.code.as_str(), error.retryable), ("interrupted", true));
+        }
+    }
+
+    #[tokio::test]
+    async fn a_pending_job_whose_owner_went_silent_reads_as_interrupted_everywhere() {
+        let (store, _dir) = shared_store().await;
+        let record = queued_record();
+        store_pending(&store, &record, Some(("b:8080", "run-1")), STALE_AFTER + Duration::from_secs(1)).await;
+        let reader = JobRegistry::new(store.clone(), "a:8080".into());
+        let seen = reader.get(&record.id).await.unwrap().unwrap();
+        assert_eq!(seen.state, JobState::Failed);
+        assert_eq!(seen.error.unwrap().code, "interrupted");
+    }
+
+    #[test]
+    fn periodic_writes_are_bounded_in_rate_and_heartbeat_while_idle() {
+        let written_at = tokio::time::Instant::now();
+        let last = LastWrite { state: JobState::Running, progress: 0.5, at: Some(written_at) };
+        let mut same = queued_record();
+        (same.state, same.progress) = (JobState::Running, 0.5);
+        let mut moved = same.clone();
+        moved.progress = 0.6;
+        let after = |d: Duration| written_at + d;
+        assert!(!last.sync_due(&moved, after(SYNC_INTERVAL - Duration::from_millis(1))));
+        assert!(last.sync_due(&moved, after(SYNC_INTERVAL)));
+        assert!(!last.sync_due(&same, after(HEARTBEAT_INTERVAL - Duration::from_millis(1))));
+        assert!(last.sync_due(&same, after(HEARTBEAT_INTERVAL)));
+        let mut ended = moved.clone();
+        ended.end(JobState::Succeeded, None);
+        assert!(!last.sync_due(&ended, after(HEARTBEAT_INTERVAL)));
+        let never_written = LastWrite { at: None, ..last };
+        assert!(!never_written.sync_due(&moved, after(HEARTBEAT_INTERVAL)));
+    }
+
+    #[tokio::test]
+    async fn other_replicas_see_the_owners_progress_and_end() {
+        let (store, _dir) = shared_store().await;
+        let owner = JobRegistry::new(store.clone(), "a:8080".into());
+        let other = JobRegistry::new(store.clone(), "b:8080".into());
+        let record = queued_record();
+        owner.track(record.clone(), CancelToken::new());
+        owner.write_created(&record.id).await.unwrap();
+        assert_eq!(other.get(&record.id).await.unwrap().unwrap().state, JobState::Queued);
+        let writer = owner.writer(&record.id).unwrap();
+        owner.advance(&record.id, Progress::Denoising { step: 1, of: 2 });
+        // Written just now: the periodic write waits for SYNC_INTERVAL.
+        assert!(!owner.write_live(&writer, WriteWhen::SyncDue).await.unwrap());
+        tokio::time::sleep(SYNC_INTERVAL).await;
+        assert!(owner.write_live(&writer, WriteWhen::SyncDue).await.unwrap());
+        let seen = other.get(&record.id).await.unwrap().unwrap();
+        assert_eq!(seen.state, JobState::Running);
+        assert!((seen.progress - 0.525).abs() < 1e-6, "{}", seen.progress);
+        owner.end(&record.id, JobState::Succeeded, None).await.unwrap();
+        // A periodic write racing the end never puts the job back to running.
+        assert!(!owner.write_live(&writer, WriteWhen::SyncDue).await.unwrap());
+        assert_eq!(other.get(&record.id).await.unwrap().unwrap().state, JobState::Succeeded);
     }
 }

@@ -145,8 +145,8 @@ async fn start_job(state: &AppState, audio: Vec<u8>, prepared: &Prepared, format
             return Err(e);
         }
     };
-    // Persisted before the waiting task starts, so its final record is always the last write.
-    if let Err(e) = state.jobs.persist(&record).await {
+    // Written before the waiting task starts; the registry orders every later write after it.
+    if let Err(e) = state.jobs.write_created(&record.id).await {
         cancel.cancel();
         state.jobs.forget(&record.id);
         return Err(e.into());
@@ -219,7 +219,34 @@ pub async fn job_events(
             }
         })
         .boxed(),
-        None => stream::once(std::future::ready(event(find(&state, &id).await?))).boxed(),
+        // Running on another replica (or finished): follow its record in the store, which the
+        // owner updates at most once per `SYNC_INTERVAL`.
+        None => {
+            let first = find(&state, &id).await?;
+            stream::unfold(Some((first, true)), move |next| {
+                let (event, jobs, id) = (event.clone(), jobs.clone(), id.clone());
+                async move {
+                    let (mut record, first) = next?;
+                    if !first {
+                        loop {
+                            tokio::time::sleep(super::SYNC_INTERVAL).await;
+                            match jobs.get(&id).await {
+                                Ok(Some(latest)) if latest != record => {
+                                    record = latest;
+                                    break;
+                                }
+                                Ok(Some(_)) => {}
+                                // Gone or unreadable: end the stream; the client polls the job.
+                                Ok(None) | Err(_) => return None,
+                            }
+                        }
+                    }
+                    let more = (!record.state.is_terminal()).then(|| (record.clone(), false));
+                    Some((event(record), more))
+                }
+            })
+            .boxed()
+        }
     };
     let until_shutdown = events.take_until(state.shutdown.clone().cancelled_owned()).boxed();
     Ok(Sse::new(until_shutdown).keep_alive(KeepAlive::default()))
