@@ -196,7 +196,11 @@ fn decimate_by_two(signal: &[f32]) -> Vec<f32> {
     // h(k) = h(−k) for odd k, and fold the two sides of each pair into one multiply.
     let tap = |k: usize| {
         let j = k as f64;
-        let sinc = if k == 0 { 0.5 } else { (PI * j / 2.0).sin() / (PI * j) };
+        let sinc = if k == 0 {
+            0.5
+        } else {
+            (PI * j / 2.0).sin() / (PI * j)
+        };
         let ratio = j / HALF_TAPS as f64;
         let window = bessel_i0(KAISER_BETA * (1.0 - ratio * ratio).sqrt()) / bessel_i0(KAISER_BETA);
         (sinc * window * 2f64.sqrt()) as f32

@@ -270,7 +270,9 @@ impl<'a> Analysis<'a> {
                 beat.data[frame] = 1.0;
             }
             let mfcc = mfcc(self.mel128_db(), N_MFCC);
-            let chroma = chroma.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            let chroma = chroma
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
             Features::concat(&[envelope_block, mfcc, chroma, peaks, beat])
         })
     }
