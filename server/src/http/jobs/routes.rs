@@ -192,7 +192,8 @@ pub async fn cancel_job(State(state): State<AppState>, ApiPath(id): ApiPath<Stri
 }
 
 /// `GET /v1/jobs/{id}/events`: one `status` event per change (progress coalesced to what a
-/// reader keeps up with), ending after the terminal state or at server shutdown.
+/// reader keeps up with), ending after the terminal state or at server shutdown. A job live on
+/// another replica is followed by polling its stored record once per `SYNC_INTERVAL`.
 pub async fn job_events(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
