@@ -22,7 +22,7 @@ step() {
 }
 
 scripts/setup.sh
-step "cargo test" cargo test --workspace --release --locked
+step "cargo test" cargo test --workspace --release --locked --no-fail-fast
 step "pytest model-export" bash -c 'cd model-export && OMP_NUM_THREADS=2 .venv/bin/python -m pytest -q'
 for ci_step in scripts/ci/*.sh; do
   [ -e "$ci_step" ] || continue
