@@ -1,9 +1,8 @@
 //! The generation pipeline, shared by `duodance generate` and the HTTP service:
 //! upload bytes → decode → features → sampler (worker pool) → motion decode → [`Dance`].
 //!
-//! INTERFACE FIRST (lead engineer): the types and signatures below are the contract between the
-//! inference work (owner: inference) and the HTTP work (owner: http). The inference owner fills in
-//! the bodies; changing a signature means telling the other side.
+//! [`Engine`] owns the loaded models and the worker pool; the HTTP layer reaches it through the
+//! small `http::service::DanceService` seam, the CLI calls it directly.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
