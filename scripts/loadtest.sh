@@ -19,23 +19,8 @@ clip=${CLIP:-../shared/music/tracks/short_6s_22k_mono_chromium-bsu_music-game.wa
 command -v wrk >/dev/null || apt-get install -y -qq wrk >/dev/null
 cargo build --release --locked -p duodance --bin duodance
 
-port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
-data_dir=$(mktemp -d)
-log=$(mktemp)
-target/release/duodance serve --listen "127.0.0.1:$port" --models-dir "$models_dir" --data-dir "$data_dir" \
-  --workers "$workers" --queue-capacity "$queue" --intra-op-threads 1 >"$log" 2>&1 &
-server=$!
-cleanup() {
-  kill "$server" 2>/dev/null || true
-  wait "$server" 2>/dev/null || true
-  rm -rf "$data_dir" "$log"
-}
-trap cleanup EXIT
-for _ in $(seq 1 120); do
-  curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null 2>&1 && break
-  kill -0 "$server" 2>/dev/null || { echo "the server exited:"; cat "$log"; exit 1; }
-  sleep 0.5
-done
+source scripts/lib/serve.sh
+start_server --models-dir "$models_dir" --workers "$workers" --queue-capacity "$queue" --intra-op-threads 1
 
 rss_kib() { awk '/^VmHWM/ {print $2}' "/proc/$server/status"; }
 echo "machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg); workers=$workers queue=$queue steps=$steps clip=$(basename "$clip")"

@@ -13,27 +13,10 @@ if [ ! -x "$venv/bin/st" ]; then
 fi
 
 cargo build --release --locked -p duodance --bin duodance
-port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
-data_dir=$(mktemp -d)
-log=$(mktemp)
 # Short sync clips and few workers keep generated requests cheap on a 2-core machine.
-target/release/duodance serve --listen "127.0.0.1:$port" --models-dir tests/fixtures/models \
-  --data-dir "$data_dir" --workers 1 --queue-capacity 4 --max-sync-audio-s 5 \
-  --request-timeout-s 60 >"$log" 2>&1 &
-server=$!
-cleanup() {
-  kill "$server" 2>/dev/null || true
-  wait "$server" 2>/dev/null || true
-  rm -rf "$data_dir" "$log"
-}
-trap cleanup EXIT
-
-for _ in $(seq 1 120); do
-  curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null 2>&1 && break
-  kill -0 "$server" 2>/dev/null || { echo "the server exited:"; cat "$log"; exit 1; }
-  sleep 0.5
-done
-curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null || { echo "the server never became ready:"; cat "$log"; exit 1; }
+source scripts/lib/serve.sh
+start_server --models-dir tests/fixtures/models --workers 1 --queue-capacity 4 --max-sync-audio-s 5 \
+  --request-timeout-s 60
 
 status=0
 timeout 420 "$venv/bin/st" run openapi.yaml --url "http://127.0.0.1:$port" \
