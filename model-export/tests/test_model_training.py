@@ -60,7 +60,7 @@ def test_perfect_prediction_has_zero_loss_and_a_wrong_one_does_not(pairs):
 def test_short_training_run_lowers_the_loss(pairs):
     held_out = synthetic_pairs(takes=1, frames=300, audio_dims=80, seed=9)
     state = new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=0, normalizer_windows=100)
-    state = train(state, pairs, minutes=2.0, max_steps=20, threads=1, held_out=held_out, log=lambda _: None)
+    state = train(state, pairs, minutes=30.0, max_steps=20, threads=1, held_out=held_out, log=lambda _: None)  # max_steps ends it; minutes only guards
     totals = [h["total"] for h in state.history]  # logged at steps 1, 5, 10, 15, 20
     held = [h["held_out_total"] for h in state.history]
     assert state.step == 20 and len(totals) == len(held) == 5

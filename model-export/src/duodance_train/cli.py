@@ -45,7 +45,7 @@ def _train(args) -> None:
         pairs, held_out, sha256 = load_pairs(Path(args.dataset), feature_set)
         dataset = f"{Path(args.dataset).name} (split train)"
     if args.resume and sha256 != state.dataset_sha256:
-        sys.exit(f"--resume: the dataset changed since the checkpoint (sha256 {sha256[:12]} ≠ {state.dataset_sha256[:12]})")
+        sys.exit(f"--resume: the dataset changed since the checkpoint (content sha256 {sha256[:12]} ≠ {state.dataset_sha256[:12]})")
     if not args.resume:
         preset = get_preset(args.preset)
         if args.batch is not None:  # recorded in the checkpoint's preset, so a resume keeps it

@@ -6,6 +6,8 @@ Per diffusion step it maps the noisy pair motion to a prediction of the clean mo
 
 Layout of one block (applied to each dancer with the partner as context, weights shared):
 
+    h0 = MotionIn(x_dancer) + role + AudioIn(audio_tokens)   the music of frame i added to frame i
+
     h = h + SelfAttn(FiLM(LN(h), t))                    rotary positions, over the dancer's own frames
     h = h + CrossAttn(FiLM(LN(h), t), audio_tokens)     rotary on both sides: frames are time-aligned
     h = h + MutualAttn(FiLM(LN(h), t), LN(partner))     the partner's tokens from before this block
@@ -16,6 +18,13 @@ Both dancers go through a block in one call: their tokens are stacked along the 
 `h_b = block(h_b, h_a)` on the pre-block values. A learned role embedding (lead/follow) is added to
 the input tokens: salsa roles are not interchangeable, and without it a shared network would be
 exactly swap-equivariant and could not learn who turns whom.
+
+Why the music is also added frame by frame: motion and audio are aligned at 30 fps, and a step
+must land on *this* frame's beat. Cross-attention alone has to learn that alignment from the rotary
+phases before the music can steer anything; the first model trained that way (1,150 CPU steps)
+stepped at 168 bpm whatever the music (EVALUATION.md, commit 03ec98f). Adding the encoded audio of
+frame i to the tokens of frame i gives the beat phase a direct path from the first step; the
+cross-attention stays for context a few beats away (EDGE, InterGen).
 """
 
 from __future__ import annotations
@@ -56,16 +65,19 @@ class Rotary(nn.Module):
 
 class Attention(nn.Module):
     """Multi-head attention of `x` over `context` (self-attention when context is x), rotary on
-    queries and keys: every sequence here is one window's 150 frames, aligned in time."""
+    queries and keys: every sequence here is one window's 150 frames, aligned in time.
 
-    def __init__(self, width: int, heads: int, dropout: float):
+    No dropout on the attention weights: on CPU, drawing the (B, heads, 150, 150) masks took half
+    of a training step's forward pass (torch profiler, default preset, batch 16), and it forces
+    scaled_dot_product_attention off its fused kernel. Residual and feed-forward dropout remain."""
+
+    def __init__(self, width: int, heads: int):
         super().__init__()
         self.heads = heads
         self.query = nn.Linear(width, width)
         self.key_value = nn.Linear(width, 2 * width)
         self.out = nn.Linear(width, width)
         self.rotary = Rotary(width // heads)
-        self.dropout = dropout
 
     def forward(self, x: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
         """x: (B, T, C), context: (B, T, C) → (B, T, C)."""
@@ -75,7 +87,7 @@ class Attention(nn.Module):
         k = k.reshape(B, -1, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
         v = v.reshape(B, -1, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
         q, k = self.rotary(q), self.rotary(k)
-        y = F.scaled_dot_product_attention(q, k, v, dropout_p=self.dropout if self.training else 0.0)
+        y = F.scaled_dot_product_attention(q, k, v)
         return self.out(y.transpose(1, 2).reshape(B, T, C))
 
 
@@ -105,10 +117,10 @@ class DuetBlock(nn.Module):
 
     def __init__(self, width: int, heads: int, ff_mult: int, dropout: float):
         super().__init__()
-        self.film_self, self.self_attn = FiLM(width), Attention(width, heads, dropout)
-        self.film_audio, self.audio_attn = FiLM(width), Attention(width, heads, dropout)
+        self.film_self, self.self_attn = FiLM(width), Attention(width, heads)
+        self.film_audio, self.audio_attn = FiLM(width), Attention(width, heads)
         self.film_partner, self.partner_norm = FiLM(width), nn.LayerNorm(width)
-        self.partner_attn = Attention(width, heads, dropout)
+        self.partner_attn = Attention(width, heads)
         self.film_ff, self.ff = FiLM(width), FeedForward(width, ff_mult, dropout)
         self.drop = nn.Dropout(dropout)
 
@@ -128,7 +140,7 @@ class AudioEncoder(nn.Module):
         super().__init__()
         self.project = nn.Linear(audio_dims, width)
         self.attn_norms = nn.ModuleList(nn.LayerNorm(width) for _ in range(layers))
-        self.attns = nn.ModuleList(Attention(width, heads, dropout) for _ in range(layers))
+        self.attns = nn.ModuleList(Attention(width, heads) for _ in range(layers))
         self.ff_norms = nn.ModuleList(nn.LayerNorm(width) for _ in range(layers))
         self.ffs = nn.ModuleList(FeedForward(width, ff_mult, dropout) for _ in range(layers))
         self.out_norm = nn.LayerNorm(width)
@@ -165,6 +177,7 @@ class DuetDenoiser(nn.Module):
             audio_dims, C, preset.heads, preset.audio_layers, preset.ff_mult, preset.dropout
         )
         self.null_audio = nn.Parameter(torch.randn(C) * 0.02)  # (C,) the unconditional "music"
+        self.audio_in = nn.Linear(C, C)  # audio token of frame i → added to both dancers' frame i
         self.blocks = nn.ModuleList(
             DuetBlock(C, preset.heads, preset.ff_mult, preset.dropout) for _ in range(preset.blocks)
         )
@@ -183,8 +196,8 @@ class DuetDenoiser(nn.Module):
 
         lead, follow = x_t[..., :DIMS_PER_DANCER], x_t[..., DIMS_PER_DANCER:]  # (B, T, 262) each
         h = self.motion_in(torch.cat((lead, follow), dim=0))  # (2B, T, C): [lead; follow]
-        h = h + self.role.repeat_interleave(B, dim=0)[:, None, :]
         t_emb, audio_tokens = t_emb.repeat(2, 1), audio_tokens.repeat(2, 1, 1)  # (2B, …)
+        h = h + self.role.repeat_interleave(B, dim=0)[:, None, :] + self.audio_in(audio_tokens)
         for block in self.blocks:
             partner = torch.cat((h[B:], h[:B]), dim=0)  # (2B, T, C): [follow; lead]
             h = block(h, partner, audio_tokens, t_emb)

@@ -36,7 +36,7 @@ class Preset:
     heads: int  # attention heads; latent / heads = head width (must be even for rotary)
     ff_mult: int  # feed-forward hidden width = ff_mult × latent
     audio_layers: int  # transformer layers of the audio encoder
-    dropout: float  # dropout in attention and feed-forward (training only)
+    dropout: float  # dropout on the residual and feed-forward paths (training only; none on attention weights)
     # --- diffusion (diffusion.py) ---
     train_steps: int = 1000  # diffusion steps of the cosine schedule
     cond_drop: float = 0.25  # probability a training window sees the null audio (CFG)
@@ -48,7 +48,7 @@ class Preset:
     max_steps: int = 100_000  # optimiser steps unless the --minutes budget ends first
     log_every: int = 25  # steps between loss-curve points
     checkpoint_minutes: float = 10.0  # wall-clock minutes between checkpoints (a CPU step takes seconds)
-    bf16: bool = True  # bf16 autocast on CPU (≈1.5× faster training, fp32 master weights)
+    bf16: bool = False  # bf16 autocast: at latent 128 it was slower than fp32 on this CPU (1.20 vs 1.08 s/step, batch 16)
     mirror_prob: float = 0.5  # left/right mirrored windows (roles kept): doubles the 7.6 min of data
     losses: LossWeights = field(default_factory=LossWeights)
     geometric_max_t: int = 700  # geometric loss terms only for t ≤ this (InterGen's T_BAR)
@@ -89,8 +89,8 @@ PRESETS: dict[str, Preset] = {
         heads=4,  # head width 32
         ff_mult=4,
         audio_layers=2,
-        dropout=0.1,
-        batch=32,
+        dropout=0.0,  # CPU dropout masks cost ~40% of a step, and a few thousand steps on 60 min of pairs under-fit anyway
+        batch=16,  # 1.1 s/step on 2 cores; at a fixed CPU budget more small steps beat fewer large ones early on
         lr=2e-4,  # small model, short CPU budget: twice the thesis rate
         sampler_steps=30,  # 3-min song: 142 rows × 30 steps × 0.95 GFLOP = 4.0 TFLOP (RTF 3 needs ≈ 68 GFLOP/s)
         sampler_guidance=1.5,  # the tempo prototype jittered more at guidance 2

@@ -53,7 +53,9 @@ def compose_features(features: dict[str, np.ndarray], feature_set: str) -> np.nd
 
 
 def load_pairs(dataset_path: Path, feature_set: str) -> tuple[list[TrainingPair], list[TrainingPair], str]:
-    """The data pipeline's dataset (dataset.load_dataset) → (train pairs, test pairs, npz sha256)."""
+    """The data pipeline's dataset (dataset.load_dataset) → (train pairs, test pairs, checksum of the
+    train pairs' arrays). The checksum is of the content, not of the .npz file: np.savez stamps zip
+    members with the build time, so a rebuilt but identical dataset must still let `--resume` go on."""
     from .dataset import load_dataset
 
     data = load_dataset(dataset_path)
@@ -61,11 +63,11 @@ def load_pairs(dataset_path: Path, feature_set: str) -> tuple[list[TrainingPair]
         [TrainingPair(f"{p.take}@{p.tempo_bpm:g}", p.motion, compose_features(p.features, feature_set)) for p in data.split(name)]
         for name in ("train", "test")
     ]
-    return splits[0], splits[1], data.index["npz_sha256"]
+    return splits[0], splits[1], array_checksum(splits[0])
 
 
 def array_checksum(pairs: list[TrainingPair]) -> str:
-    """sha256 over the arrays themselves (for data that has no file, like the synthetic stand-in)."""
+    """sha256 over the pairs' names and arrays in order: what a resumed run must see unchanged."""
     digest = hashlib.sha256()
     for pair in pairs:
         digest.update(pair.take.encode())
