@@ -9,8 +9,10 @@ Prints a Markdown table (wall time, real-time factor, peak RSS) for benchmarks/i
 Songs are synthetic (a 120 bpm click track over a chord, 44.1 kHz stereo WAV), so decoding and
 resampling are part of the Rust figure. The Python side is timed from the same audio features
 (computed by `duodance features`, as training does) to the assembled world motion, with (a) the
-ONNX graph through onnxruntime and (b) PyTorch eager, when the model is the tiny-test fixture
-whose random weights can be rebuilt from its seed. Peak RSS: `/usr/bin/time -f %M` per process.
+ONNX graph through onnxruntime and (b) PyTorch eager: the weights come from `--checkpoint` (the
+training checkpoint the model was exported from, e.g. model-export/checkpoints/salsa-mel-rhythm.pt)
+or, for the tiny-test fixture, are rebuilt from its seed; either way the torch network is checked
+against the ONNX graph before it is timed. Peak RSS: `/usr/bin/time -f %M` per process.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 BINARY = ROOT / "target" / "release" / "duodance"
 PYTHON = ROOT / "model-export" / ".venv" / "bin" / "python"
 
-# Runs inside a child process so its peak RSS is its own. argv: model_dir features.npy engine threads seed
+# Runs inside a child process so its peak RSS is its own.
+# argv: model_dir features.npy engine threads seed [checkpoint.pt]
 PYTHON_REFERENCE = r"""
 import sys, time, json
 import numpy as np, torch
@@ -40,19 +43,23 @@ torch.set_num_threads(threads)
 model = ModelDir.open(Path(model_dir), threads=threads)
 denoise = model.denoise
 if engine == "torch":
-    from duodance_train.model import DuetDenoiser
-    from duodance_train.presets import get_preset
-    from duodance_train.constants import feature_dims
-    from duodance_train.goldens import SEED
     manifest = model.manifest
-    torch.manual_seed(SEED)
-    net = DuetDenoiser(get_preset(manifest["training"]["preset"]), feature_dims(manifest["features"]["set"]))
+    if len(sys.argv) > 6:
+        from duodance_train.train import TrainState
+        net = TrainState.load(Path(sys.argv[6])).model
+    else:
+        from duodance_train.model import DuetDenoiser
+        from duodance_train.presets import get_preset
+        from duodance_train.constants import feature_dims
+        from duodance_train.goldens import SEED
+        torch.manual_seed(SEED)
+        net = DuetDenoiser(get_preset(manifest["training"]["preset"]), feature_dims(manifest["features"]["set"]))
     denoise = torch_denoiser(net)
     probe = [np.random.default_rng(0).standard_normal((2, 150, 524)).astype(np.float32), np.array([500, 10]),
              np.zeros((2, 150, manifest["features"]["dims"]), np.float32), np.array([1.0, 0.0], np.float32)]
     mismatch = float(np.abs(denoise(*probe) - model.denoise(*probe)).max())
     if mismatch > 1e-3:
-        raise SystemExit(f"rebuilt torch weights differ from the ONNX graph (max |diff| {mismatch})")
+        raise SystemExit(f"the torch weights differ from the ONNX graph (max |diff| {mismatch})")
 features = np.load(features_path)
 s = manifest_sampler = model.manifest["sampler"]
 start = time.perf_counter()
@@ -91,6 +98,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--no-torch", action="store_true", help="skip the PyTorch eager reference")
+    parser.add_argument("--checkpoint", type=Path, default=None,
+                        help="training checkpoint of --model-dir, for the PyTorch eager row (default: rebuild the tiny fixture from its seed)")
     args = parser.parse_args()
     manifest = json.loads((args.model_dir / "manifest.json").read_text())
     feature_set = manifest["features"]["set"]
@@ -113,8 +122,9 @@ def main() -> None:
             subprocess.run([str(BINARY), "features", str(song), "--set", feature_set, "--out", str(features)], check=True)
             engines = ["onnxruntime"] + ([] if args.no_torch else ["torch"])
             for engine in engines:
+                checkpoint = [str(args.checkpoint)] if engine == "torch" and args.checkpoint else []
                 wall, rss, out = timed([str(PYTHON), "-c", PYTHON_REFERENCE, str(args.model_dir), str(features), engine,
-                                        str(args.threads), str(args.seed)], env)
+                                        str(args.threads), str(args.seed), *checkpoint], env)
                 sample_s = json.loads(out.strip().splitlines()[-1])["sample_s"]
                 print(f"| {seconds:.0f} s | Python reference sampler, {engine} (sampling only: {sample_s:.2f} s) | {wall:.2f} | {seconds / sample_s:.2f} (sampling) | {rss} |", flush=True)
     print()
