@@ -11,8 +11,14 @@ info:
     - `POST /v1/jobs` queues a generation of the whole song; poll `GET /v1/jobs/{id}` or stream
       `GET /v1/jobs/{id}/events`, then fetch `GET /v1/jobs/{id}/result` in any format.
 
-    Results are content-addressed (audio bytes, model version, options, seed): the same request
-    returns the same bytes, from the store when it was made before. Every error is
+    Results are content-addressed (audio bytes, given dance documents, model version, options,
+    seed): the same request returns the same bytes, from the store when it was made before.
+
+    A multipart upload may also give motion to keep (inpainting, with the same model): the part
+    `lead` (reactive mode: the given lead is danced from the first frame on and only a follow is
+    generated for it) or the part `prefix` (continue a dance: its last `prefix_s` seconds become
+    the new dance's first frames). Both are `Dance` documents as this API returns them, with root
+    motion kept; a document that cannot be used is a 422 `invalid_motion` naming what is wrong. Every error is
     `application/problem+json` with a stable `code` (docs/contracts.md §6). When all workers and
     the queue are busy the answer is an immediate 503 with `Retry-After`.
 
@@ -42,6 +48,7 @@ paths:
         - $ref: "#/components/parameters/eta"
         - $ref: "#/components/parameters/start_s"
         - $ref: "#/components/parameters/duration_s"
+        - $ref: "#/components/parameters/prefix_s"
         - name: If-None-Match
           in: header
           description: An `ETag` of an earlier answer; 304 when this request would give it again.
@@ -70,8 +77,11 @@ paths:
       summary: Queue a generation
       description: |
         202 with the new job and its `Location`. An `Idempotency-Key` makes retries safe: the
-        same key with the same request returns the first job (200); with a different request, 409.
-        When the result exists already the job is created `succeeded`.
+        same key with the same request (the given dance documents included) returns the first
+        job (200); with a different request, 409. When the result exists already the job is
+        created `succeeded`. The audio and any given dance travel with the job in memory and are
+        not stored: a job interrupted by a restart must be submitted again. Audio problems end
+        the job `failed`; an unusable `lead` or `prefix` is refused at once (422).
       parameters:
         - $ref: "#/components/parameters/format"
         - $ref: "#/components/parameters/dancer"
@@ -83,6 +93,7 @@ paths:
         - $ref: "#/components/parameters/eta"
         - $ref: "#/components/parameters/start_s"
         - $ref: "#/components/parameters/duration_s"
+        - $ref: "#/components/parameters/prefix_s"
         - name: Idempotency-Key
           in: header
           schema: { type: string, minLength: 1, maxLength: 255 }
@@ -110,6 +121,7 @@ paths:
         "409": { $ref: "#/components/responses/Problem" }
         "413": { $ref: "#/components/responses/Problem" }
         "415": { $ref: "#/components/responses/Problem" }
+        "422": { $ref: "#/components/responses/Problem" }
         "500": { $ref: "#/components/responses/Problem" }
         "503": { $ref: "#/components/responses/Overloaded" }
 
@@ -331,13 +343,32 @@ components:
       in: query
       description: Use at most this many seconds of audio (default to the end, or the sync cap).
       schema: { type: number, minimum: 1 }
+    prefix_s:
+      name: prefix_s
+      in: query
+      description: >-
+        With the part `prefix` only: seconds at the end of the prefix dance that become the new
+        dance's first frames (default 1; the whole prefix dance when it is shorter). 400
+        `invalid_parameter` without a `prefix`.
+      schema: { type: number, exclusiveMinimum: 0, maximum: 5 }
 
   requestBodies:
     Audio:
       required: true
       description: |
         The song, any common container (WAV, FLAC, MP3, Ogg Vorbis, AAC/M4A), as the raw body or
-        as the field `audio` of a multipart form. At least 1 s; at most the server's limits.
+        as the field `audio` of a multipart form. At least 1 s; at most the server's limits
+        (`--max-body-bytes`, 64 MiB by default: 413 `payload_too_large` beyond).
+
+        A multipart form may add one dance to keep, as the part `lead` or `prefix` (not both:
+        400): a `Dance` JSON document with root motion kept (`root_motion` = `world`; an
+        `in_place` export is refused), 30 fps, the 22 SMPL joints of the model's skeleton, at
+        most as many frames as the longest accepted song (`--max-audio-s`), and at most
+        `--max-motion-bytes` (48 MiB by default, 413 beyond). The JSON export takes about 2.3 KB
+        per frame, so the default holds a 10-minute dance (18,000 frames, about 42 MB) beside
+        the audio. The new dance starts where the song does, at the given motion's first kept
+        frame moved to the origin facing +Z (the lead's pelvis at x = z = 0). Any other part is
+        refused (400).
       content:
         audio/*:
           schema: { type: string, format: binary }
@@ -347,8 +378,24 @@ components:
           schema:
             type: object
             required: [audio]
+            additionalProperties: false
             properties:
               audio: { type: string, format: binary }
+              lead:
+                type: string
+                format: binary
+                description: >-
+                  Reactive mode: a `Dance` document (schema `Dance`) whose lead is kept from the
+                  new dance's first frame for as long as it lasts; only the follow is generated.
+              prefix:
+                type: string
+                format: binary
+                description: >-
+                  Continuation: a `Dance` document (schema `Dance`) whose last `prefix_s`
+                  seconds (both dancers) become the new dance's first frames.
+          encoding:
+            lead: { contentType: application/json }
+            prefix: { contentType: application/json }
 
   headers:
     Location:
@@ -408,7 +455,7 @@ components:
                  invalid_parameter, model_not_found, overloaded, canceled, internal,
                  payload_too_large, unsupported_media_type, not_found, unauthorized, timeout,
                  method_not_allowed, job_not_ready, job_failed, idempotency_conflict, not_ready,
-                 upload_timeout]
+                 upload_timeout, invalid_motion]
         detail: { type: string }
 
     Job:
@@ -459,7 +506,7 @@ components:
 
     GenerateOptions:
       type: object
-      required: [model, seed, steps, guidance, eta, start_s, duration_s]
+      required: [model, seed, steps, guidance, eta, start_s, duration_s, prefix_s]
       properties:
         model: { type: [string, "null"] }
         seed: { type: integer, minimum: 0 }
@@ -468,6 +515,9 @@ components:
         eta: { type: [number, "null"] }
         start_s: { type: [number, "null"] }
         duration_s: { type: [number, "null"] }
+        prefix_s:
+          type: [number, "null"]
+          description: Seconds of the `prefix` dance kept; null without one.
 
     Model:
       type: object

@@ -43,6 +43,15 @@ fn clip() -> Vec<u8> {
     std::fs::read(shared_music_dir().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
 }
 
+/// The clip as the multipart part `audio` and a short dance as the part `prefix`.
+fn form_with_prefix() -> reqwest::multipart::Form {
+    let dance = duodance_export::synthetic::synthetic_duet(30);
+    let document = duodance_export::encode(&dance, duodance_export::Format::Json, &Default::default()).unwrap();
+    reqwest::multipart::Form::new()
+        .part("audio", reqwest::multipart::Part::bytes(clip()).file_name("clip.wav"))
+        .part("prefix", reqwest::multipart::Part::bytes(document).file_name("prefix.json"))
+}
+
 /// Checks one answer against the operation's documented responses.
 async fn check_response(doc: &Value, operation: &Value, label: &str, response: reqwest::Response) -> Result<u16, String> {
     let status = response.status().as_u16();
@@ -144,8 +153,13 @@ async fn every_documented_query_parameter_is_accepted_and_errors_are_documented_
                 query.push_str("&format=bvh"); // a dancer applies to BVH only
             }
             let label = format!("{method} {path}?{query}");
-            let response = server.client.post(server.url(&format!("{path}?{query}"))).header("content-type", "audio/wav")
-                .body(clip()).send().await.unwrap();
+            let request = server.client.post(server.url(&format!("{path}?{query}")));
+            let response = if name == "prefix_s" {
+                // It applies to a dance given as the part `prefix` only.
+                request.multipart(form_with_prefix()).send().await.unwrap()
+            } else {
+                request.header("content-type", "audio/wav").body(clip()).send().await.unwrap()
+            };
             match check_response(&doc, operation, &label, response).await {
                 Ok(status) if (200..300).contains(&status) => {}
                 Ok(status) => failures.push(format!("{label}: {status}")),

@@ -49,10 +49,16 @@ pub struct ServeConfig {
     #[arg(long, env = "DUODANCE_MAX_SYNC_AUDIO_S", default_value_t = 30.0)]
     pub max_sync_audio_s: f32,
 
-    /// Largest accepted upload, bytes; larger bodies get 413 before they are read into memory.
-    /// Peak memory is roughly (workers + queue capacity) × this.
+    /// Largest accepted audio upload, bytes; larger bodies get 413 before they are read into
+    /// memory. Peak memory is roughly (workers + queue capacity) × this (plus the dance documents).
     #[arg(long, env = "DUODANCE_MAX_BODY_BYTES", default_value_t = 64 * 1024 * 1024)]
     pub max_body_bytes: usize,
+
+    /// Largest dance document in each multipart part `lead` and `prefix`, bytes (413 beyond).
+    /// The JSON export takes about 2.3 KB per frame, so the default holds a 10-minute dance
+    /// (18,000 frames, about 42 MB). A multipart body may be as large as both limits together.
+    #[arg(long, env = "DUODANCE_MAX_MOTION_BYTES", default_value_t = 48 * 1024 * 1024)]
+    pub max_motion_bytes: usize,
 
     /// Uploads received at the same time (bodies being read or waiting to enter the queue).
     /// More are refused with 503 before their body is read, which bounds memory under load.

@@ -1,5 +1,7 @@
 //! The generation pipeline, shared by `duodance generate` and the HTTP service:
 //! upload bytes → decode → features → sampler (worker pool) → motion decode → [`Dance`].
+//! A request may give motion to keep ([`GivenMotion`]: a lead to dance with, or a dance to
+//! continue), read from dance documents and turned into the sampler's constraints.
 //!
 //! [`Engine`] owns the loaded models and the worker pool; the HTTP layer reaches it through the
 //! small `http::service::DanceService` seam, the CLI calls it directly.
@@ -14,8 +16,10 @@ use duodance_audio::{constants::SAMPLE_RATE, Analysis, DecodeLimits};
 use duodance_inference::onnx::{init_runtime, resolve_library};
 use duodance_inference::pool::{PoolError, Ticket, WorkerPool};
 use duodance_inference::{sample_song, Constraints, Denoiser, Model, SampleError, SamplerSettings, SeededNoise, StepHooks};
-use duodance_motion::representation::{decode_dancer, RotationSource, DANCER_DIMS, PAIR_DIMS};
-use duodance_motion::{Dance, GenerationInfo, MusicInfo};
+use duodance_motion::representation::{decode_dancer, encode_dancer, RotationSource, DANCER_DIMS, PAIR_DIMS};
+use duodance_motion::skeleton::FPS;
+use duodance_motion::{Dance, GenerationInfo, MusicInfo, PlanarTransform};
+use sha2::{Digest, Sha256};
 use tokio::sync::oneshot;
 
 /// What a caller may choose per request. `None` = the model manifest's default.
@@ -35,6 +39,121 @@ pub struct GenerateOptions {
     pub start_s: Option<f32>,
     /// Use at most this many seconds of audio (default: to the end, within the configured cap).
     pub duration_s: Option<f32>,
+    /// Seconds at the end of the given prefix dance that become the new dance's first frames
+    /// (default [`DEFAULT_PREFIX_S`], at most [`MAX_PREFIX_S`]); only with a prefix.
+    pub prefix_s: Option<f32>,
+}
+
+/// Seconds of a prefix dance kept when the request names none.
+pub const DEFAULT_PREFIX_S: f32 = 1.0;
+/// Longest prefix: one sampler window (150 frames, docs/contracts.md §5).
+pub const MAX_PREFIX_S: f32 = 5.0;
+
+/// Which part of a request a dance document came in; names it in errors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MotionPart {
+    Lead,
+    Prefix,
+}
+
+impl MotionPart {
+    pub fn name(self) -> &'static str {
+        match self {
+            MotionPart::Lead => "lead",
+            MotionPart::Prefix => "prefix",
+        }
+    }
+}
+
+impl std::fmt::Display for MotionPart {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A dance document given with a request, read and checked.
+#[derive(Debug, Clone)]
+pub struct GivenDance {
+    pub dance: Dance,
+    /// sha256 (hex) of the document's bytes: what result keys hash, as they hash the audio's.
+    pub sha256: String,
+}
+
+impl GivenDance {
+    /// Reads the JSON dance document sent as `part`. It may be at most as long as the longest
+    /// song (`max_audio_s`): a longer lead could never be used. Parsing a long dance takes a
+    /// while (about 40 MB for 10 minutes): call this off the async threads.
+    pub fn read(part: MotionPart, bytes: &[u8], max_audio_s: f32) -> Result<Self, GenerateError> {
+        let dance = duodance_export::read_json(bytes, max_motion_frames(max_audio_s))
+            .map_err(|error| GenerateError::InvalidMotion { part, error })?;
+        Ok(GivenDance { dance, sha256: hex::encode(Sha256::digest(bytes)) })
+    }
+}
+
+/// Frames of the longest accepted song, `1 + floor(30 · max_audio_s)` (docs/contracts.md §1).
+fn max_motion_frames(max_audio_s: f32) -> usize {
+    (f64::from(max_audio_s) * f64::from(FPS)).floor() as usize + 1
+}
+
+/// Motion the new dance must keep (inpainting, docs/contracts.md §5). At most one of the two:
+/// a prefix already fixes its frames' lead.
+#[derive(Debug, Clone, Default)]
+pub struct GivenMotion {
+    /// Reactive mode: this dance's lead is kept from the new dance's first frame on (as far as
+    /// it lasts); only the follow is generated.
+    pub lead: Option<GivenDance>,
+    /// Continuation: this dance's last `prefix_s` seconds (both dancers) become the new
+    /// dance's first frames.
+    pub prefix: Option<GivenDance>,
+}
+
+impl GivenMotion {
+    /// The `prefix_s` a request means: the default with a prefix, refused without one or with
+    /// a lead as well. Requests are resolved with this before hashing, so equal requests that
+    /// are written differently share one result.
+    pub fn resolve_prefix_s(&self, prefix_s: Option<f32>) -> Result<Option<f32>, GenerateError> {
+        let invalid = |name: &'static str, message: String| GenerateError::InvalidParameter { name, message };
+        if self.lead.is_some() && self.prefix.is_some() {
+            return Err(invalid("prefix", "cannot be combined with `lead` (a prefix already fixes its frames' lead)".into()));
+        }
+        match (&self.prefix, prefix_s) {
+            (None, None) => Ok(None),
+            (None, Some(_)) => Err(invalid("prefix_s", "applies only with a `prefix` dance".into())),
+            (Some(_), requested) => {
+                let seconds = requested.unwrap_or(DEFAULT_PREFIX_S);
+                if !(seconds.is_finite() && seconds > 0.0 && seconds <= MAX_PREFIX_S) {
+                    return Err(invalid("prefix_s", format!("{seconds} is not a duration in (0, {MAX_PREFIX_S}] seconds")));
+                }
+                Ok(Some(seconds))
+            }
+        }
+    }
+
+    /// The sampler's constraints, each canonical at its first frame: the song starts canonical
+    /// (window 0 is the world frame, docs/contracts.md §5), so a given motion is moved to start
+    /// there, its lead at x = z = 0 facing +Z. `prefix_frames` ≤ the prefix dance's frames.
+    fn constraints(&self, prefix_frames: usize) -> Constraints {
+        let lead = self.lead.as_ref().map(|given| canonical_at_first_frame(encode_dancer(&given.dance.lead)));
+        let prefix = self.prefix.as_ref().map(|given| {
+            let dance = &given.dance;
+            let (lead, follow) = (encode_dancer(&dance.lead), encode_dancer(&dance.follow));
+            let mut pair = Vec::with_capacity(prefix_frames * PAIR_DIMS);
+            for frame in dance.frame_count() - prefix_frames..dance.frame_count() {
+                let values = frame * DANCER_DIMS..(frame + 1) * DANCER_DIMS;
+                pair.extend_from_slice(&lead[values.clone()]);
+                pair.extend_from_slice(&follow[values]);
+            }
+            canonical_at_first_frame(pair)
+        });
+        Constraints { prefix, lead }
+    }
+}
+
+/// `frames` (whole 262-value dancer frames, lead first) moved by the canonical transform of
+/// their first frame (docs/contracts.md §3).
+fn canonical_at_first_frame(mut frames: Vec<f32>) -> Vec<f32> {
+    PlanarTransform::canonical_of_frame(&frames[..DANCER_DIMS]).apply_to_frames(&mut frames);
+    frames
 }
 
 /// Progress of one generation, reported from the worker thread.
@@ -106,6 +225,9 @@ pub enum GenerateError {
     Audio(#[from] duodance_audio::AudioError),
     #[error("invalid parameter `{name}`: {message}")]
     InvalidParameter { name: &'static str, message: String },
+    /// A given dance document (`lead` or `prefix`) that cannot be used.
+    #[error("invalid motion `{part}`: {error}")]
+    InvalidMotion { part: MotionPart, error: duodance_export::ReadError },
     #[error("unknown model `{0}`")]
     UnknownModel(String),
     /// The worker queue is full; retry later.
@@ -123,6 +245,7 @@ impl GenerateError {
         match self {
             GenerateError::Audio(e) => e.code(),
             GenerateError::InvalidParameter { .. } => "invalid_parameter",
+            GenerateError::InvalidMotion { error, .. } => error.code(),
             GenerateError::UnknownModel(_) => "model_not_found",
             GenerateError::Overloaded => "overloaded",
             GenerateError::Canceled => "canceled",
@@ -191,23 +314,25 @@ impl Engine {
         self.models.iter().find(|m| m.name == name).ok_or_else(|| GenerateError::UnknownModel(name.to_string()))
     }
 
-    /// Queues a generation; `Err(Overloaded)` at once when the queue is full. Never blocks.
+    /// Queues a generation of `audio` that keeps `motion`; `Err(Overloaded)` at once when the
+    /// queue is full. Never blocks.
     pub fn submit(
         &self,
         audio: Vec<u8>,
         options: GenerateOptions,
+        motion: GivenMotion,
         progress: ProgressFn,
         cancel: CancelToken,
     ) -> Result<Pending, GenerateError> {
         let info = self.model(options.model.as_deref())?;
         let model = self.loaded[&info.name].clone();
-        let request = Request::resolve(info, &model, options, self.max_audio_s)?;
+        let request = Request::resolve(info, &model, options, &motion, self.max_audio_s)?;
         let (reply, receiver) = oneshot::channel();
         let job = Box::new(move |state: &mut WorkerState| {
             let result = if cancel.is_canceled() {
                 Err(GenerateError::Canceled)
             } else {
-                generate(state, &model, &audio, &request, &progress, &cancel)
+                generate(state, &model, &audio, &request, &motion, &progress, &cancel)
             };
             // The caller may have stopped waiting; nothing to do then.
             let _ = reply.send(result);
@@ -316,10 +441,19 @@ struct Request {
     start_s: f32,
     duration_s: Option<f32>,
     max_audio_s: f32,
+    /// Frames of the prefix dance kept (0 without one): `round(30 · prefix_s)`, at least 1, at
+    /// most the prefix dance's length.
+    prefix_frames: usize,
 }
 
 impl Request {
-    fn resolve(info: &ModelInfo, model: &Model, options: GenerateOptions, max_audio_s: f32) -> Result<Self, GenerateError> {
+    fn resolve(
+        info: &ModelInfo,
+        model: &Model,
+        options: GenerateOptions,
+        motion: &GivenMotion,
+        max_audio_s: f32,
+    ) -> Result<Self, GenerateError> {
         let invalid = |name: &'static str, message: String| GenerateError::InvalidParameter { name, message };
         let train_steps = model.manifest.diffusion.train_steps as u32;
         let steps = options.steps.unwrap_or(info.steps);
@@ -343,6 +477,13 @@ impl Request {
                 return Err(invalid("duration_s", format!("{d} is not a duration > 0")));
             }
         }
+        let prefix_s = motion.resolve_prefix_s(options.prefix_s)?;
+        let prefix_frames = match (prefix_s, &motion.prefix) {
+            (Some(seconds), Some(prefix)) => {
+                ((seconds * FPS as f32).round() as usize).max(1).min(prefix.dance.frame_count())
+            }
+            _ => 0,
+        };
         Ok(Request {
             model_name: info.name.clone(),
             seed: options.seed,
@@ -350,16 +491,19 @@ impl Request {
             start_s,
             duration_s: options.duration_s,
             max_audio_s,
+            prefix_frames,
         })
     }
 }
 
-/// One generation, on a worker thread: decode → crop → features → sample → decode motion.
+/// One generation, on a worker thread: decode → crop → features → [`sample_dance`].
+#[allow(clippy::too_many_arguments)]
 fn generate(
     state: &mut WorkerState,
     model: &Model,
     audio: &[u8],
     request: &Request,
+    motion: &GivenMotion,
     progress: &ProgressFn,
     cancel: &CancelToken,
 ) -> Result<Dance, GenerateError> {
@@ -370,20 +514,47 @@ fn generate(
     let features = analysis.features(&model.feature_set);
     let beats = analysis.beats();
     progress(Progress::FeaturesReady);
+    let music = MusicInfo {
+        tempo_bpm: beats.tempo_bpm as f32,
+        beats_s: beats.beats_s.iter().map(|&b| b as f32).collect(),
+        duration_s: samples.len() as f32 / SAMPLE_RATE as f32,
+    };
 
     let denoiser = state
         .denoisers
         .get_mut(&request.model_name)
         .ok_or_else(|| GenerateError::Internal(format!("worker has no session for `{}`", request.model_name)))?;
+    let dance = Dance {
+        warnings: decoded.warnings,
+        ..sample_dance(denoiser.as_mut(), model, &features.data, music, request, motion, progress, cancel)?
+    };
+    progress(Progress::Done);
+    Ok(dance)
+}
+
+/// Audio features (raw `[F, A]`) → the dance: the sampler with the given motion kept, then
+/// both dancers decoded. Everything of a generation after the audio front end, on any
+/// [`Denoiser`].
+#[allow(clippy::too_many_arguments)]
+fn sample_dance(
+    denoiser: &mut dyn Denoiser,
+    model: &Model,
+    features: &[f32],
+    music: MusicInfo,
+    request: &Request,
+    motion: &GivenMotion,
+    progress: &ProgressFn,
+    cancel: &CancelToken,
+) -> Result<Dance, GenerateError> {
     let on_step = |step, of| progress(Progress::Denoising { step, of });
     let is_canceled = || cancel.is_canceled();
     let output = sample_song(
-        denoiser.as_mut(),
-        &features.data,
+        denoiser,
+        features,
         &model.normalizer,
         &model.manifest.diffusion.alphas_cumprod,
         &request.settings,
-        &Constraints::default(),
+        &motion.constraints(request.prefix_frames),
         &mut SeededNoise::new(request.seed),
         &StepHooks { on_step: &on_step, is_canceled: &is_canceled },
     )
@@ -396,15 +567,11 @@ fn generate(
         decode_dancer(&output.motion, PAIR_DIMS, offset, skeleton, RotationSource::default())
             .map_err(|e| GenerateError::Internal(format!("decoding the motion: {e}")))
     };
-    let dance = Dance {
+    Ok(Dance {
         fps: model.manifest.motion.fps as f32,
         lead: decode(0, &model.skeleton.lead)?,
         follow: decode(DANCER_DIMS, &model.skeleton.follow)?,
-        music: MusicInfo {
-            tempo_bpm: beats.tempo_bpm as f32,
-            beats_s: beats.beats_s.iter().map(|&b| b as f32).collect(),
-            duration_s: samples.len() as f32 / SAMPLE_RATE as f32,
-        },
+        music,
         generation: GenerationInfo {
             model: request.model_name.clone(),
             model_version: model.manifest.version.clone(),
@@ -413,10 +580,8 @@ fn generate(
             eta: request.settings.eta,
             guidance: request.settings.guidance,
         },
-        warnings: decoded.warnings,
-    };
-    progress(Progress::Done);
-    Ok(dance)
+        warnings: Vec::new(),
+    })
 }
 
 /// The samples of `[start_s, start_s + duration_s)`; at least one second must remain.
@@ -441,6 +606,8 @@ fn crop<'a>(samples: &'a [f32], request: &Request) -> Result<&'a [f32], Generate
 #[cfg(test)]
 mod tests {
     use super::*;
+    use duodance_inference::FakeDenoiser;
+    use duodance_motion::DancerMotion;
 
     fn tiny_models_dir() -> PathBuf {
         // The fixtures folder holds one model directory, tiny-test.
@@ -499,10 +666,10 @@ mod tests {
         let seen = steps_seen.clone();
         let progress: ProgressFn = Arc::new(move |p| seen.lock().unwrap().push(p));
         let audio = wav(6.0);
-        let a = engine.submit(audio.clone(), options.clone(), progress, CancelToken::new()).unwrap().wait_blocking().unwrap();
-        let b = engine.submit(audio.clone(), options.clone(), no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
+        let a = engine.submit(audio.clone(), options.clone(), GivenMotion::default(), progress, CancelToken::new()).unwrap().wait_blocking().unwrap();
+        let b = engine.submit(audio.clone(), options.clone(), GivenMotion::default(), no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
         let other_seed = GenerateOptions { seed: 6, ..options };
-        let c = engine.submit(audio, other_seed, no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
+        let c = engine.submit(audio, other_seed, GivenMotion::default(), no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
         // 6 s at 15,360 Hz = 92,160 samples → 1 + 92160 / 512 = 181 frames.
         assert_eq!(a.frame_count(), 181);
         assert_eq!(a.lead.positions.len(), 181 * 22);
@@ -518,7 +685,7 @@ mod tests {
     #[test]
     fn bad_requests_fail_before_queueing_and_cancellation_is_reported() {
         let engine = Engine::start(config(1, 1)).unwrap();
-        let submit = |options: GenerateOptions, cancel: CancelToken| engine.submit(wav(2.0), options, no_progress(), cancel);
+        let submit = |options: GenerateOptions, cancel: CancelToken| engine.submit(wav(2.0), options, GivenMotion::default(), no_progress(), cancel);
         let unknown = GenerateOptions { model: Some("nope".into()), ..Default::default() };
         assert!(matches!(submit(unknown, CancelToken::new()), Err(GenerateError::UnknownModel(_))));
         for bad in [
@@ -535,8 +702,144 @@ mod tests {
         let canceled = CancelToken::new();
         canceled.cancel();
         assert!(matches!(submit(GenerateOptions::default(), canceled).unwrap().wait_blocking(), Err(GenerateError::Canceled)));
-        let garbage = engine.submit(b"not audio at all".to_vec(), GenerateOptions::default(), no_progress(), CancelToken::new());
+        let garbage = engine.submit(b"not audio at all".to_vec(), GenerateOptions::default(), GivenMotion::default(), no_progress(), CancelToken::new());
         assert_eq!(garbage.unwrap().wait_blocking().err().map(|e| e.code()), Some("not_audio"));
+    }
+
+    /// The tiny test model's manifest, normaliser and skeleton, sampled with the fake denoiser.
+    struct FakeRun {
+        model: Model,
+        info: ModelInfo,
+        /// Raw audio features of a 7 s song: 211 frames, three stitched windows.
+        features: Vec<f32>,
+    }
+
+    impl FakeRun {
+        fn new() -> Self {
+            let model = Model::open(&tiny_models_dir().join("tiny-test")).unwrap();
+            let info = model_info("tiny-test", &model, true);
+            let dims = model.manifest.features.dims;
+            let features = (0..211 * dims).map(|i| (i as f32 * 0.37).sin()).collect();
+            FakeRun { model, info, features }
+        }
+
+        fn dance(&self, seed: u64, motion: &GivenMotion, prefix_s: Option<f32>) -> Dance {
+            let options = GenerateOptions { seed, steps: Some(4), prefix_s, ..Default::default() };
+            let request = Request::resolve(&self.info, &self.model, options, motion, 600.0).unwrap();
+            let mut denoiser = FakeDenoiser::new(self.model.manifest.features.dims);
+            let music = MusicInfo::default();
+            sample_dance(&mut denoiser, &self.model, &self.features, music, &request, motion, &no_progress(), &CancelToken::new())
+                .unwrap()
+        }
+    }
+
+    /// `dance` as a client would send it back: its JSON document, read.
+    fn given(dance: &Dance) -> GivenDance {
+        let document = duodance_export::encode(dance, duodance_export::Format::Json, &Default::default()).unwrap();
+        GivenDance::read(MotionPart::Lead, &document, 600.0).unwrap()
+    }
+
+    /// Joint positions of frames `frames` of a dancer, moved so that `reference` (a frame of
+    /// the lead) is canonical (docs/contracts.md §3): `[frames][22]`.
+    fn canonical_positions(motion: &DancerMotion, frames: std::ops::Range<usize>, reference: &DancerMotion, at: usize) -> Vec<[f32; 3]> {
+        let pose: Vec<f32> = reference.frame_positions(at).iter().flatten().copied().collect();
+        let canonical = PlanarTransform::canonical_of_frame(&pose);
+        frames.flat_map(|f| motion.frame_positions(f).iter().map(|&p| canonical.apply_point(p)).collect::<Vec<_>>()).collect()
+    }
+
+    fn farthest(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
+        assert_eq!(a.len(), b.len());
+        a.iter().zip(b).map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f32>().sqrt()).fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn a_given_lead_is_danced_from_the_first_frame_and_only_the_follow_is_generated() {
+        let run = FakeRun::new();
+        let free = run.dance(1, &GivenMotion::default(), None);
+        let lead = given(&free);
+        let motion = GivenMotion { lead: Some(lead.clone()), prefix: None };
+        let (a, b) = (run.dance(2, &motion, None), run.dance(3, &motion, None));
+        let want = canonical_positions(&lead.dance.lead, 0..211, &lead.dance.lead, 0);
+        for reactive in [&a, &b] {
+            let worst = farthest(&reactive.lead.positions, &want);
+            assert!(worst < 1e-3, "the lead moved by {worst} m");
+        }
+        assert!(farthest(&a.follow.positions, &b.follow.positions) > 0.05, "the follow must depend on the seed");
+        let again = run.dance(2, &motion, None);
+        assert_eq!(serde_json::to_vec(&again).unwrap(), serde_json::to_vec(&a).unwrap());
+    }
+
+    #[test]
+    fn a_prefix_reappears_canonical_at_the_start_of_the_continuation() {
+        let run = FakeRun::new();
+        let before = run.dance(1, &GivenMotion::default(), None);
+        let motion = GivenMotion { lead: None, prefix: Some(given(&before)) };
+        let after = run.dance(4, &motion, Some(2.0));
+        // The last 2 s = 60 frames of the 211, canonical at their first frame (150).
+        for (kept, continued) in [(&before.lead, &after.lead), (&before.follow, &after.follow)] {
+            let want = canonical_positions(kept, 151..211, &before.lead, 151);
+            let worst = farthest(&continued.positions[..60 * 22], &want);
+            assert!(worst < 1e-3, "the prefix moved by {worst} m");
+        }
+        let after_default = run.dance(4, &motion, None);
+        let want = canonical_positions(&before.lead, 181..211, &before.lead, 181);
+        assert!(farthest(&after_default.lead.positions[..30 * 22], &want) < 1e-3, "the default keeps the last second");
+        assert!(farthest(&after_default.lead.positions[30 * 22..60 * 22], &after.lead.positions[30 * 22..60 * 22]) > 0.01);
+    }
+
+    #[test]
+    fn prefix_seconds_are_resolved_and_checked() {
+        let dance = given(&duodance_export::synthetic::synthetic_duet(40));
+        let none = GivenMotion::default();
+        let prefix = GivenMotion { lead: None, prefix: Some(dance.clone()) };
+        assert_eq!(none.resolve_prefix_s(None).unwrap(), None);
+        assert_eq!(prefix.resolve_prefix_s(None).unwrap(), Some(DEFAULT_PREFIX_S));
+        assert_eq!(prefix.resolve_prefix_s(Some(5.0)).unwrap(), Some(5.0));
+        let name = |result: Result<Option<f32>, GenerateError>| match result {
+            Err(GenerateError::InvalidParameter { name, .. }) => name,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(name(none.resolve_prefix_s(Some(1.0))), "prefix_s");
+        for bad in [0.0, -1.0, 5.01, f32::NAN] {
+            assert_eq!(name(prefix.resolve_prefix_s(Some(bad))), "prefix_s", "{bad}");
+        }
+        let both = GivenMotion { lead: Some(dance.clone()), prefix: Some(dance) };
+        assert_eq!(name(both.resolve_prefix_s(None)), "prefix");
+        // 5 s of a 40-frame dance: the whole dance.
+        let run = FakeRun::new();
+        let options = GenerateOptions { prefix_s: Some(5.0), ..Default::default() };
+        assert_eq!(Request::resolve(&run.info, &run.model, options, &prefix, 600.0).unwrap().prefix_frames, 40);
+    }
+
+    #[test]
+    fn a_given_dance_longer_than_the_longest_song_is_refused() {
+        let document = duodance_export::encode(&duodance_export::synthetic::synthetic_duet(62), duodance_export::Format::Json, &Default::default()).unwrap();
+        // 2 s of audio have 61 frames.
+        let error = GivenDance::read(MotionPart::Prefix, &document, 2.0).unwrap_err();
+        assert_eq!(error.code(), "invalid_motion");
+        assert!(error.to_string().contains("`prefix`") && error.to_string().contains("62 frames"), "{error}");
+        assert!(GivenDance::read(MotionPart::Prefix, &document, 2.04).is_ok());
+    }
+
+    #[test]
+    fn the_engine_keeps_a_given_lead_deterministically() {
+        let engine = Engine::start(config(1, 2)).unwrap();
+        let free = engine
+            .submit(wav(3.0), GenerateOptions { seed: 1, steps: Some(2), ..Default::default() }, GivenMotion::default(), no_progress(), CancelToken::new())
+            .unwrap()
+            .wait_blocking()
+            .unwrap();
+        let motion = GivenMotion { lead: Some(given(&free)), prefix: None };
+        let options = GenerateOptions { seed: 9, steps: Some(2), ..Default::default() };
+        let reactive = || engine.submit(wav(3.0), options.clone(), motion.clone(), no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
+        let (a, b) = (reactive(), reactive());
+        assert_eq!(serde_json::to_vec(&a).unwrap(), serde_json::to_vec(&b).unwrap());
+        let given_lead = &motion.lead.as_ref().unwrap().dance.lead;
+        let want = canonical_positions(given_lead, 0..free.frame_count(), given_lead, 0);
+        assert!(farthest(&a.lead.positions, &want) < 1e-3);
+        let both = GivenMotion { prefix: motion.lead.clone(), ..motion };
+        let refused = engine.submit(wav(3.0), options, both, no_progress(), CancelToken::new());
+        assert!(matches!(refused, Err(GenerateError::InvalidParameter { name: "prefix", .. })));
     }
 
     #[test]

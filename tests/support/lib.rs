@@ -10,7 +10,7 @@ use clap::Parser;
 use duodance::config::ServeConfig;
 use duodance::http::{AppState, DanceService, SubmittedDance};
 use duodance::pipeline::{
-    CancelToken, Engine, EngineConfig, GenerateError, GenerateOptions, ModelInfo, Progress, ProgressFn,
+    CancelToken, Engine, EngineConfig, GenerateError, GenerateOptions, GivenMotion, ModelInfo, Progress, ProgressFn,
 };
 use duodance::store::{LocalDirStore, Store};
 use duodance_audio::AudioError;
@@ -48,7 +48,8 @@ pub fn tiny_model_engine(workers: usize, queue_capacity: usize) -> Arc<dyn Dance
 /// A stand-in for the ONNX engine with the same admission behaviour: `workers` generations run
 /// at once, `queue_capacity` wait, more are refused with `Overloaded` at once. A generation
 /// takes `steps × step_delay`, honours cancellation between steps, reports progress like the
-/// sampler and returns the export crate's synthetic duet. Empty uploads fail with `empty_file`.
+/// sampler and returns the export crate's synthetic duet (whatever motion it is given). Empty
+/// uploads fail with `empty_file`.
 pub struct FakeEngine {
     workers: Arc<Semaphore>,
     queue_capacity: usize,
@@ -113,6 +114,7 @@ impl DanceService for FakeEngine {
         &self,
         audio: Vec<u8>,
         options: GenerateOptions,
+        _motion: GivenMotion,
         progress: ProgressFn,
         cancel: CancelToken,
     ) -> Result<SubmittedDance, GenerateError> {

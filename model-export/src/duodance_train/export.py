@@ -128,14 +128,14 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
 {manifest['description']}
 
 - Architecture: DuoDance duet denoiser (InterGen-style shared block: self-attention with rotary
-  positions, cross-attention to a 2-layer audio encoder, mutual attention to the partner, FiLM by
-  timestep), preset `{t['preset']}`, {params:,} parameters; predicts x0; cosine schedule
+  positions, cross-attention to a 2-layer audio encoder whose tokens are also added to the motion
+  tokens frame by frame, mutual attention to the partner, FiLM by timestep), preset `{t['preset']}`, {params:,} parameters; predicts x0; cosine schedule
   over {manifest['diffusion']['train_steps']} diffusion steps.
 - Audio features: `{manifest['features']['set']}` ({manifest['features']['dims']} dims, 30 fps).
 - Default sampler: DDIM {s['steps']} steps, eta {s['eta']}, guidance {s['guidance']}; 5 s windows
   stitched with 2.5 s overlap (docs/contracts.md §5).
 - Training: {t['steps']} optimiser steps, {t['train_minutes']} minutes, dataset `{t['dataset']}`
-  (sha256 `{t['dataset_sha256']}`).
+  (content sha256 `{t['dataset_sha256']}`, train.array_checksum).
 - Export check: max |ONNX Runtime − torch| = {parity_error:.2e} on a random batch.
 
 {notes}

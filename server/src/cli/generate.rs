@@ -1,6 +1,7 @@
 //! `duodance generate AUDIO --out FILE`: one song → one dance file, with a progress bar.
 //! The format follows the file extension (`.json`, `.gltf`, `.glb`, `.bvh` = a zip of both
-//! dancers); anything else is JSON.
+//! dancers); anything else is JSON. `--lead` / `--prefix` take JSON dance documents (as this
+//! command writes them) whose motion the new dance keeps.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -10,7 +11,7 @@ use anyhow::Context as _;
 use duodance_export::{ExportOptions, Format};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::pipeline::{CancelToken, Engine, EngineConfig, GenerateOptions, Progress};
+use crate::pipeline::{CancelToken, Engine, EngineConfig, GenerateOptions, GivenDance, GivenMotion, MotionPart, Progress};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -34,6 +35,17 @@ pub struct Args {
     /// Model name, a directory under --models-dir (default: the default model).
     #[arg(long)]
     pub model: Option<String>,
+    /// Reactive mode: dance with the lead of this JSON dance document (exported with root motion)
+    /// from the first frame on; only the follow is generated.
+    #[arg(long, value_name = "DANCE.json", conflicts_with = "prefix")]
+    pub lead: Option<PathBuf>,
+    /// Continue this JSON dance document (exported with root motion): its last --prefix-s
+    /// seconds become the new dance's first frames.
+    #[arg(long, value_name = "DANCE.json")]
+    pub prefix: Option<PathBuf>,
+    /// Seconds at the end of --prefix that are kept: more than 0, at most 5 (default 1).
+    #[arg(long, value_name = "S", requires = "prefix")]
+    pub prefix_s: Option<f32>,
     #[arg(long, env = "DUODANCE_MODELS_DIR", default_value = "server/models")]
     pub models_dir: PathBuf,
     /// ONNX Runtime intra-op threads.
@@ -62,6 +74,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         intra_op_threads: args.threads,
         max_audio_s: args.max_audio_s,
     };
+    let read = |part: MotionPart, path: &PathBuf| -> anyhow::Result<GivenDance> {
+        let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        GivenDance::read(part, &bytes, args.max_audio_s).with_context(|| path.display().to_string())
+    };
+    let motion = GivenMotion {
+        lead: args.lead.as_ref().map(|path| read(MotionPart::Lead, path)).transpose()?,
+        prefix: args.prefix.as_ref().map(|path| read(MotionPart::Prefix, path)).transpose()?,
+    };
     let engine = Engine::start_with_onnxruntime(config, args.onnxruntime.as_deref())?;
     let options = GenerateOptions {
         model: args.model.clone(),
@@ -71,6 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eta: args.eta,
         start_s: None,
         duration_s: None,
+        prefix_s: args.prefix_s,
     };
     let bar = ProgressBar::new(1);
     bar.set_style(ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta}")?.progress_chars("=> "));
@@ -96,7 +117,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Progress::Done => progress_bar.set_message("decoded"),
         }
     });
-    let dance = engine.submit(audio, options, progress, CancelToken::new())?.wait_blocking()?;
+    let dance = engine.submit(audio, options, motion, progress, CancelToken::new())?.wait_blocking()?;
     bar.finish();
     let generated = started.elapsed().as_secs_f64();
     let bytes = duodance_export::encode(&dance, format, &ExportOptions::default())?;

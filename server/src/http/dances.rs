@@ -6,7 +6,7 @@ use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
 
-use super::extract::{ApiQuery, AudioUpload, GenerationQuery};
+use super::extract::{ApiQuery, GenerationQuery, Upload};
 use super::generation;
 use super::output::OutputSpec;
 use super::problem::ApiError;
@@ -36,7 +36,7 @@ pub async fn create_dance(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<GenerationQuery>,
     headers: HeaderMap,
-    mut upload: AudioUpload,
+    mut upload: Upload,
 ) -> Result<Response, ApiError> {
     let spec = OutputSpec::choose(query.format.as_deref(), query.dancer.as_deref(), query.in_place, &headers, "json")?;
     let mut options = query.options()?;
@@ -52,7 +52,8 @@ pub async fn create_dance(
         Some(_) => {}
         None => options.duration_s = Some(cap),
     }
-    let prepared = generation::prepare(&state, &upload.bytes, options)?;
+    let motion = generation::read_motion(&state, upload.lead.take(), upload.prefix.take()).await?;
+    let prepared = generation::prepare(&state, &upload.audio, options, &motion)?;
     if results::client_has(&headers, &prepared.key, &spec) {
         return Ok(results::not_modified(&prepared.key, &spec));
     }
@@ -62,8 +63,8 @@ pub async fn create_dance(
     }
     let cancel = CancelToken::new();
     let cancel_on_disconnect = CancelOnDrop(Some(cancel.clone()));
-    let audio = Vec::from(std::mem::take(&mut upload.bytes));
-    let submitted = generation::submit(&state, audio, &prepared, Arc::new(|_| {}), cancel.clone())?;
+    let audio = Vec::from(std::mem::take(&mut upload.audio));
+    let submitted = generation::submit(&state, audio, motion, &prepared, Arc::new(|_| {}), cancel.clone())?;
     // The engine's queue now bounds this upload; its slot can take the next one.
     drop(upload);
     let timeout = state.limits.request_timeout;

@@ -1,5 +1,5 @@
 //! Request extractors whose every rejection is an [`ApiError`], so malformed input gets the same
-//! problem+json answer as everything else: the audio upload and the query parameters.
+//! problem+json answer as everything else: the upload (audio, dance documents) and the query.
 
 use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{FromRequest, FromRequestParts, Multipart, Path, Query, Request};
@@ -10,7 +10,7 @@ use serde::Deserialize;
 use tokio::sync::OwnedSemaphorePermit;
 
 use super::problem::ApiError;
-use super::state::AppState;
+use super::state::{AppState, Limits};
 use crate::pipeline::{GenerateError, GenerateOptions};
 
 /// `Query<T>` answering malformed or unknown parameters with `invalid_parameter`.
@@ -49,6 +49,7 @@ pub struct GenerationQuery {
     pub eta: Option<f32>,
     pub start_s: Option<f32>,
     pub duration_s: Option<f32>,
+    pub prefix_s: Option<f32>,
 }
 
 /// Longest model name accepted; names are directory names under the models dir.
@@ -86,6 +87,8 @@ impl GenerationQuery {
             eta: self.eta,
             start_s: self.start_s,
             duration_s: self.duration_s,
+            // Checked against the given motion by `generation::prepare`.
+            prefix_s: self.prefix_s,
         })
     }
 }
@@ -99,32 +102,36 @@ pub struct ResultQuery {
     pub in_place: Option<bool>,
 }
 
-/// The uploaded audio file: the raw body (`audio/*`, `application/ogg`, `video/mp4`,
-/// `application/octet-stream`, or no type) or the field `audio` of `multipart/form-data`.
+/// What a generation request uploads: the audio file, as the raw body (`audio/*`,
+/// `application/ogg`, `video/mp4`, `application/octet-stream`, or no type) or the part `audio` of
+/// `multipart/form-data`; and, in a multipart form only, the parts `lead` and `prefix`: JSON dance
+/// documents whose motion the new dance keeps (read by `generation::read_motion`).
 ///
 /// Holds one of the service's upload slots while it lives, so the memory taken by uploads is
 /// bounded: with every slot taken the request is refused (503) before its body is read.
-pub struct AudioUpload {
-    pub bytes: Bytes,
+pub struct Upload {
+    pub audio: Bytes,
+    pub lead: Option<Bytes>,
+    pub prefix: Option<Bytes>,
     _slot: OwnedSemaphorePermit,
 }
 
-/// Extra bytes a multipart body may carry beyond the audio itself (boundaries, part headers).
+/// Extra bytes a multipart body may carry beyond its parts (boundaries, part headers).
 pub(crate) const MULTIPART_OVERHEAD_BYTES: usize = 64 * 1024;
 
-impl FromRequest<AppState> for AudioUpload {
+/// The parts of a multipart upload.
+#[derive(Default)]
+struct Parts {
+    audio: Option<Bytes>,
+    lead: Option<Bytes>,
+    prefix: Option<Bytes>,
+}
+
+impl FromRequest<AppState> for Upload {
     type Rejection = ApiError;
 
     async fn from_request(request: Request, state: &AppState) -> Result<Self, ApiError> {
-        let limit = state.limits.max_body_bytes;
-        let declared = request
-            .headers()
-            .get(header::CONTENT_LENGTH)
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.parse::<u64>().ok());
-        if declared.is_some_and(|n| n > (limit + MULTIPART_OVERHEAD_BYTES) as u64) {
-            return Err(ApiError::PayloadTooLarge { limit_bytes: limit });
-        }
+        let limits = &state.limits;
         let media_type = request
             .headers()
             .get(header::CONTENT_TYPE)
@@ -137,6 +144,15 @@ impl FromRequest<AppState> for AudioUpload {
         if !is_raw_audio && essence != "multipart/form-data" {
             return Err(ApiError::UnsupportedMediaType(essence));
         }
+        let declared = request
+            .headers()
+            .get(header::CONTENT_LENGTH)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.parse::<u64>().ok());
+        let body_limit = if is_raw_audio { limits.max_body_bytes } else { limits.max_request_bytes() };
+        if declared.is_some_and(|n| n > (body_limit + MULTIPART_OVERHEAD_BYTES) as u64) {
+            return Err(ApiError::PayloadTooLarge { limit_bytes: body_limit });
+        }
         let slot = state
             .upload_slots
             .clone()
@@ -144,20 +160,24 @@ impl FromRequest<AppState> for AudioUpload {
             .map_err(|_| ApiError::Generate(GenerateError::Overloaded))?;
         let read = async {
             if is_raw_audio {
-                read_limited(request.into_body().into_data_stream(), limit).await
+                let audio = read_limited(request.into_body().into_data_stream(), limits.max_body_bytes).await?;
+                Ok(Parts { audio: Some(audio), ..Parts::default() })
             } else {
                 let multipart = Multipart::from_request(request, state)
                     .await
                     .map_err(|e| ApiError::invalid("body", e.body_text()))?;
-                read_multipart_audio(multipart, limit).await
+                read_multipart(multipart, limits).await
             }
         };
         // A stalled client would otherwise hold its slot for as long as it keeps the connection.
-        let timeout = state.limits.upload_timeout;
-        let bytes = tokio::time::timeout(timeout, read)
+        let timeout = limits.upload_timeout;
+        let parts = tokio::time::timeout(timeout, read)
             .await
             .map_err(|_| ApiError::UploadTimeout { limit_s: timeout.as_secs() })??;
-        Ok(Self { bytes, _slot: slot })
+        let audio = parts
+            .audio
+            .ok_or_else(|| ApiError::invalid("audio", "multipart/form-data without a part named `audio`"))?;
+        Ok(Self { audio, lead: parts.lead, prefix: parts.prefix, _slot: slot })
     }
 }
 
@@ -178,29 +198,41 @@ where
     Ok(collected.freeze())
 }
 
-/// The bytes of the multipart field `audio` (other fields are ignored).
-async fn read_multipart_audio(mut multipart: Multipart, limit: usize) -> Result<Bytes, ApiError> {
-    let multipart_error = |e: axum::extract::multipart::MultipartError| {
-        if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-            ApiError::PayloadTooLarge { limit_bytes: limit }
-        } else {
-            ApiError::invalid("body", e.body_text())
-        }
-    };
-    while let Some(mut field) = multipart.next_field().await.map_err(multipart_error)? {
-        if field.name() != Some("audio") {
-            continue;
+/// The parts `audio` (at most `max_body_bytes`), `lead` and `prefix` (at most `max_motion_bytes`
+/// each). Any other part, or a part sent twice, is refused: a misspelt part is not ignored.
+async fn read_multipart(mut multipart: Multipart, limits: &Limits) -> Result<Parts, ApiError> {
+    // axum refuses a body beyond the whole request's limit (the `DefaultBodyLimit` layer).
+    let body_error = |e| multipart_error(e, limits.max_request_bytes());
+    let mut parts = Parts::default();
+    while let Some(mut field) = multipart.next_field().await.map_err(body_error)? {
+        let name = field.name().unwrap_or("").to_owned();
+        let (slot, limit) = match name.as_str() {
+            "audio" => (&mut parts.audio, limits.max_body_bytes),
+            "lead" => (&mut parts.lead, limits.max_motion_bytes),
+            "prefix" => (&mut parts.prefix, limits.max_motion_bytes),
+            _ => return Err(ApiError::invalid("body", format!("unknown part `{name}` (expected audio, lead, prefix)"))),
+        };
+        if slot.is_some() {
+            return Err(ApiError::invalid(name, "the part is sent more than once"));
         }
         let mut collected = BytesMut::new();
-        while let Some(chunk) = field.chunk().await.map_err(multipart_error)? {
+        while let Some(chunk) = field.chunk().await.map_err(body_error)? {
             if collected.len() + chunk.len() > limit {
                 return Err(ApiError::PayloadTooLarge { limit_bytes: limit });
             }
             collected.extend_from_slice(&chunk);
         }
-        return Ok(collected.freeze());
+        *slot = Some(collected.freeze());
     }
-    Err(ApiError::invalid("audio", "multipart/form-data without a field named `audio`"))
+    Ok(parts)
+}
+
+fn multipart_error(error: axum::extract::multipart::MultipartError, limit: usize) -> ApiError {
+    if error.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+        ApiError::PayloadTooLarge { limit_bytes: limit }
+    } else {
+        ApiError::invalid("body", error.body_text())
+    }
 }
 
 #[cfg(test)]

@@ -1,8 +1,10 @@
-//! The generation flow shared by `POST /v1/dances` and jobs: resolve options against the model,
-//! compute the content address, submit to the engine with stage timing, store the result.
+//! The generation flow shared by `POST /v1/dances` and jobs: read the given dance documents,
+//! resolve options against the model, compute the content address, submit to the engine with
+//! stage timing, store the result.
 
 use std::sync::Arc;
 
+use bytes::Bytes;
 use duodance_motion::Dance;
 
 use super::metrics::{Stage, StageClock};
@@ -10,7 +12,9 @@ use super::problem::ApiError;
 use super::results::{self, ResultKey};
 use super::service::SubmittedDance;
 use super::state::AppState;
-use crate::pipeline::{CancelToken, GenerateError, GenerateOptions, ModelInfo, Progress, ProgressFn};
+use crate::pipeline::{
+    CancelToken, GenerateError, GenerateOptions, GivenDance, GivenMotion, ModelInfo, MotionPart, Progress, ProgressFn,
+};
 
 /// A request resolved against its model: what will be generated and under which key.
 #[derive(Debug, Clone)]
@@ -21,8 +25,26 @@ pub struct Prepared {
     pub key: ResultKey,
 }
 
-/// Resolves the model and its defaults; fails with `model_not_found` before any work is queued.
-pub fn prepare(state: &AppState, audio: &[u8], options: GenerateOptions) -> Result<Prepared, ApiError> {
+/// Reads the uploaded dance documents (`invalid_motion` when one cannot be used), on a blocking
+/// thread: a 10-minute dance is about 40 MB of JSON to parse and hash.
+pub async fn read_motion(state: &AppState, lead: Option<Bytes>, prefix: Option<Bytes>) -> Result<GivenMotion, ApiError> {
+    if lead.is_none() && prefix.is_none() {
+        return Ok(GivenMotion::default());
+    }
+    let max_audio_s = state.limits.max_audio_s;
+    let read = move || -> Result<GivenMotion, GenerateError> {
+        let read = |part, bytes: Option<Bytes>| bytes.map(|bytes| GivenDance::read(part, &bytes, max_audio_s)).transpose();
+        Ok(GivenMotion { lead: read(MotionPart::Lead, lead)?, prefix: read(MotionPart::Prefix, prefix)? })
+    };
+    let motion = tokio::task::spawn_blocking(read)
+        .await
+        .map_err(|e| ApiError::Internal(format!("reading the dance documents: {e}")))??;
+    Ok(motion)
+}
+
+/// Resolves the model and its defaults; fails with `model_not_found` (or a bad combination of
+/// given motion and `prefix_s`) before any work is queued.
+pub fn prepare(state: &AppState, audio: &[u8], options: GenerateOptions, motion: &GivenMotion) -> Result<Prepared, ApiError> {
     let model = state.service.model(options.model.as_deref())?;
     let options = GenerateOptions {
         model: Some(model.name.clone()),
@@ -30,16 +52,19 @@ pub fn prepare(state: &AppState, audio: &[u8], options: GenerateOptions) -> Resu
         guidance: Some(options.guidance.unwrap_or(model.guidance)),
         eta: Some(options.eta.unwrap_or(model.eta)),
         start_s: Some(options.start_s.unwrap_or(0.0)),
+        prefix_s: motion.resolve_prefix_s(options.prefix_s)?,
         ..options
     };
-    let key = ResultKey::compute(audio, &model, &options);
+    let key = ResultKey::compute(audio, &model, &options, motion);
     Ok(Prepared { model, options, key })
 }
 
-/// Queues the generation; `progress` additionally drives the per-stage latency metrics.
+/// Queues the generation of `audio` keeping `motion` (both move to the engine, in memory: a job
+/// does not store its inputs); `progress` additionally drives the per-stage latency metrics.
 pub fn submit(
     state: &AppState,
     audio: Vec<u8>,
+    motion: GivenMotion,
     prepared: &Prepared,
     progress: ProgressFn,
     cancel: CancelToken,
@@ -55,7 +80,7 @@ pub fn submit(
         }
         progress(event);
     });
-    state.service.submit(audio, prepared.options.clone(), timed, cancel).map_err(|e| {
+    state.service.submit(audio, prepared.options.clone(), motion, timed, cancel).map_err(|e| {
         if matches!(e, GenerateError::Overloaded) {
             state.metrics.count_generation(e.code());
         }

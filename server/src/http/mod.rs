@@ -63,7 +63,7 @@ pub fn router(state: AppState) -> Router {
         .route_layer(from_fn_with_state(state.clone(), metrics::track_requests))
         .fallback(meta::not_found)
         .method_not_allowed_fallback(meta::method_not_allowed)
-        .layer(DefaultBodyLimit::max(state.limits.max_body_bytes + extract::MULTIPART_OVERHEAD_BYTES))
+        .layer(DefaultBodyLimit::max(state.limits.max_request_bytes() + extract::MULTIPART_OVERHEAD_BYTES))
         .layer(CatchPanicLayer::custom(|_| problem::ApiError::Internal("a handler panicked".into()).into_response()))
         .layer(PropagateRequestIdLayer::x_request_id())
         .layer(TraceLayer::new_for_http().make_span_with(|request: &Request| {

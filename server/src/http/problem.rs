@@ -106,9 +106,10 @@ pub fn status_of(code: &str) -> StatusCode {
         "job_not_ready" | "job_failed" | "idempotency_conflict" | "canceled" => StatusCode::CONFLICT,
         "payload_too_large" => StatusCode::PAYLOAD_TOO_LARGE,
         "unsupported_media_type" => StatusCode::UNSUPPORTED_MEDIA_TYPE,
-        // The upload arrived intact but is not audio we can dance to.
+        // The upload arrived intact but is not audio we can dance to, or a given dance document
+        // we cannot keep.
         "empty_file" | "not_audio" | "unsupported_codec" | "too_short" | "too_long" | "silent"
-        | "corrupt" => StatusCode::UNPROCESSABLE_ENTITY,
+        | "corrupt" | "invalid_motion" => StatusCode::UNPROCESSABLE_ENTITY,
         "overloaded" | "not_ready" => StatusCode::SERVICE_UNAVAILABLE,
         "timeout" => StatusCode::GATEWAY_TIMEOUT,
         _ => StatusCode::INTERNAL_SERVER_ERROR,
@@ -172,7 +173,7 @@ mod tests {
             "empty_file", "not_audio", "unsupported_codec", "too_short", "too_long", "silent",
             "corrupt", "invalid_parameter", "model_not_found", "overloaded", "canceled",
             "payload_too_large", "unsupported_media_type", "not_found", "unauthorized", "timeout",
-            "upload_timeout",
+            "upload_timeout", "invalid_motion",
         ] {
             assert_ne!(status_of(code), StatusCode::INTERNAL_SERVER_ERROR, "{code}");
         }

@@ -12,18 +12,19 @@ use super::metrics::{StageClock, Stage};
 use super::output::OutputSpec;
 use super::problem::ApiError;
 use super::state::AppState;
-use crate::pipeline::{GenerateOptions, ModelInfo};
+use crate::pipeline::{GenerateOptions, GivenDance, GivenMotion, ModelInfo};
 use crate::store::StoreKey;
 
 /// Bumped when the stored representation or the hashed fields change, so old entries are never
-/// served for a new meaning.
-const RESULT_SCHEMA: u32 = 1;
+/// served for a new meaning. 2: given motion (`lead`, `prefix`, `prefix_s`).
+const RESULT_SCHEMA: u32 = 2;
 
 /// Stored dances never change (the key is their content address): caches may keep them forever.
 const IMMUTABLE: &str = "public, max-age=31536000, immutable";
 
-/// sha256 (hex) of the audio bytes, the model name and version and the fully resolved options
-/// (seed included). Equal keys ⇒ byte-identical dances (pipeline determinism contract).
+/// sha256 (hex) of the audio bytes, the model name and version, the fully resolved options
+/// (seed included) and the given dance documents' bytes. Equal keys ⇒ byte-identical dances
+/// (pipeline determinism contract).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(transparent)]
 pub struct ResultKey(String);
@@ -31,7 +32,7 @@ pub struct ResultKey(String);
 impl ResultKey {
     /// `options` must be resolved (no `None` that a model default would fill), or equal requests
     /// written differently would get different keys.
-    pub fn compute(audio: &[u8], model: &ModelInfo, options: &GenerateOptions) -> Self {
+    pub fn compute(audio: &[u8], model: &ModelInfo, options: &GenerateOptions, motion: &GivenMotion) -> Self {
         #[derive(Serialize)]
         struct Hashed<'a> {
             schema: u32,
@@ -39,6 +40,11 @@ impl ResultKey {
             model: &'a str,
             model_version: &'a str,
             options: &'a GenerateOptions,
+            lead_sha256: Option<&'a str>,
+            prefix_sha256: Option<&'a str>,
+        }
+        fn digest(given: &Option<GivenDance>) -> Option<&str> {
+            given.as_ref().map(|g| g.sha256.as_str())
         }
         let hashed = Hashed {
             schema: RESULT_SCHEMA,
@@ -46,6 +52,8 @@ impl ResultKey {
             model: &model.name,
             model_version: &model.version,
             options,
+            lead_sha256: digest(&motion.lead),
+            prefix_sha256: digest(&motion.prefix),
         };
         let canonical = serde_json::to_vec(&hashed).expect("plain data always serialises");
         Self(hex::encode(Sha256::digest(canonical)))
@@ -137,6 +145,7 @@ fn set_cache_headers(headers: &mut HeaderMap, key: &ResultKey, spec: &OutputSpec
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pipeline::MotionPart;
     use duodance_export::Format;
 
     fn model(version: &str) -> ModelInfo {
@@ -155,19 +164,33 @@ mod tests {
     #[test]
     fn every_input_of_a_dance_changes_its_key() {
         let options = GenerateOptions { seed: 1, steps: Some(50), ..Default::default() };
-        let base = ResultKey::compute(b"audio", &model("1"), &options);
-        assert_eq!(base, ResultKey::compute(b"audio", &model("1"), &options.clone()));
-        assert_ne!(base, ResultKey::compute(b"audio!", &model("1"), &options));
-        assert_ne!(base, ResultKey::compute(b"audio", &model("2"), &options));
-        assert_ne!(base, ResultKey::compute(b"audio", &model("1"), &GenerateOptions { seed: 2, ..options.clone() }));
-        assert_ne!(base, ResultKey::compute(b"audio", &model("1"), &GenerateOptions { steps: Some(49), ..options }));
+        let none = GivenMotion::default();
+        let base = ResultKey::compute(b"audio", &model("1"), &options, &none);
+        assert_eq!(base, ResultKey::compute(b"audio", &model("1"), &options.clone(), &none));
+        assert_ne!(base, ResultKey::compute(b"audio!", &model("1"), &options, &none));
+        assert_ne!(base, ResultKey::compute(b"audio", &model("2"), &options, &none));
+        assert_ne!(base, ResultKey::compute(b"audio", &model("1"), &GenerateOptions { seed: 2, ..options.clone() }, &none));
+        assert_ne!(base, ResultKey::compute(b"audio", &model("1"), &GenerateOptions { steps: Some(49), ..options.clone() }, &none));
+        // A given dance is an input like the audio: by its bytes, and by the part it came in.
+        let document = |frames| {
+            let dance = duodance_export::synthetic::synthetic_duet(frames);
+            let bytes = duodance_export::encode(&dance, Format::Json, &Default::default()).unwrap();
+            GivenDance::read(MotionPart::Lead, &bytes, 60.0).unwrap()
+        };
+        let lead = |given| GivenMotion { lead: Some(given), prefix: None };
+        let reactive = ResultKey::compute(b"audio", &model("1"), &options, &lead(document(10)));
+        assert_ne!(base, reactive);
+        assert_eq!(reactive, ResultKey::compute(b"audio", &model("1"), &options, &lead(document(10))));
+        assert_ne!(reactive, ResultKey::compute(b"audio", &model("1"), &options, &lead(document(11))));
+        let continued = GivenMotion { lead: None, prefix: Some(document(10)) };
+        assert_ne!(reactive, ResultKey::compute(b"audio", &model("1"), &options, &continued));
         assert!(ResultKey::parse(base.as_str()).is_some());
         assert!(ResultKey::parse("../../etc/passwd").is_none());
     }
 
     #[test]
     fn if_none_match_matches_only_the_same_encoding() {
-        let key = ResultKey::compute(b"a", &model("1"), &GenerateOptions::default());
+        let key = ResultKey::compute(b"a", &model("1"), &GenerateOptions::default(), &GivenMotion::default());
         let json = OutputSpec { format: Format::Json, in_place: false };
         let glb = OutputSpec { format: Format::Glb, ..json };
         let mut headers = HeaderMap::new();

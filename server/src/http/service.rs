@@ -5,7 +5,7 @@
 
 use futures_util::future::BoxFuture;
 
-use crate::pipeline::{CancelToken, Engine, GenerateError, GenerateOptions, ModelInfo, ProgressFn};
+use crate::pipeline::{CancelToken, Engine, GenerateError, GenerateOptions, GivenMotion, ModelInfo, ProgressFn};
 use duodance_motion::Dance;
 
 /// A generation that has been admitted to the engine's queue.
@@ -21,11 +21,13 @@ pub trait DanceService: Send + Sync + 'static {
     fn models(&self) -> Vec<ModelInfo>;
     /// Resolves `None` to the default model; `UnknownModel` for a name not served.
     fn model(&self, name: Option<&str>) -> Result<ModelInfo, GenerateError>;
-    /// Queues a generation of `audio` (the uploaded file's bytes, any container).
+    /// Queues a generation of `audio` (the uploaded file's bytes, any container) that keeps
+    /// `motion`.
     fn submit(
         &self,
         audio: Vec<u8>,
         options: GenerateOptions,
+        motion: GivenMotion,
         progress: ProgressFn,
         cancel: CancelToken,
     ) -> Result<SubmittedDance, GenerateError>;
@@ -48,10 +50,11 @@ impl DanceService for Engine {
         &self,
         audio: Vec<u8>,
         options: GenerateOptions,
+        motion: GivenMotion,
         progress: ProgressFn,
         cancel: CancelToken,
     ) -> Result<SubmittedDance, GenerateError> {
-        let pending = Engine::submit(self, audio, options, progress, cancel)?;
+        let pending = Engine::submit(self, audio, options, motion, progress, cancel)?;
         Ok(SubmittedDance { dance: Box::pin(pending.wait()) })
     }
 

@@ -16,7 +16,12 @@ use crate::store::Store;
 /// Limits taken from the configuration once, at start.
 #[derive(Debug)]
 pub struct Limits {
+    /// Largest audio upload.
     pub max_body_bytes: usize,
+    /// Largest dance document of each multipart part `lead` and `prefix`.
+    pub max_motion_bytes: usize,
+    /// Longest song; a given dance may be as long (docs: `GivenDance::read`).
+    pub max_audio_s: f32,
     pub max_sync_audio_s: f32,
     pub request_timeout: Duration,
     /// Longest the body of one upload may take to arrive.
@@ -24,6 +29,14 @@ pub struct Limits {
     /// sha256 of each accepted API key; empty = no authentication. Comparing digests keeps the
     /// comparison's timing independent of how much of a guessed key is right.
     pub api_key_digests: Vec<[u8; 32]>,
+}
+
+impl Limits {
+    /// Largest multipart body's parts: the audio and one dance document (a request can use
+    /// only one of `lead` and `prefix`); the form's own overhead comes on top.
+    pub fn max_request_bytes(&self) -> usize {
+        self.max_body_bytes + self.max_motion_bytes
+    }
 }
 
 #[derive(Clone)]
@@ -44,6 +57,8 @@ impl AppState {
     pub fn new(config: &ServeConfig, service: Arc<dyn DanceService>, store: Arc<dyn Store>) -> Self {
         let limits = Limits {
             max_body_bytes: config.max_body_bytes,
+            max_motion_bytes: config.max_motion_bytes,
+            max_audio_s: config.max_audio_s,
             max_sync_audio_s: config.max_sync_audio_s,
             request_timeout: config.request_timeout(),
             upload_timeout: config.upload_timeout(),

@@ -14,6 +14,7 @@ use crate::constants::{
     BEAT_LATENCY_FRAMES, BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE,
     TEMPOGRAM_WINDOW_S, TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
 };
+use crate::parallel::for_two_halves;
 use crate::spectrum::periodic_hann;
 
 /// The beat of a song.
@@ -102,33 +103,36 @@ impl Tempogram {
         let mut planner = RealFftPlanner::<f64>::new();
         let forward = planner.plan_fft_forward(fft_len);
         let inverse = planner.plan_fft_inverse(fft_len);
-        let mut buffer = forward.make_input_vec();
-        let mut spectrum = forward.make_output_vec();
         let mut rows = vec![0.0; n * lags];
-        for (t, row) in rows.chunks_exact_mut(lags).enumerate() {
-            buffer.fill(0.0);
-            for (k, slot) in buffer[..lags].iter_mut().enumerate() {
-                *slot = padded[t + k] * window[k] as f64;
+        // Rows are independent: two threads, each with its own buffers.
+        for_two_halves(&mut rows, lags, |first_frame, rows| {
+            let mut buffer = forward.make_input_vec();
+            let mut spectrum = forward.make_output_vec();
+            for (row, t) in rows.chunks_exact_mut(lags).zip(first_frame..) {
+                buffer.fill(0.0);
+                for (k, slot) in buffer[..lags].iter_mut().enumerate() {
+                    *slot = padded[t + k] * window[k] as f64;
+                }
+                forward
+                    .process(&mut buffer, &mut spectrum)
+                    .expect("buffers come from the same plan");
+                for bin in spectrum.iter_mut() {
+                    *bin = bin.norm_sqr().into();
+                }
+                inverse
+                    .process(&mut spectrum, &mut buffer)
+                    .expect("buffers come from the same plan");
+                let max = buffer[..lags].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let scale = if max > f64::from(f32::MIN_POSITIVE) {
+                    max
+                } else {
+                    fft_len as f64
+                };
+                for (out, value) in row.iter_mut().zip(&buffer[..lags]) {
+                    *out = value / scale;
+                }
             }
-            forward
-                .process(&mut buffer, &mut spectrum)
-                .expect("buffers come from the same plan");
-            for bin in spectrum.iter_mut() {
-                *bin = bin.norm_sqr().into();
-            }
-            inverse
-                .process(&mut spectrum, &mut buffer)
-                .expect("buffers come from the same plan");
-            let max = buffer[..lags].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let scale = if max > f64::from(f32::MIN_POSITIVE) {
-                max
-            } else {
-                fft_len as f64
-            };
-            for (out, value) in row.iter_mut().zip(&buffer[..lags]) {
-                *out = value / scale;
-            }
-        }
+        });
         Self { lags, rows }
     }
 
@@ -183,6 +187,10 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
     let score_threshold = 0.01 * local.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let nearest = round_half_even(period / 2.0) as i64;
     let farthest = 2 * period as i64;
+    // The penalty of an interval depends on its length only: tabulated up to `farthest`.
+    let penalty: Vec<f64> = (0..=farthest)
+        .map(|interval| BEAT_TIGHTNESS * ((interval as f64).ln() - period.ln()).powi(2))
+        .collect();
     let mut backlink = vec![-1i64; n];
     let mut cumulative = vec![0.0f64; n];
     let mut first_beat = true;
@@ -190,8 +198,7 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
         let mut best = (f64::NEG_INFINITY, -1i64);
         let mut loc = i as i64 - nearest;
         while loc >= i as i64 - farthest && loc >= 0 {
-            let score = cumulative[loc as usize]
-                - BEAT_TIGHTNESS * (((i as i64 - loc) as f64).ln() - period.ln()).powi(2);
+            let score = cumulative[loc as usize] - penalty[(i as i64 - loc) as usize];
             if score > best.0 {
                 best = (score, loc);
             }

@@ -9,18 +9,21 @@
 //! exponentials ("wavelets"), sparsified to 99% of their energy. Tuning is assumed to be 0 (A440);
 //! librosa estimates it per song, which shifts its bins by a fraction of a bin at most.
 
+use std::borrow::Cow;
 use std::f64::consts::{PI, TAU};
+use std::ops::Range;
+use std::sync::{Arc, OnceLock};
 
-use realfft::num_complex::Complex;
-use realfft::RealFftPlanner;
-use rustfft::FftPlanner;
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftPlanner};
 
 use crate::constants::{
     CENS_QUANT_STEPS, CENS_SMOOTHING_FRAMES, CQT_BINS_PER_OCTAVE, CQT_FMIN_HZ, CQT_OCTAVES,
     CQT_SPARSITY, HOP_LENGTH, N_CHROMA, SAMPLE_RATE,
 };
 use crate::features::Features;
-use crate::spectrum::{centred_frame, frame_count, periodic_hann};
+use crate::parallel::for_two_halves;
+use crate::spectrum::{frame_count, frame_overlap, periodic_hann};
 
 const N_CQT_BINS: usize = CQT_BINS_PER_OCTAVE * CQT_OCTAVES;
 
@@ -63,53 +66,92 @@ fn relative_bandwidth() -> f64 {
 }
 
 /// `|CQT|` `[frames, 252]`, bin 0 = C1, librosa's scaling (`scale=True`: divided by √(filter length)).
+///
+/// Octave `k` (0 = the top one) reads the signal decimated `k` times with hop `512 / 2^k`, so all
+/// octaves have the same frames. The frames are split in two halves computed on two threads.
 pub fn constant_q_magnitude(samples: &[f32]) -> Features {
     let frames = frame_count(samples.len());
-    let q = 1.0 / relative_bandwidth();
+    let kernel = OctaveKernel::shared();
+    let mut octaves: Vec<Cow<[f32]>> = vec![Cow::Borrowed(samples)];
+    for _ in 1..CQT_OCTAVES {
+        let next = decimate_by_two(octaves.last().expect("starts with the signal"));
+        octaves.push(Cow::Owned(next));
+    }
     let mut out = Features::zeros(frames, N_CQT_BINS);
-    let mut signal = samples.to_vec();
-    let mut rate = SAMPLE_RATE as f64;
-    let mut hop = HOP_LENGTH;
-    for octave in 0..CQT_OCTAVES {
-        let first_bin = N_CQT_BINS - CQT_BINS_PER_OCTAVE * (octave + 1);
-        let bins: Vec<usize> = (first_bin..first_bin + CQT_BINS_PER_OCTAVE).collect();
-        let kernels = OctaveKernels::new(&bins, rate, q, (SAMPLE_RATE as f64 / rate).sqrt());
-        kernels.respond(&signal, hop, &mut out);
-        if octave + 1 < CQT_OCTAVES {
-            signal = decimate_by_two(&signal);
-            rate /= 2.0;
-            hop /= 2;
+    for_two_halves(&mut out.data, N_CQT_BINS, |first_frame, rows| {
+        let frames = first_frame..first_frame + rows.len() / N_CQT_BINS;
+        let mut scratch = kernel.scratch();
+        for (octave, signal) in octaves.iter().enumerate() {
+            let first_column = N_CQT_BINS - CQT_BINS_PER_OCTAVE * (octave + 1);
+            let hop = HOP_LENGTH >> octave;
+            kernel.respond(signal, hop, frames.clone(), rows, first_column, &mut scratch);
         }
-    }
-    for t in 0..frames {
-        for (bin, value) in out.frame_mut(t).iter_mut().enumerate() {
-            let length_at_full_rate = q * SAMPLE_RATE as f64 / cqt_bin_hz(bin);
-            *value /= length_at_full_rate.sqrt() as f32;
-        }
-    }
+    });
     out
 }
 
-/// One constant-Q bin as sparse Fourier weights: `(column in the CQT, [(fft_bin, weight)])`.
-type SparseFilter = (usize, Vec<(usize, Complex<f32>)>);
+// Every octave halves the hop (librosa stops decimating at an odd hop; ours never gets there).
+const _: () = assert!(HOP_LENGTH.is_multiple_of(1 << (CQT_OCTAVES - 1)));
 
-/// Sparse Fourier-domain filters of one octave at one sample rate.
-struct OctaveKernels {
+/// Frames per batch: each FFT carries two frames (one as the real part, the next as the imaginary
+/// part of a complex input), and the filters run across a batch's frames as SIMD lanes.
+const FRAMES_PER_BATCH: usize = 16;
+
+/// The 36 filters of one octave as weights on the DFT of a rectangular `n_fft`-sample frame.
+///
+/// One set serves every octave: octave `k` has the top octave's frequencies and sample rate both
+/// divided by `2^k`, hence the same filters; librosa's gains (√(15360 / rate) on the filters,
+/// 1 / √(length at 15,360 Hz) on the result) multiply to 1 / √(top-octave length) for all `k`.
+struct OctaveKernel {
     n_fft: usize,
-    filters: Vec<SparseFilter>,
+    fft: Arc<dyn Fft<f32>>,
+    /// DFT bins that some filter reads (never 0: the two-frame split pairs bin `k` with `n − k`).
+    band: Range<usize>,
+    /// In CQT bin order within the octave.
+    filters: Vec<BandFilter>,
 }
 
-impl OctaveKernels {
-    fn new(bins: &[usize], rate: f64, q: f64, gain: f64) -> Self {
+/// One constant-Q bin: complex weights (split into real and imaginary parts) on the DFT bins
+/// `band.start + offset ..`, zero where librosa's sparsification dropped a coefficient.
+struct BandFilter {
+    offset: usize,
+    re: Vec<f32>,
+    im: Vec<f32>,
+}
+
+/// Per-thread buffers of [`OctaveKernel::respond`].
+struct Scratch {
+    /// `FRAMES_PER_BATCH / 2` complex FFT inputs/outputs of `n_fft` each.
+    pairs: Vec<Complex<f32>>,
+    fft: Vec<Complex<f32>>,
+    /// The band's DFT of each frame of the batch, `[bin][frame]`.
+    re: Vec<f32>,
+    im: Vec<f32>,
+}
+
+impl OctaveKernel {
+    /// Built once per process (every song uses the same filters).
+    fn shared() -> &'static Self {
+        static KERNEL: OnceLock<OctaveKernel> = OnceLock::new();
+        KERNEL.get_or_init(Self::new)
+    }
+
+    /// librosa's `__vqt_filter_fft` for the top octave at [`SAMPLE_RATE`]: Hann-windowed complex
+    /// exponentials of length `Q · rate / f`, unit L1 norm, centred in the next power of two,
+    /// Fourier transformed, scaled by `length / n_fft` and sparsified.
+    fn new() -> Self {
+        let rate = SAMPLE_RATE as f64;
+        let q = 1.0 / relative_bandwidth();
+        let bins: Vec<usize> = (N_CQT_BINS - CQT_BINS_PER_OCTAVE..N_CQT_BINS).collect();
         let lengths: Vec<f64> = bins.iter().map(|&b| q * rate / cqt_bin_hz(b)).collect();
         let longest = lengths.iter().copied().fold(0.0, f64::max);
         let n_fft = 2usize.pow(longest.log2().ceil() as u32);
-        let fft = FftPlanner::<f64>::new().plan_fft_forward(n_fft);
-        let filters: Vec<SparseFilter> = bins
+        let transform = FftPlanner::<f64>::new().plan_fft_forward(n_fft);
+        let sparse: Vec<Vec<(usize, Complex<f64>)>> = bins
             .iter()
             .zip(&lengths)
             .map(|(&bin, &length)| {
-                // Support [floor(−l/2), floor(l/2)), a Hann window of that many taps, unit L1 norm.
+                // Support [floor(−l/2), floor(l/2)), a Hann window of that many taps.
                 let start = (-length / 2.0).floor() as i64;
                 let taps = ((length / 2.0).floor() as i64 - start) as usize;
                 let window = periodic_hann(taps);
@@ -122,37 +164,130 @@ impl OctaveKernels {
                     let phase = TAU * freq * (start + k as i64) as f64 / rate;
                     buffer[offset + k] = Complex::from_polar(w as f64 * scale, phase);
                 }
-                fft.process(&mut buffer);
-                let spectrum = &buffer[..n_fft / 2 + 1];
-                (bin, sparsify(spectrum, gain))
+                transform.process(&mut buffer);
+                // Real input: bins above n/2 mirror those below. The ½ undoes the two-frame
+                // split's doubling (see `respond`).
+                let gain = 0.5 / length.sqrt();
+                sparsify(&buffer[..n_fft / 2 + 1])
+                    .into_iter()
+                    .map(|(k, c)| (k, c * gain))
+                    .collect()
             })
             .collect();
-        Self { n_fft, filters }
+        let first = sparse.iter().flat_map(|f| f.first()).map(|&(k, _)| k).min();
+        let last = sparse.iter().flat_map(|f| f.last()).map(|&(k, _)| k).max();
+        let band = first.expect("filters are not empty")..last.expect("idem") + 1;
+        assert!(band.start > 0 && band.end <= n_fft / 2 + 1);
+        let filters = sparse
+            .iter()
+            .map(|weights| {
+                let offset = weights[0].0 - band.start;
+                let width = weights[weights.len() - 1].0 + 1 - weights[0].0;
+                let (mut re, mut im) = (vec![0.0f32; width], vec![0.0f32; width]);
+                for &(k, c) in weights {
+                    re[k - band.start - offset] = c.re as f32;
+                    im[k - band.start - offset] = c.im as f32;
+                }
+                BandFilter { offset, re, im }
+            })
+            .collect();
+        Self {
+            n_fft,
+            fft: FftPlanner::new().plan_fft_forward(n_fft),
+            band,
+            filters,
+        }
     }
 
-    /// Adds `|response|` of this octave's bins to `out` (frame `t` centred on sample `t · hop`).
-    fn respond(&self, signal: &[f32], hop: usize, out: &mut Features) {
-        let fft = RealFftPlanner::<f32>::new().plan_fft_forward(self.n_fft);
-        let mut frame = fft.make_input_vec();
-        let mut spectrum = fft.make_output_vec();
-        let mut scratch = fft.make_scratch_vec();
-        let rectangular = vec![1.0f32; self.n_fft];
-        for t in 0..out.frames {
-            centred_frame(signal, t * hop, &rectangular, &mut frame);
-            fft.process_with_scratch(&mut frame, &mut spectrum, &mut scratch)
-                .expect("buffers come from the same plan");
-            let row = out.frame_mut(t);
-            for (bin, weights) in &self.filters {
-                let response: Complex<f32> = weights.iter().map(|&(k, w)| w * spectrum[k]).sum();
-                row[*bin] = response.norm();
+    fn scratch(&self) -> Scratch {
+        let band_values = self.band.len() * FRAMES_PER_BATCH;
+        Scratch {
+            pairs: vec![Complex::new(0.0, 0.0); self.n_fft * FRAMES_PER_BATCH / 2],
+            fft: vec![Complex::new(0.0, 0.0); self.fft.get_inplace_scratch_len()],
+            re: vec![0.0; band_values],
+            im: vec![0.0; band_values],
+        }
+    }
+
+    /// Writes `|response|` of the octave's bins for `frames` (frame `t` centred on sample
+    /// `t · hop` of `signal`) into columns `first_column ..` of `rows` (`[frames, 252]`, from
+    /// `frames.start`).
+    fn respond(
+        &self,
+        signal: &[f32],
+        hop: usize,
+        frames: Range<usize>,
+        rows: &mut [f32],
+        first_column: usize,
+        scratch: &mut Scratch,
+    ) {
+        let n = self.n_fft;
+        for batch_start in frames.clone().step_by(FRAMES_PER_BATCH) {
+            let count = FRAMES_PER_BATCH.min(frames.end - batch_start);
+            let pairs = count.div_ceil(2);
+            for (p, pair) in scratch.pairs.chunks_exact_mut(n).take(pairs).enumerate() {
+                let t = batch_start + 2 * p;
+                let (re_offset, re) = frame_overlap(signal, t * hop, n);
+                let (im_offset, im) = if 2 * p + 1 < count {
+                    frame_overlap(signal, (t + 1) * hop, n)
+                } else {
+                    (0, &[][..])
+                };
+                if re.len() == n && im.len() == n {
+                    for ((z, &a), &b) in pair.iter_mut().zip(re).zip(im) {
+                        *z = Complex::new(a, b);
+                    }
+                    continue;
+                }
+                // A frame reaching past either end of the signal (or a missing second frame).
+                pair.fill(Complex::new(0.0, 0.0));
+                for (z, &x) in pair[re_offset..].iter_mut().zip(re) {
+                    z.re = x;
+                }
+                for (z, &x) in pair[im_offset..].iter_mut().zip(im) {
+                    z.im = x;
+                }
+            }
+            self.fft
+                .process_with_scratch(&mut scratch.pairs[..pairs * n], &mut scratch.fft);
+            // With z = a + i·b for real frames a, b: A[k] = Z[k] + conj Z[n−k] and
+            // B[k] = −i·(Z[k] − conj Z[n−k]), both twice the true DFTs (the filters hold the ½).
+            for (p, spectrum) in scratch.pairs.chunks_exact(n).take(pairs).enumerate() {
+                for (j, k) in self.band.clone().enumerate() {
+                    let (z, mirror) = (spectrum[k], spectrum[n - k].conj());
+                    let (sum, difference) = (z + mirror, z - mirror);
+                    let slot = j * FRAMES_PER_BATCH + 2 * p;
+                    scratch.re[slot] = sum.re;
+                    scratch.im[slot] = sum.im;
+                    scratch.re[slot + 1] = difference.im;
+                    scratch.im[slot + 1] = -difference.re;
+                }
+            }
+            for (column, filter) in (first_column..).zip(&self.filters) {
+                let mut acc_re = [0.0f32; FRAMES_PER_BATCH];
+                let mut acc_im = [0.0f32; FRAMES_PER_BATCH];
+                for (i, (&w_re, &w_im)) in filter.re.iter().zip(&filter.im).enumerate() {
+                    let at = (filter.offset + i) * FRAMES_PER_BATCH;
+                    let x_re = &scratch.re[at..at + FRAMES_PER_BATCH];
+                    let x_im = &scratch.im[at..at + FRAMES_PER_BATCH];
+                    for f in 0..FRAMES_PER_BATCH {
+                        acc_re[f] += w_re * x_re[f] - w_im * x_im[f];
+                        acc_im[f] += w_re * x_im[f] + w_im * x_re[f];
+                    }
+                }
+                let first_row = batch_start - frames.start;
+                for f in 0..count {
+                    rows[(first_row + f) * N_CQT_BINS + column] =
+                        (acc_re[f] * acc_re[f] + acc_im[f] * acc_im[f]).sqrt();
+                }
             }
         }
     }
 }
 
 /// Keeps the largest coefficients holding all but [`CQT_SPARSITY`] of the L1 mass (librosa
-/// `sparsify_rows`), scaled by `gain`.
-fn sparsify(spectrum: &[Complex<f64>], gain: f64) -> Vec<(usize, Complex<f32>)> {
+/// `sparsify_rows`): `(bin, coefficient)`, ascending bins.
+fn sparsify(spectrum: &[Complex<f64>]) -> Vec<(usize, Complex<f64>)> {
     let magnitudes: Vec<f64> = spectrum.iter().map(|c| c.norm()).collect();
     let total: f64 = magnitudes.iter().sum();
     let mut sorted = magnitudes.clone();
@@ -171,7 +306,7 @@ fn sparsify(spectrum: &[Complex<f64>], gain: f64) -> Vec<(usize, Complex<f32>)> 
         .zip(&magnitudes)
         .enumerate()
         .filter(|(_, (_, &m))| m >= threshold)
-        .map(|(k, (c, _))| (k, Complex::new((c.re * gain) as f32, (c.im * gain) as f32)))
+        .map(|(k, (&c, _))| (k, c))
         .collect()
 }
 
@@ -207,18 +342,26 @@ fn decimate_by_two(signal: &[f32]) -> Vec<f32> {
     };
     let centre_tap = tap(0);
     let odd_taps: Vec<(usize, f32)> = (1..=HALF_TAPS).step_by(2).map(|k| (k, tap(k))).collect();
-    let mut padded = vec![0.0f32; signal.len() + 2 * HALF_TAPS + 1];
-    padded[HALF_TAPS..HALF_TAPS + signal.len()].copy_from_slice(signal);
-    (0..signal.len().div_ceil(2))
-        .map(|m| {
-            let centre = 2 * m + HALF_TAPS;
-            let sides: f32 = odd_taps
-                .iter()
-                .map(|&(k, h)| h * (padded[centre - k] + padded[centre + k]))
-                .sum();
-            centre_tap * padded[centre] + sides
-        })
-        .collect()
+    // Polyphase form: with the odd samples o[i] = x[2i + 1], output m is
+    // h(0)·x[2m] + Σ_k h(k)·(o[m − (k+1)/2] + o[m + (k−1)/2]) over odd k, contiguous in m for each
+    // tap, so the loops over outputs vectorise. Blocks of outputs stay in cache across taps.
+    const BLOCK: usize = 4096;
+    let pad = HALF_TAPS / 2;
+    let mut odd = vec![0.0f32; signal.len() / 2 + 2 * pad + 1];
+    for (slot, pair) in odd[pad..].iter_mut().zip(signal.chunks_exact(2)) {
+        *slot = pair[1];
+    }
+    let mut out: Vec<f32> = signal.chunks(2).map(|pair| centre_tap * pair[0]).collect();
+    for (first, block) in (0..).step_by(BLOCK).zip(out.chunks_mut(BLOCK)) {
+        for &(k, h) in &odd_taps {
+            let before = &odd[first + pad - (k + 1) / 2..];
+            let after = &odd[first + pad + (k - 1) / 2..];
+            for ((y, &a), &b) in block.iter_mut().zip(before).zip(after) {
+                *y += h * (a + b);
+            }
+        }
+    }
+    out
 }
 
 /// Sums the magnitudes of the three bins of each pitch class over all octaves → `[frames, 12]`.
@@ -253,17 +396,18 @@ fn smooth_over_time(chroma: &Features) -> Features {
         .map(|i| 0.5 - 0.5 * (TAU * i as f64 / (len - 1) as f64).cos())
         .collect();
     let total: f64 = window.iter().sum();
+    let weights: Vec<f32> = window.iter().map(|&w| (w / total) as f32).collect();
     let half = (len / 2) as isize;
     let mut out = Features::zeros(chroma.frames, chroma.dims);
     for t in 0..chroma.frames as isize {
         let row = out.frame_mut(t as usize);
-        for (j, &w) in window.iter().enumerate() {
+        for (j, &w) in weights.iter().enumerate() {
             let source = t + j as isize - half;
             if source < 0 || source >= chroma.frames as isize {
                 continue;
             }
             for (value, &q) in row.iter_mut().zip(chroma.frame(source as usize)) {
-                *value += (w / total) as f32 * q;
+                *value += w * q;
             }
         }
     }
@@ -319,6 +463,35 @@ mod tests {
                 (ours / librosa - 1.0).abs() < 0.02,
                 "bin {bin}: {ours} vs librosa {librosa}"
             );
+        }
+    }
+
+    #[test]
+    fn every_frame_of_a_steady_sine_has_the_same_magnitude() {
+        // Frames are computed in pairs, batches and two halves on two threads: any misplaced
+        // frame would break the steadiness (away from the edges, where the filters see zeros).
+        let bin = 3 * 36 + 27;
+        let cqt = constant_q_magnitude(&sine(cqt_bin_hz(bin), 6.0));
+        let reference = cqt.frame(cqt.frames / 2)[bin];
+        for t in 45..cqt.frames - 45 {
+            let value = cqt.frame(t)[bin];
+            assert!((value / reference - 1.0).abs() < 1e-3, "frame {t}: {value} vs {reference}");
+        }
+    }
+
+    #[test]
+    fn a_click_peaks_at_its_own_frame_in_every_octave() {
+        for click_frame in [36, 37] {
+            let mut samples = vec![0.0f32; 120 * HOP_LENGTH];
+            samples[click_frame * HOP_LENGTH] = 1.0;
+            let cqt = constant_q_magnitude(&samples);
+            for octave in 0..CQT_OCTAVES {
+                let bin = N_CQT_BINS - CQT_BINS_PER_OCTAVE * octave - 1;
+                let peak = (0..cqt.frames)
+                    .max_by(|&a, &b| cqt.frame(a)[bin].total_cmp(&cqt.frame(b)[bin]))
+                    .unwrap();
+                assert_eq!(peak, click_frame, "octave {octave}, bin {bin}");
+            }
         }
     }
 

@@ -5,15 +5,18 @@
 //! memory follows the decoded duration (capped by [`DecodeLimits::max_duration_s`]) and never a
 //! header's claims. Header claims are only used to *report* truncation.
 
+use std::fs::File;
 use std::io::Cursor;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
-use symphonia::core::audio::SampleBuffer;
+use symphonia::core::audio::{AudioBuffer, AudioBufferRef, Signal};
+use symphonia::core::conv::IntoSample;
+use symphonia::core::sample::Sample;
 use symphonia::core::codecs::{self, CodecType, DecoderOptions, CODEC_TYPE_NULL};
 use symphonia::core::errors::Error as SymphoniaError;
 use symphonia::core::formats::FormatOptions;
-use symphonia::core::io::MediaSourceStream;
+use symphonia::core::io::{MediaSource, MediaSourceStream};
 use symphonia::core::meta::MetadataOptions;
 use symphonia::core::probe::Hint;
 
@@ -79,13 +82,25 @@ pub enum DecodeFileError {
     Audio { path: PathBuf, error: AudioError },
 }
 
-/// Reads and decodes a file (see [`decode`]).
+/// Decodes a file (see [`decode`]). A regular file is streamed to the decoder rather than read
+/// into memory first.
 pub fn decode_file(path: &Path, limits: &DecodeLimits) -> Result<DecodedAudio, DecodeFileError> {
-    let bytes = std::fs::read(path).map_err(|error| DecodeFileError::Read {
+    let read_error = |error| DecodeFileError::Read {
         path: path.to_path_buf(),
         error,
-    })?;
-    decode(&bytes, limits).map_err(|error| DecodeFileError::Audio {
+    };
+    let file = File::open(path).map_err(read_error)?;
+    let metadata = file.metadata().map_err(read_error)?;
+    let decoded = if metadata.is_file() {
+        if metadata.len() == 0 {
+            Err(AudioError::Empty)
+        } else {
+            decode_source(Box::new(file), limits)
+        }
+    } else {
+        decode(&std::fs::read(path).map_err(read_error)?, limits)
+    };
+    decoded.map_err(|error| DecodeFileError::Audio {
         path: path.to_path_buf(),
         error,
     })
@@ -96,17 +111,28 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, Audio
     if bytes.is_empty() {
         return Err(AudioError::Empty);
     }
+    decode_source(Box::new(Cursor::new(bytes.to_vec())), limits)
+}
+
+/// [`decode`] of a non-empty source.
+fn decode_source(
+    source: Box<dyn MediaSource>,
+    limits: &DecodeLimits,
+) -> Result<DecodedAudio, AudioError> {
     // Symphonia is the only code here that could panic on hostile input; real checks come first,
     // this is the last line of defence.
-    catch_unwind(AssertUnwindSafe(|| decode_checked(bytes, limits))).unwrap_or_else(|_| {
+    catch_unwind(AssertUnwindSafe(|| decode_checked(source, limits))).unwrap_or_else(|_| {
         Err(AudioError::Corrupt {
             detail: "the decoder failed on this stream".to_string(),
         })
     })
 }
 
-fn decode_checked(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, AudioError> {
-    let stream = MediaSourceStream::new(Box::new(Cursor::new(bytes.to_vec())), Default::default());
+fn decode_checked(
+    source: Box<dyn MediaSource>,
+    limits: &DecodeLimits,
+) -> Result<DecodedAudio, AudioError> {
+    let stream = MediaSourceStream::new(source, Default::default());
     let format_options = FormatOptions {
         enable_gapless: true,
         ..Default::default()
@@ -245,8 +271,7 @@ struct StreamState {
     resampler: Option<StreamResampler>,
     sample_rate: u32,
     channels: usize,
-    /// Reused interleaved conversion buffer (sized by the decoder's packet capacity).
-    interleaved: Option<SampleBuffer<f32>>,
+    /// Reused downmix buffer of one packet.
     mono: Vec<f32>,
     consecutive_errors: usize,
     skipped_packets: usize,
@@ -290,20 +315,18 @@ impl StreamState {
                 self.resampler.insert(StreamResampler::new(spec.rate)?)
             }
         };
-        let frames = buffer.frames();
-        let interleaved = match self.interleaved.as_mut() {
-            Some(existing) if existing.capacity() >= frames * channels => existing,
-            _ => self
-                .interleaved
-                .insert(SampleBuffer::new(buffer.capacity() as u64, spec)),
-        };
-        interleaved.copy_interleaved_ref(buffer);
-        self.mono.clear();
-        self.mono.extend(
-            interleaved.samples()[..frames * channels]
-                .chunks_exact(channels)
-                .map(|frame| frame.iter().sum::<f32>() / channels as f32),
-        );
+        match &buffer {
+            AudioBufferRef::U8(b) => downmix(b, &mut self.mono),
+            AudioBufferRef::U16(b) => downmix(b, &mut self.mono),
+            AudioBufferRef::U24(b) => downmix(b, &mut self.mono),
+            AudioBufferRef::U32(b) => downmix(b, &mut self.mono),
+            AudioBufferRef::S8(b) => downmix(b, &mut self.mono),
+            AudioBufferRef::S16(b) => downmix(b, &mut self.mono),
+            AudioBufferRef::S24(b) => downmix(b, &mut self.mono),
+            AudioBufferRef::S32(b) => downmix(b, &mut self.mono),
+            AudioBufferRef::F32(b) => downmix(b, &mut self.mono),
+            AudioBufferRef::F64(b) => downmix(b, &mut self.mono),
+        }
         resampler.push(&self.mono)?;
         let decoded_s = resampler.input_frames() as f64 / self.sample_rate as f64;
         if decoded_s > limits.max_duration_s as f64 {
@@ -312,6 +335,25 @@ impl StreamState {
             });
         }
         Ok(())
+    }
+}
+
+/// `mono` = the mean of the channels of `buffer`, each sample converted to f32 as symphonia's
+/// `SampleBuffer` converts it. Channels are added in order onto −0.0 (the neutral element of f32
+/// `Sum`), exactly the per-frame `Σ channels / count`.
+fn downmix<S: Sample + IntoSample<f32>>(buffer: &AudioBuffer<S>, mono: &mut Vec<f32>) {
+    let planes = buffer.planes();
+    let planes = planes.planes();
+    mono.clear();
+    mono.resize(buffer.frames(), -0.0);
+    for plane in planes {
+        for (sum, &sample) in mono.iter_mut().zip(plane.iter()) {
+            *sum += sample.into_sample();
+        }
+    }
+    let count = planes.len() as f32;
+    for sum in mono.iter_mut() {
+        *sum /= count;
     }
 }
 

@@ -11,11 +11,11 @@ use crate::constants::{
     BASELINE_DIMS, BASELINE_TOP_DB, MEL_DIMS, N_MELS_FEATURE, N_MELS_LIBROSA_DEFAULT, N_MFCC,
     RHYTHM_DIMS,
 };
-use crate::mel::{power_to_db, MelFilterbank};
+use crate::mel::{clip_below_peak, log_mel_spectrograms, MelFilterbank};
 use crate::mfcc::mfcc;
 use crate::onset::{onset_peaks, onset_strength, BandAggregate};
 use crate::rhythm::rhythm_features;
-use crate::spectrum::{frame_count, power_spectrogram};
+use crate::spectrum::frame_count;
 
 /// Per-frame values, row-major `[frames, dims]` (float32, as written to `.npy`).
 #[derive(Debug, Clone, PartialEq)]
@@ -182,11 +182,13 @@ pub fn track_beats(samples: &[f32]) -> BeatInfo {
 }
 
 /// One song's intermediate results, each computed at most once and shared by the blocks that
-/// need it (the power spectrogram feeds the mel set, MFCC, both onset envelopes and the beats).
+/// need it (one STFT pass feeds both mel spectrograms, which feed the mel set, MFCC, both onset
+/// envelopes and the beats).
 pub struct Analysis<'a> {
     samples: &'a [f32],
-    power: OnceCell<Features>,
-    /// 128-band mel power in dB, clipped 80 dB below the song's maximum (librosa's default).
+    /// The `mel` block: 80-band log-mel, unclipped.
+    mel80_db: OnceCell<Features>,
+    /// 128-band log-mel, clipped 80 dB below the song's maximum (librosa's default).
     mel128_db: OnceCell<Features>,
     onset_mean: OnceCell<Vec<f32>>,
     beats: OnceCell<BeatInfo>,
@@ -196,7 +198,7 @@ impl<'a> Analysis<'a> {
     pub fn new(samples: &'a [f32]) -> Self {
         Self {
             samples,
-            power: OnceCell::new(),
+            mel80_db: OnceCell::new(),
             mel128_db: OnceCell::new(),
             onset_mean: OnceCell::new(),
             beats: OnceCell::new(),
@@ -208,35 +210,54 @@ impl<'a> Analysis<'a> {
     }
 
     pub fn features(&self, set: &FeatureSet) -> Features {
-        let blocks: Vec<Features> = set
-            .blocks()
+        let blocks = set.blocks();
+        // Every block but `mel` reads the 128-band spectrogram (MFCC, onsets, beats).
+        self.compute_mels(
+            blocks.contains(&FeatureBlock::Mel),
+            blocks.iter().any(|&b| b != FeatureBlock::Mel),
+        );
+        let blocks: Vec<Features> = blocks
             .iter()
             .map(|block| match block {
                 FeatureBlock::Baseline => self.baseline(),
-                FeatureBlock::Mel => self.log_mel(),
+                FeatureBlock::Mel => self.log_mel().clone(),
                 FeatureBlock::Rhythm => rhythm_features(self.beats(), self.onset_envelope()),
             })
             .collect();
         Features::concat(&blocks)
     }
 
-    fn power(&self) -> &Features {
-        self.power.get_or_init(|| power_spectrogram(self.samples))
+    /// Computes whichever of the wanted mel spectrograms are not cached yet, in one STFT pass.
+    fn compute_mels(&self, want80: bool, want128: bool) {
+        let need80 = want80 && self.mel80_db.get().is_none();
+        let need128 = want128 && self.mel128_db.get().is_none();
+        let bank80 = need80.then(|| MelFilterbank::new(N_MELS_FEATURE));
+        let bank128 = need128.then(|| MelFilterbank::new(N_MELS_LIBROSA_DEFAULT));
+        let banks: Vec<&MelFilterbank> = bank80.iter().chain(&bank128).collect();
+        if banks.is_empty() {
+            return;
+        }
+        let mut spectrograms = log_mel_spectrograms(self.samples, &banks).into_iter();
+        if need80 {
+            let mel = spectrograms.next().expect("one per bank");
+            self.mel80_db.get_or_init(|| mel);
+        }
+        if need128 {
+            let mut mel = spectrograms.next().expect("one per bank");
+            clip_below_peak(&mut mel.data, BASELINE_TOP_DB);
+            self.mel128_db.get_or_init(|| mel);
+        }
     }
 
     /// The `mel` block: 80-band log-mel, `10·log10(max(S, 1e-10))`, unclipped.
-    pub fn log_mel(&self) -> Features {
-        let mut mel = MelFilterbank::new(N_MELS_FEATURE).apply(self.power());
-        power_to_db(&mut mel.data, None);
-        mel
+    pub fn log_mel(&self) -> &Features {
+        self.compute_mels(true, false);
+        self.mel80_db.get().expect("just computed")
     }
 
     fn mel128_db(&self) -> &Features {
-        self.mel128_db.get_or_init(|| {
-            let mut mel = MelFilterbank::new(N_MELS_LIBROSA_DEFAULT).apply(self.power());
-            power_to_db(&mut mel.data, Some(BASELINE_TOP_DB));
-            mel
-        })
+        self.compute_mels(false, true);
+        self.mel128_db.get().expect("just computed")
     }
 
     /// Onset strength with librosa's default mean over bands (the `baseline` and `rhythm` value).
@@ -252,29 +273,22 @@ impl<'a> Analysis<'a> {
     }
 
     /// EDGE's 35 dims: envelope, MFCC, chroma CENS, onset peak one-hot, beat one-hot.
-    /// Chroma (the constant-Q transform, the costliest part) runs on a second thread meanwhile.
     fn baseline(&self) -> Features {
-        let samples = self.samples;
-        std::thread::scope(|scope| {
-            let chroma = scope.spawn(move || chroma_cens(samples));
-            let frames = self.frames();
-            let envelope = self.onset_envelope();
-            let mut envelope_block = Features::zeros(frames, 1);
-            envelope_block.data.copy_from_slice(envelope);
-            let mut peaks = Features::zeros(frames, 1);
-            for frame in onset_peaks(envelope) {
-                peaks.data[frame] = 1.0;
-            }
-            let mut beat = Features::zeros(frames, 1);
-            for &frame in &self.beats().beat_frames {
-                beat.data[frame] = 1.0;
-            }
-            let mfcc = mfcc(self.mel128_db(), N_MFCC);
-            let chroma = chroma
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-            Features::concat(&[envelope_block, mfcc, chroma, peaks, beat])
-        })
+        let frames = self.frames();
+        let envelope = self.onset_envelope();
+        let mut envelope_block = Features::zeros(frames, 1);
+        envelope_block.data.copy_from_slice(envelope);
+        let mut peaks = Features::zeros(frames, 1);
+        for frame in onset_peaks(envelope) {
+            peaks.data[frame] = 1.0;
+        }
+        let mut beat = Features::zeros(frames, 1);
+        for &frame in &self.beats().beat_frames {
+            beat.data[frame] = 1.0;
+        }
+        let mfcc = mfcc(self.mel128_db(), N_MFCC);
+        let chroma = chroma_cens(self.samples);
+        Features::concat(&[envelope_block, mfcc, chroma, peaks, beat])
     }
 }
 

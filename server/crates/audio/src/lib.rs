@@ -34,6 +34,7 @@ pub mod mel;
 pub mod mfcc;
 pub mod npy;
 pub mod onset;
+mod parallel;
 pub mod resample;
 pub mod rhythm;
 pub mod spectrum;

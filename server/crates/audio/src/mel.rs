@@ -1,9 +1,12 @@
 //! Mel filterbank (librosa 0.11 `filters.mel`: Slaney mel scale, `norm="slaney"`, 0 Hz … Nyquist),
-//! the mel power spectrogram and its conversion to decibels (`power_to_db`).
+//! the log-mel spectrogram (`power_to_db(melspectrogram(…))`).
+
+use std::ops::Range;
 
 use crate::constants::{N_FFT, POWER_DB_FLOOR, SAMPLE_RATE};
 use crate::features::Features;
-use crate::spectrum::N_BINS;
+use crate::parallel::join;
+use crate::spectrum::{for_each_power_batch, frame_count, PowerBatch, N_BINS, POWER_BATCH};
 
 /// One triangular filter: weights over the spectrum bins `first_bin .. first_bin + weights.len()`.
 #[derive(Debug, Clone)]
@@ -79,33 +82,73 @@ impl MelFilterbank {
         self.bands.len()
     }
 
-    /// Mel power spectrogram `[frames, n_mels]` of a power spectrogram `[frames, N_BINS]`.
-    pub fn apply(&self, power: &Features) -> Features {
-        assert_eq!(power.dims, N_BINS, "a power spectrogram has N_BINS columns");
-        let mut mel = Features::zeros(power.frames, self.n_mels());
-        for t in 0..power.frames {
-            let spectrum = power.frame(t);
-            for (out, band) in mel.frame_mut(t).iter_mut().zip(&self.bands) {
-                let bins = &spectrum[band.first_bin..band.first_bin + band.weights.len()];
-                *out = bins.iter().zip(&band.weights).map(|(p, w)| p * w).sum();
+    /// Writes the mel power of a batch's frames into `rows` (`[batch.frames, n_mels]`). Each
+    /// band is `Σ power[bin] · weight` over its bins in ascending order, one frame per lane.
+    pub fn apply_batch(&self, batch: &PowerBatch, rows: &mut [f32]) {
+        let n_mels = self.n_mels();
+        for (m, band) in self.bands.iter().enumerate() {
+            let mut sums = [0.0f32; POWER_BATCH];
+            for (i, &weight) in band.weights.iter().enumerate() {
+                let at = (band.first_bin + i) * POWER_BATCH;
+                for (sum, &power) in sums.iter_mut().zip(&batch.power[at..at + POWER_BATCH]) {
+                    *sum += power * weight;
+                }
+            }
+            for (lane, &sum) in sums[..batch.frames].iter().enumerate() {
+                rows[lane * n_mels + m] = sum;
             }
         }
-        mel
     }
 }
 
-/// `10·log10(max(S, 1e-10))` in place; with `top_db`, also raise everything to at least
-/// `max − top_db` (librosa `power_to_db(S, ref=1.0, amin=1e-10, top_db)`; the maximum is taken
-/// over the whole matrix, i.e. the whole song).
-pub fn power_to_db(values: &mut [f32], top_db: Option<f32>) {
+/// Log-mel spectrograms `10·log10(max(S, 1e-10))` `[frames, n_mels]` of `samples`, one per bank,
+/// from a single STFT pass (the power spectrogram itself is never stored). The frames are split
+/// over two threads; every value is what a sequential computation gives, bit for bit.
+pub fn log_mel_spectrograms(samples: &[f32], banks: &[&MelFilterbank]) -> Vec<Features> {
+    let frames = frame_count(samples.len());
+    let middle = frames / 2;
+    let mut spectrograms: Vec<Features> = banks
+        .iter()
+        .map(|bank| Features::zeros(frames, bank.n_mels()))
+        .collect();
+    let (mut first, mut second): (Vec<&mut [f32]>, Vec<&mut [f32]>) = spectrograms
+        .iter_mut()
+        .map(|spectrogram| {
+            let dims = spectrogram.dims;
+            spectrogram.data.split_at_mut(middle * dims)
+        })
+        .unzip();
+    let fill = |frames: Range<usize>, outputs: &mut [&mut [f32]]| {
+        for_each_power_batch(samples, frames.clone(), |batch| {
+            for (bank, rows) in banks.iter().zip(outputs.iter_mut()) {
+                let n_mels = bank.n_mels();
+                let start = (batch.first_frame - frames.start) * n_mels;
+                let batch_rows = &mut rows[start..start + batch.frames * n_mels];
+                bank.apply_batch(batch, batch_rows);
+                to_db(batch_rows);
+            }
+        });
+    };
+    join(
+        || fill(0..middle, &mut first),
+        || fill(middle..frames, &mut second),
+    );
+    spectrograms
+}
+
+/// `10·log10(max(S, 1e-10))` in place (librosa `power_to_db(S, ref=1.0, amin=1e-10, top_db=None)`).
+pub fn to_db(values: &mut [f32]) {
     for value in values.iter_mut() {
         *value = 10.0 * value.max(POWER_DB_FLOOR).log10();
     }
-    if let Some(range) = top_db {
-        let floor = values.iter().copied().fold(f32::NEG_INFINITY, f32::max) - range;
-        for value in values.iter_mut() {
-            *value = value.max(floor);
-        }
+}
+
+/// Raises every dB value to at least `max − top_db`, the maximum taken over all of `values`, i.e.
+/// the whole song (what librosa's `power_to_db(top_db=…)` adds to [`to_db`]).
+pub fn clip_below_peak(values: &mut [f32], top_db: f32) {
+    let floor = values.iter().copied().fold(f32::NEG_INFINITY, f32::max) - top_db;
+    for value in values.iter_mut() {
+        *value = value.max(floor);
     }
 }
 
@@ -138,12 +181,40 @@ mod tests {
     }
 
     #[test]
-    fn power_to_db_floors_and_clips() {
+    fn the_one_pass_spectrograms_are_the_per_frame_definition_bit_for_bit() {
+        // The `mel` set feeds a model: batching, threads and the fused pass must not change a bit.
+        // Reference: one frame at a time, |FFT|², then each band's sum over its bins in order.
+        let samples: Vec<f32> = (0..40 * 512 + 77)
+            .map(|i| ((i as f32 * 0.013).sin() + (i as f32 * 0.37).cos() * 0.3) * 0.5)
+            .collect();
+        let banks = [MelFilterbank::new(80), MelFilterbank::new(128)];
+        let ours = log_mel_spectrograms(&samples, &[&banks[0], &banks[1]]);
+        let window = crate::spectrum::periodic_hann(N_FFT);
+        let fft = realfft::RealFftPlanner::<f32>::new().plan_fft_forward(N_FFT);
+        let (mut frame, mut spectrum) = (fft.make_input_vec(), fft.make_output_vec());
+        for t in 0..frame_count(samples.len()) {
+            crate::spectrum::centred_frame(&samples, t * 512, &window, &mut frame);
+            fft.process(&mut frame, &mut spectrum).unwrap();
+            let power: Vec<f32> = spectrum.iter().map(|c| c.norm_sqr()).collect();
+            for (bank, mel) in banks.iter().zip(&ours) {
+                for (band, &value) in bank.bands.iter().zip(mel.frame(t)) {
+                    let bins = &power[band.first_bin..band.first_bin + band.weights.len()];
+                    let mut expected = [bins.iter().zip(&band.weights).map(|(p, w)| p * w).sum()];
+                    to_db(&mut expected);
+                    assert_eq!(value.to_bits(), expected[0].to_bits(), "frame {t}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn decibels_floor_and_clip() {
         let mut values = vec![1.0, 0.1, 0.0, 1e-12];
-        power_to_db(&mut values, None);
+        to_db(&mut values);
         assert_eq!(values, vec![0.0, -10.0, -100.0, -100.0]);
         let mut clipped = vec![1.0, 0.1, 0.0];
-        power_to_db(&mut clipped, Some(80.0));
+        to_db(&mut clipped);
+        clip_below_peak(&mut clipped, 80.0);
         assert_eq!(clipped, vec![0.0, -10.0, -80.0]);
     }
 }

@@ -11,28 +11,29 @@ pub fn mfcc(log_mel: &Features, n_coefficients: usize) -> Features {
         n_coefficients <= n,
         "cannot take {n_coefficients} DCT coefficients of {n} bands"
     );
-    // basis[k][j] = s_k · cos(π k (2j + 1) / 2n), s_0 = √(1/n), s_k = √(2/n).
-    let basis: Vec<Vec<f32>> = (0..n_coefficients)
-        .map(|k| {
-            let scale = if k == 0 {
-                (1.0 / n as f64).sqrt()
-            } else {
-                (2.0 / n as f64).sqrt()
-            };
-            (0..n)
-                .map(|j| {
-                    let angle =
-                        std::f64::consts::PI * k as f64 * (2 * j + 1) as f64 / (2 * n) as f64;
-                    (scale * angle.cos()) as f32
-                })
-                .collect()
+    // Band-major basis: basis[j · n_coefficients + k] = s_k · cos(π k (2j + 1) / 2n), s_0 = √(1/n),
+    // s_k = √(2/n), so a frame is accumulated band by band into all coefficients at once (SIMD
+    // over k; each coefficient still sums its bands in ascending order).
+    let basis: Vec<f32> = (0..n)
+        .flat_map(|j| {
+            (0..n_coefficients).map(move |k| {
+                let scale = if k == 0 {
+                    (1.0 / n as f64).sqrt()
+                } else {
+                    (2.0 / n as f64).sqrt()
+                };
+                let angle = std::f64::consts::PI * k as f64 * (2 * j + 1) as f64 / (2 * n) as f64;
+                (scale * angle.cos()) as f32
+            })
         })
         .collect();
     let mut out = Features::zeros(log_mel.frames, n_coefficients);
     for t in 0..log_mel.frames {
-        let bands = log_mel.frame(t);
-        for (value, row) in out.frame_mut(t).iter_mut().zip(&basis) {
-            *value = row.iter().zip(bands).map(|(b, x)| b * x).sum();
+        let row = out.frame_mut(t);
+        for (&x, band) in log_mel.frame(t).iter().zip(basis.chunks_exact(n_coefficients)) {
+            for (value, &b) in row.iter_mut().zip(band) {
+                *value += b * x;
+            }
         }
     }
     out

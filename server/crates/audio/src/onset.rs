@@ -43,18 +43,20 @@ pub fn onset_strength(log_mel: &Features, aggregate: BandAggregate) -> Vec<f32> 
     envelope
 }
 
-/// Median with numpy's convention (mean of the two middle values for an even count).
+/// Median with numpy's convention (mean of the two middle values for an even count). Selects
+/// rather than sorts (reorders `values`); the middle values are those of a sort.
 fn median(values: &mut [f32]) -> f32 {
     if values.is_empty() {
         return 0.0;
     }
-    values.sort_unstable_by(f32::total_cmp);
-    let mid = values.len() / 2;
-    if values.len() % 2 == 1 {
-        values[mid]
-    } else {
-        0.5 * (values[mid - 1] + values[mid])
+    let count = values.len();
+    let (below, &mut upper, _) = values.select_nth_unstable_by(count / 2, f32::total_cmp);
+    if count % 2 == 1 {
+        return upper;
     }
+    // The other middle value is the largest of those below.
+    let lower = below.iter().copied().max_by(f32::total_cmp).expect("even count ≥ 2");
+    0.5 * (lower + upper)
 }
 
 /// Onset frames: librosa's `peak_pick` on the envelope rescaled to 0…1, with `onset_detect`'s
@@ -142,6 +144,26 @@ mod tests {
         s.frame_mut(2)[0] = 50.0; // the 2 − 1 difference lands at index 2 + 2
         assert_eq!(onset_strength(&s, BandAggregate::Median)[4], 0.0);
         assert_eq!(onset_strength(&s, BandAggregate::Mean)[4], 10.0);
+    }
+
+    #[test]
+    fn median_is_the_middle_of_the_sorted_values() {
+        for values in [
+            vec![3.0f32],
+            vec![2.0, 1.0],
+            vec![5.0, 1.0, 4.0, 4.0, 0.0, 2.0],
+            vec![0.5, 7.0, 7.0, 1.0, 3.0],
+        ] {
+            let mut sorted = values.clone();
+            sorted.sort_by(f32::total_cmp);
+            let m = sorted.len() / 2;
+            let expected = if sorted.len() % 2 == 1 {
+                sorted[m]
+            } else {
+                0.5 * (sorted[m - 1] + sorted[m])
+            };
+            assert_eq!(median(&mut values.clone()), expected, "{values:?}");
+        }
     }
 
     #[test]

@@ -4,10 +4,11 @@
 //! with `N_FFT / 2` zeros on both sides (librosa's `center=True, pad_mode="constant"`) and windowed
 //! with a periodic Hann window. A clip of `n` samples gives `1 + n / HOP_LENGTH` frames.
 
+use std::ops::Range;
+
 use realfft::RealFftPlanner;
 
 use crate::constants::{HOP_LENGTH, N_FFT};
-use crate::features::Features;
 
 /// Frequency bins of one spectrum frame (`N_FFT / 2 + 1`, 0 … Nyquist).
 pub const N_BINS: usize = N_FFT / 2 + 1;
@@ -24,51 +25,89 @@ pub fn periodic_hann(len: usize) -> Vec<f32> {
         .collect()
 }
 
+/// The part of the `len`-sample frame centred on `centre` (its sample `len / 2`) that lies inside
+/// `samples`: `(offset of that part in the frame, those samples)`; the rest of the frame is beyond
+/// the signal's ends.
+pub fn frame_overlap(samples: &[f32], centre: usize, len: usize) -> (usize, &[f32]) {
+    let half = len / 2;
+    let first = centre.saturating_sub(half);
+    let last = (centre + len - half).min(samples.len());
+    if first >= last {
+        return (0, &[]);
+    }
+    (first + half - centre, &samples[first..last])
+}
+
 /// Fills `frame` with `samples` around `centre` (zeros beyond the signal's ends), times `window`
 /// (`window.len() == frame.len()`, even).
 pub fn centred_frame(samples: &[f32], centre: usize, window: &[f32], frame: &mut [f32]) {
-    let half = frame.len() / 2;
     frame.fill(0.0);
-    // The part of [centre − half, centre + half) that lies inside the signal.
-    let first = centre.saturating_sub(half);
-    let last = (centre + half).min(samples.len());
-    if first >= last {
-        return;
-    }
-    let offset = first + half - centre;
-    for ((slot, &sample), &w) in frame[offset..offset + last - first]
-        .iter_mut()
-        .zip(&samples[first..last])
-        .zip(&window[offset..])
-    {
+    let (offset, inside) = frame_overlap(samples, centre, frame.len());
+    for ((slot, &sample), &w) in frame[offset..].iter_mut().zip(inside).zip(&window[offset..]) {
         *slot = sample * w;
     }
 }
 
-/// Power spectrogram `|STFT|²`: `[frames, N_BINS]`, frames from [`frame_count`].
-pub fn power_spectrogram(samples: &[f32]) -> Features {
-    let frames = frame_count(samples.len());
+/// Frames per [`PowerBatch`]: consumers sum over bins with one frame per SIMD lane.
+pub const POWER_BATCH: usize = 8;
+
+/// `|STFT|²` of up to [`POWER_BATCH`] consecutive frames, bin-major: `power[bin * POWER_BATCH +
+/// lane]` is bin `bin` (0 … [`N_BINS`] − 1) of frame `first_frame + lane`, for `lane < frames`.
+pub struct PowerBatch {
+    pub first_frame: usize,
+    pub frames: usize,
+    pub power: Vec<f32>,
+}
+
+/// The power spectra `|STFT|²` of frames `frames` (indices as in [`frame_count`]), handed to
+/// `sink` batch by batch in frame order. Each value is `re² + im²` of the frame's FFT, the same
+/// bits whatever the batching.
+pub fn for_each_power_batch(
+    samples: &[f32],
+    frames: Range<usize>,
+    mut sink: impl FnMut(&PowerBatch),
+) {
     let window = periodic_hann(N_FFT);
     let fft = RealFftPlanner::<f32>::new().plan_fft_forward(N_FFT);
     let mut input = fft.make_input_vec();
     let mut spectrum = fft.make_output_vec();
     let mut scratch = fft.make_scratch_vec();
-    let mut power = Features::zeros(frames, N_BINS);
-    for t in 0..frames {
-        centred_frame(samples, t * HOP_LENGTH, &window, &mut input);
-        fft.process_with_scratch(&mut input, &mut spectrum, &mut scratch)
-            .expect("buffers come from the same plan");
-        for (out, bin) in power.frame_mut(t).iter_mut().zip(&spectrum) {
-            *out = bin.norm_sqr();
+    let mut batch = PowerBatch {
+        first_frame: frames.start,
+        frames: 0,
+        power: vec![0.0; N_BINS * POWER_BATCH],
+    };
+    for first_frame in frames.clone().step_by(POWER_BATCH) {
+        batch.first_frame = first_frame;
+        batch.frames = POWER_BATCH.min(frames.end - first_frame);
+        for lane in 0..batch.frames {
+            let t = first_frame + lane;
+            centred_frame(samples, t * HOP_LENGTH, &window, &mut input);
+            fft.process_with_scratch(&mut input, &mut spectrum, &mut scratch)
+                .expect("buffers come from the same plan");
+            for (bin, value) in spectrum.iter().enumerate() {
+                batch.power[bin * POWER_BATCH + lane] = value.norm_sqr();
+            }
         }
+        sink(&batch);
     }
-    power
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::constants::SAMPLE_RATE;
+
+    /// `[frames][N_BINS]` from the batches.
+    fn power_spectrogram(samples: &[f32]) -> Vec<Vec<f32>> {
+        let mut rows = Vec::new();
+        for_each_power_batch(samples, 0..frame_count(samples.len()), |batch| {
+            for lane in 0..batch.frames {
+                rows.push((0..N_BINS).map(|bin| batch.power[bin * POWER_BATCH + lane]).collect());
+            }
+        });
+        rows
+    }
 
     #[test]
     fn frame_count_follows_the_contract() {
@@ -86,7 +125,7 @@ mod tests {
             .map(|i| (std::f32::consts::TAU * 750.0 * i as f32 / SAMPLE_RATE as f32).sin())
             .collect();
         let power = power_spectrogram(&samples);
-        let frame = power.frame(15);
+        let frame = &power[15];
         let peak = (0..N_BINS)
             .max_by(|&a, &b| frame[a].total_cmp(&frame[b]))
             .unwrap();
@@ -106,7 +145,8 @@ mod tests {
         let mut samples = vec![0.0f32; 4 * HOP_LENGTH + 1];
         samples[0] = 1.0;
         let power = power_spectrogram(&samples);
-        assert!((power.frame(0)[0] - 1.0).abs() < 1e-6);
-        assert_eq!(power.frame(4)[0], 0.0);
+        assert_eq!(power.len(), 5);
+        assert!((power[0][0] - 1.0).abs() < 1e-6);
+        assert_eq!(power[4][0], 0.0);
     }
 }

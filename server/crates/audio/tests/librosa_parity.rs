@@ -117,7 +117,7 @@ fn spectral_features_correlate_with_librosa_per_dimension() {
         let analysis = Analysis::new(&samples);
         let stride = reference.json["frame_stride"].as_u64().unwrap() as usize;
         let checks = [
-            ("mel", analysis.log_mel(), 0.99),
+            ("mel", analysis.log_mel().clone(), 0.99),
             ("mfcc", block_of(&analysis, "baseline", 1..21), 0.99),
             ("chroma_cens", block_of(&analysis, "baseline", 21..33), 0.95),
         ];

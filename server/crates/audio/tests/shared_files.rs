@@ -3,7 +3,9 @@
 
 mod common;
 
-use duodance_audio::{compute_features, decode, AudioError, DecodeLimits, FeatureSet};
+use duodance_audio::{
+    compute_features, decode, decode_file, AudioError, DecodeFileError, DecodeLimits, FeatureSet,
+};
 
 fn decode_shared(relative: &str) -> Result<duodance_audio::DecodedAudio, AudioError> {
     let bytes = std::fs::read(common::shared_music().join(relative)).unwrap();
@@ -167,6 +169,22 @@ fn truncated_files_decode_what_is_there_and_say_so() {
                 "{name}: {:?}",
                 audio.warnings
             ),
+        }
+    }
+}
+
+#[test]
+fn decoding_a_file_streams_to_the_same_result_as_decoding_its_bytes() {
+    // `decode_file` streams regular files to the decoder; `decode` gets the bytes in memory.
+    for folder in ["tracks", "edge"] {
+        for entry in std::fs::read_dir(common::shared_music().join(folder)).unwrap() {
+            let path = entry.unwrap().path();
+            let from_bytes = decode(&std::fs::read(&path).unwrap(), &DecodeLimits::default());
+            let from_file = decode_file(&path, &DecodeLimits::default()).map_err(|e| match e {
+                DecodeFileError::Audio { error, .. } => error,
+                read => panic!("{read}"),
+            });
+            assert_eq!(from_file, from_bytes, "{}", path.display());
         }
     }
 }

@@ -1,5 +1,6 @@
 //! Encoders of a [`Dance`] for game engines, animators and people: JSON, glTF 2.0 (`.gltf` with an
-//! embedded buffer, or binary `.glb`), BVH (one dancer, or both zipped) and a PNG contact sheet.
+//! embedded buffer, or binary `.glb`), BVH (one dancer, or both zipped) and a PNG contact sheet;
+//! and the reader of the JSON document, so a dance can be given back as motion to keep.
 //!
 //! Every encoder reads only [`duodance_motion::Dance`], so ground-truth motion exports exactly
 //! like generated motion; [`synthetic::synthetic_duet`] makes one without a model.
@@ -8,7 +9,8 @@
 //! - [`encode`], [`Format`], [`ExportOptions`]: the API of the HTTP layer and the CLI.
 //! - `validate`: the dance's invariants, checked once before any encoder runs.
 //! - `root_motion`: the in-place option (the couple's travel removed).
-//! - `json`, `gltf/` (document, binary buffer, body mesh, GLB container), `bvh`, `preview`.
+//! - `json/` (the document's one layout, its writer; `read`: [`read_json`], [`ReadError`]),
+//!   `gltf/` (document, binary buffer, body mesh, GLB container), `bvh`, `preview`.
 //! - `math`: quaternions and vectors. [`synthetic`]: a procedural duet for tests and samples.
 
 mod bvh;
@@ -26,6 +28,7 @@ use std::str::FromStr;
 
 pub use duodance_motion::Dance;
 pub use error::ExportError;
+pub use json::read::{decode as read_json, ReadError};
 pub use preview::PreviewOptions;
 
 /// One of the two partners.
@@ -114,7 +117,7 @@ impl Format {
 }
 
 /// Where the dancers' roots go.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RootMotion {
     /// The motion as danced: the couple travels across the floor.

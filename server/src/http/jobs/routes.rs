@@ -14,13 +14,13 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::{JobError, JobRecord, JobRegistry, JobState};
-use crate::http::extract::{ApiPath, ApiQuery, AudioUpload, GenerationQuery, ResultQuery};
+use crate::http::extract::{ApiPath, ApiQuery, GenerationQuery, ResultQuery, Upload};
 use crate::http::generation::{self, Prepared};
 use crate::http::output::OutputSpec;
 use crate::http::problem::ApiError;
 use crate::http::results;
 use crate::http::state::AppState;
-use crate::pipeline::CancelToken;
+use crate::pipeline::{CancelToken, GivenMotion};
 use crate::store::StoreKey;
 
 /// Links of a job, relative to the service root.
@@ -80,7 +80,7 @@ pub async fn create_job(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<GenerationQuery>,
     headers: HeaderMap,
-    mut upload: AudioUpload,
+    mut upload: Upload,
 ) -> Result<Response, ApiError> {
     // Checked now so a job never ends with a result nobody can fetch in its default format.
     OutputSpec::choose(query.format.as_deref(), query.dancer.as_deref(), query.in_place, &headers, "json")?;
@@ -88,7 +88,11 @@ pub async fn create_job(
         format: query.format.clone().unwrap_or_else(|| "json".into()),
         dancer: query.dancer.clone(),
     };
-    let prepared = generation::prepare(&state, &upload.bytes, query.options()?)?;
+    let options = query.options()?;
+    let motion = generation::read_motion(&state, upload.lead.take(), upload.prefix.take()).await?;
+    // The given dances are hashed into the key like the audio, so an `Idempotency-Key` reused
+    // with another lead or prefix is a conflict.
+    let prepared = generation::prepare(&state, &upload.audio, options, &motion)?;
     let idempotency = idempotency_key(&headers)?;
     let _serialised = match &idempotency {
         Some(_) => Some(state.jobs.idempotency_lock.lock().await),
@@ -106,8 +110,8 @@ pub async fn create_job(
             }
         }
     }
-    let audio = Vec::from(std::mem::take(&mut upload.bytes));
-    let record = start_job(&state, audio, &prepared, format).await?;
+    let audio = Vec::from(std::mem::take(&mut upload.audio));
+    let record = start_job(&state, audio, motion, &prepared, format).await?;
     drop(upload);
     if let Some(key) = &idempotency {
         let earlier = IdempotencyRecord { job_id: record.id.clone(), result_key: prepared.key.clone() };
@@ -119,7 +123,13 @@ pub async fn create_job(
 
 /// Creates the job: done at once when the result is stored, else queued on the engine (refused
 /// with `overloaded` when the queue is full, and then no job exists).
-async fn start_job(state: &AppState, audio: Vec<u8>, prepared: &Prepared, format: super::ResultFormat) -> Result<JobRecord, ApiError> {
+async fn start_job(
+    state: &AppState,
+    audio: Vec<u8>,
+    motion: GivenMotion,
+    prepared: &Prepared,
+    format: super::ResultFormat,
+) -> Result<JobRecord, ApiError> {
     let mut record = JobRegistry::new_record(
         prepared.key.clone(),
         format,
@@ -138,7 +148,7 @@ async fn start_job(state: &AppState, audio: Vec<u8>, prepared: &Prepared, format
     let jobs = state.jobs.clone();
     let id = record.id.clone();
     let progress = Arc::new(move |event| jobs.advance(&id, event));
-    let submitted = match generation::submit(state, audio, prepared, progress, cancel.clone()) {
+    let submitted = match generation::submit(state, audio, motion, prepared, progress, cancel.clone()) {
         Ok(submitted) => submitted,
         Err(e) => {
             state.jobs.forget(&record.id);

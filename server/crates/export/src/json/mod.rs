@@ -1,18 +1,29 @@
-//! The JSON dance document (`application/json`), schema `DanceDocument` in `openapi.yaml`.
+//! The JSON dance document (`application/json`), schema `Dance` in `openapi.yaml`: written by
+//! [`encode`], read back by [`read::decode`] (to continue a dance, or to dance with its lead).
 //!
 //! Small metadata first (fps, frame count, skeletons, music, generation, warnings), then the
 //! per-frame arrays, one flat row of numbers per frame: compact (no object per frame or joint)
 //! and readable by streaming parsers row by row. Positions are rounded to 0.01 mm and quaternion
 //! components to 1e-6: far below what a viewer shows, and fewer digits than f32's shortest form
 //! (sizes in `benchmarks/export.md`).
+//!
+//! The layout is defined once, by [`Document`]: generic over how rows are held, so the writer
+//! fills it with borrowed, rounded rows of a [`Dance`] and the reader deserialises the very same
+//! field names and nesting into plain rows that it then checks. The two cannot drift apart.
+
+pub mod read;
+
+use std::borrow::Cow;
 
 use duodance_motion::{Dance, DancerMotion};
 use serde::ser::{SerializeSeq, Serializer};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::ExportError;
 use crate::RootMotion;
 
+/// The document's `format` field.
+const FORMAT: &str = "duodance-dance";
 /// Version of this document's layout; bumped on any incompatible change.
 pub const FORMAT_VERSION: u32 = 1;
 /// Decimal places of positions and translations (metres): 0.01 mm.
@@ -23,22 +34,22 @@ const ROTATION_DECIMALS: i32 = 6;
 const CONTACT_JOINTS: [&str; 4] = ["left_ankle", "left_foot", "right_ankle", "right_foot"];
 
 pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportError> {
-    let document = Document {
-        format: "duodance-dance",
+    let document: Written<'_> = Document {
+        format: Cow::Borrowed(FORMAT),
         format_version: FORMAT_VERSION,
         fps: dance.fps,
         frame_count: dance.frame_count(),
         duration_s: dance.frame_count() as f32 / dance.fps,
         root_motion,
-        contact_joints: CONTACT_JOINTS,
+        contact_joints: CONTACT_JOINTS.map(Cow::Borrowed),
         music: Music {
             tempo_bpm: dance.music.tempo_bpm,
-            beats_s: &dance.music.beats_s,
+            beats_s: Cow::Borrowed(&dance.music.beats_s),
             duration_s: dance.music.duration_s,
         },
         generation: Generation {
-            model: &dance.generation.model,
-            model_version: &dance.generation.model_version,
+            model: Cow::Borrowed(&dance.generation.model),
+            model_version: Cow::Borrowed(&dance.generation.model_version),
             seed: dance.generation.seed,
             sampler: Sampler {
                 steps: dance.generation.steps,
@@ -46,117 +57,119 @@ pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportE
                 guidance: dance.generation.guidance,
             },
         },
-        warnings: &dance.warnings,
+        warnings: Cow::Borrowed(&dance.warnings),
         dancers: Dancers {
-            lead: Dancer::new(&dance.lead),
-            follow: Dancer::new(&dance.follow),
+            lead: written_dancer(&dance.lead),
+            follow: written_dancer(&dance.follow),
         },
     };
     Ok(serde_json::to_vec(&document)?)
 }
 
-#[derive(Serialize)]
-struct Document<'a> {
-    format: &'static str,
+/// The document as written: a dance's values, borrowed and rounded on the way out.
+type Written<'a> = Document<'a, Rows<'a, 3>, Rows<'a, 4>, Contacts<'a>>;
+
+/// The whole document. `R3` holds rows of 3-vectors (positions, translations, offsets), `R4` rows
+/// of quaternions, `C` the foot-contact rows.
+#[derive(Serialize, Deserialize)]
+struct Document<'a, R3, R4, C> {
+    format: Cow<'a, str>,
     format_version: u32,
     fps: f32,
     frame_count: usize,
     duration_s: f32,
     root_motion: RootMotion,
-    contact_joints: [&'static str; 4],
+    contact_joints: [Cow<'a, str>; 4],
     music: Music<'a>,
     generation: Generation<'a>,
-    warnings: &'a [String],
-    dancers: Dancers<'a>,
+    warnings: Cow<'a, [String]>,
+    dancers: Dancers<'a, R3, R4, C>,
 }
 
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 struct Music<'a> {
     tempo_bpm: f32,
-    beats_s: &'a [f32],
+    beats_s: Cow<'a, [f32]>,
     duration_s: f32,
 }
 
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 struct Generation<'a> {
-    model: &'a str,
-    model_version: &'a str,
+    model: Cow<'a, str>,
+    model_version: Cow<'a, str>,
     seed: u64,
     sampler: Sampler,
 }
 
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 struct Sampler {
     steps: u32,
     eta: f32,
     guidance: f32,
 }
 
-#[derive(Serialize)]
-struct Dancers<'a> {
-    lead: Dancer<'a>,
-    follow: Dancer<'a>,
+#[derive(Serialize, Deserialize)]
+struct Dancers<'a, R3, R4, C> {
+    lead: Dancer<'a, R3, R4, C>,
+    follow: Dancer<'a, R3, R4, C>,
 }
 
-#[derive(Serialize)]
-struct Dancer<'a> {
-    skeleton: SkeletonJson<'a>,
+#[derive(Serialize, Deserialize)]
+struct Dancer<'a, R3, R4, C> {
+    skeleton: SkeletonJson<'a, R3>,
     /// `[frames][joints × 3]`, metres.
-    positions: Rows<'a, 3>,
+    positions: R3,
     /// `[frames][joints × 4]`, `x, y, z, w` relative to the parent.
-    rotations: Rows<'a, 4>,
+    rotations: R4,
     /// `[frames][3]`, metres (equal to the pelvis position).
-    root_translation: Rows<'a, 3>,
+    root_translation: R3,
     /// `[frames][4]` of 0/1 in [`CONTACT_JOINTS`] order.
-    #[serde(serialize_with = "serialize_contacts")]
-    foot_contacts: &'a [[bool; 4]],
+    foot_contacts: C,
 }
 
-impl<'a> Dancer<'a> {
-    fn new(motion: &'a DancerMotion) -> Self {
-        let joints = motion.skeleton.joint_count();
-        Dancer {
-            skeleton: SkeletonJson {
-                joint_names: &motion.skeleton.joint_names,
-                parents: motion
-                    .skeleton
-                    .parents
-                    .iter()
-                    .map(|p| p.map_or(-1, |p| p as i64))
-                    .collect(),
-                offsets: Rows {
-                    values: &motion.skeleton.offsets,
-                    per_row: 1,
-                    decimals: POSITION_DECIMALS,
-                },
-            },
-            positions: Rows {
-                values: &motion.positions,
-                per_row: joints,
-                decimals: POSITION_DECIMALS,
-            },
-            rotations: Rows {
-                values: &motion.local_rotations,
-                per_row: joints,
-                decimals: ROTATION_DECIMALS,
-            },
-            root_translation: Rows {
-                values: &motion.root_translation,
-                per_row: 1,
-                decimals: POSITION_DECIMALS,
-            },
-            foot_contacts: &motion.foot_contacts,
-        }
-    }
-}
-
-#[derive(Serialize)]
-struct SkeletonJson<'a> {
-    joint_names: &'a [String],
+#[derive(Serialize, Deserialize)]
+struct SkeletonJson<'a, R3> {
+    joint_names: Cow<'a, [String]>,
     /// `-1` for the root.
     parents: Vec<i64>,
     /// `[joints][3]`, metres, in the parent's frame.
-    offsets: Rows<'a, 3>,
+    offsets: R3,
+}
+
+fn written_dancer(motion: &DancerMotion) -> Dancer<'_, Rows<'_, 3>, Rows<'_, 4>, Contacts<'_>> {
+    let joints = motion.skeleton.joint_count();
+    Dancer {
+        skeleton: SkeletonJson {
+            joint_names: Cow::Borrowed(&motion.skeleton.joint_names),
+            parents: motion
+                .skeleton
+                .parents
+                .iter()
+                .map(|p| p.map_or(-1, |p| p as i64))
+                .collect(),
+            offsets: Rows {
+                values: &motion.skeleton.offsets,
+                per_row: 1,
+                decimals: POSITION_DECIMALS,
+            },
+        },
+        positions: Rows {
+            values: &motion.positions,
+            per_row: joints,
+            decimals: POSITION_DECIMALS,
+        },
+        rotations: Rows {
+            values: &motion.local_rotations,
+            per_row: joints,
+            decimals: ROTATION_DECIMALS,
+        },
+        root_translation: Rows {
+            values: &motion.root_translation,
+            per_row: 1,
+            decimals: POSITION_DECIMALS,
+        },
+        foot_contacts: Contacts(&motion.foot_contacts),
+    }
 }
 
 /// `values` written as rows of `per_row × N` rounded numbers.
@@ -183,13 +196,15 @@ impl<const N: usize> Serialize for Rows<'_, N> {
     }
 }
 
-fn serialize_contacts<S: Serializer>(
-    contacts: &&[[bool; 4]],
-    serializer: S,
-) -> Result<S::Ok, S::Error> {
-    let mut rows = serializer.serialize_seq(Some(contacts.len()))?;
-    for frame in contacts.iter() {
-        rows.serialize_element(&frame.map(u8::from))?;
+/// Foot contacts written as rows of 0/1.
+struct Contacts<'a>(&'a [[bool; 4]]);
+
+impl Serialize for Contacts<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut rows = serializer.serialize_seq(Some(self.0.len()))?;
+        for frame in self.0 {
+            rows.serialize_element(&frame.map(u8::from))?;
+        }
+        rows.end()
     }
-    rows.end()
 }

@@ -1,0 +1,304 @@
+//! Reads a JSON dance document back into a [`Dance`], for generation that keeps a given motion
+//! (a lead to react to, a dance to continue).
+//!
+//! Only what a model can use is accepted: the contract's 22 SMPL joints in order
+//! (docs/contracts.md §2; every model is checked to have exactly these when it loads), 30 fps,
+//! and root motion kept. A document written with `in_place` is refused: its roots are shifted by
+//! the couple's centre, so one dancer's travel there depends on the partner's and is not that
+//! dancer's motion. Each dancer keeps its own skeleton offsets (a dance of another model, with
+//! other body sizes, still reads).
+
+use duodance_motion::skeleton::{smpl_skeleton, FPS, JOINT_COUNT, JOINT_NAMES, PARENTS};
+use duodance_motion::{Dance, DancerMotion, GenerationInfo, MusicInfo};
+
+use super::{Document, CONTACT_JOINTS, FORMAT, FORMAT_VERSION};
+use crate::validate::check_dance;
+use crate::RootMotion;
+
+/// The document as read: rows as they are in the file, checked against the skeleton after
+/// parsing so that a bad row is reported by name and index.
+type Parsed = Document<'static, Vec<Vec<f32>>, Vec<Vec<f32>>, Vec<Vec<u8>>>;
+type ParsedDancer = super::Dancer<'static, Vec<Vec<f32>>, Vec<Vec<f32>>, Vec<Vec<u8>>>;
+
+/// Why bytes are not a usable dance document. Every variant is the client's mistake: code
+/// `invalid_motion` (docs/contracts.md §6).
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("not JSON: {0}")]
+    NotJson(serde_json::Error),
+    /// Valid JSON, but a field is missing or has the wrong type.
+    #[error("not a dance document (schema `Dance` of openapi.yaml): {0}")]
+    Schema(serde_json::Error),
+    #[error("`format` is {0:?}, expected \"duodance-dance\"")]
+    WrongFormat(String),
+    #[error("`format_version` {0} is not supported (this server reads version {FORMAT_VERSION})")]
+    UnsupportedVersion(u32),
+    #[error("the dance was exported in place (`root_motion` = in_place), which removes the couple's travel; export it with root motion (in_place=false, the default)")]
+    InPlace,
+    #[error("`fps` is {0}, expected {FPS}")]
+    FrameRate(f32),
+    #[error("`contact_joints` are {0:?}, expected {CONTACT_JOINTS:?}")]
+    ContactJoints(Vec<String>),
+    #[error("the dance has no frames")]
+    NoFrames,
+    #[error("the dance has {frames} frames; at most {max} are accepted")]
+    TooManyFrames { frames: usize, max: usize },
+    /// The skeleton is not the model's (joint names or parents differ).
+    #[error("{dancer}: {message}")]
+    Skeleton { dancer: &'static str, message: String },
+    #[error("{dancer}.{field} has {rows} rows, expected {expected}")]
+    RowCount { dancer: &'static str, field: &'static str, rows: usize, expected: usize },
+    #[error("{dancer}.{field} row {row} has {len} numbers, expected {expected}")]
+    RaggedRow { dancer: &'static str, field: &'static str, row: usize, len: usize, expected: usize },
+    /// A number too large for f32 (JSON itself has no NaN or infinity).
+    #[error("{dancer}.{field} row {row} has a number out of range")]
+    NonFinite { dancer: &'static str, field: &'static str, row: usize },
+    #[error("{dancer}.foot_contacts row {row} has a value other than 0 or 1")]
+    Contact { dancer: &'static str, row: usize },
+    /// Anything else the encoders would refuse (a zero quaternion, non-finite music times, …).
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl ReadError {
+    /// The stable error code of docs/contracts.md §6.
+    pub fn code(&self) -> &'static str {
+        "invalid_motion"
+    }
+
+    fn from_json(error: serde_json::Error) -> Self {
+        match error.classify() {
+            serde_json::error::Category::Data => ReadError::Schema(error),
+            _ => ReadError::NotJson(error),
+        }
+    }
+}
+
+/// Parses and checks a document written by [`super::encode`] (or by hand to its schema) of at
+/// most `max_frames` frames.
+pub fn decode(bytes: &[u8], max_frames: usize) -> Result<Dance, ReadError> {
+    let document: Parsed = serde_json::from_slice(bytes).map_err(ReadError::from_json)?;
+    if document.format != FORMAT {
+        return Err(ReadError::WrongFormat(document.format.into_owned()));
+    }
+    if document.format_version != FORMAT_VERSION {
+        return Err(ReadError::UnsupportedVersion(document.format_version));
+    }
+    if document.root_motion == RootMotion::InPlace {
+        return Err(ReadError::InPlace);
+    }
+    if document.fps != FPS as f32 {
+        return Err(ReadError::FrameRate(document.fps));
+    }
+    if document.contact_joints != CONTACT_JOINTS {
+        return Err(ReadError::ContactJoints(document.contact_joints.map(|c| c.into_owned()).to_vec()));
+    }
+    let frames = document.frame_count;
+    if frames == 0 {
+        return Err(ReadError::NoFrames);
+    }
+    if frames > max_frames {
+        return Err(ReadError::TooManyFrames { frames, max: max_frames });
+    }
+    let generation = document.generation;
+    let dance = Dance {
+        fps: document.fps,
+        lead: dancer("lead", document.dancers.lead, frames)?,
+        follow: dancer("follow", document.dancers.follow, frames)?,
+        music: MusicInfo {
+            tempo_bpm: document.music.tempo_bpm,
+            beats_s: document.music.beats_s.into_owned(),
+            duration_s: document.music.duration_s,
+        },
+        generation: GenerationInfo {
+            model: generation.model.into_owned(),
+            model_version: generation.model_version.into_owned(),
+            seed: generation.seed,
+            steps: generation.sampler.steps,
+            eta: generation.sampler.eta,
+            guidance: generation.sampler.guidance,
+        },
+        warnings: document.warnings.into_owned(),
+    };
+    check_dance(&dance).map_err(|e| ReadError::Invalid(e.to_string()))?;
+    Ok(dance)
+}
+
+fn dancer(role: &'static str, dancer: ParsedDancer, frames: usize) -> Result<DancerMotion, ReadError> {
+    let skeleton_error = |message: String| ReadError::Skeleton { dancer: role, message };
+    if dancer.skeleton.joint_names.as_ref() != JOINT_NAMES {
+        return Err(skeleton_error(format!(
+            "joint_names {:?} are not the model's {JOINT_COUNT} SMPL joints in order",
+            dancer.skeleton.joint_names
+        )));
+    }
+    if !dancer.skeleton.parents.iter().copied().eq(PARENTS.iter().map(|&p| i64::from(p))) {
+        return Err(skeleton_error(format!("parents {:?} are not the SMPL parents {PARENTS:?}", dancer.skeleton.parents)));
+    }
+    let vectors = Vectors { dancer: role };
+    let offsets = vectors.flatten::<3>("skeleton.offsets", dancer.skeleton.offsets, JOINT_COUNT, 1)?;
+    let positions = vectors.flatten::<3>("positions", dancer.positions, frames, JOINT_COUNT)?;
+    let local_rotations = vectors.flatten::<4>("rotations", dancer.rotations, frames, JOINT_COUNT)?;
+    let root_translation = vectors.flatten::<3>("root_translation", dancer.root_translation, frames, 1)?;
+    let foot_contacts = contacts(role, dancer.foot_contacts, frames)?;
+    Ok(DancerMotion { skeleton: smpl_skeleton(offsets), positions, local_rotations, root_translation, foot_contacts })
+}
+
+/// Turns one dancer's rows into flat `[f32; N]` values, naming the dancer in errors.
+struct Vectors {
+    dancer: &'static str,
+}
+
+impl Vectors {
+    /// `rows` must be `count` rows of `per_row × N` finite numbers.
+    fn flatten<const N: usize>(
+        &self,
+        field: &'static str,
+        rows: Vec<Vec<f32>>,
+        count: usize,
+        per_row: usize,
+    ) -> Result<Vec<[f32; N]>, ReadError> {
+        let dancer = self.dancer;
+        if rows.len() != count {
+            return Err(ReadError::RowCount { dancer, field, rows: rows.len(), expected: count });
+        }
+        let mut values = Vec::with_capacity(count * per_row);
+        for (row, numbers) in rows.iter().enumerate() {
+            if numbers.len() != per_row * N {
+                return Err(ReadError::RaggedRow { dancer, field, row, len: numbers.len(), expected: per_row * N });
+            }
+            if numbers.iter().any(|v| !v.is_finite()) {
+                return Err(ReadError::NonFinite { dancer, field, row });
+            }
+            values.extend(numbers.chunks_exact(N).map(|c| <[f32; N]>::try_from(c).expect("chunks of N")));
+        }
+        Ok(values)
+    }
+}
+
+fn contacts(dancer: &'static str, rows: Vec<Vec<u8>>, frames: usize) -> Result<Vec<[bool; 4]>, ReadError> {
+    let field = "foot_contacts";
+    if rows.len() != frames {
+        return Err(ReadError::RowCount { dancer, field, rows: rows.len(), expected: frames });
+    }
+    rows.iter()
+        .enumerate()
+        .map(|(row, values)| match values.as_slice() {
+            &[a, b, c, d] if values.iter().all(|&v| v <= 1) => Ok([a, b, c, d].map(|v| v == 1)),
+            [_, _, _, _] => Err(ReadError::Contact { dancer, row }),
+            _ => Err(ReadError::RaggedRow { dancer, field, row, len: values.len(), expected: 4 }),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::synthetic_duet;
+    use serde_json::{json, Value};
+
+    const MAX_FRAMES: usize = 1000;
+
+    fn written(frames: usize) -> Value {
+        let bytes = super::super::encode(&synthetic_duet(frames), RootMotion::World).unwrap();
+        serde_json::from_slice(&bytes).unwrap()
+    }
+
+    fn read(document: &Value) -> Result<Dance, ReadError> {
+        decode(&serde_json::to_vec(document).unwrap(), MAX_FRAMES)
+    }
+
+    fn read_with(edit: impl FnOnce(&mut Value)) -> ReadError {
+        let mut document = written(12);
+        edit(&mut document);
+        read(&document).expect_err("the edited document must be refused")
+    }
+
+    #[test]
+    fn what_the_writer_writes_the_reader_reads_back_within_the_rounding() {
+        let dance = synthetic_duet(40);
+        let bytes = super::super::encode(&dance, RootMotion::World).unwrap();
+        let back = decode(&bytes, MAX_FRAMES).unwrap();
+        assert_eq!(back.frame_count(), 40);
+        assert_eq!((back.fps, &back.music.beats_s, &back.warnings), (dance.fps, &dance.music.beats_s, &dance.warnings));
+        assert_eq!(back.generation, dance.generation);
+        for ((_, got), (_, want)) in back.dancers().into_iter().zip(dance.dancers()) {
+            assert_eq!(got.skeleton.joint_names, want.skeleton.joint_names);
+            assert_eq!(got.skeleton.parents, want.skeleton.parents);
+            assert_eq!(got.foot_contacts, want.foot_contacts);
+            let worst = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+            let flat3 = |v: &[[f32; 3]]| v.iter().flatten().copied().collect::<Vec<f32>>();
+            let flat4 = |v: &[[f32; 4]]| v.iter().flatten().copied().collect::<Vec<f32>>();
+            // Positions are written to 1e-5 m, quaternion components to 1e-6.
+            assert!(worst(&flat3(&got.positions), &flat3(&want.positions)) <= 0.5e-5 + 1e-6);
+            assert!(worst(&flat3(&got.root_translation), &flat3(&want.root_translation)) <= 0.5e-5 + 1e-6);
+            assert!(worst(&flat3(&got.skeleton.offsets), &flat3(&want.skeleton.offsets)) <= 0.5e-5 + 1e-6);
+            assert!(worst(&flat4(&got.local_rotations), &flat4(&want.local_rotations)) <= 0.5e-6 + 1e-7);
+        }
+        // Written again, the read dance gives the same bytes: nothing was lost or renamed.
+        assert_eq!(super::super::encode(&back, RootMotion::World).unwrap(), bytes);
+    }
+
+    #[test]
+    fn broken_json_and_other_documents_are_named() {
+        assert!(matches!(decode(b"{\"format\": ", MAX_FRAMES), Err(ReadError::NotJson(_))));
+        assert!(matches!(decode(b"RIFF....WAVE", MAX_FRAMES), Err(ReadError::NotJson(_))));
+        assert!(matches!(decode(b"{\"asset\": {\"version\": \"2.0\"}}", MAX_FRAMES), Err(ReadError::Schema(_))));
+        let missing = read_with(|d| drop(d.as_object_mut().unwrap().remove("dancers")));
+        assert!(matches!(&missing, ReadError::Schema(_)) && missing.to_string().contains("dancers"), "{missing}");
+        assert!(matches!(read_with(|d| d["format"] = json!("gltf")), ReadError::WrongFormat(f) if f == "gltf"));
+        assert!(matches!(read_with(|d| d["format_version"] = json!(2)), ReadError::UnsupportedVersion(2)));
+        assert!(matches!(read_with(|d| d["root_motion"] = json!("in_place")), ReadError::InPlace));
+        assert!(matches!(read_with(|d| d["fps"] = json!(60)), ReadError::FrameRate(f) if f == 60.0));
+        assert!(matches!(read_with(|d| d["contact_joints"][0] = json!("left_toe")), ReadError::ContactJoints(_)));
+    }
+
+    #[test]
+    fn a_skeleton_other_than_the_models_is_refused() {
+        let renamed = read_with(|d| d["dancers"]["follow"]["skeleton"]["joint_names"][3] = json!("spine"));
+        assert!(matches!(renamed, ReadError::Skeleton { dancer: "follow", .. }), "{renamed}");
+        let fewer = read_with(|d| drop(d["dancers"]["lead"]["skeleton"]["joint_names"].as_array_mut().unwrap().pop()));
+        assert!(matches!(fewer, ReadError::Skeleton { dancer: "lead", .. }), "{fewer}");
+        let reparented = read_with(|d| d["dancers"]["lead"]["skeleton"]["parents"][4] = json!(0));
+        assert!(matches!(reparented, ReadError::Skeleton { dancer: "lead", .. }), "{reparented}");
+    }
+
+    #[test]
+    fn rows_must_match_the_frames_and_joints() {
+        let short = read_with(|d| drop(d["dancers"]["lead"]["positions"].as_array_mut().unwrap().pop()));
+        assert!(matches!(short, ReadError::RowCount { dancer: "lead", field: "positions", rows: 11, expected: 12 }), "{short}");
+        let declared = read_with(|d| d["frame_count"] = json!(13));
+        assert!(matches!(declared, ReadError::RowCount { rows: 12, expected: 13, .. }), "{declared}");
+        let ragged = read_with(|d| drop(d["dancers"]["follow"]["rotations"][5].as_array_mut().unwrap().pop()));
+        assert!(
+            matches!(ragged, ReadError::RaggedRow { dancer: "follow", field: "rotations", row: 5, len: 87, expected: 88 }),
+            "{ragged}"
+        );
+        let offsets = read_with(|d| d["dancers"]["lead"]["skeleton"]["offsets"][2] = json!([0.0, 1.0]));
+        assert!(matches!(offsets, ReadError::RaggedRow { field: "skeleton.offsets", row: 2, .. }), "{offsets}");
+        let contacts = read_with(|d| d["dancers"]["lead"]["foot_contacts"][0] = json!([0, 1, 0]));
+        assert!(matches!(contacts, ReadError::RaggedRow { field: "foot_contacts", row: 0, .. }), "{contacts}");
+        assert!(matches!(read_with(|d| d["dancers"]["lead"]["foot_contacts"][3][1] = json!(2)), ReadError::Contact { row: 3, .. }));
+    }
+
+    #[test]
+    fn numbers_beyond_f32_and_degenerate_rotations_are_refused() {
+        let huge = read_with(|d| d["dancers"]["follow"]["root_translation"][7][0] = json!(1e39));
+        assert!(matches!(huge, ReadError::NonFinite { dancer: "follow", field: "root_translation", row: 7 }), "{huge}");
+        let zero = read_with(|d| {
+            let row = d["dancers"]["lead"]["rotations"][2].as_array_mut().unwrap();
+            row[..4].iter_mut().for_each(|c| *c = json!(0.0));
+        });
+        assert!(matches!(&zero, ReadError::Invalid(m) if m.contains("quaternion")), "{zero}");
+        assert!(matches!(read_with(|d| d["music"]["tempo_bpm"] = json!(1e39)), ReadError::Invalid(_)));
+    }
+
+    #[test]
+    fn length_is_bounded() {
+        assert!(matches!(read_with(|d| d["frame_count"] = json!(0)), ReadError::NoFrames));
+        let document = written(12);
+        let bytes = serde_json::to_vec(&document).unwrap();
+        assert!(matches!(decode(&bytes, 11), Err(ReadError::TooManyFrames { frames: 12, max: 11 })));
+        assert!(decode(&bytes, 12).is_ok());
+    }
+}
