@@ -73,7 +73,7 @@ def _export(args) -> None:
         description=args.description or f"DuoDance duet model, {state.feature_set} features, preset {state.preset.name}.",
         preset=state.preset, feature_set=state.feature_set, normalizer=state.normalizer,
         alphas_cumprod=cosine_alphas_cumprod(state.preset.train_steps),
-        card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256), skeleton=json.loads(SKELETON_JSON.read_text()),
+        card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256, args.notes), skeleton=json.loads(SKELETON_JSON.read_text()),
     )
     if state.history:
         plot_loss(state.history, out / "loss.png")
@@ -209,6 +209,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--name", required=True)
     p.add_argument("--version", default=None)
     p.add_argument("--description", default=None)
+    p.add_argument("--notes", default="", help="a paragraph for MODEL_CARD.md (how these weights came to be)")
     p.set_defaults(run=_export)
 
     p = sub.add_parser("sample", help="reference sampler: features .npy → world motion .npy [F, 524]")
