@@ -65,6 +65,8 @@ def _export(args) -> None:
     from .train import TrainState, plot_loss
 
     state = TrainState.load(Path(args.checkpoint))
+    if args.guidance is not None:  # a default measured after training (EVALUATION.md), not a training choice
+        state.preset = dataclasses.replace(state.preset, sampler_guidance=args.guidance)
     if not SKELETON_JSON.exists():
         sys.exit(f"{SKELETON_JSON} is missing (written by the data pipeline); shipped models must carry the real skeleton")
     out = Path(args.out)
@@ -210,6 +212,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--version", default=None)
     p.add_argument("--description", default=None)
     p.add_argument("--notes", default="", help="a paragraph for MODEL_CARD.md (how these weights came to be)")
+    p.add_argument("--guidance", type=float, default=None,
+                   help="the manifest's default guidance weight (default: the preset's sampler_guidance)")
     p.set_defaults(run=_export)
 
     p = sub.add_parser("sample", help="reference sampler: features .npy → world motion .npy [F, 524]")
