@@ -53,6 +53,10 @@ def test_quick_evaluation_scores_every_row_and_writes_the_report(tiny_model, tmp
     assert np.isfinite(result.conditioning.with_vs_without_m)
     assert result.conditioning.seed_to_seed_m > 0  # two noises give two motions
     assert result.multimodality is not None and result.multimodality[0] > 0
+    # Each song has its own noise: without music two songs of equal length would otherwise be
+    # one motion repeated, and the no-music control would score a single sample.
+    no_music = [result.generated[(s.name, 0.0, 0)] for s in songs]
+    assert not np.allclose(no_music[0], no_music[1])
 
     report = tmp_path / "EVALUATION.md"
     write_report(result, report, tmp_path / "docs" / "eval", command="pytest", commit="test",

@@ -268,6 +268,19 @@ class Settings:
             raise EvaluationError(f"bad settings: {self}")
 
 
+NOISES_PER_SONG = 1_000  # noise seeds of song i: i · NOISES_PER_SONG + seed, seed < NOISES_PER_SONG
+
+
+def noise_seed_of(song_index: int, seed: int) -> int:
+    """The noise seed of a song's `seed`-th sample. Every song gets its own noises: with one noise
+    for all songs, the no-music rows would be a single motion repeated (same noise, no music) and
+    every row's diversity would reflect one draw. The guidances of one (song, seed) share it, which
+    the conditioning test (same noise, with vs without music) needs."""
+    if not 0 <= seed < NOISES_PER_SONG:
+        raise EvaluationError(f"at most {NOISES_PER_SONG} seeds per song")
+    return song_index * NOISES_PER_SONG + seed
+
+
 def generate(model: ModelDir, song: Song, seed: int, guidance: float, steps: int) -> np.ndarray:
     """The model's world motion [F, 524] for a song, from seeded noise (the same seed gives the
     same initial noise whatever the guidance, which the conditioning test relies on)."""
@@ -346,11 +359,13 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
     headline = settings.guidances[0]
 
     generated: dict[tuple[str, float, int], np.ndarray] = {}
-    jobs = [(s, g, 0) for s in songs for g in settings.guidances]
-    jobs += [(s, headline, seed) for s in songs for seed in range(1, settings.seeds)]
-    for index, (song, guidance, seed) in enumerate(jobs, 1):
+    jobs = [(i, g, 0) for i in range(len(songs)) for g in settings.guidances]
+    jobs += [(i, headline, seed) for i in range(len(songs)) for seed in range(1, settings.seeds)]
+    for index, (song_index, guidance, seed) in enumerate(jobs, 1):
         t0 = time.perf_counter()
-        generated[(song.name, guidance, seed)] = generate(model, song, seed, guidance, settings.steps)
+        song = songs[song_index]
+        noise_seed = noise_seed_of(song_index, seed)
+        generated[(song.name, guidance, seed)] = generate(model, song, noise_seed, guidance, settings.steps)
         progress(f"[{index}/{len(jobs)}] {song.name} guidance {guidance:g} seed {seed}: "
                  f"{time.perf_counter() - t0:.1f} s")
 
