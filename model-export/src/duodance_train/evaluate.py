@@ -253,6 +253,9 @@ class Song:
     real_motion: np.ndarray | None = None
 
 
+NOISES_PER_SONG = 1_000  # noise seeds of song i: i · NOISES_PER_SONG + seed, seed < NOISES_PER_SONG
+
+
 @dataclass(frozen=True)
 class Settings:
     """How much to generate. The headline guidance is the first of ``guidances``; 0 is the
@@ -264,20 +267,17 @@ class Settings:
     song_seconds: float  # each song is cut to this length before generation
 
     def __post_init__(self):
-        if self.steps < 1 or self.seeds < 1 or self.song_seconds * FPS < CLIP_FRAMES:
+        if (self.steps < 1 or not 1 <= self.seeds <= NOISES_PER_SONG
+                or self.song_seconds * FPS < CLIP_FRAMES):
             raise EvaluationError(f"bad settings: {self}")
-
-
-NOISES_PER_SONG = 1_000  # noise seeds of song i: i · NOISES_PER_SONG + seed, seed < NOISES_PER_SONG
 
 
 def noise_seed_of(song_index: int, seed: int) -> int:
     """The noise seed of a song's `seed`-th sample. Every song gets its own noises: with one noise
     for all songs, the no-music rows would be a single motion repeated (same noise, no music) and
     every row's diversity would reflect one draw. The guidances of one (song, seed) share it, which
-    the conditioning test (same noise, with vs without music) needs."""
-    if not 0 <= seed < NOISES_PER_SONG:
-        raise EvaluationError(f"at most {NOISES_PER_SONG} seeds per song")
+    the conditioning test (same noise, with vs without music) needs. `seed` < NOISES_PER_SONG
+    (checked by Settings)."""
     return song_index * NOISES_PER_SONG + seed
 
 
