@@ -1,24 +1,31 @@
 #!/usr/bin/env bash
-# Trains and exports the shipped models (issue 7 item 2): the default preset on `mel+rhythm`
-# (candidate default), `mel` and `baseline` (the thesis' comparison), each for MINUTES of wall time,
-# resuming if a checkpoint exists. Needs the dataset built *with* audio features:
+# Trains and exports the shipped models (issue 7 item 2): the default preset on `mel+rhythm` (the
+# default model), `baseline` (the thesis' comparison, shipped beside it) and optionally `mel`, each
+# for MINUTES of wall time, resuming where a checkpoint exists. Needs the dataset built *with*
+# audio features:
 #   (cd model-export && .venv/bin/python -m duodance_train.dataset build)
 # Usage (from the repository root): model-export/configs/train-shipped-models.sh [MINUTES] [SETS...]
-# Checkpoints go under model-export/data/build/checkpoints/ (git-ignored); models to server/models/.
+# Checkpoints are model-export/checkpoints/<name>.pt (committed: sessions here end after 3 hours,
+# and a run must be resumable in the next one); models go to server/models/<name>/.
+# The guidance written into the default's manifest (3.5) was measured after training:
+# benchmarks/inference.md, "steps and guidance".
 set -euo pipefail
 minutes="${1:-120}"
 shift || true
-if (($#)); then sets=("$@"); else sets=(mel+rhythm mel baseline); fi
+if (($#)); then sets=("$@"); else sets=(mel+rhythm baseline); fi
 cd "$(dirname "$0")/../src"
 py=../.venv/bin/python
 for set in "${sets[@]}"; do
   name="salsa-${set/+/-}"
-  checkpoint="../data/build/checkpoints/${name}.pt"
+  checkpoint="../checkpoints/${name}.pt"
   if [[ -f "$checkpoint" ]]; then
     OMP_NUM_THREADS=2 "$py" -m duodance_train.cli train --resume "$checkpoint" --minutes "$minutes"
   else
     OMP_NUM_THREADS=2 "$py" -m duodance_train.cli train --preset default --features "$set" --minutes "$minutes" \
       --checkpoint "$checkpoint"
   fi
-  "$py" -m duodance_train.cli export "$checkpoint" --out "../../server/models/${name}" --name "$name"
+  marks=()
+  [[ "$set" == mel+rhythm ]] && marks=(--default --guidance 3.5)
+  "$py" -m duodance_train.cli export "$checkpoint" --out "../../server/models/${name}" --name "$name" "${marks[@]}"
+  rm -f "../checkpoints/${name}.loss.png"  # the exported model carries loss.png
 done

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import torch
 
+from duodance_train.constants import POS
+from duodance_train.metrics import L_WRIST, R_WRIST
 from duodance_train.losses import diffusion_losses
 from duodance_train.presets import LossWeights, get_preset
 from duodance_train.representation import canonicalize
@@ -55,6 +57,28 @@ def test_perfect_prediction_has_zero_loss_and_a_wrong_one_does_not(pairs):
     # Foot contact is not a comparison: the target's own feet slide a little while in contact,
     # and jitter makes the predicted feet slide more.
     assert float(wrong["foot_contact"]) > float(same["foot_contact"])
+
+
+def test_hands_held_in_the_data_but_apart_in_the_prediction_cost_joint_affinity_only():
+    """The distance map is masked by the prediction, so it cannot pull apart hands together; the
+    joint affinity (masked by the data) must. Two dancers, one joint pair: the lead's right wrist
+    on the follow's left wrist in the target, 1.2 m away in the prediction."""
+    frames, zero = 150, torch.zeros(())
+    target = torch.zeros(1, frames, 524)
+    target[..., POS] = torch.arange(66, dtype=torch.float32) * 10.0  # every joint far from every other
+    target[..., 262:328] = -torch.arange(66, dtype=torch.float32) * 10.0
+    lead_wrist, follow_wrist = 3 * R_WRIST, 262 + 3 * L_WRIST
+    target[..., lead_wrist:lead_wrist + 3] = torch.tensor([0.0, 1.0, 0.0])
+    target[..., follow_wrist:follow_wrist + 3] = torch.tensor([0.1, 1.0, 0.0])
+    pred = target.clone()
+    pred[..., follow_wrist] = 1.2
+    mean, std = torch.zeros(524), torch.ones(524)
+    low_noise = torch.zeros(1, dtype=torch.int64)
+    same = diffusion_losses(target, target, low_noise, mean, std, LossWeights(), geometric_max_t=700)
+    apart = diffusion_losses(pred, target, low_noise, mean, std, LossWeights(), geometric_max_t=700)
+    assert float(same["joint_affinity"]) < 1e-9
+    assert float(apart["distance_map"]) == float(zero)
+    assert float(apart["joint_affinity"]) == pytest.approx(LossWeights().joint_affinity * 1.1**2, rel=1e-4)
 
 
 def test_short_training_run_lowers_the_loss(pairs):

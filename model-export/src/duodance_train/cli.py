@@ -76,6 +76,7 @@ def _export(args) -> None:
         preset=state.preset, feature_set=state.feature_set, normalizer=state.normalizer,
         alphas_cumprod=cosine_alphas_cumprod(state.preset.train_steps),
         card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256, args.notes), skeleton=json.loads(SKELETON_JSON.read_text()),
+        default=args.default,
     )
     if state.history:
         plot_loss(state.history, out / "loss.png")
@@ -212,6 +213,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--version", default=None)
     p.add_argument("--description", default=None)
     p.add_argument("--notes", default="", help="a paragraph for MODEL_CARD.md (how these weights came to be)")
+    p.add_argument("--default", action="store_true",
+                   help='mark it the model a server serves when a request names none (manifest "default": true)')
     p.add_argument("--guidance", type=float, default=None,
                    help="the manifest's default guidance weight (default: the preset's sampler_guidance)")
     p.set_defaults(run=_export)

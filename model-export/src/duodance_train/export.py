@@ -79,8 +79,10 @@ def check_onnx_against_torch(model: DuetDenoiser, onnx_path: Path, batch: int = 
 
 def build_manifest(
     *, name: str, version: str, description: str, preset: Preset, feature_set: str, normalizer: Normalizer,
-    alphas_cumprod: np.ndarray, card: TrainingCard,
+    alphas_cumprod: np.ndarray, card: TrainingCard, default: bool = False,
 ) -> dict:
+    """default: mark the model a server serves when a request names none (docs/contracts.md §5);
+    needed once a models directory holds more than one."""
     dims = feature_dims(feature_set)
     shapes = {
         "motion_mean": (normalizer.motion_mean, PAIR_DIMS), "motion_std": (normalizer.motion_std, PAIR_DIMS),
@@ -91,7 +93,7 @@ def build_manifest(
             raise ExportError(f"normalizer {key} must be {size} finite values, got shape {np.shape(values)}")
     if np.any(normalizer.motion_std <= 0) or np.any(normalizer.audio_std <= 0):
         raise ExportError("normalizer std must be > 0 everywhere")
-    return {
+    manifest = {
         "format_version": 1,
         "name": name,
         "version": version,
@@ -119,6 +121,9 @@ def build_manifest(
             "train_minutes": round(card.train_minutes, 2), "acknowledgment": CMU_ACKNOWLEDGMENT,
         },
     }
+    if default:
+        manifest["default"] = True
+    return manifest
 
 
 def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> str:
@@ -148,6 +153,7 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
 def export_model_dir(
     model: DuetDenoiser, out_dir: Path, *, name: str, version: str, description: str, preset: Preset,
     feature_set: str, normalizer: Normalizer, alphas_cumprod: np.ndarray, card: TrainingCard, skeleton: dict,
+    default: bool = False,
 ) -> dict:
     """Writes the whole model directory and returns the manifest. The manifest is written last,
     after the ORT-vs-torch check passed."""
@@ -157,7 +163,7 @@ def export_model_dir(
     out_dir.mkdir(parents=True, exist_ok=True)
     manifest = build_manifest(
         name=name, version=version, description=description, preset=preset, feature_set=feature_set,
-        normalizer=normalizer, alphas_cumprod=alphas_cumprod, card=card,
+        normalizer=normalizer, alphas_cumprod=alphas_cumprod, card=card, default=default,
     )
     export_onnx(model, out_dir / "denoiser.onnx")
     parity_error = check_onnx_against_torch(model, out_dir / "denoiser.onnx")

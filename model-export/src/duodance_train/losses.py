@@ -3,7 +3,7 @@
 All geometric terms work on denormalised values: metres, metres per frame at 30 fps, except the
 acceleration (m/s², so its weight reads on the scale of real motion's ≈ 3 m/s² mean). Per dancer
 (lead and follow alike): velocity, acceleration, foot contact, bone length; between the dancers:
-the masked distance map and the relative orientation, only at low noise (t ≤ 700, InterGen's
+the masked distance map, the joint affinity and the relative orientation, only at low noise (t ≤ 700, InterGen's
 T_BAR). The simple term is the MSE on normalised x0.
 """
 
@@ -15,7 +15,12 @@ from .constants import CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, FPS, N_JOINTS, 
 from .presets import LossWeights
 
 DISTANCE_MAP_RADIUS = 1.0  # m: InterGen compares only lead–follow joint pairs predicted closer than this
-GEOMETRIC_TERMS = ("velocity", "acceleration", "foot_contact", "bone_length", "distance_map", "relative_orientation")
+# m: joint pairs the data has this close count for the joint-affinity term; the same radius as the
+# evaluation's hand contact (metrics.HAND_CONTACT_DISTANCE_M), where InterGen uses 0.1 m.
+JOINT_AFFINITY_RADIUS = 0.15
+GEOMETRIC_TERMS = (
+    "velocity", "acceleration", "foot_contact", "bone_length", "distance_map", "joint_affinity", "relative_orientation",
+)
 _BONES = [(joint, parent) for joint, parent in enumerate(PARENTS) if parent >= 0]  # 21 (child, parent)
 
 
@@ -92,6 +97,12 @@ def _geometric_terms(pred: torch.Tensor, target: torch.Tensor) -> dict[str, torc
     g_dist = torch.cdist(g[:, :, 0].flatten(0, 1), g[:, :, 1].flatten(0, 1))
     near = (p_dist < DISTANCE_MAP_RADIUS).float()
     distance_map = (((p_dist - g_dist) ** 2) * near).sum() / near.sum().clamp_min(1)
+    # Joint affinity: the pairs the *data* has in contact (held hands, mostly). The distance map
+    # above is masked by the prediction, so hands predicted a metre apart get no pull at all; this
+    # term gives them one. InterGen pulls such pairs to distance 0; we pull them to the data's
+    # distance, so the term vanishes on the data itself.
+    touching = (g_dist < JOINT_AFFINITY_RADIUS).float()
+    joint_affinity = (((p_dist - g_dist) ** 2) * touching).sum() / touching.sum().clamp_min(1)
 
     return {
         "velocity": ((p_vel - g_vel) ** 2).mean(),
@@ -99,5 +110,6 @@ def _geometric_terms(pred: torch.Tensor, target: torch.Tensor) -> dict[str, torc
         "foot_contact": foot_contact,
         "bone_length": ((bone_lengths(p) - bone_lengths(g)) ** 2).mean(),
         "distance_map": distance_map,
+        "joint_affinity": joint_affinity,
         "relative_orientation": ((_relative_heading(p) - _relative_heading(g)) ** 2).mean(),
     }

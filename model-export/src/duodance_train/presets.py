@@ -22,6 +22,9 @@ class LossWeights:
     foot_contact: float = 30.0  # foot joints still where the ground truth says contact (InterGen FC)
     bone_length: float = 10.0  # bone lengths from positions match the target's (InterGen BL)
     distance_map: float = 3.0  # lead–follow joint distances below 1 m (InterGen DM)
+    # lead–follow joint pairs the data has within 15 cm keep that distance (InterGen JA's weight;
+    # added at step 10520 of the shipped default, whose hand contact was 6% against the data's 18%)
+    joint_affinity: float = 3.0
     relative_orientation: float = 0.01  # lead–follow relative heading (InterGen RO)
     acceleration: float = 0.01  # (m/s²)² of joint acceleration error: against jitter (tempo prototype)
     contact_label: float = 1.0  # BCE-like L2 on the 4 contact channels per dancer, in [0, 1] units
