@@ -4,6 +4,12 @@ Per diffusion step it maps the noisy pair motion to a prediction of the clean mo
 
     x_t [B, 150, 524] (lead | follow), timestep [B], audio [B, 150, A], audio_mask [B] → x0 [B, 150, 524]
 
+in two halves (`forward` = `denoise(encode_audio(…))`, exported as two ONNX graphs): `encode_audio`
+computes everything that depends only on the music (the audio encoder, the null-audio switch, the
+per-frame audio token `audio_in` and every block's cross-attention keys and values), once per
+window of a song; `denoise` is the per-step rest. Sampling with S DDIM steps runs the first half
+once instead of S times (docs/contracts.md §4).
+
 Layout of one block (applied to each dancer with the partner as context, weights shared):
 
     h0 = MotionIn(x_dancer) + role + AudioIn(audio_tokens)   the music of frame i added to frame i
@@ -81,13 +87,23 @@ class Attention(nn.Module):
 
     def forward(self, x: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
         """x: (B, T, C), context: (B, T, C) → (B, T, C)."""
-        B, T, C = x.shape
-        q = self.query(x).view(B, T, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
+        return self.attend(x, *self.keys_values(context))
+
+    def keys_values(self, context: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """context: (B, T, C) → keys (rotary applied) and values, (B, nh, T, hd) each. Split from
+        `attend` so that keys and values of a context that does not change between calls (the
+        music, across DDIM steps) can be computed once."""
+        B, _, C = context.shape
         k, v = self.key_value(context).split(C, dim=-1)
         k = k.reshape(B, -1, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
         v = v.reshape(B, -1, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
-        q, k = self.rotary(q), self.rotary(k)
-        y = F.scaled_dot_product_attention(q, k, v)
+        return self.rotary(k), v
+
+    def attend(self, x: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        """x: (B, T, C); k, v: (B, nh, T, hd) from `keys_values` → (B, T, C)."""
+        B, T, C = x.shape
+        q = self.query(x).view(B, T, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
+        y = F.scaled_dot_product_attention(self.rotary(q), k, v)
         return self.out(y.transpose(1, 2).reshape(B, T, C))
 
 
@@ -124,11 +140,12 @@ class DuetBlock(nn.Module):
         self.film_ff, self.ff = FiLM(width), FeedForward(width, ff_mult, dropout)
         self.drop = nn.Dropout(dropout)
 
-    def forward(self, h, partner, audio_tokens, t_emb):
-        """h, partner, audio_tokens: (B', T, C); t_emb: (B', C) → (B', T, C)."""
+    def forward(self, h, partner, audio_k, audio_v, t_emb):
+        """h, partner: (B', T, C); audio_k, audio_v: (B', nh, T, hd), the music's keys and values
+        (`audio_attn.keys_values`); t_emb: (B', C) → (B', T, C)."""
         x = self.film_self(h, t_emb)
         h = h + self.drop(self.self_attn(x, x))
-        h = h + self.drop(self.audio_attn(self.film_audio(h, t_emb), audio_tokens))
+        h = h + self.drop(self.audio_attn.attend(self.film_audio(h, t_emb), audio_k, audio_v))
         h = h + self.drop(self.partner_attn(self.film_partner(h, t_emb), self.partner_norm(partner)))
         return h + self.drop(self.ff(self.film_ff(h, t_emb)))
 
@@ -185,22 +202,37 @@ class DuetDenoiser(nn.Module):
         self.motion_out = nn.Linear(C, DIMS_PER_DANCER)
 
     def forward(self, x_t, timestep, audio, audio_mask):
-        """x_t: (B, 150, 524) normalised; timestep: (B,) i64 in 0…999; audio: (B, 150, A)
-        normalised; audio_mask: (B,) f32, 1 = condition on the audio, 0 = null audio.
-        Returns x0: (B, 150, 524)."""
-        B, T, _ = x_t.shape
-        t_emb = self.time_mlp(timestep_embedding(timestep, self.width))  # (B, C)
-        audio_tokens = self.audio_encoder(audio)  # (B, T, C)
-        keep = audio_mask.to(audio_tokens.dtype)[:, None, None]  # (B, 1, 1)
-        audio_tokens = keep * audio_tokens + (1 - keep) * self.null_audio  # (B, T, C)
+        """One denoiser call as training sees it: x_t: (B, 150, 524) normalised; timestep: (B,) i64
+        in 0…999; audio: (B, 150, A) normalised; audio_mask: (B,) f32, 1 = condition on the audio,
+        0 = null audio. Returns x0: (B, 150, 524). The export splits it into its two halves."""
+        return self.denoise(x_t, timestep, *self.encode_audio(audio, audio_mask))
 
+    def encode_audio(self, audio, audio_mask):
+        """Everything the denoiser takes from the music; none of it depends on x_t or the step.
+
+        audio: (B, 150, A) normalised; audio_mask: (B,) f32, 1 = the audio, 0 = the null audio
+        (then the result is the same for any audio). Returns
+        audio_in: (B, 150, C), the encoded music added to the motion tokens frame by frame, and
+        audio_kv: (B, blocks, 2, heads, 150, head_dim), every block's cross-attention keys (index
+        0, rotary applied) and values (index 1)."""
+        tokens = self.audio_encoder(audio)  # (B, T, C)
+        keep = audio_mask.to(tokens.dtype)[:, None, None]  # (B, 1, 1)
+        tokens = keep * tokens + (1 - keep) * self.null_audio  # (B, T, C)
+        kv = [torch.stack(block.audio_attn.keys_values(tokens), dim=1) for block in self.blocks]  # (B, 2, nh, T, hd) each
+        return self.audio_in(tokens), torch.stack(kv, dim=1)
+
+    def denoise(self, x_t, timestep, audio_in, audio_kv):
+        """x_t: (B, 150, 524) normalised; timestep: (B,) i64 in 0…999; audio_in, audio_kv: what
+        `encode_audio` returned for these rows. Returns x0: (B, 150, 524)."""
+        B, T, _ = x_t.shape
+        t_emb = self.time_mlp(timestep_embedding(timestep, self.width)).repeat(2, 1)  # (2B, C)
         lead, follow = x_t[..., :DIMS_PER_DANCER], x_t[..., DIMS_PER_DANCER:]  # (B, T, 262) each
         h = self.motion_in(torch.cat((lead, follow), dim=0))  # (2B, T, C): [lead; follow]
-        t_emb, audio_tokens = t_emb.repeat(2, 1), audio_tokens.repeat(2, 1, 1)  # (2B, …)
-        h = h + self.role.repeat_interleave(B, dim=0)[:, None, :] + self.audio_in(audio_tokens)
-        for block in self.blocks:
+        h = h + self.role.repeat_interleave(B, dim=0)[:, None, :] + audio_in.repeat(2, 1, 1)
+        for i, block in enumerate(self.blocks):
+            audio_k, audio_v = audio_kv[:, i, 0].repeat(2, 1, 1, 1), audio_kv[:, i, 1].repeat(2, 1, 1, 1)  # (2B, nh, T, hd)
             partner = torch.cat((h[B:], h[:B]), dim=0)  # (2B, T, C): [follow; lead]
-            h = block(h, partner, audio_tokens, t_emb)
+            h = block(h, partner, audio_k, audio_v, t_emb)
         out = self.motion_out(self.out_norm(h))  # (2B, T, 262)
         return torch.cat((out[:B], out[B:]), dim=-1)  # (B, T, 524)
 
