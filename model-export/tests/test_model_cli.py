@@ -23,7 +23,7 @@ def test_train_resume_export_sample(tmp_path, capsys):
     manifest = json.loads((model_dir / "manifest.json").read_text())
     assert manifest["version"] == "tiny-cli-3" and manifest["training"]["steps"] == 3
     assert "default" not in manifest  # only --default marks the model a server falls back to
-    assert {p.name for p in model_dir.iterdir()} >= {"manifest.json", "denoiser.onnx", "skeleton.json", "MODEL_CARD.md", "loss.png"}
+    assert {p.name for p in model_dir.iterdir()} >= {"manifest.json", "audio_context.onnx", "denoiser.onnx", "skeleton.json", "MODEL_CARD.md", "loss.png"}
 
     main(["export", str(checkpoint), "--out", str(tmp_path / "marked"), "--name", "tiny-cli", "--default"])
     assert json.loads((tmp_path / "marked" / "manifest.json").read_text())["default"] is True

@@ -101,14 +101,33 @@ def test_presets_are_sized_as_documented():
         assert preset.latent % preset.heads == 0 and (preset.latent // preset.heads) % 2 == 0
 
 
-def test_onnx_matches_torch_at_other_batch_sizes(tiny, tmp_path):
-    path = tmp_path / "denoiser.onnx"
-    export_onnx(tiny, path)
-    assert check_onnx_against_torch(tiny, path) < 1e-4
-    assert path.stat().st_size < 1_000_000
+def test_null_context_is_one_context_for_every_window(tiny):
+    """The sampler encodes the null audio once per request and reuses it for every window."""
+    _, _, audio, _ = inputs(3)
+    with torch.no_grad():
+        a = tiny.encode_audio(audio, torch.zeros(3))
+        b = tiny.encode_audio(torch.zeros(1, 150, AUDIO_DIMS), torch.zeros(1))
+    for got, one in zip(a, b):
+        torch.testing.assert_close(got, one.expand_as(got))
+
+
+def test_context_layout_is_the_documented_one(tiny):
+    preset = get_preset("tiny")
+    with torch.no_grad():
+        audio_in, audio_kv = tiny.encode_audio(torch.zeros(2, 150, AUDIO_DIMS), torch.ones(2))
+    head_dim = preset.latent // preset.heads
+    assert audio_in.shape == (2, 150, preset.latent)
+    assert audio_kv.shape == (2, preset.blocks, 2, preset.heads, 150, head_dim)
+
+
+def test_onnx_graphs_compose_to_torch_at_other_batch_sizes(tiny, tmp_path):
+    context_path, denoiser_path = export_onnx(tiny, tmp_path)
+    assert check_onnx_against_torch(tiny, tmp_path) < 1e-4
+    assert context_path.stat().st_size + denoiser_path.stat().st_size < 1_000_000
     x_t, t, audio, mask = inputs(5, seed=3)
     mask[::2] = 0
-    got = ort_denoiser(path, threads=1)(x_t.numpy(), t.numpy(), audio.numpy(), mask.numpy())
+    ort = ort_denoiser(context_path, denoiser_path, threads=1)
+    got = ort.denoise(x_t.numpy(), t.numpy(), ort.encode_audio(audio.numpy(), mask.numpy()))
     with torch.no_grad():
         expected = tiny(x_t, t, audio, mask).numpy()
     assert np.abs(got - expected).max() < 1e-4

@@ -30,13 +30,16 @@ def test_tiny_manifest_follows_the_contract(tiny):
                            "dancers": ["lead", "follow"], "skeleton": "skeleton.json"}
     assert [len(m["normalizer"][k]) for k in ("motion_mean", "motion_std", "audio_mean", "audio_std")] == [524, 524, dims, dims]
     np.testing.assert_allclose(m["diffusion"]["alphas_cumprod"], cosine_alphas_cumprod(1000), rtol=1e-12)
-    assert m["graphs"]["denoiser"]["inputs"] == {"x_t": [-1, 150, 524], "timestep": [-1], "audio": [-1, 150, dims], "audio_mask": [-1]}
-    assert m["graphs"]["denoiser"]["outputs"] == {"x0": [-1, 150, 524]}
+    context = {"audio_in": [-1, 150, 32], "audio_kv": [-1, 2, 2, 2, 150, 16]}  # the tiny preset: latent 32, 2 blocks, 2 heads
+    assert m["graphs"]["audio_context"] == {"file": "audio_context.onnx", "inputs": {"audio": [-1, 150, dims], "audio_mask": [-1]},
+                                            "outputs": context}
+    assert m["graphs"]["denoiser"] == {"file": "denoiser.onnx", "inputs": {"x_t": [-1, 150, 524], "timestep": [-1], **context},
+                                       "outputs": {"x0": [-1, 150, 524]}}
     assert m["training"]["acknowledgment"] == CMU_ACKNOWLEDGMENT
     assert set(m["sampler"]) == {"steps", "eta", "guidance"}
-    for name in ("denoiser.onnx", "skeleton.json", "MODEL_CARD.md"):
+    for name in ("audio_context.onnx", "denoiser.onnx", "skeleton.json", "MODEL_CARD.md"):
         assert (TINY / name).exists()
-    assert (TINY / "denoiser.onnx").stat().st_size < 1_000_000
+    assert (TINY / "audio_context.onnx").stat().st_size + (TINY / "denoiser.onnx").stat().st_size < 1_000_000
     assert json.loads((TINY / "skeleton.json").read_text()) == json.loads((REPO / "model-export" / "data" / "skeleton.json").read_text())
 
 
@@ -60,7 +63,7 @@ def test_goldens_match_the_current_sampler(tiny, name):
     step_noise = load("step_noise").astype(np.float32) / NOISE_SCALE if case["eta"] > 0 else None
     constraints = Constraints(prefix=load("prefix") if "prefix" in case["files"] else None,
                               lead=load("lead") if "lead" in case["files"] else None)
-    result = sample_song(tiny.denoise, load("audio_features"), tiny.normalizer, tiny.alphas_cumprod, steps=case["steps"],
+    result = sample_song(tiny.denoiser, load("audio_features"), tiny.normalizer, tiny.alphas_cumprod, steps=case["steps"],
                          guidance=case["guidance"], eta=case["eta"], noise=noise, step_noise=step_noise, constraints=constraints)
     expected = load("motion")
     assert result.motion.shape == expected.shape == (case["frames"], 524)

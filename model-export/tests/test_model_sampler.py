@@ -7,7 +7,7 @@ import pytest
 
 from duodance_train.diffusion import cosine_alphas_cumprod
 from duodance_train.sampler import (
-    Constraints, Normalizer, Rigid, SamplerError, apply_constraints, assemble, audio_windows, canonical_transform,
+    Constraints, Denoiser, Normalizer, Rigid, SamplerError, apply_constraints, assemble, audio_windows, canonical_transform,
     lead_window_transforms, sample_song, window_count,
 )
 from duodance_train.rotations import yaw_rotation
@@ -104,12 +104,18 @@ def test_lead_window_transforms_make_the_lead_canonical_at_each_window_start():
 
 
 def constant_denoiser(cond_value, uncond_value, calls=None):
-    def denoise(x_t, timestep, audio, mask):
+    """A Denoiser whose context is the audio mask (one value per row) and whose step predicts
+    cond_value or uncond_value by it; calls records (rows, mask, timestep) of every step call."""
+    def encode_audio(audio, mask):
+        return (mask.copy(),)
+
+    def denoise(x_t, timestep, context):
+        (mask,) = context
         if calls is not None:
             calls.append((x_t.shape[0], mask.copy(), timestep.copy()))
         out = np.where(mask[:, None, None] > 0.5, cond_value, uncond_value)
         return np.broadcast_to(out, x_t.shape).astype(np.float32)
-    return denoise
+    return Denoiser(encode_audio, denoise)
 
 
 def test_guidance_combines_conditional_and_unconditional_rows():
@@ -134,6 +140,29 @@ def test_max_batch_splits_rows_without_changing_the_result():
     split = sample_song(constant_denoiser(song, song, calls), audio, identity_normalizer(), ALPHAS, max_batch=4, **kwargs)
     np.testing.assert_array_equal(full.motion, split.motion)
     assert [c[0] for c in calls] == [4, 2, 4, 2]
+
+
+def test_the_audio_context_is_encoded_once_per_request_not_per_step():
+    """Every window's context once (in max_batch chunks), the null context once as one row; the
+    step calls get window k's context on conditional row k and the null one on every other row."""
+    encoded, stepped = [], []
+    song = world_motion(150)[None].astype(np.float32)
+
+    def encode_audio(audio, mask):
+        encoded.append(mask.copy())
+        return (audio[:, :1, 0] + 10 * mask[:, None],)  # (N, 1): the window's first audio value, + 10 if kept
+
+    def denoise(x_t, timestep, context):
+        stepped.append(context[0][:, 0].copy())
+        return np.broadcast_to(song, x_t.shape).astype(np.float32)
+
+    audio = np.repeat(np.arange(300, dtype=np.float32)[:, None], 2, axis=1)  # frame index as the feature
+    sample_song(Denoiser(encode_audio, denoise), audio, identity_normalizer(), ALPHAS, steps=5, guidance=2.0, eta=0.0,
+                noise=np.zeros((3, 150, 524), np.float32), max_batch=2)
+    assert [list(m) for m in encoded] == [[1.0, 1.0], [1.0], [0.0]]
+    assert len(stepped) == 5 * 3  # 6 rows per step in chunks of 2
+    window_starts = [0.0, 75.0, 150.0]
+    np.testing.assert_array_equal(np.concatenate(stepped[:3]), [10 + s for s in window_starts] + [0.0, 0.0, 0.0])
 
 
 def test_prefix_and_reactive_constraints_hold_in_the_output():

@@ -80,7 +80,8 @@ def _export(args) -> None:
     )
     if state.history:
         plot_loss(state.history, out / "loss.png")
-    print(json.dumps({"out": str(out), "version": manifest["version"], "onnx_bytes": os.path.getsize(out / "denoiser.onnx")}))
+    print(json.dumps({"out": str(out), "version": manifest["version"],
+                      "onnx_bytes": {key: os.path.getsize(out / graph["file"]) for key, graph in manifest["graphs"].items()}}))
 
 
 def _sample(args) -> None:
@@ -93,13 +94,14 @@ def _sample(args) -> None:
     guidance = defaults["guidance"] if args.guidance is None else args.guidance
     eta = defaults["eta"] if args.eta is None else args.eta
     noise, step_noise = seeded_noise(args.seed, window_count(len(features)), steps, eta)
-    result = sample_song(model.denoise, features, model.normalizer, model.alphas_cumprod, steps=steps, guidance=guidance,
+    result = sample_song(model.denoiser, features, model.normalizer, model.alphas_cumprod, steps=steps, guidance=guidance,
                          eta=eta, noise=noise, step_noise=step_noise)
     np.save(args.out, result.motion.astype(np.float32))
 
 
 def _bench(args) -> None:
-    """Median wall time per denoiser call (ORT and torch eager, fp32) and of whole-song sampling."""
+    """Median wall time per denoiser step call (ORT and torch eager, fp32; the audio context is
+    computed once beforehand, as the sampler does) and of whole-song sampling."""
     import dataclasses
     import statistics
     import tempfile
@@ -135,15 +137,15 @@ def _bench(args) -> None:
             get_preset("default"), name=spec, latent=int(spec.split("x")[0]), blocks=int(spec.split("x")[1]))
         torch.manual_seed(0)
         model = DuetDenoiser(preset, dims).eval()
-        export_onnx(model, tmp / f"{spec}.onnx")
-        ort, eager = ort_denoiser(tmp / f"{spec}.onnx", args.threads), torch_denoiser(model)
+        (tmp / spec).mkdir()
+        ort, eager = ort_denoiser(*export_onnx(model, tmp / spec), args.threads), torch_denoiser(model)
         row = [spec, f"{parameter_count(model) / 1e6:.2f} M"]
         for fn in (ort, eager):
             for batch in (2, 12):
                 rng = np.random.default_rng(0)
-                inputs = (rng.standard_normal((batch, 150, 524), dtype=np.float32), np.full(batch, 500, np.int64),
-                          rng.standard_normal((batch, 150, dims), dtype=np.float32), np.ones(batch, np.float32))
-                row.append(median_ms(lambda: fn(*inputs), args.repeats))
+                context = fn.encode_audio(rng.standard_normal((batch, 150, dims), dtype=np.float32), np.ones(batch, np.float32))
+                inputs = (rng.standard_normal((batch, 150, 524), dtype=np.float32), np.full(batch, 500, np.int64), context)
+                row.append(median_ms(lambda: fn.denoise(*inputs), args.repeats))
         row.append(row[3] / 12)
         print("| " + " | ".join(r if isinstance(r, str) else f"{r:.1f} ms" for r in row) + " |", flush=True)
 
@@ -151,7 +153,7 @@ def _bench(args) -> None:
         preset = get_preset(args.song_preset)
         torch.manual_seed(0)
         model = DuetDenoiser(preset, dims).eval()
-        export_onnx(model, tmp / "song.onnx")
+        graphs = export_onnx(model, tmp)
         normalizer = Normalizer(np.zeros(524), np.ones(524), np.zeros(dims), np.ones(dims))
         alphas = cosine_alphas_cumprod(preset.train_steps)
         steps = args.steps or preset.sampler_steps
@@ -165,7 +167,7 @@ def _bench(args) -> None:
             features = np.random.default_rng(1).standard_normal((frames, dims)).astype(np.float32)
             start = time.perf_counter()
             # Identity normaliser on random-weight outputs: a timing run, not a dance.
-            sample_song(ort_denoiser(tmp / "song.onnx", args.threads), features, normalizer, alphas, steps=steps,
+            sample_song(ort_denoiser(*graphs, args.threads), features, normalizer, alphas, steps=steps,
                         guidance=preset.sampler_guidance, eta=0.0, noise=noise, max_batch=args.max_batch)
             wall = time.perf_counter() - start
             print(f"| {seconds} s | {frames} | {window_count(frames)} | ORT | {wall:.1f} s | {seconds / wall:.2f} |", flush=True)

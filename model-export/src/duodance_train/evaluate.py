@@ -286,7 +286,7 @@ def generate(model: ModelDir, song: Song, seed: int, guidance: float, steps: int
     same initial noise whatever the guidance, which the conditioning test relies on)."""
     eta = float(model.manifest["sampler"]["eta"])
     noise, step_noise = seeded_noise(seed, window_count(len(song.features)), steps, eta)
-    result = sample_song(model.denoise, song.features, model.normalizer, model.alphas_cumprod,
+    result = sample_song(model.denoiser, song.features, model.normalizer, model.alphas_cumprod,
                          steps=steps, guidance=guidance, eta=eta, noise=noise,
                          step_noise=step_noise)
     return result.motion
@@ -608,7 +608,7 @@ def main(argv: list[str] | None = None) -> int:
     repo = Path(__file__).resolve().parents[3]
     parser = argparse.ArgumentParser(prog="python -m duodance_train.evaluate",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("model", nargs="?", type=Path, help="model directory (manifest.json + denoiser.onnx)")
+    parser.add_argument("model", nargs="?", type=Path, help="model directory (manifest.json and its two graphs)")
     parser.add_argument("--quick", action="store_true", help="2 songs, 2 DDIM steps: seconds, for tests")
     parser.add_argument("--detectors", action="store_true",
                         help="no model: the rhythm detectors on the raw CMU takes (the ceiling), as JSON")

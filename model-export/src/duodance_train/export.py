@@ -1,6 +1,8 @@
-"""Export a trained denoiser as a model directory (docs/contracts.md §4): `denoiser.onnx` (one DDIM
-step, dynamic batch), `manifest.json`, `skeleton.json` and `MODEL_CARD.md`. The export checks
-onnxruntime against torch before it writes the manifest, so a directory with a manifest passed."""
+"""Export a trained denoiser as a model directory (docs/contracts.md §4): `audio_context.onnx` (the
+music's part of the network, once per window of a request), `denoiser.onnx` (one DDIM step on
+what the first returned), both with a dynamic batch, `manifest.json`, `skeleton.json` and
+`MODEL_CARD.md`. The export checks onnxruntime (both graphs in sequence) against torch before it
+writes the manifest, so a directory with a manifest passed."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import nn
 
 from .constants import (
     CMU_ACKNOWLEDGMENT, DIMS_PER_DANCER, FPS, HOP_LENGTH, N_FFT, OVERLAP_FRAMES, PAIR_DIMS, SAMPLE_RATE,
@@ -39,29 +42,88 @@ class TrainingCard:
     notes: str = ""
 
 
-def export_onnx(model: DuetDenoiser, path: Path) -> None:
-    """Writes the per-step graph with inputs x_t, timestep, audio, audio_mask and output x0; the
-    batch axis is dynamic, 150 frames and the audio dims are fixed."""
+# The two graphs of a model directory (docs/contracts.md §4), by their manifest key.
+AUDIO_CONTEXT_FILE = "audio_context.onnx"
+DENOISER_FILE = "denoiser.onnx"
+
+
+def graph_specs(preset: Preset, audio_dims: int) -> dict:
+    """The manifest's `graphs` section: tensor names and shapes of both graphs (-1 = the dynamic
+    batch). The audio-context graph's outputs are exactly the denoiser's inputs besides x_t and
+    timestep, by name and shape: the server runs the first once per window of a request and feeds
+    what it returned to every DDIM step."""
+    C, heads = preset.latent, preset.heads
+    context = {
+        "audio_in": [-1, WINDOW_FRAMES, C],
+        "audio_kv": [-1, preset.blocks, 2, heads, WINDOW_FRAMES, C // heads],
+    }
+    return {
+        "audio_context": {
+            "file": AUDIO_CONTEXT_FILE,
+            "inputs": {"audio": [-1, WINDOW_FRAMES, audio_dims], "audio_mask": [-1]},
+            "outputs": context,
+        },
+        "denoiser": {
+            "file": DENOISER_FILE,
+            "inputs": {"x_t": [-1, WINDOW_FRAMES, PAIR_DIMS], "timestep": [-1], **context},
+            "outputs": {"x0": [-1, WINDOW_FRAMES, PAIR_DIMS]},
+        },
+    }
+
+
+class _AudioContextGraph(nn.Module):
+    """`DuetDenoiser.encode_audio` as a module, so the exporter traces that method."""
+
+    def __init__(self, model: DuetDenoiser):
+        super().__init__()
+        self.model = model
+
+    def forward(self, audio, audio_mask):
+        return self.model.encode_audio(audio, audio_mask)
+
+
+class _DenoiserGraph(nn.Module):
+    """`DuetDenoiser.denoise` as a module, so the exporter traces that method."""
+
+    def __init__(self, model: DuetDenoiser):
+        super().__init__()
+        self.model = model
+
+    def forward(self, x_t, timestep, audio_in, audio_kv):
+        return self.model.denoise(x_t, timestep, audio_in, audio_kv)
+
+
+def export_onnx(model: DuetDenoiser, out_dir: Path) -> tuple[Path, Path]:
+    """Writes the audio-context graph (audio, audio_mask → audio_in, audio_kv) and the per-step
+    denoiser graph (x_t, timestep, audio_in, audio_kv → x0) into out_dir and returns their paths;
+    the batch axis is dynamic, every other axis fixed. Initializers keep the state_dict names
+    under a `model.` prefix (tools/recover_checkpoint.py reads them back)."""
     model.eval()
+    out_dir = Path(out_dir)
     batch = 2
-    example = (
-        torch.zeros(batch, WINDOW_FRAMES, PAIR_DIMS),
-        torch.zeros(batch, dtype=torch.int64),
-        torch.zeros(batch, WINDOW_FRAMES, model.audio_dims),
-        torch.ones(batch),
-    )
-    dynamic = {"x_t": {0: "batch"}, "timestep": {0: "batch"}, "audio": {0: "batch"}, "audio_mask": {0: "batch"}, "x0": {0: "batch"}}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
-        torch.onnx.export(
-            model, example, str(path), input_names=["x_t", "timestep", "audio", "audio_mask"], output_names=["x0"],
-            dynamic_axes=dynamic, opset_version=ONNX_OPSET, dynamo=False,
-        )
+    audio = (torch.zeros(batch, WINDOW_FRAMES, model.audio_dims), torch.ones(batch))
+    with torch.no_grad():
+        context = model.encode_audio(*audio)
+    step = (torch.zeros(batch, WINDOW_FRAMES, PAIR_DIMS), torch.zeros(batch, dtype=torch.int64), *context)
+    graphs = [
+        (_AudioContextGraph(model), audio, out_dir / AUDIO_CONTEXT_FILE, ["audio", "audio_mask"], ["audio_in", "audio_kv"]),
+        (_DenoiserGraph(model), step, out_dir / DENOISER_FILE, ["x_t", "timestep", "audio_in", "audio_kv"], ["x0"]),
+    ]
+    for module, example, path, inputs, outputs in graphs:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+            torch.onnx.export(
+                module, example, str(path), input_names=inputs, output_names=outputs,
+                dynamic_axes={name: {0: "batch"} for name in inputs + outputs}, opset_version=ONNX_OPSET, dynamo=False,
+            )
+    return out_dir / AUDIO_CONTEXT_FILE, out_dir / DENOISER_FILE
 
 
-def check_onnx_against_torch(model: DuetDenoiser, onnx_path: Path, batch: int = 3, seed: int = 0) -> float:
-    """Max |ORT − torch| over a random batch with mixed timesteps and audio masks; raises
-    ExportError above PARITY_TOLERANCE. Uses a batch size other than the export example's."""
+def check_onnx_against_torch(model: DuetDenoiser, model_dir: Path, batch: int = 3, seed: int = 0) -> float:
+    """Max |ORT − torch| of x0 through both graphs (audio-context graph, then the denoiser graph on
+    its outputs) against the torch forward, over a random batch with mixed timesteps and audio
+    masks; raises ExportError above PARITY_TOLERANCE. Uses a batch size other than the export
+    example's."""
     rng = np.random.default_rng(seed)
     x_t = rng.standard_normal((batch, WINDOW_FRAMES, PAIR_DIMS), dtype=np.float32)
     timestep = rng.integers(0, 1000, batch).astype(np.int64)
@@ -70,7 +132,8 @@ def check_onnx_against_torch(model: DuetDenoiser, onnx_path: Path, batch: int = 
     model.eval()
     with torch.no_grad():
         expected = model(*(torch.from_numpy(a) for a in (x_t, timestep, audio, audio_mask))).numpy()
-    got = ort_denoiser(onnx_path, threads=1)(x_t, timestep, audio, audio_mask)
+    ort = ort_denoiser(Path(model_dir) / AUDIO_CONTEXT_FILE, Path(model_dir) / DENOISER_FILE, threads=1)
+    got = ort.denoise(x_t, timestep, ort.encode_audio(audio, audio_mask))
     error = float(np.abs(got - expected).max())
     if not error < PARITY_TOLERANCE:
         raise ExportError(f"ONNX Runtime differs from torch by {error:.3g} (tolerance {PARITY_TOLERANCE})")
@@ -109,13 +172,7 @@ def build_manifest(
             "alphas_cumprod": [float(a) for a in alphas_cumprod],
         },
         "sampler": {"steps": preset.sampler_steps, "eta": preset.sampler_eta, "guidance": preset.sampler_guidance},
-        "graphs": {
-            "denoiser": {
-                "file": "denoiser.onnx",
-                "inputs": {"x_t": [-1, WINDOW_FRAMES, PAIR_DIMS], "timestep": [-1], "audio": [-1, WINDOW_FRAMES, dims], "audio_mask": [-1]},
-                "outputs": {"x0": [-1, WINDOW_FRAMES, PAIR_DIMS]},
-            }
-        },
+        "graphs": graph_specs(preset, dims),
         "training": {
             "preset": preset.name, "steps": card.steps, "dataset": card.dataset, "dataset_sha256": card.dataset_sha256,
             "train_minutes": round(card.train_minutes, 2), "acknowledgment": CMU_ACKNOWLEDGMENT,
@@ -141,7 +198,8 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
   stitched with 2.5 s overlap (docs/contracts.md §5).
 - Training: {t['steps']} optimiser steps, {t['train_minutes']} minutes, dataset `{t['dataset']}`
   (content sha256 `{t['dataset_sha256']}`, train.array_checksum).
-- Export check: max |ONNX Runtime − torch| = {parity_error:.2e} on a random batch.
+- Export check: max |ONNX Runtime − torch| = {parity_error:.2e} on a random batch (x0 through
+  both graphs: `audio_context.onnx` once per window, then `denoiser.onnx` per DDIM step).
 
 {notes}
 
@@ -165,8 +223,8 @@ def export_model_dir(
         name=name, version=version, description=description, preset=preset, feature_set=feature_set,
         normalizer=normalizer, alphas_cumprod=alphas_cumprod, card=card, default=default,
     )
-    export_onnx(model, out_dir / "denoiser.onnx")
-    parity_error = check_onnx_against_torch(model, out_dir / "denoiser.onnx")
+    export_onnx(model, out_dir)
+    parity_error = check_onnx_against_torch(model, out_dir)
     (out_dir / "skeleton.json").write_text(json.dumps(skeleton, indent=1) + "\n")
     (out_dir / "MODEL_CARD.md").write_text(model_card(manifest, parameter_count(model), parity_error, card.notes))
     (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")

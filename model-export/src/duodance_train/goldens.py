@@ -21,7 +21,7 @@ from .constants import DIMS_PER_DANCER, HOP_LENGTH, PAIR_DIMS, SAMPLE_RATE, WIND
 from .diffusion import cosine_alphas_cumprod
 from .export import TrainingCard, export_model_dir
 from .presets import get_preset
-from .sampler import Constraints, ModelDir, audio_windows, canonical_transform, sample_song, window_count
+from .sampler import Constraints, Denoiser, ModelDir, audio_windows, canonical_transform, sample_song, window_count
 from .train import SKELETON_JSON, array_checksum, new_state, synthetic_pairs, train
 
 FEATURE_SET = "mel"  # the tiny test model's features: the first set the Rust audio crate serves
@@ -60,7 +60,7 @@ def build_tiny_model(model_dir: Path, train_minutes: float) -> None:
         state = train(state, pairs, minutes=train_minutes, threads=1)
     kind = f"trained {state.step} steps on synthetic data" if state.step else "random init"
     export_model_dir(
-        state.model, model_dir, name="tiny-test", version=f"tiny-test-{'trained' if state.step else 'random-init'}-1",
+        state.model, model_dir, name="tiny-test", version=f"tiny-test-{'trained' if state.step else 'random-init'}-2",  # -2: two graphs (audio context + step)
         description=f"Test fixture: the tiny preset, {kind}. Not a dance model: it exists so the Rust "
         "sampler, server and HTTP tests have a real ONNX graph and manifest to run.",
         preset=preset, feature_set=FEATURE_SET, normalizer=state.normalizer,
@@ -104,11 +104,11 @@ def write_case(model: ModelDir, out_dir: Path, name: str, case: Case, rng) -> di
     elif case.constraint == "reactive":
         constraints.lead = _constraint_motion(frames)[:, :DIMS_PER_DANCER]
 
-    def run(denoise):
-        return sample_song(denoise, features, norm, model.alphas_cumprod, steps=case.steps, guidance=case.guidance,
+    def run(denoiser):
+        return sample_song(denoiser, features, norm, model.alphas_cumprod, steps=case.steps, guidance=case.guidance,
                            eta=case.eta, noise=noise, step_noise=step_noise, constraints=constraints)
 
-    result = run(model.denoise)
+    result = run(model.denoiser)
     case_dir = out_dir / name
     case_dir.mkdir(parents=True, exist_ok=True)
     files = {"audio_features": _save(case_dir, "audio_features", features), "noise": _save(case_dir, "noise_i8", noise_q)}
@@ -137,11 +137,11 @@ def _sensitivity(model: ModelDir, run, motion) -> float:
     case (it should stay far below the 1e-3 parity tolerance)."""
     rng = np.random.default_rng(1)
 
-    def perturbed(x_t, timestep, audio, mask):
-        out = model.denoise(x_t, timestep, audio, mask)
+    def perturbed(x_t, timestep, context):
+        out = model.denoiser.denoise(x_t, timestep, context)
         return out * (1 + 1e-6 * rng.standard_normal(out.shape)).astype(np.float32)
 
-    other = run(perturbed).motion
+    other = run(Denoiser(model.denoiser.encode_audio, perturbed)).motion
     return float(np.abs(other - motion).max() / np.abs(motion).max())
 
 

@@ -1,6 +1,7 @@
 """Reference sampler: exactly docs/contracts.md §5, the definition the Rust sampler is tested against.
 
-DDIM with classifier-free guidance by batching, all K windows of a song denoised together; the first
+DDIM with classifier-free guidance by batching, all K windows of a song denoised together, the
+music's context (the model's audio-context graph) computed once per request, not per step; the first
 half of every window k ≥ 1 is replaced at every step by the previous window's second half expressed
 in window k's canonical frame (EDGE-style stitching); the final windows are assembled into one world
 motion with a linear cross-fade of each overlap. Noise is injected by the caller, so the golden
@@ -25,8 +26,18 @@ from .diffusion import alpha_at, ddim_step, ddim_timesteps
 from .representation import canonical_transform as lead_heading_and_root
 from .rotations import yaw_rotation
 
-# x_t (N, 150, 524) f32, timestep (N,) i64, audio (N, 150, A) f32, audio_mask (N,) f32 → x0 (N, 150, 524)
-Denoise = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+# One array per context tensor of the model (docs/contracts.md §4: audio_in, audio_kv), batch first.
+Context = tuple[np.ndarray, ...]
+
+
+@dataclass(frozen=True)
+class Denoiser:
+    """A model's two halves (docs/contracts.md §4). encode_audio: audio (N, 150, A) f32, audio_mask
+    (N,) f32 → context, run once per window (and once for the null audio); denoise: x_t (N, 150,
+    524) f32, timestep (N,) i64, context of the same N rows → x0 (N, 150, 524), run per step."""
+
+    encode_audio: Callable[[np.ndarray, np.ndarray], Context]
+    denoise: Callable[[np.ndarray, np.ndarray, Context], np.ndarray]
 
 
 class SamplerError(ValueError):
@@ -178,7 +189,7 @@ class SampleResult:
 
 
 def sample_song(
-    denoise: Denoise,
+    denoiser: Denoiser,
     audio_features: np.ndarray,
     normalizer: Normalizer,
     alphas_cumprod: np.ndarray,
@@ -213,8 +224,10 @@ def sample_song(
         raise SamplerError(f"max_batch must be ≥ 1, got {max_batch}")
 
     audio = audio_windows(((audio_features - normalizer.audio_mean) / normalizer.audio_std).astype(np.float32))
-    audio_rows = np.concatenate((audio, audio))  # (2K, 150, A): conditional rows, then unconditional
-    mask_rows = np.concatenate((np.ones(k_windows), np.zeros(k_windows))).astype(np.float32)
+    # The music's context, once per request: every window's, and the null audio's (the same for
+    # every window, so one row, encoded from zeros with mask 0).
+    conditional = _encode_chunked(denoiser, audio, np.ones(k_windows, np.float32), max_batch)
+    null = denoiser.encode_audio(np.zeros_like(audio[:1]), np.zeros(1, np.float32))
     lead_to_window = lead_window_transforms(constraints.lead, k_windows) if constraints.lead is not None else []
 
     times = ddim_timesteps(steps, len(alphas_cumprod))
@@ -223,7 +236,7 @@ def sample_song(
         t, t_next = times[j], times[j - 1]
         timestep = np.full(2 * k_windows, t, dtype=np.int64)
         x_rows = np.concatenate((x_t, x_t)).astype(np.float32)
-        pred = _denoise_chunked(denoise, x_rows, timestep, audio_rows, mask_rows, max_batch)
+        pred = _denoise_chunked(denoiser, x_rows, timestep, conditional, null, max_batch)
         x0_c, x0_u = pred[:k_windows].astype(np.float64), pred[k_windows:].astype(np.float64)
         x0 = x0_u + guidance * (x0_c - x0_u)
 
@@ -239,10 +252,23 @@ def sample_song(
     return SampleResult(motion, window_x0, window_to_world)
 
 
-def _denoise_chunked(denoise: Denoise, x, timestep, audio, mask, max_batch: int) -> np.ndarray:
-    """Runs the denoiser over rows in chunks of at most max_batch (memory bound)."""
+def _encode_chunked(denoiser: Denoiser, audio: np.ndarray, mask: np.ndarray, max_batch: int) -> Context:
+    """Runs the audio-context graph over windows in chunks of at most max_batch rows."""
+    chunks = [denoiser.encode_audio(audio[s : s + max_batch], mask[s : s + max_batch]) for s in range(0, len(audio), max_batch)]
+    return tuple(np.concatenate(parts) for parts in zip(*chunks))
+
+
+def _denoise_chunked(denoiser: Denoiser, x, timestep, conditional: Context, null: Context, max_batch: int) -> np.ndarray:
+    """Runs the denoiser over the 2K rows (K conditional, then K unconditional) in chunks of at
+    most max_batch (memory bound). Row r < K takes window r's context, every row ≥ K the null one."""
+    k_windows = len(x) // 2
+
+    def context(start: int, stop: int) -> Context:
+        n_null = stop - max(start, k_windows)
+        return tuple(np.concatenate((c[start:stop], np.repeat(z, max(n_null, 0), axis=0))) for c, z in zip(conditional, null))
+
     return np.concatenate(
-        [denoise(x[s : s + max_batch], timestep[s : s + max_batch], audio[s : s + max_batch], mask[s : s + max_batch])
+        [denoiser.denoise(x[s : s + max_batch], timestep[s : s + max_batch], context(s, min(s + max_batch, len(x))))
          for s in range(0, len(x), max_batch)]
     )
 
@@ -271,33 +297,42 @@ def assemble(window_x0: np.ndarray, frames: int) -> tuple[np.ndarray, list[Rigid
 # Denoisers and model directories
 
 
-def ort_denoiser(onnx_path: Path, threads: int = 2) -> Denoise:
-    """The exported per-step graph through onnxruntime (CPU), as the server runs it."""
+def ort_denoiser(audio_context_graph: Path, denoiser_graph: Path, threads: int = 2) -> Denoiser:
+    """The two exported graphs through onnxruntime (CPU), as the server runs them: the context
+    graph's outputs are fed to the denoiser graph by name."""
     import onnxruntime as ort
 
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
     options.inter_op_num_threads = 1
-    session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
+    context_session, step_session = (ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+                                     for path in (audio_context_graph, denoiser_graph))
+    context_names = [o.name for o in context_session.get_outputs()]
 
-    def denoise(x_t, timestep, audio, audio_mask):
-        return session.run(["x0"], {"x_t": x_t, "timestep": timestep, "audio": audio, "audio_mask": audio_mask})[0]
+    def encode_audio(audio, audio_mask):
+        return tuple(context_session.run(context_names, {"audio": audio, "audio_mask": audio_mask}))
 
-    return denoise
+    def denoise(x_t, timestep, context):
+        return step_session.run(["x0"], {"x_t": x_t, "timestep": timestep, **dict(zip(context_names, context))})[0]
+
+    return Denoiser(encode_audio, denoise)
 
 
-def torch_denoiser(model) -> Denoise:
-    """A torch DuetDenoiser in eval mode, fp32 (the eager reference)."""
+def torch_denoiser(model) -> Denoiser:
+    """A torch DuetDenoiser in eval mode, fp32 (the eager reference), split like the export."""
     import torch
 
     model.eval()
 
-    def denoise(x_t, timestep, audio, audio_mask):
+    def encode_audio(audio, audio_mask):
         with torch.no_grad():
-            out = model(torch.from_numpy(x_t), torch.from_numpy(timestep), torch.from_numpy(audio), torch.from_numpy(audio_mask))
-        return out.numpy()
+            return tuple(c.numpy() for c in model.encode_audio(torch.from_numpy(audio), torch.from_numpy(audio_mask)))
 
-    return denoise
+    def denoise(x_t, timestep, context):
+        with torch.no_grad():
+            return model.denoise(torch.from_numpy(x_t), torch.from_numpy(timestep), *(torch.from_numpy(c) for c in context)).numpy()
+
+    return Denoiser(encode_audio, denoise)
 
 
 @dataclass
@@ -305,17 +340,17 @@ class ModelDir:
     """A model directory of docs/contracts.md §4 opened for sampling."""
 
     manifest: dict
-    denoise: Denoise
+    denoiser: Denoiser
     normalizer: Normalizer
     alphas_cumprod: np.ndarray
 
     @staticmethod
     def open(path: Path, threads: int = 2) -> "ModelDir":
         manifest = json.loads((Path(path) / "manifest.json").read_text())
-        onnx_file = Path(path) / manifest["graphs"]["denoiser"]["file"]
+        graphs = manifest["graphs"]
         return ModelDir(
             manifest,
-            ort_denoiser(onnx_file, threads),
+            ort_denoiser(Path(path) / graphs["audio_context"]["file"], Path(path) / graphs["denoiser"]["file"], threads),
             Normalizer.from_manifest(manifest),
             np.asarray(manifest["diffusion"]["alphas_cumprod"], dtype=np.float64),
         )
