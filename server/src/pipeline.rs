@@ -255,7 +255,8 @@ impl GenerateError {
 }
 
 /// Most windows per denoiser call: bounds the batch buffers (`rows × 150 × 524` f32, 0.3 MB per
-/// row) while keeping calls large enough to use the cores well.
+/// row, and as many copies of the null audio context: 675 KiB per row for the default model)
+/// while keeping calls large enough to use the cores well.
 pub const MAX_BATCH_ROWS: usize = 16;
 /// Largest accepted guidance weight: beyond this, x0 extrapolates far outside the data.
 pub const MAX_GUIDANCE: f32 = 20.0;

@@ -9,7 +9,10 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use duodance_inference::denoiser::WINDOW_VALUES;
 use duodance_inference::manifest::WINDOW_FRAMES;
 use duodance_inference::onnx::{init_runtime, resolve_library};
-use duodance_inference::{sample_song, Constraints, Denoiser, DenoiserInput, FakeDenoiser, Model, Normalizer, SamplerSettings, SeededNoise, StepHooks};
+use duodance_inference::{
+    sample_song, AudioContext, Constraints, ContextInput, Denoiser, DenoiserInput, FakeDenoiser, Model, Normalizer, SamplerSettings,
+    SeededNoise, StepHooks,
+};
 
 const AUDIO_DIMS: usize = 80;
 
@@ -48,10 +51,17 @@ fn onnx_step(c: &mut Criterion) {
         let audio = vec![0.1f32; rows * WINDOW_FRAMES * denoiser.audio_dims()];
         let timesteps = vec![500i64; rows];
         let mask = vec![1.0f32; rows];
+        let audio_input = ContextInput { audio: &audio, audio_mask: &mask };
+        let values = denoiser.context_values().to_vec();
+        c.bench_function(&format!("tiny-test ONNX audio context, {rows} rows, 1 thread"), |b| {
+            b.iter(|| denoiser.encode_audio(&audio_input, &mut AudioContext::new(&values)).unwrap())
+        });
+        let mut context = AudioContext::new(&values);
+        denoiser.encode_audio(&audio_input, &mut context).unwrap();
         let mut x0 = vec![0.0f32; x_t.len()];
-        c.bench_function(&format!("tiny-test ONNX denoiser, {rows} rows, 1 thread"), |b| {
+        c.bench_function(&format!("tiny-test ONNX denoiser step, {rows} rows, 1 thread"), |b| {
             b.iter(|| {
-                let input = DenoiserInput { x_t: &x_t, timesteps: &timesteps, audio: &audio, audio_mask: &mask };
+                let input = DenoiserInput { x_t: &x_t, timesteps: &timesteps, context: context.view(0..rows) };
                 denoiser.denoise(&input, &mut x0).unwrap();
             })
         });

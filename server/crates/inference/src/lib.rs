@@ -4,7 +4,8 @@
 //! # Layout
 //! - [`manifest`]: `manifest.json` (docs/contracts.md §4), checked at load;
 //! - [`model`]: a model directory opened for sampling (manifest + skeleton + normaliser);
-//! - [`denoiser`]: the [`Denoiser`] trait and a deterministic fake for tests without a model;
+//! - [`denoiser`]: the [`Denoiser`] trait (the music's context once per request, then one step
+//!   per DDIM step) and a deterministic fake for tests without a model;
 //! - [`onnx`]: the ONNX Runtime backend — the only module that uses `ort`;
 //! - [`schedule`]: DDIM step times and the update rule;
 //! - [`noise`]: seeded Gaussian noise (production) behind a trait (fixtures in tests);
@@ -27,7 +28,7 @@ pub mod schedule;
 pub mod windows;
 
 pub use constraints::Constraints;
-pub use denoiser::{DenoiseError, Denoiser, DenoiserInput, FakeDenoiser};
+pub use denoiser::{AudioContext, ContextInput, ContextRows, DenoiseError, Denoiser, DenoiserInput, FakeDenoiser};
 pub use manifest::{Manifest, ManifestError};
 pub use model::{Model, ModelError, Normalizer};
 pub use noise::{NoiseSource, SeededNoise};

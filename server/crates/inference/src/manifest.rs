@@ -80,8 +80,13 @@ pub struct SamplerDefaults {
     pub guidance: f32,
 }
 
+/// The model's two ONNX graphs (docs/contracts.md §4).
 #[derive(Debug, Clone, Deserialize)]
 pub struct Graphs {
+    /// `audio [B, 150, A]`, `audio_mask [B]` → the context tensors; run once per window of a
+    /// request (and once for the null audio).
+    pub audio_context: GraphSpec,
+    /// `x_t`, `timestep` and the context tensors → `x0`; run at every DDIM step.
     pub denoiser: GraphSpec,
 }
 
@@ -91,6 +96,23 @@ pub struct GraphSpec {
     /// Input name → shape (`-1` = dynamic).
     pub inputs: BTreeMap<String, Vec<i64>>,
     pub outputs: BTreeMap<String, Vec<i64>>,
+}
+
+/// One per-window tensor the audio-context graph outputs and the denoiser graph takes (e.g.
+/// `audio_in [150, C]`, `audio_kv [blocks, 2, heads, 150, head_dim]`); the server passes them
+/// through by name without knowing what they hold.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ContextTensor {
+    pub name: String,
+    /// The shape of one window's tensor (the graphs' shape without the batch dim).
+    pub shape: Vec<usize>,
+}
+
+impl ContextTensor {
+    /// f32 values per window.
+    pub fn values(&self) -> usize {
+        self.shape.iter().product()
+    }
 }
 
 /// Why a manifest cannot be served.
@@ -119,9 +141,30 @@ fn expect_eq<T: PartialEq + std::fmt::Debug>(name: &'static str, got: T, want: T
 impl Manifest {
     /// Parses and validates against the contract and the feature sets the audio crate computes.
     pub fn from_json(text: &str) -> Result<Self, ManifestError> {
-        let manifest: Manifest = serde_json::from_str(text)?;
+        let value: serde_json::Value = serde_json::from_str(text)?;
+        // Named here rather than by serde's "missing field": a manifest with only `denoiser` is an
+        // export from before the audio-context split, and the fix is a re-export.
+        if value.get("graphs").is_some_and(|g| g.get("denoiser").is_some() && g.get("audio_context").is_none()) {
+            return Err(field(
+                "graphs.audio_context",
+                "missing: this server runs the music's part of the network as its own graph, once per \
+                 request (docs/contracts.md §4); a manifest with only `denoiser` is a single-graph export \
+                 from an older model-export: export the model again (`duodance-train export`)",
+            ));
+        }
+        let manifest: Manifest = serde_json::from_value(value)?;
         manifest.validate()?;
         Ok(manifest)
+    }
+
+    /// The context tensors, in the order the audio-context graph lists them in the manifest
+    /// (validated at load: every one is also a denoiser input of the same shape).
+    pub fn context_tensors(&self) -> Vec<ContextTensor> {
+        let outputs = &self.graphs.audio_context.outputs;
+        outputs
+            .iter()
+            .map(|(name, shape)| ContextTensor { name: name.clone(), shape: shape[1..].iter().map(|&d| d as usize).collect() })
+            .collect()
     }
 
     /// The feature set the model was trained on (validated at load, so this cannot fail later).
@@ -169,28 +212,46 @@ impl Manifest {
         if !s.guidance.is_finite() {
             return Err(field("sampler.guidance", "must be finite"));
         }
-        let g = &self.graphs.denoiser;
+        self.validate_graphs(dims)
+    }
+
+    /// Both graphs' tensors: the audio-context graph takes exactly `audio` and `audio_mask` and
+    /// outputs at least one context tensor, each `[-1, d…]` with fixed d ≥ 1; the denoiser takes
+    /// exactly `x_t`, `timestep` and those context tensors (same names and shapes) and outputs
+    /// `x0`.
+    fn validate_graphs(&self, dims: usize) -> Result<(), ManifestError> {
         let window = WINDOW_FRAMES as i64;
-        let expected_inputs = [
-            ("x_t", vec![-1, window, PAIR_DIMS as i64]),
-            ("timestep", vec![-1]),
-            ("audio", vec![-1, window, dims as i64]),
-            ("audio_mask", vec![-1]),
-        ];
-        for (name, shape) in expected_inputs {
-            match g.inputs.get(name) {
-                Some(got) if *got == shape => {}
-                got => return Err(field("graphs.denoiser.inputs", format!("`{name}` is {got:?}, expected {shape:?}"))),
+        let (context, step) = (&self.graphs.audio_context, &self.graphs.denoiser);
+        let audio_inputs = [("audio", vec![-1, window, dims as i64]), ("audio_mask", vec![-1])];
+        expect_tensors("graphs.audio_context.inputs", &context.inputs, &audio_inputs)?;
+        if context.outputs.is_empty() {
+            return Err(field("graphs.audio_context.outputs", "no context tensor"));
+        }
+        for (name, shape) in &context.outputs {
+            if shape.len() < 2 || shape[0] != -1 || shape[1..].iter().any(|&d| d < 1) {
+                return Err(field("graphs.audio_context.outputs", format!("`{name}` is {shape:?}, expected [-1, d…] with every d ≥ 1")));
             }
         }
-        if g.inputs.len() != 4 {
-            return Err(field("graphs.denoiser.inputs", format!("{} inputs, expected 4", g.inputs.len())));
-        }
-        match g.outputs.get("x0") {
-            Some(got) if *got == [-1, window, PAIR_DIMS as i64] => Ok(()),
-            got => Err(field("graphs.denoiser.outputs", format!("`x0` is {got:?}, expected [-1, 150, 524]"))),
+        let mut step_inputs = vec![("x_t", vec![-1, window, PAIR_DIMS as i64]), ("timestep", vec![-1])];
+        step_inputs.extend(context.outputs.iter().map(|(name, shape)| (name.as_str(), shape.clone())));
+        expect_tensors("graphs.denoiser.inputs", &step.inputs, &step_inputs)?;
+        expect_tensors("graphs.denoiser.outputs", &step.outputs, &[("x0", vec![-1, window, PAIR_DIMS as i64])])
+    }
+}
+
+/// `got` has exactly the tensors of `want`, with those shapes.
+fn expect_tensors(name: &'static str, got: &BTreeMap<String, Vec<i64>>, want: &[(&str, Vec<i64>)]) -> Result<(), ManifestError> {
+    for (tensor, shape) in want {
+        match got.get(*tensor) {
+            Some(found) if found == shape => {}
+            found => return Err(field(name, format!("`{tensor}` is {found:?}, expected {shape:?}"))),
         }
     }
+    if got.len() != want.len() {
+        let names: Vec<&str> = want.iter().map(|(tensor, _)| *tensor).collect();
+        return Err(field(name, format!("{:?}, expected exactly {names:?}", got.keys().collect::<Vec<_>>())));
+    }
+    Ok(())
 }
 
 fn check_normalizer(name: &'static str, values: &[f32], len: usize, positive: bool) -> Result<(), ManifestError> {
@@ -220,9 +281,13 @@ pub(crate) mod tests {
                            "audio_mean": vec![0.0; 80], "audio_std": vec![1.0; 80]},
             "diffusion": {"train_steps": 1000, "schedule": "cosine", "prediction": "x0", "alphas_cumprod": alphas},
             "sampler": {"steps": 50, "eta": 0.0, "guidance": 2.0},
-            "graphs": {"denoiser": {"file": "denoiser.onnx",
-                "inputs": {"x_t": [-1, 150, 524], "timestep": [-1], "audio": [-1, 150, 80], "audio_mask": [-1]},
-                "outputs": {"x0": [-1, 150, 524]}}},
+            "graphs": {
+                "audio_context": {"file": "audio_context.onnx",
+                    "inputs": {"audio": [-1, 150, 80], "audio_mask": [-1]},
+                    "outputs": {"audio_in": [-1, 150, 32], "audio_kv": [-1, 2, 2, 2, 150, 16]}},
+                "denoiser": {"file": "denoiser.onnx",
+                    "inputs": {"x_t": [-1, 150, 524], "timestep": [-1], "audio_in": [-1, 150, 32], "audio_kv": [-1, 2, 2, 2, 150, 16]},
+                    "outputs": {"x0": [-1, 150, 524]}}},
             "training": {"preset": "tiny"}
         })
     }
@@ -236,17 +301,35 @@ pub(crate) mod tests {
         let manifest = parse(&manifest_json()).unwrap();
         assert_eq!(manifest.sampler.steps, 50);
         assert!(!manifest.default);
+        let context = manifest.context_tensors();
+        assert_eq!(context.iter().map(|c| (c.name.as_str(), c.values())).collect::<Vec<_>>(), [("audio_in", 4800), ("audio_kv", 19200)]);
+    }
+
+    #[test]
+    fn a_single_graph_manifest_is_refused_with_a_clear_error() {
+        let mut value = manifest_json();
+        value["graphs"].as_object_mut().unwrap().remove("audio_context");
+        value["graphs"]["denoiser"]["inputs"] =
+            serde_json::json!({"x_t": [-1, 150, 524], "timestep": [-1], "audio": [-1, 150, 80], "audio_mask": [-1]});
+        let error = parse(&value).unwrap_err();
+        assert!(matches!(error, ManifestError::Field { field: "graphs.audio_context", .. }), "{error}");
+        assert!(error.to_string().contains("export the model again"), "{error}");
     }
 
     #[test]
     fn names_the_offending_field() {
         type Edit = fn(&mut serde_json::Value);
-        let cases: [(&str, Edit); 6] = [
+        let cases: [(&str, Edit); 10] = [
             ("features.dims", |v| v["features"]["dims"] = 88.into()),
             ("motion.window_frames", |v| v["motion"]["window_frames"] = 120.into()),
             ("normalizer.motion_std", |v| v["normalizer"]["motion_std"][3] = 0.0.into()),
             ("sampler.steps", |v| v["sampler"]["steps"] = 0.into()),
-            ("graphs.denoiser.inputs", |v| v["graphs"]["denoiser"]["inputs"]["audio"] = serde_json::json!([-1, 150, 35])),
+            ("graphs.audio_context.inputs", |v| v["graphs"]["audio_context"]["inputs"]["audio"] = serde_json::json!([-1, 150, 35])),
+            ("graphs.audio_context.outputs", |v| v["graphs"]["audio_context"]["outputs"]["audio_in"] = serde_json::json!([-1, 150, 0])),
+            // a context tensor the denoiser does not take, and one whose shape differs
+            ("graphs.denoiser.inputs", |v| v["graphs"]["audio_context"]["outputs"]["extra"] = serde_json::json!([-1, 3])),
+            ("graphs.denoiser.inputs", |v| v["graphs"]["denoiser"]["inputs"]["audio_kv"] = serde_json::json!([-1, 2, 2, 2, 150, 8])),
+            ("graphs.denoiser.outputs", |v| v["graphs"]["denoiser"]["outputs"]["x0"] = serde_json::json!([-1, 150, 262])),
             ("diffusion.alphas_cumprod", |v| v["diffusion"]["alphas_cumprod"][10] = 0.9999.into()),
         ];
         for (name, edit) in cases {

@@ -6,7 +6,7 @@ use duodance_audio::FeatureSet;
 use duodance_motion::{DuetSkeleton, SkeletonError};
 
 use crate::manifest::{Manifest, ManifestError};
-use crate::onnx::{OnnxDenoiser, OnnxError};
+use crate::onnx::{GraphFiles, OnnxDenoiser, OnnxError};
 
 pub const MANIFEST_FILE: &str = "manifest.json";
 
@@ -57,7 +57,7 @@ impl Normalizer {
 }
 
 /// Everything the sampler and decoder need from a model directory, except the (per-worker)
-/// denoiser session, which [`Model::open_denoiser`] creates.
+/// denoiser sessions, which [`Model::open_denoiser`] creates.
 #[derive(Debug, Clone)]
 pub struct Model {
     pub dir: PathBuf,
@@ -68,8 +68,8 @@ pub struct Model {
 }
 
 impl Model {
-    /// Reads and validates `manifest.json` and the skeleton, and checks the graph file exists
-    /// (the graph itself is checked by [`Model::open_denoiser`]).
+    /// Reads and validates `manifest.json` and the skeleton, and checks both graph files exist
+    /// (the graphs themselves are checked by [`Model::open_denoiser`]).
     pub fn open(dir: &Path) -> Result<Self, ModelError> {
         let missing = |file: &str| ModelError::MissingFile { dir: dir.to_path_buf(), file: file.to_string() };
         let text = std::fs::read_to_string(dir.join(MANIFEST_FILE)).map_err(|_| missing(MANIFEST_FILE))?;
@@ -82,8 +82,10 @@ impl Model {
         }
         let skeleton = DuetSkeleton::load(&skeleton_path)
             .map_err(|source| ModelError::Skeleton { dir: dir.to_path_buf(), source })?;
-        if !dir.join(&manifest.graphs.denoiser.file).is_file() {
-            return Err(missing(&manifest.graphs.denoiser.file));
+        for graph in [&manifest.graphs.audio_context, &manifest.graphs.denoiser] {
+            if !dir.join(&graph.file).is_file() {
+                return Err(missing(&graph.file));
+            }
         }
         let n = &manifest.normalizer;
         let normalizer = Normalizer {
@@ -99,13 +101,15 @@ impl Model {
         &self.manifest.name
     }
 
-    pub fn graph_path(&self) -> PathBuf {
-        self.dir.join(&self.manifest.graphs.denoiser.file)
+    pub fn graph_files(&self) -> GraphFiles {
+        let graphs = &self.manifest.graphs;
+        GraphFiles { audio_context: self.dir.join(&graphs.audio_context.file), denoiser: self.dir.join(&graphs.denoiser.file) }
     }
 
-    /// A new ONNX Runtime session for this model's denoiser.
+    /// New ONNX Runtime sessions for this model's two graphs.
     pub fn open_denoiser(&self, environment: &ort::environment::Environment, intra_op_threads: usize) -> Result<OnnxDenoiser, ModelError> {
-        Ok(OnnxDenoiser::open(environment, &self.graph_path(), self.manifest.features.dims, intra_op_threads)?)
+        let (dims, context) = (self.manifest.features.dims, self.manifest.context_tensors());
+        Ok(OnnxDenoiser::open(environment, &self.graph_files(), dims, context, intra_op_threads)?)
     }
 }
 

@@ -10,8 +10,8 @@ use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
 use ort::value::TensorRef;
 
-use crate::denoiser::{check_input, DenoiseError, Denoiser, DenoiserInput};
-use crate::manifest::WINDOW_FRAMES;
+use crate::denoiser::{check_context_input, check_input, AudioContext, ContextInput, DenoiseError, Denoiser, DenoiserInput};
+use crate::manifest::{ContextTensor, WINDOW_FRAMES};
 use duodance_motion::representation::PAIR_DIMS;
 
 /// Environment variable naming the ONNX Runtime library (ort's own convention).
@@ -71,57 +71,92 @@ fn open_environment(library: &Path) -> Result<ort::environment::Environment, Onn
     builder.with_name("duodance").build().map_err(|e| error(e.to_string()))
 }
 
-/// A denoiser session. Not shared: `Session::run` takes `&mut self`.
+/// The two graphs of a model directory (docs/contracts.md §4).
+#[derive(Debug, Clone)]
+pub struct GraphFiles {
+    /// `audio`, `audio_mask` → the context tensors.
+    pub audio_context: PathBuf,
+    /// `x_t`, `timestep`, the context tensors → `x0`.
+    pub denoiser: PathBuf,
+}
+
+/// A model's two sessions. Not shared: `Session::run` takes `&mut self`.
 pub struct OnnxDenoiser {
-    session: Session,
+    audio_context: Session,
+    denoiser: Session,
     audio_dims: usize,
+    context: Vec<ContextTensor>,
+    context_values: Vec<usize>,
 }
 
 impl OnnxDenoiser {
-    /// Opens `graph` with `intra_op_threads` threads (spinning off: several sessions may share
-    /// the cores) and checks its inputs and outputs against the contract (§4).
+    /// Opens both graphs with `intra_op_threads` threads each (spinning off: several sessions may
+    /// share the cores) and checks their inputs and outputs against the contract (§4) and the
+    /// manifest's context tensors.
     pub fn open(
         environment: &ort::environment::Environment,
-        graph: &Path,
+        graphs: &GraphFiles,
         audio_dims: usize,
+        context: Vec<ContextTensor>,
         intra_op_threads: usize,
     ) -> Result<Self, OnnxError> {
-        let graph_error = |message: String| OnnxError::Graph { path: graph.to_path_buf(), message };
-        if !graph.is_file() {
-            return Err(graph_error("no such file".into()));
-        }
-        let option_error = |e: ort::Error<_>| graph_error(e.to_string());
-        let session = Session::builder(environment)
-            .map_err(|e| graph_error(e.to_string()))?
-            .with_optimization_level(GraphOptimizationLevel::Level3)
-            .map_err(option_error)?
-            .with_intra_threads(intra_op_threads.max(1))
-            .map_err(option_error)?
-            .with_inter_threads(1)
-            .map_err(option_error)?
-            .with_intra_op_spinning(false)
-            .map_err(option_error)?
-            .commit_from_file(graph)
-            .map_err(|e| graph_error(e.to_string()))?;
-        let denoiser = OnnxDenoiser { session, audio_dims };
-        denoiser.check_signature().map_err(|message| OnnxError::Signature { path: graph.to_path_buf(), message })?;
-        Ok(denoiser)
-    }
-
-    fn check_signature(&self) -> Result<(), String> {
         let window = WINDOW_FRAMES as i64;
-        let expected_inputs: [(&str, Vec<i64>); 4] = [
-            ("x_t", vec![-1, window, PAIR_DIMS as i64]),
-            ("timestep", vec![-1]),
-            ("audio", vec![-1, window, self.audio_dims as i64]),
-            ("audio_mask", vec![-1]),
-        ];
-        for (name, want) in expected_inputs {
-            let outlet = self.session.inputs().iter().find(|o| o.name() == name).ok_or(format!("no input `{name}`"))?;
-            check_dims(name, outlet.dtype().tensor_shape().map(|s| s.to_vec()), &want)?;
-        }
-        let output = self.session.outputs().iter().find(|o| o.name() == "x0").ok_or("no output `x0`")?;
-        check_dims("x0", output.dtype().tensor_shape().map(|s| s.to_vec()), &[-1, window, PAIR_DIMS as i64])
+        let context_outputs: Vec<(&str, Vec<i64>)> = context
+            .iter()
+            .map(|tensor| (tensor.name.as_str(), std::iter::once(-1).chain(tensor.shape.iter().map(|&d| d as i64)).collect()))
+            .collect();
+        let audio_inputs = [("audio", vec![-1, window, audio_dims as i64]), ("audio_mask", vec![-1])];
+        let audio_context = open_session(environment, &graphs.audio_context, intra_op_threads, &audio_inputs, &context_outputs)?;
+        let mut step_inputs = vec![("x_t", vec![-1, window, PAIR_DIMS as i64]), ("timestep", vec![-1])];
+        step_inputs.extend(context_outputs.iter().cloned());
+        let x0 = [("x0", vec![-1, window, PAIR_DIMS as i64])];
+        let denoiser = open_session(environment, &graphs.denoiser, intra_op_threads, &step_inputs, &x0)?;
+        let context_values = context.iter().map(ContextTensor::values).collect();
+        Ok(OnnxDenoiser { audio_context, denoiser, audio_dims, context, context_values })
+    }
+}
+
+/// One session on `graph`, its inputs and outputs checked against `inputs` and `outputs` (name,
+/// shape with `-1` for the batch).
+fn open_session(
+    environment: &ort::environment::Environment,
+    graph: &Path,
+    intra_op_threads: usize,
+    inputs: &[(&str, Vec<i64>)],
+    outputs: &[(&str, Vec<i64>)],
+) -> Result<Session, OnnxError> {
+    let graph_error = |message: String| OnnxError::Graph { path: graph.to_path_buf(), message };
+    if !graph.is_file() {
+        return Err(graph_error("no such file".into()));
+    }
+    let option_error = |e: ort::Error<_>| graph_error(e.to_string());
+    let session = Session::builder(environment)
+        .map_err(|e| graph_error(e.to_string()))?
+        .with_optimization_level(GraphOptimizationLevel::Level3)
+        .map_err(option_error)?
+        .with_intra_threads(intra_op_threads.max(1))
+        .map_err(option_error)?
+        .with_inter_threads(1)
+        .map_err(option_error)?
+        .with_intra_op_spinning(false)
+        .map_err(option_error)?
+        .commit_from_file(graph)
+        .map_err(|e| graph_error(e.to_string()))?;
+    let signature_error = |message: String| OnnxError::Signature { path: graph.to_path_buf(), message };
+    check_outlets("input", session.inputs(), inputs).map_err(signature_error)?;
+    check_outlets("output", session.outputs(), outputs).map_err(signature_error)?;
+    Ok(session)
+}
+
+/// Every expected tensor is among `outlets` with a fitting shape, and there are no others.
+fn check_outlets(kind: &str, outlets: &[ort::value::Outlet], expected: &[(&str, Vec<i64>)]) -> Result<(), String> {
+    for (name, want) in expected {
+        let outlet = outlets.iter().find(|o| o.name() == *name).ok_or(format!("no {kind} `{name}`"))?;
+        check_dims(name, outlet.dtype().tensor_shape().map(|s| s.to_vec()), want)?;
+    }
+    match outlets.iter().find(|o| !expected.iter().any(|(name, _)| o.name() == *name)) {
+        Some(extra) => Err(format!("unexpected {kind} `{}`", extra.name())),
+        None => Ok(()),
     }
 }
 
@@ -138,23 +173,44 @@ fn check_dims(name: &str, got: Option<Vec<i64>>, want: &[i64]) -> Result<(), Str
     }
 }
 
+fn backend(e: ort::Error) -> DenoiseError {
+    DenoiseError::Backend(e.to_string())
+}
+
 impl Denoiser for OnnxDenoiser {
     fn audio_dims(&self) -> usize {
         self.audio_dims
     }
 
-    fn denoise(&mut self, input: &DenoiserInput<'_>, x0: &mut [f32]) -> Result<(), DenoiseError> {
-        check_input(input, self.audio_dims, x0.len())?;
+    fn context_values(&self) -> &[usize] {
+        &self.context_values
+    }
+
+    fn encode_audio(&mut self, input: &ContextInput<'_>, context: &mut AudioContext) -> Result<(), DenoiseError> {
+        check_context_input(input, self.audio_dims)?;
         let rows = input.rows();
-        let backend = |e: ort::Error| DenoiseError::Backend(e.to_string());
-        let x_t = TensorRef::from_array_view(([rows, WINDOW_FRAMES, PAIR_DIMS], input.x_t)).map_err(backend)?;
-        let timestep = TensorRef::from_array_view(([rows], input.timesteps)).map_err(backend)?;
         let audio = TensorRef::from_array_view(([rows, WINDOW_FRAMES, self.audio_dims], input.audio)).map_err(backend)?;
         let mask = TensorRef::from_array_view(([rows], input.audio_mask)).map_err(backend)?;
-        let outputs = self
-            .session
-            .run(ort::inputs!["x_t" => x_t, "timestep" => timestep, "audio" => audio, "audio_mask" => mask])
-            .map_err(backend)?;
+        let outputs = self.audio_context.run(ort::inputs!["audio" => audio, "audio_mask" => mask]).map_err(backend)?;
+        let mut tensors = Vec::with_capacity(self.context.len());
+        for tensor in &self.context {
+            tensors.push(outputs[tensor.name.as_str()].try_extract_tensor::<f32>().map_err(backend)?.1);
+        }
+        context.extend(&tensors)
+    }
+
+    fn denoise(&mut self, input: &DenoiserInput<'_>, x0: &mut [f32]) -> Result<(), DenoiseError> {
+        check_input(input, &self.context_values, x0.len())?;
+        let rows = input.rows();
+        let x_t = TensorRef::from_array_view(([rows, WINDOW_FRAMES, PAIR_DIMS], input.x_t)).map_err(backend)?;
+        let timestep = TensorRef::from_array_view(([rows], input.timesteps)).map_err(backend)?;
+        let mut inputs = ort::inputs!["x_t" => x_t, "timestep" => timestep];
+        for (tensor, values) in self.context.iter().zip(&input.context.tensors) {
+            let shape: Vec<usize> = std::iter::once(rows).chain(tensor.shape.iter().copied()).collect();
+            let value = TensorRef::from_array_view((shape, *values)).map_err(backend)?;
+            inputs.push((tensor.name.as_str().into(), value.into()));
+        }
+        let outputs = self.denoiser.run(inputs).map_err(backend)?;
         let (_, values) = outputs["x0"].try_extract_tensor::<f32>().map_err(backend)?;
         if values.len() != x0.len() {
             return Err(DenoiseError::Backend(format!("x0 has {} values, expected {}", values.len(), x0.len())));

@@ -1,17 +1,23 @@
 //! The DDIM sampler over a whole song (docs/contracts.md §5): a pure function of the denoiser,
 //! the audio, the settings, the constraints and the noise.
 //!
-//! All K windows are denoised together at every step, as conditional and unconditional rows for
-//! classifier-free guidance, in chunks of at most `max_batch` rows. The guided prediction
-//! `x0 = x0_u + g·(x0_c − x0_u)` is accumulated as `g·x0_c + (1 − g)·x0_u`, so a row whose weight
-//! is zero (g = 1: unconditional; g = 0: conditional) is never run.
+//! The music's context (the model's audio-context graph) is computed once per request: every
+//! window's for the conditional rows, and one null context (the same for every window) for the
+//! unconditional rows. All K windows are then denoised together at every step, as conditional and
+//! unconditional rows for classifier-free guidance, in chunks of at most `max_batch` rows. The
+//! guided prediction `x0 = x0_u + g·(x0_c − x0_u)` is accumulated as `g·x0_c + (1 − g)·x0_u`, so
+//! a row whose weight is zero (g = 1: unconditional; g = 0: conditional) is never run, nor is its
+//! context computed.
+//!
+//! Memory of the contexts: K windows' (675 KiB each for the default model: 162 MiB for a
+//! 10-minute song's 240 windows) plus `min(K, max_batch)` copies of the null context, so that a
+//! chunk of either kind is a borrowed slice, never copied per step.
 
 use duodance_motion::PlanarTransform;
 
 use crate::assemble::assemble;
 use crate::constraints::{apply_constraints, ConstraintError, Constraints};
-use crate::denoiser::{DenoiseError, Denoiser, DenoiserInput, WINDOW_VALUES};
-use crate::manifest::WINDOW_FRAMES;
+use crate::denoiser::{AudioContext, ContextInput, ContextRows, DenoiseError, Denoiser, DenoiserInput, WINDOW_VALUES};
 use crate::model::Normalizer;
 use crate::noise::{NoiseExhausted, NoiseSource};
 use crate::schedule::{alpha_at, step_times, DdimStep};
@@ -97,12 +103,21 @@ pub fn sample_song(
     let lead_to_window = constraints.lead_window_transforms(k_windows);
     let has_constraints = k_windows > 1 || constraints.prefix.is_some() || constraints.lead.is_some();
 
+    let guidance = f64::from(settings.guidance);
+    let mut contexts = Vec::with_capacity(2); // (the contexts of one guidance half, its weight)
+    if guidance != 0.0 {
+        contexts.push((Contexts::conditional(denoiser, &audio, k_windows, settings.max_batch)?, guidance));
+    }
+    if 1.0 - guidance != 0.0 {
+        contexts.push((Contexts::null(denoiser, audio.len() / k_windows, settings.max_batch.min(k_windows))?, 1.0 - guidance));
+    }
+    drop(audio);
+
     let mut x_t = vec![0.0f32; k_windows * WINDOW_VALUES];
     noise.fill(&mut x_t)?;
     let mut z = vec![0.0f32; if settings.eta > 0.0 { x_t.len() } else { 0 }];
     let mut x0 = vec![0.0f32; x_t.len()];
-    let mut batch = RowBatch::new(settings.max_batch, dims);
-    let guidance = f64::from(settings.guidance);
+    let mut batch = RowBatch::new(settings.max_batch);
     let times = step_times(settings.steps, alphas_cumprod.len());
 
     for (done, j) in (1..=settings.steps as usize).rev().enumerate() {
@@ -111,10 +126,8 @@ pub fn sample_song(
         }
         let (t, t_next) = (times[j], times[j - 1]);
         x0.fill(0.0);
-        for (audio_mask, weight) in [(1.0f32, guidance), (0.0f32, 1.0 - guidance)] {
-            if weight != 0.0 {
-                batch.predict_weighted(denoiser, &x_t, &audio, t, audio_mask, weight, &mut x0)?;
-            }
+        for (context, weight) in &contexts {
+            batch.predict_weighted(denoiser, &x_t, context, t, *weight, &mut x0)?;
         }
         if has_constraints {
             normalizer.denormalize_motion(&mut x0);
@@ -151,52 +164,79 @@ fn check_settings(settings: &SamplerSettings, train_steps: usize) -> Result<(), 
     Ok(())
 }
 
+/// The contexts of one guidance half for the whole song.
+enum Contexts {
+    /// Conditional rows: window k's context is row k.
+    PerWindow(AudioContext),
+    /// Unconditional rows: one null context for every window, repeated for as many rows as one
+    /// call takes.
+    Shared(AudioContext),
+}
+
+impl Contexts {
+    /// Every window's context, in chunks of at most `max_batch` windows. audio: `[K, 150, A]`.
+    fn conditional(denoiser: &mut dyn Denoiser, audio: &[f32], k_windows: usize, max_batch: usize) -> Result<Self, DenoiseError> {
+        let mut context = AudioContext::new(denoiser.context_values());
+        let audio_values = audio.len() / k_windows;
+        let ones = vec![1.0f32; max_batch.min(k_windows)];
+        for first in (0..k_windows).step_by(max_batch) {
+            let rows = max_batch.min(k_windows - first);
+            let chunk = &audio[first * audio_values..(first + rows) * audio_values];
+            denoiser.encode_audio(&ContextInput { audio: chunk, audio_mask: &ones[..rows] }, &mut context)?;
+        }
+        Ok(Contexts::PerWindow(context))
+    }
+
+    /// The null context, from one window of zeros (`audio_values` = 150 × A) with mask 0, held
+    /// `rows` times.
+    fn null(denoiser: &mut dyn Denoiser, audio_values: usize, rows: usize) -> Result<Self, DenoiseError> {
+        let mut context = AudioContext::new(denoiser.context_values());
+        let zeros = vec![0.0f32; audio_values];
+        denoiser.encode_audio(&ContextInput { audio: &zeros, audio_mask: &[0.0] }, &mut context)?;
+        Ok(Contexts::Shared(context.repeat_first(rows)))
+    }
+
+    fn rows(&self, windows: std::ops::Range<usize>) -> ContextRows<'_> {
+        match self {
+            Contexts::PerWindow(context) => context.view(windows),
+            Contexts::Shared(context) => context.view(0..windows.len()),
+        }
+    }
+}
+
 /// Reusable buffers for one denoiser call of at most `max_batch` rows.
 struct RowBatch {
     max_batch: usize,
-    audio_dims: usize,
-    x_t: Vec<f32>,
-    audio: Vec<f32>,
     timesteps: Vec<i64>,
-    audio_mask: Vec<f32>,
     x0: Vec<f32>,
 }
 
 impl RowBatch {
-    fn new(max_batch: usize, audio_dims: usize) -> Self {
-        Self { max_batch, audio_dims, x_t: vec![], audio: vec![], timesteps: vec![], audio_mask: vec![], x0: vec![] }
+    fn new(max_batch: usize) -> Self {
+        Self { max_batch, timesteps: vec![], x0: vec![] }
     }
 
-    /// Runs every window once with `audio_mask` at step `t` and adds `weight · x0` into `guided`.
-    #[allow(clippy::too_many_arguments)]
+    /// Runs every window once with `contexts` at step `t` and adds `weight · x0` into `guided`.
     fn predict_weighted(
         &mut self,
         denoiser: &mut dyn Denoiser,
         x_t: &[f32],
-        audio: &[f32],
+        contexts: &Contexts,
         t: i64,
-        audio_mask: f32,
         weight: f64,
         guided: &mut [f32],
     ) -> Result<(), DenoiseError> {
-        let audio_values = WINDOW_FRAMES * self.audio_dims;
         let k_windows = x_t.len() / WINDOW_VALUES;
         for first in (0..k_windows).step_by(self.max_batch) {
             let rows = self.max_batch.min(k_windows - first);
             let windows = first..first + rows;
-            self.x_t.clear();
-            self.x_t.extend_from_slice(&x_t[windows.start * WINDOW_VALUES..windows.end * WINDOW_VALUES]);
-            self.audio.clear();
-            self.audio.extend_from_slice(&audio[windows.start * audio_values..windows.end * audio_values]);
+            let values = windows.start * WINDOW_VALUES..windows.end * WINDOW_VALUES;
             self.timesteps.clear();
             self.timesteps.resize(rows, t);
-            self.audio_mask.clear();
-            self.audio_mask.resize(rows, audio_mask);
             self.x0.resize(rows * WINDOW_VALUES, 0.0);
-            let input = DenoiserInput { x_t: &self.x_t, timesteps: &self.timesteps, audio: &self.audio, audio_mask: &self.audio_mask };
+            let input = DenoiserInput { x_t: &x_t[values.clone()], timesteps: &self.timesteps, context: contexts.rows(windows) };
             denoiser.denoise(&input, &mut self.x0)?;
-            let target = &mut guided[windows.start * WINDOW_VALUES..windows.end * WINDOW_VALUES];
-            for (g, &p) in target.iter_mut().zip(&self.x0) {
+            for (g, &p) in guided[values].iter_mut().zip(&self.x0) {
                 *g = (f64::from(*g) + weight * f64::from(p)) as f32;
             }
         }

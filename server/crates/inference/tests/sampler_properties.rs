@@ -8,8 +8,8 @@ use std::cell::{Cell, RefCell};
 use duodance_inference::denoiser::{DenoiseError, WINDOW_VALUES};
 use duodance_inference::manifest::{OVERLAP_FRAMES, WINDOW_FRAMES};
 use duodance_inference::{
-    sample_song, Constraints, Denoiser, DenoiserInput, FakeDenoiser, Normalizer, SampleError, SamplerSettings, SeededNoise,
-    StepHooks,
+    sample_song, AudioContext, Constraints, ContextInput, Denoiser, DenoiserInput, FakeDenoiser, Normalizer, SampleError,
+    SamplerSettings, SeededNoise, StepHooks,
 };
 use duodance_motion::representation::{DANCER_DIMS, PAIR_DIMS};
 
@@ -37,7 +37,7 @@ fn run(denoiser: &mut dyn Denoiser, frames: usize, settings: &SamplerSettings, c
         .motion
 }
 
-/// Predicts a fixed motion per window: `value(frame, dim, audio_mask)`.
+/// Predicts a fixed motion per window: `value(frame, dim, audio_mask)`; its context is the mask.
 struct Oracle<F: Fn(usize, usize, f32) -> f32 + Send> {
     value: F,
 }
@@ -46,13 +46,55 @@ impl<F: Fn(usize, usize, f32) -> f32 + Send> Denoiser for Oracle<F> {
     fn audio_dims(&self) -> usize {
         DIMS
     }
+    fn context_values(&self) -> &[usize] {
+        &[1]
+    }
+    fn encode_audio(&mut self, input: &ContextInput<'_>, context: &mut AudioContext) -> Result<(), DenoiseError> {
+        context.extend(&[input.audio_mask])
+    }
     fn denoise(&mut self, input: &DenoiserInput<'_>, x0: &mut [f32]) -> Result<(), DenoiseError> {
         for (row, window) in x0.chunks_exact_mut(WINDOW_VALUES).enumerate() {
             for (i, v) in window.iter_mut().enumerate() {
-                *v = (self.value)(i / PAIR_DIMS, i % PAIR_DIMS, input.audio_mask[row]);
+                *v = (self.value)(i / PAIR_DIMS, i % PAIR_DIMS, input.context.tensors[0][row]);
             }
         }
         Ok(())
+    }
+}
+
+/// The fake denoiser, counting the windows it encodes and the rows it denoises.
+struct Counting {
+    fake: FakeDenoiser,
+    encoded_masks: Vec<f32>,
+    denoised_rows: usize,
+}
+
+impl Denoiser for Counting {
+    fn audio_dims(&self) -> usize {
+        self.fake.audio_dims()
+    }
+    fn context_values(&self) -> &[usize] {
+        self.fake.context_values()
+    }
+    fn encode_audio(&mut self, input: &ContextInput<'_>, context: &mut AudioContext) -> Result<(), DenoiseError> {
+        self.encoded_masks.extend_from_slice(input.audio_mask);
+        self.fake.encode_audio(input, context)
+    }
+    fn denoise(&mut self, input: &DenoiserInput<'_>, x0: &mut [f32]) -> Result<(), DenoiseError> {
+        self.denoised_rows += input.rows();
+        self.fake.denoise(input, x0)
+    }
+}
+
+#[test]
+fn the_audio_context_is_computed_once_per_request_and_only_for_rows_that_run() {
+    // 700 frames = 9 windows, max_batch 3, 6 steps.
+    for (guidance, masks, rows_per_step) in [(2.0f32, [vec![1.0; 9], vec![0.0]].concat(), 18), (1.0, vec![1.0; 9], 9), (0.0, vec![0.0], 9)] {
+        let mut counting = Counting { fake: FakeDenoiser::new(DIMS), encoded_masks: vec![], denoised_rows: 0 };
+        let cached = run(&mut counting, 700, &settings(6, guidance), &Constraints::default(), 3);
+        assert_eq!(counting.encoded_masks, masks, "g = {guidance}");
+        assert_eq!(counting.denoised_rows, 6 * rows_per_step, "g = {guidance}");
+        assert_eq!(cached, run(&mut FakeDenoiser::new(DIMS), 700, &settings(6, guidance), &Constraints::default(), 3));
     }
 }
 
