@@ -41,7 +41,7 @@ from duodance_train.sampler import ModelDir, sample_song, seeded_noise, window_c
 model_dir, features_path, engine, threads, seed = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
 torch.set_num_threads(threads)
 model = ModelDir.open(Path(model_dir), threads=threads)
-denoise = model.denoise
+denoiser = model.denoiser
 if engine == "torch":
     manifest = model.manifest
     if len(sys.argv) > 6:
@@ -54,17 +54,18 @@ if engine == "torch":
         from duodance_train.goldens import SEED
         torch.manual_seed(SEED)
         net = DuetDenoiser(get_preset(manifest["training"]["preset"]), feature_dims(manifest["features"]["set"]))
-    denoise = torch_denoiser(net)
-    probe = [np.random.default_rng(0).standard_normal((2, 150, 524)).astype(np.float32), np.array([500, 10]),
-             np.zeros((2, 150, manifest["features"]["dims"]), np.float32), np.array([1.0, 0.0], np.float32)]
-    mismatch = float(np.abs(denoise(*probe) - model.denoise(*probe)).max())
+    denoiser = torch_denoiser(net)
+    x_t, timestep = np.random.default_rng(0).standard_normal((2, 150, 524)).astype(np.float32), np.array([500, 10])
+    audio, mask = np.zeros((2, 150, manifest["features"]["dims"]), np.float32), np.array([1.0, 0.0], np.float32)
+    through = lambda d: d.denoise(x_t, timestep, d.encode_audio(audio, mask))
+    mismatch = float(np.abs(through(denoiser) - through(model.denoiser)).max())
     if mismatch > 1e-3:
         raise SystemExit(f"the torch weights differ from the ONNX graph (max |diff| {mismatch})")
 features = np.load(features_path)
 s = manifest_sampler = model.manifest["sampler"]
 start = time.perf_counter()
 noise, step_noise = seeded_noise(seed, window_count(len(features)), s["steps"], s["eta"])
-result = sample_song(denoise, features, model.normalizer, model.alphas_cumprod, steps=s["steps"], guidance=s["guidance"],
+result = sample_song(denoiser, features, model.normalizer, model.alphas_cumprod, steps=s["steps"], guidance=s["guidance"],
                      eta=s["eta"], noise=noise, step_noise=step_noise, max_batch=16)
 print(json.dumps({"sample_s": time.perf_counter() - start, "frames": len(result.motion)}))
 """
