@@ -40,8 +40,14 @@ pub struct AudioContext {
 impl AudioContext {
     /// No rows yet, tensors of `values` f32 per window each (at least one tensor, none empty).
     pub fn new(values: &[usize]) -> Self {
+        Self::with_capacity(values, 0)
+    }
+
+    /// [`AudioContext::new`] with room for `rows` windows: a song's contexts are allocated once
+    /// instead of growing (and being copied) chunk by chunk.
+    pub fn with_capacity(values: &[usize], rows: usize) -> Self {
         assert!(!values.is_empty() && values.iter().all(|&v| v > 0), "context tensors must be non-empty: {values:?}");
-        Self { values: values.to_vec(), tensors: vec![Vec::new(); values.len()] }
+        Self { values: values.to_vec(), tensors: values.iter().map(|v| Vec::with_capacity(rows * v)).collect() }
     }
 
     pub fn rows(&self) -> usize {

@@ -106,22 +106,26 @@ impl OnnxDenoiser {
             .map(|tensor| (tensor.name.as_str(), std::iter::once(-1).chain(tensor.shape.iter().map(|&d| d as i64)).collect()))
             .collect();
         let audio_inputs = [("audio", vec![-1, window, audio_dims as i64]), ("audio_mask", vec![-1])];
-        let audio_context = open_session(environment, &graphs.audio_context, intra_op_threads, &audio_inputs, &context_outputs)?;
+        let audio_context = open_session(environment, &graphs.audio_context, intra_op_threads, false, &audio_inputs, &context_outputs)?;
         let mut step_inputs = vec![("x_t", vec![-1, window, PAIR_DIMS as i64]), ("timestep", vec![-1])];
         step_inputs.extend(context_outputs.iter().cloned());
         let x0 = [("x0", vec![-1, window, PAIR_DIMS as i64])];
-        let denoiser = open_session(environment, &graphs.denoiser, intra_op_threads, &step_inputs, &x0)?;
+        let denoiser = open_session(environment, &graphs.denoiser, intra_op_threads, true, &step_inputs, &x0)?;
         let context_values = context.iter().map(ContextTensor::values).collect();
         Ok(OnnxDenoiser { audio_context, denoiser, audio_dims, context, context_values })
     }
 }
 
 /// One session on `graph`, its inputs and outputs checked against `inputs` and `outputs` (name,
-/// shape with `-1` for the batch).
+/// shape with `-1` for the batch). `arena`: ONNX Runtime's CPU memory arena and memory pattern,
+/// which keep the largest call's buffers for the next call. Right for the per-step graph (30
+/// calls of the same shape per chunk); the audio-context graph runs a few calls per request, and
+/// without them a 3-minute song peaked at 339 MiB instead of 379 MiB, with identical output.
 fn open_session(
     environment: &ort::environment::Environment,
     graph: &Path,
     intra_op_threads: usize,
+    arena: bool,
     inputs: &[(&str, Vec<i64>)],
     outputs: &[(&str, Vec<i64>)],
 ) -> Result<Session, OnnxError> {
@@ -139,6 +143,10 @@ fn open_session(
         .with_inter_threads(1)
         .map_err(option_error)?
         .with_intra_op_spinning(false)
+        .map_err(option_error)?
+        .with_execution_providers([ort::ep::CPU::default().with_arena_allocator(arena).build()])
+        .map_err(option_error)?
+        .with_memory_pattern(arena)
         .map_err(option_error)?
         .commit_from_file(graph)
         .map_err(|e| graph_error(e.to_string()))?;

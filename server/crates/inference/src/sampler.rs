@@ -176,7 +176,7 @@ enum Contexts {
 impl Contexts {
     /// Every window's context, in chunks of at most `max_batch` windows. audio: `[K, 150, A]`.
     fn conditional(denoiser: &mut dyn Denoiser, audio: &[f32], k_windows: usize, max_batch: usize) -> Result<Self, DenoiseError> {
-        let mut context = AudioContext::new(denoiser.context_values());
+        let mut context = AudioContext::with_capacity(denoiser.context_values(), k_windows);
         let audio_values = audio.len() / k_windows;
         let ones = vec![1.0f32; max_batch.min(k_windows)];
         for first in (0..k_windows).step_by(max_batch) {
