@@ -42,7 +42,7 @@ class TrainingCard:
     notes: str = ""
 
 
-# The two graphs of a model directory (docs/contracts.md §4), by their manifest key.
+# File names of the two graphs in a model directory (docs/contracts.md §4).
 AUDIO_CONTEXT_FILE = "audio_context.onnx"
 DENOISER_FILE = "denoiser.onnx"
 
