@@ -16,7 +16,7 @@ pub struct ServeConfig {
     #[arg(long, env = "DUODANCE_LISTEN", default_value = "127.0.0.1:8080")]
     pub listen: SocketAddr,
 
-    /// Directory with one sub-directory per model (manifest.json, denoiser.onnx, skeleton.json).
+    /// Directory with one sub-directory per model (manifest.json, audio_context.onnx, denoiser.onnx, skeleton.json).
     #[arg(long, env = "DUODANCE_MODELS_DIR", default_value = "server/models")]
     pub models_dir: PathBuf,
 

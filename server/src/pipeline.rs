@@ -189,7 +189,7 @@ impl CancelToken {
 /// Engine configuration (a part of the server's clap config).
 #[derive(Debug, Clone)]
 pub struct EngineConfig {
-    /// Directory holding one sub-directory per model (`manifest.json`, `denoiser.onnx`, …).
+    /// Directory holding one sub-directory per model (`manifest.json`, `audio_context.onnx`, `denoiser.onnx`, …).
     pub models_dir: PathBuf,
     /// Name of the default model; `None` = the manifest marked default, else the only one.
     pub default_model: Option<String>,

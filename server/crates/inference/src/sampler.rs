@@ -9,7 +9,7 @@
 //! a row whose weight is zero (g = 1: unconditional; g = 0: conditional) is never run, nor is its
 //! context computed.
 //!
-//! Memory of the contexts: K windows' (675 KiB each for the default model: 162 MiB for a
+//! Memory of the contexts: K windows' (675 KiB each for the default model: 158 MiB for a
 //! 10-minute song's 240 windows) plus `min(K, max_batch)` copies of the null context, so that a
 //! chunk of either kind is a borrowed slice, never copied per step.
 
