@@ -53,9 +53,12 @@ spec:
                 optional: true
           # Sizing: benchmarks/shipping.md (docker/bench/peak-rss.sh). CPU: the entrypoint starts
           # one worker per whole CPU of the limit, so request = limit = the worker count.
-          # Memory: ~41 MiB + ~1.2 MiB per second of audio per worker (tiny model; a real one
-          # adds its weights), plus one upload per queued request: 2 × 600 s songs + 4 queued
-          # 64 MiB uploads ≈ 1.7 GiB at worst (limit), two typical songs ≈ 0.6 GiB (request).
+          # Memory: ~41 MiB + ~1.2 MiB per second of audio per worker (tiny model), plus one
+          # upload per queued request: 2 × 600 s songs + 4 queued 64 MiB uploads ≈ 1.7 GiB at
+          # worst (limit), two typical songs ≈ 0.6 GiB (request). The shipped default model, one
+          # song at a time (BENCHMARKS.md): 333 MiB peak for 3 min, 716 MiB for 10 min (its cached
+          # audio contexts: 675 KiB per 2.5 s window); two 10-minute songs at once were not
+          # measured and may pass the 2 GiB limit.
           resources:
             requests:
               cpu: "2"
