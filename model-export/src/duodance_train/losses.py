@@ -12,12 +12,13 @@ from __future__ import annotations
 import torch
 
 from .constants import CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, FPS, N_JOINTS, PARENTS, POS
+from .metrics import HAND_CONTACT_DISTANCE_M
 from .presets import LossWeights
 
 DISTANCE_MAP_RADIUS = 1.0  # m: InterGen compares only lead–follow joint pairs predicted closer than this
-# m: joint pairs the data has this close count for the joint-affinity term; the same radius as the
-# evaluation's hand contact (metrics.HAND_CONTACT_DISTANCE_M), where InterGen uses 0.1 m.
-JOINT_AFFINITY_RADIUS = 0.15
+# m: joint pairs the data has this close count for the joint-affinity term: the evaluation's
+# hand-contact radius, so the loss and the judged metric agree on what touching is (InterGen: 0.1 m).
+JOINT_AFFINITY_RADIUS = HAND_CONTACT_DISTANCE_M
 GEOMETRIC_TERMS = (
     "velocity", "acceleration", "foot_contact", "bone_length", "distance_map", "joint_affinity", "relative_orientation",
 )
