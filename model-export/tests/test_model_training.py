@@ -46,13 +46,13 @@ def test_perfect_prediction_has_zero_loss_and_a_wrong_one_does_not(pairs):
     mean, std = torch.tensor(n.motion_mean, dtype=torch.float32), torch.tensor(n.motion_std, dtype=torch.float32)
     target = (torch.from_numpy(motion) - mean) / std
     low_noise = torch.zeros(len(target), dtype=torch.int64)
-    same = diffusion_losses(target, target, low_noise, mean, std, LossWeights(), geometric_max_t=700)
+    same = diffusion_losses(target, target, low_noise, mean, std, LossWeights(), geometric_max_t=700, joint_affinity_max_t=1000)
     compared = ("simple", "velocity", "acceleration", "bone_length", "distance_map", "relative_orientation", "contact_label")
     assert all(float(same[k]) < 1e-6 for k in compared)
     jittered = target + 0.3 * torch.randn_like(target)
-    wrong = diffusion_losses(jittered, target, low_noise, mean, std, LossWeights(), geometric_max_t=700)
+    wrong = diffusion_losses(jittered, target, low_noise, mean, std, LossWeights(), geometric_max_t=700, joint_affinity_max_t=1000)
     assert all(float(wrong[k]) > 1e-6 for k in compared)
-    high_noise = diffusion_losses(jittered, target, low_noise + 999, mean, std, LossWeights(), geometric_max_t=700)
+    high_noise = diffusion_losses(jittered, target, low_noise + 999, mean, std, LossWeights(), geometric_max_t=700, joint_affinity_max_t=1000)
     assert float(high_noise["velocity"]) == 0 and float(high_noise["simple"]) == float(wrong["simple"])
     # Foot contact is not a comparison: the target's own feet slide a little while in contact,
     # and jitter makes the predicted feet slide more.
@@ -74,11 +74,18 @@ def test_hands_held_in_the_data_but_apart_in_the_prediction_cost_joint_affinity_
     pred[..., follow_wrist] = 1.2
     mean, std = torch.zeros(524), torch.ones(524)
     low_noise = torch.zeros(1, dtype=torch.int64)
-    same = diffusion_losses(target, target, low_noise, mean, std, LossWeights(), geometric_max_t=700)
-    apart = diffusion_losses(pred, target, low_noise, mean, std, LossWeights(), geometric_max_t=700)
+    same = diffusion_losses(target, target, low_noise, mean, std, LossWeights(), geometric_max_t=700, joint_affinity_max_t=1000)
+    apart = diffusion_losses(pred, target, low_noise, mean, std, LossWeights(), geometric_max_t=700, joint_affinity_max_t=1000)
     assert float(same["joint_affinity"]) < 1e-9
     assert float(apart["distance_map"]) == float(zero)
     assert float(apart["joint_affinity"]) == pytest.approx(LossWeights().joint_affinity * 1.1**2, rel=1e-4)
+    # Above T_BAR the hold still counts (its own bound), the other partner terms do not.
+    high_noise = torch.full((1,), 900, dtype=torch.int64)
+    noisy = diffusion_losses(pred, target, high_noise, mean, std, LossWeights(), geometric_max_t=700, joint_affinity_max_t=1000)
+    assert float(noisy["joint_affinity"]) == pytest.approx(float(apart["joint_affinity"]))
+    assert float(noisy["distance_map"]) == float(noisy["relative_orientation"]) == 0
+    bounded = diffusion_losses(pred, target, high_noise, mean, std, LossWeights(), geometric_max_t=700, joint_affinity_max_t=700)
+    assert float(bounded["joint_affinity"]) == 0
 
 
 def test_short_training_run_lowers_the_loss(pairs):
@@ -101,4 +108,41 @@ def test_resumed_run_equals_a_straight_run(pairs, tmp_path):
     resumed = train(TrainState.load(checkpoint), pairs, minutes=1, max_steps=4, threads=1, log=lambda _: None)
     assert resumed.step == 4 and resumed.feature_set == "mel" and resumed.preset == get_preset("tiny")
     for a, b in zip(straight.model.state_dict().values(), resumed.model.state_dict().values()):
+        torch.testing.assert_close(a, b)
+    assert resumed.ema_steps == straight.ema_steps == 4
+    for a, b in zip(straight.ema.state_dict().values(), resumed.ema.state_dict().values()):
+        torch.testing.assert_close(a, b)
+
+
+def test_moving_average_warms_up_then_follows_the_decay(pairs):
+    state = new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=2, normalizer_windows=100)
+    start = [p.detach().clone() for p in state.model.parameters()]
+    with torch.no_grad():
+        for p in state.model.parameters():
+            p.add_(1.0)
+    state.update_ema()  # first update: decay (1 + 0) / (10 + 0) = 0.1
+    for averaged, p0 in zip(state.ema.parameters(), start):
+        torch.testing.assert_close(averaged, 0.1 * p0 + 0.9 * (p0 + 1.0))
+    state.ema_steps = 10_000  # long past the warm-up: the preset's decay
+    before = [p.detach().clone() for p in state.ema.parameters()]
+    state.update_ema()
+    decay = get_preset("tiny").ema_decay
+    for averaged, b, p in zip(state.ema.parameters(), before, state.model.parameters()):
+        torch.testing.assert_close(averaged, decay * b + (1 - decay) * p)
+    weights, name = state.exported_weights()
+    assert weights is state.ema and name == f"EMA {decay:g} over the last 10001 steps"
+    assert state.exported_weights(raw=True) == (state.model, "last step")
+
+
+def test_a_checkpoint_from_before_the_average_resumes_with_one_started_from_its_weights(pairs, tmp_path):
+    state = train(new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=3, normalizer_windows=100), pairs, minutes=1,
+                  max_steps=2, threads=1, log=lambda _: None)
+    checkpoint = tmp_path / "old.pt"
+    state.save(checkpoint)
+    saved = torch.load(checkpoint, weights_only=False)
+    del saved["ema"], saved["ema_steps"]
+    torch.save(saved, checkpoint)
+    resumed = TrainState.load(checkpoint)
+    assert resumed.ema_steps == 0 and resumed.exported_weights()[1] == "last step"
+    for a, b in zip(resumed.model.state_dict().values(), resumed.ema.state_dict().values()):
         torch.testing.assert_close(a, b)

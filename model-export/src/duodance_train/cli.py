@@ -70,12 +70,13 @@ def _export(args) -> None:
     if not SKELETON_JSON.exists():
         sys.exit(f"{SKELETON_JSON} is missing (written by the data pipeline); shipped models must carry the real skeleton")
     out = Path(args.out)
+    weights, weights_name = state.exported_weights(raw=args.raw_weights)
     manifest = export_model_dir(
-        state.model, out, name=args.name, version=args.version or f"{args.name}-{state.step}",
+        weights, out, name=args.name, version=args.version or f"{args.name}-{state.step}",
         description=args.description or f"DuoDance duet model, {state.feature_set} features, preset {state.preset.name}.",
         preset=state.preset, feature_set=state.feature_set, normalizer=state.normalizer,
         alphas_cumprod=cosine_alphas_cumprod(state.preset.train_steps),
-        card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256, args.notes), skeleton=json.loads(SKELETON_JSON.read_text()),
+        card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256, args.notes, weights_name), skeleton=json.loads(SKELETON_JSON.read_text()),
         default=args.default,
     )
     if state.history:
@@ -217,6 +218,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--notes", default="", help="a paragraph for MODEL_CARD.md (how these weights came to be)")
     p.add_argument("--default", action="store_true",
                    help='mark it the model a server serves when a request names none (manifest "default": true)')
+    p.add_argument("--raw-weights", action="store_true",
+                   help="ship the last step's weights instead of their moving average (to compare the two)")
     p.add_argument("--guidance", type=float, default=None,
                    help="the manifest's default guidance weight (default: the preset's sampler_guidance)")
     p.set_defaults(run=_export)

@@ -40,6 +40,7 @@ class TrainingCard:
     dataset: str
     dataset_sha256: str
     notes: str = ""
+    weights: str = "last step"  # which weights: "last step", or "EMA <decay> over <n> steps" (train.TrainState)
 
 
 # File names of the two graphs in a model directory (docs/contracts.md §4).
@@ -175,7 +176,7 @@ def build_manifest(
         "graphs": graph_specs(preset, dims),
         "training": {
             "preset": preset.name, "steps": card.steps, "dataset": card.dataset, "dataset_sha256": card.dataset_sha256,
-            "train_minutes": round(card.train_minutes, 2), "acknowledgment": CMU_ACKNOWLEDGMENT,
+            "train_minutes": round(card.train_minutes, 2), "weights": card.weights, "acknowledgment": CMU_ACKNOWLEDGMENT,
         },
     }
     if default:
@@ -196,7 +197,7 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
 - Audio features: `{manifest['features']['set']}` ({manifest['features']['dims']} dims, 30 fps).
 - Default sampler: DDIM {s['steps']} steps, eta {s['eta']}, guidance {s['guidance']}; 5 s windows
   stitched with 2.5 s overlap (docs/contracts.md §5).
-- Training: {t['steps']} optimiser steps, {t['train_minutes']} minutes, dataset `{t['dataset']}`
+- Training: {t['steps']} optimiser steps, {t['train_minutes']} minutes, weights: {t['weights']}; dataset `{t['dataset']}`
   (content sha256 `{t['dataset_sha256']}`, train.array_checksum).
 - Export check: max |ONNX Runtime − torch| = {parity_error:.2e} on a random batch (x0 through
   both graphs: `audio_context.onnx` once per window, then `denoiser.onnx` per DDIM step).

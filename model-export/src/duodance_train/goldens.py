@@ -59,14 +59,16 @@ def build_tiny_model(model_dir: Path, train_minutes: float) -> None:
     if train_minutes > 0:
         state = train(state, pairs, minutes=train_minutes, threads=1)
     kind = f"trained {state.step} steps on synthetic data" if state.step else "random init"
+    weights, weights_name = state.exported_weights()
     export_model_dir(
-        state.model, model_dir, name="tiny-test", version=f"tiny-test-{'trained' if state.step else 'random-init'}-2",  # -2: two graphs (audio context + step)
+        weights, model_dir, name="tiny-test", version=f"tiny-test-{'trained' if state.step else 'random-init'}-2",  # -2: two graphs (audio context + step)
         description=f"Test fixture: the tiny preset, {kind}. Not a dance model: it exists so the Rust "
         "sampler, server and HTTP tests have a real ONNX graph and manifest to run.",
         preset=preset, feature_set=FEATURE_SET, normalizer=state.normalizer,
         alphas_cumprod=cosine_alphas_cumprod(preset.train_steps),
         card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256,
-                          notes="The normaliser comes from synthetic stand-in motion; skeleton.json is the data pipeline's."),
+                          notes="The normaliser comes from synthetic stand-in motion; skeleton.json is the data pipeline's.",
+                          weights=weights_name),
         skeleton=json.loads(SKELETON_JSON.read_text()),
     )
 

@@ -3,8 +3,9 @@
 All geometric terms work on denormalised values: metres, metres per frame at 30 fps, except the
 acceleration (m/s², so its weight reads on the scale of real motion's ≈ 3 m/s² mean). Per dancer
 (lead and follow alike): velocity, acceleration, foot contact, bone length; between the dancers:
-the masked distance map, the joint affinity and the relative orientation, only at low noise (t ≤ 700, InterGen's
-T_BAR). The simple term is the MSE on normalised x0.
+the masked distance map and the relative orientation, only at low noise (t ≤ 700, InterGen's T_BAR);
+the joint affinity (the hold) up to its own preset bound, every noise level in the default. The
+simple term is the MSE on normalised x0.
 """
 
 from __future__ import annotations
@@ -19,9 +20,7 @@ DISTANCE_MAP_RADIUS = 1.0  # m: InterGen compares only lead–follow joint pairs
 # m: joint pairs the data has this close count for the joint-affinity term: the evaluation's
 # hand-contact radius, so the loss and the judged metric agree on what touching is (InterGen: 0.1 m).
 JOINT_AFFINITY_RADIUS = HAND_CONTACT_DISTANCE_M
-GEOMETRIC_TERMS = (
-    "velocity", "acceleration", "foot_contact", "bone_length", "distance_map", "joint_affinity", "relative_orientation",
-)
+GEOMETRIC_TERMS = ("velocity", "acceleration", "foot_contact", "bone_length", "distance_map", "relative_orientation")
 _BONES = [(joint, parent) for joint, parent in enumerate(PARENTS) if parent >= 0]  # 21 (child, parent)
 
 
@@ -51,11 +50,13 @@ def _relative_heading(joints: torch.Tensor) -> torch.Tensor:
 
 def diffusion_losses(
     pred_norm: torch.Tensor, target_norm: torch.Tensor, timestep: torch.Tensor, motion_mean: torch.Tensor,
-    motion_std: torch.Tensor, weights: LossWeights, geometric_max_t: int,
+    motion_std: torch.Tensor, weights: LossWeights, geometric_max_t: int, joint_affinity_max_t: int,
 ) -> dict[str, torch.Tensor]:
     """pred_norm, target_norm: (B, 150, 524) normalised x0; timestep: (B,); motion_mean, motion_std:
     (524,). The geometric terms count only rows with timestep ≤ geometric_max_t (InterGen's T_BAR:
-    at high noise the best x0 is a blur, and bone or contact terms on it only add noise).
+    at high noise the best x0 is a blur, and bone or contact terms on it only add noise). The
+    joint affinity counts rows with timestep ≤ joint_affinity_max_t: the sampler decides whether
+    the partners hold hands in its first steps (t > 850), where T_BAR would leave the hold untrained.
     Returns the weighted terms and their sum under "total" (all scalars)."""
     pred = pred_norm.float() * motion_std + motion_mean
     target = target_norm.float() * motion_std + motion_mean
@@ -71,6 +72,8 @@ def diffusion_losses(
         terms.update(_geometric_terms(pred[low_noise], target[low_noise]))
     else:
         terms.update({name: pred.new_zeros(()) for name in GEOMETRIC_TERMS})
+    hold_rows = timestep <= joint_affinity_max_t
+    terms["joint_affinity"] = _joint_affinity(pred[hold_rows], target[hold_rows]) if hold_rows.any() else pred.new_zeros(())
     weighted = {name: getattr(weights, name) * value for name, value in terms.items()}
     weighted["total"] = sum(weighted.values())
     return weighted
@@ -98,12 +101,6 @@ def _geometric_terms(pred: torch.Tensor, target: torch.Tensor) -> dict[str, torc
     g_dist = torch.cdist(g[:, :, 0].flatten(0, 1), g[:, :, 1].flatten(0, 1))
     near = (p_dist < DISTANCE_MAP_RADIUS).float()
     distance_map = (((p_dist - g_dist) ** 2) * near).sum() / near.sum().clamp_min(1)
-    # Joint affinity: the pairs the *data* has in contact (held hands, mostly). The distance map
-    # above is masked by the prediction, so hands predicted a metre apart get no pull at all; this
-    # term gives them one. InterGen pulls such pairs to distance 0; we pull them to the data's
-    # distance, so the term vanishes on the data itself.
-    touching = (g_dist < JOINT_AFFINITY_RADIUS).float()
-    joint_affinity = (((p_dist - g_dist) ** 2) * touching).sum() / touching.sum().clamp_min(1)
 
     return {
         "velocity": ((p_vel - g_vel) ** 2).mean(),
@@ -111,6 +108,18 @@ def _geometric_terms(pred: torch.Tensor, target: torch.Tensor) -> dict[str, torc
         "foot_contact": foot_contact,
         "bone_length": ((bone_lengths(p) - bone_lengths(g)) ** 2).mean(),
         "distance_map": distance_map,
-        "joint_affinity": joint_affinity,
         "relative_orientation": ((_relative_heading(p) - _relative_heading(g)) ** 2).mean(),
     }
+
+
+def _joint_affinity(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """pred, target: (B', 150, 524) denormalised → mean squared error (m²) of the lead–follow joint
+    distances over the pairs the *data* has within JOINT_AFFINITY_RADIUS (held hands, mostly). The
+    distance map is masked by the prediction, so hands predicted a metre apart get no pull from it;
+    this term gives them one. InterGen pulls such pairs to distance 0; we pull them to the data's
+    distance, so the term vanishes on the data itself."""
+    p, g = _positions(pred), _positions(target)
+    p_dist = torch.cdist(p[:, :, 0].flatten(0, 1), p[:, :, 1].flatten(0, 1))  # (B'·T, 22, 22)
+    g_dist = torch.cdist(g[:, :, 0].flatten(0, 1), g[:, :, 1].flatten(0, 1))
+    touching = (g_dist < JOINT_AFFINITY_RADIUS).float()
+    return (((p_dist - g_dist) ** 2) * touching).sum() / touching.sum().clamp_min(1)

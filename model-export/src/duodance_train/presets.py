@@ -50,11 +50,20 @@ class Preset:
     grad_clip: float = 1.0  # max gradient norm
     max_steps: int = 100_000  # optimiser steps unless the --minutes budget ends first
     log_every: int = 25  # steps between loss-curve points
+    # Exponential moving average of the weights, which export ships (EDGE and MDM sample from an
+    # EMA too). Its horizon, 1 / (1 − decay) = 1,000 steps, is 20 min of one-core training: short
+    # enough to follow a session-long run, long enough to average out the checkpoint-to-checkpoint
+    # swing measured on the default model (hand contact 9–22% between steps 11,692 and 13,661).
+    ema_decay: float = 0.999
     checkpoint_minutes: float = 10.0  # wall-clock minutes between checkpoints (a CPU step takes seconds)
     bf16: bool = False  # bf16 autocast: at latent 128 it was slower than fp32 on this CPU (1.20 vs 1.08 s/step, batch 16)
     mirror_prob: float = 0.5  # left/right mirrored windows (roles kept): doubles the 7.6 min of data
     losses: LossWeights = field(default_factory=LossWeights)
     geometric_max_t: int = 700  # geometric loss terms only for t ≤ this (InterGen's T_BAR)
+    # the joint affinity (the hold) for t ≤ this: every level. At 30 DDIM steps the hold and the
+    # tempo are both settled by the steps above t = 850 (benchmarks/inference.md, "when guidance
+    # acts"); from step 13,661 of the default model, before which it was geometric_max_t
+    joint_affinity_max_t: int = 1000
     # --- default sampler written into the manifest (docs/contracts.md §5) ---
     sampler_steps: int = 50  # DDIM steps
     sampler_eta: float = 0.0  # 0 = deterministic given the initial noise

@@ -2,13 +2,15 @@
 frame 0 (docs/contracts.md §3), normalised with training-split statistics, denoised from a uniformly
 drawn diffusion step with condition dropout (classifier-free guidance).
 
-A checkpoint describes itself (weights, optimiser, preset, feature set, normaliser, step, elapsed
-minutes, loss history), so `--resume` continues a run and `export` needs nothing else. Window draws
+A checkpoint describes itself (weights, their moving average, optimiser, preset, feature set,
+normaliser, step, elapsed minutes, loss history), so `--resume` continues a run and `export` needs
+nothing else. Window draws
 are seeded per step, so a resumed run draws the same windows a straight run would have.
 """
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import time
 from dataclasses import dataclass
@@ -167,6 +169,32 @@ class TrainState:
     minutes: float = 0.0
     history: list[dict] | None = None
     seed: int = 0
+    # EMA of model's weights (preset.ema_decay) and the steps it has averaged; a checkpoint saved
+    # before EMA existed starts one from its weights when resumed (ema_steps 0, ema None).
+    ema: DuetDenoiser | None = None
+    ema_steps: int = 0
+
+    def __post_init__(self):
+        if self.ema is None:
+            self.ema = copy.deepcopy(self.model).eval().requires_grad_(False)
+
+    def update_ema(self) -> None:
+        """ema ← d·ema + (1 − d)·weights with d = min(ema_decay, (1 + n) / (10 + n)) after n
+        averaged steps: the warm-up lets a fresh average leave its starting point quickly."""
+        decay = min(self.preset.ema_decay, (1 + self.ema_steps) / (10 + self.ema_steps))
+        with torch.no_grad():
+            for averaged, current in zip(self.ema.parameters(), self.model.parameters()):
+                averaged.lerp_(current, 1 - decay)
+            for averaged, current in zip(self.ema.buffers(), self.model.buffers()):
+                averaged.copy_(current)
+        self.ema_steps += 1
+
+    def exported_weights(self, raw: bool = False) -> tuple[DuetDenoiser, str]:
+        """What export ships, and how the manifest names it: the moving average once it has
+        averaged a step, else (or with raw) the weights of the last step."""
+        if raw or not self.ema_steps:
+            return self.model, "last step"
+        return self.ema, f"EMA {self.preset.ema_decay:g} over the last {self.ema_steps} steps"
 
     def save(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -177,6 +205,7 @@ class TrainState:
             "normalizer": {k: getattr(self.normalizer, k).tolist() for k in ("motion_mean", "motion_std", "audio_mean", "audio_std")},
             "dataset": self.dataset, "dataset_sha256": self.dataset_sha256,
             "step": self.step, "minutes": self.minutes, "history": self.history, "seed": self.seed,
+            "ema": self.ema.state_dict(), "ema_steps": self.ema_steps,
         }, tmp)
         tmp.replace(path)  # a crash mid-write never leaves a truncated checkpoint
 
@@ -188,11 +217,16 @@ class TrainState:
         model.load_state_dict(ckpt["model"])
         optimizer = make_optimizer(model, preset)
         optimizer.load_state_dict(ckpt["optimizer"])
+        ema = None
+        if "ema" in ckpt:
+            ema = DuetDenoiser(preset, feature_dims(ckpt["feature_set"])).eval().requires_grad_(False)
+            ema.load_state_dict(ckpt["ema"])
         n = ckpt["normalizer"]
         return TrainState(
             model, optimizer, preset, ckpt["feature_set"],
             Normalizer(*(np.asarray(n[k]) for k in ("motion_mean", "motion_std", "audio_mean", "audio_std"))),
             ckpt["dataset"], ckpt["dataset_sha256"], ckpt["step"], ckpt["minutes"], ckpt["history"], ckpt["seed"],
+            ema, ckpt.get("ema_steps", 0),
         )
 
 
@@ -229,12 +263,17 @@ class HeldOutLoss:
         self.audio_mask = torch.ones(HELD_OUT_WINDOWS)
 
     def __call__(self, state: TrainState, mean: torch.Tensor, std: torch.Tensor) -> dict[str, float]:
+        """held_out_*: the current weights; ema_held_out_*: their moving average (what export ships)."""
         state.model.eval()
+        point = {}
         with torch.no_grad():
-            pred = state.model(self.x_t, self.timestep, self.audio, self.audio_mask)
-            terms = diffusion_losses(pred, self.x0, self.timestep, mean, std, state.preset.losses, state.preset.geometric_max_t)
+            for prefix, model in (("", state.model), ("ema_", state.ema)):
+                pred = model(self.x_t, self.timestep, self.audio, self.audio_mask)
+                terms = diffusion_losses(pred, self.x0, self.timestep, mean, std, state.preset.losses,
+                                         state.preset.geometric_max_t, state.preset.joint_affinity_max_t)
+                point.update({f"{prefix}held_out_total": float(terms["total"]), f"{prefix}held_out_simple": float(terms["simple"])})
         state.model.train()
-        return {"held_out_total": float(terms["total"]), "held_out_simple": float(terms["simple"])}
+        return point
 
 
 def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_steps: int | None = None,
@@ -266,11 +305,13 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
         x_t = q_sample(x0, timestep, noise, alphas)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=preset.bf16):
             pred = model(x_t, timestep, audio, audio_mask)
-        terms = diffusion_losses(pred, x0, timestep, m_mean, m_std, preset.losses, preset.geometric_max_t)
+        terms = diffusion_losses(pred, x0, timestep, m_mean, m_std, preset.losses, preset.geometric_max_t,
+                                 preset.joint_affinity_max_t)
         state.optimizer.zero_grad(set_to_none=True)
         terms["total"].backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), preset.grad_clip)
         state.optimizer.step()
+        state.update_ema()
         state.step += 1
         state.minutes = session_start_minutes + (time.monotonic() - started) / 60
         if state.step % preset.log_every == 0 or state.step == 1:
@@ -278,7 +319,7 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
             if held_out_loss is not None:
                 point.update(held_out_loss(state, m_mean, m_std))
             state.history.append(point)
-            held = f" held-out {point['held_out_total']:.4f}" if held_out_loss is not None else ""
+            held = f" held-out {point['held_out_total']:.4f} (ema {point['ema_held_out_total']:.4f})" if held_out_loss is not None else ""
             log(f"step {state.step} total {point['total']:.4f} simple {point['simple']:.4f}{held} ({state.minutes:.1f} min)")
         if checkpoint is not None and time.monotonic() - last_save > 60 * preset.checkpoint_minutes:
             state.save(checkpoint)
@@ -290,17 +331,18 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
 
 
 def plot_loss(history: list[dict], path: Path) -> None:
-    """Loss curve PNG: total and simple terms (training batch; held-out dashed) per step, log scale."""
+    """Loss curve PNG: total and simple terms (training batch; held-out dashed, for the weights and
+    their moving average) per step, log scale."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
-    for key in ("total", "simple", "held_out_total", "held_out_simple"):
+    for key in ("total", "simple", "held_out_total", "held_out_simple", "ema_held_out_total"):
         points = [(h["step"], h[key]) for h in history if key in h]
         if points:
-            ax.plot(*zip(*points), label=key.replace("_", " "), linestyle="--" if key.startswith("held") else "-")
+            ax.plot(*zip(*points), label=key.replace("_", " "), linestyle="--" if "held" in key else "-")
     ax.set_xlabel("optimiser step")
     ax.set_ylabel("loss")
     ax.set_yscale("log")
