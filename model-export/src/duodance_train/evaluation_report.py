@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -105,28 +106,41 @@ def observations(result: EvaluationResult) -> list[str]:
     return notes
 
 
-def _rhythm_table(rows: list[RowScores]) -> list[str]:
-    lines = ["| row | clips | tempo within 5% | shuffled | matched − shuffled [95% CI] | PLV | "
-             "shuffled | matched − shuffled [95% CI] | BAS | accel m/s² |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r.label} | {r.clips} | {r.tempo_fraction:.2f} | "
-                     f"{r.tempo_fraction_shuffled:.2f} | {_interval(r.tempo_gap)} | {r.plv:.3f} | "
-                     f"{r.plv_shuffled:.3f} | {_interval(r.plv_gap)} | {r.bas:.3f} | "
-                     f"{r.acceleration:.1f} |")
+def _table(rows: list[RowScores], columns: list[tuple[str, Callable[[RowScores], str]]]) -> list[str]:
+    """A Markdown table: the row label, then one cell per (header, cell of a row) column."""
+    lines = ["| row | " + " | ".join(header for header, _ in columns) + " |", "|---|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join([r.label] + [cell(r) for _, cell in columns]) + " |" for r in rows]
     return lines
+
+
+def _rhythm_table(rows: list[RowScores]) -> list[str]:
+    return _table(rows, [
+        ("clips", lambda r: f"{r.clips}"),
+        ("tempo within 5%", lambda r: f"{r.tempo_fraction:.2f}"),
+        ("shuffled", lambda r: f"{r.tempo_fraction_shuffled:.2f}"),
+        ("matched − shuffled [95% CI]", lambda r: _interval(r.tempo_gap)),
+        ("PLV", lambda r: f"{r.plv:.3f}"),
+        ("shuffled", lambda r: f"{r.plv_shuffled:.3f}"),
+        ("matched − shuffled [95% CI]", lambda r: _interval(r.plv_gap)),
+        ("BAS", lambda r: f"{r.bas:.3f}"),
+        ("accel m/s²", lambda r: f"{r.acceleration:.1f}"),
+    ])
 
 
 def _quality_table(rows: list[RowScores]) -> list[str]:
-    lines = ["| row | FID_k↓ | FID_g↓ | Div_k | Div_g | FID_cd↓ | Div_cd | PFC↓ | BED | "
-             "hand contact % | penetration % | foot skating % |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r.label} | {r.fid_k:.1f} | {r.fid_g:.1f} | {r.div_k:.2f} | "
-                     f"{r.div_g:.2f} | {r.fid_cd:.1f} | {r.div_cd:.2f} | {r.pfc:.2f} | "
-                     f"{r.bed:.3f} | {r.hand_contact_pct:.1f} | {r.penetration_pct:.1f} | "
-                     f"{r.foot_skating_pct:.1f} |")
-    return lines
+    return _table(rows, [
+        ("FID_k↓", lambda r: f"{r.fid_k:.1f}"),
+        ("FID_g↓", lambda r: f"{r.fid_g:.1f}"),
+        ("Div_k", lambda r: f"{r.div_k:.2f}"),
+        ("Div_g", lambda r: f"{r.div_g:.2f}"),
+        ("FID_cd↓", lambda r: f"{r.fid_cd:.1f}"),
+        ("Div_cd", lambda r: f"{r.div_cd:.2f}"),
+        ("PFC↓", lambda r: f"{r.pfc:.2f}"),
+        ("BED", lambda r: f"{r.bed:.3f}"),
+        ("hand contact %", lambda r: f"{r.hand_contact_pct:.1f}"),
+        ("penetration %", lambda r: f"{r.penetration_pct:.1f}"),
+        ("foot skating %", lambda r: f"{r.foot_skating_pct:.1f}"),
+    ])
 
 
 def _per_song_tempo_table(rows: list[RowScores]) -> list[str]:
