@@ -143,3 +143,12 @@ def test_real_tracks_and_features_go_through_the_cli(tmp_path):
     # The pair is cut to the 8 s song (its feature frames: 1 + n // 512).
     assert pair.motion.shape[0] <= 1 + round(8.05 * 15360) // 512
     assert pair.motion.shape[0] >= 7.5 * 30
+
+
+def test_dataset_card_names_the_binary_by_its_repository_path():
+    from duodance_train.dataset_card import REPO, _features_line
+
+    inside = _features_line({"version": "duodance 0.1.0", "file": str(REPO / "target" / "release" / "duodance"), "sha256": "ab" * 32})
+    outside = _features_line({"version": "duodance 0.1.0", "file": "/opt/duodance", "sha256": "ab" * 32})
+    assert "at `target/release/duodance`" in inside and str(REPO) not in inside
+    assert "at `/opt/duodance`" in outside

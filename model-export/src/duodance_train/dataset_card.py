@@ -19,10 +19,16 @@ def _minutes(pairs: list[dict]) -> float:
     return sum(p["frames"] for p in pairs) / FPS / 60
 
 
+REPO = Path(__file__).resolve().parents[3]
+
+
 def _features_line(binary: dict | None) -> str:
+    """The binary by its path in the repository (`target/release/duodance`), not this machine's."""
     if binary is None:
         return "Features: none (built with `--skip-features`; real tracks need `duodance beats` and are absent)."
-    return (f"Features: `{binary['version']}` at `{binary['file']}` (sha256 `{binary['sha256'][:16]}…`); "
+    file = Path(binary["file"]).resolve()
+    shown = file.relative_to(REPO) if file.is_relative_to(REPO) else file
+    return (f"Features: `{binary['version']}` at `{shown}` (sha256 `{binary['sha256'][:16]}…`); "
             "rebuild when the audio front-end changes.")
 
 
