@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Trains and exports the shipped models (issue 7 item 2): the default preset on `mel+rhythm` (the
-# default model), `baseline` (the thesis' comparison, shipped beside it) and optionally `mel`, each
+# default model), `baseline` (the thesis' comparison, shipped beside it) and `mel` (the other one), each
 # for MINUTES of wall time, resuming where a checkpoint exists. Needs the dataset built *with*
 # audio features:
 #   (cd model-export && .venv/bin/python -m duodance_train.dataset build)
@@ -12,7 +12,7 @@
 set -euo pipefail
 minutes="${1:-120}"
 shift || true
-if (($#)); then sets=("$@"); else sets=(mel+rhythm baseline); fi
+if (($#)); then sets=("$@"); else sets=(mel+rhythm baseline mel); fi
 cd "$(dirname "$0")/../src"
 py=../.venv/bin/python
 for set in "${sets[@]}"; do
