@@ -8,7 +8,9 @@
 # Checkpoints are model-export/checkpoints/<name>.pt (committed: sessions here end after 3 hours,
 # and a run must be resumable in the next one); models go to server/models/<name>/.
 # The guidance written into the default's manifest (3.5) was measured after training:
-# benchmarks/inference.md, "steps and guidance".
+# benchmarks/inference.md, "steps and guidance". Export ships the EMA of the weights; the shipped
+# salsa-mel-rhythm-16888 holds its last step's weights instead (`--raw-weights`), a choice made on
+# the evaluation (benchmarks/inference.md, "the EMA").
 set -euo pipefail
 minutes="${1:-120}"
 shift || true
