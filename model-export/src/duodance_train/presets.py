@@ -50,7 +50,7 @@ class Preset:
     grad_clip: float = 1.0  # max gradient norm
     max_steps: int = 100_000  # optimiser steps unless the --minutes budget ends first
     log_every: int = 25  # steps between loss-curve points
-    # Exponential moving average of the weights, which export ships (EDGE and MDM sample from an
+    # Exponential moving average of the weights, which export ships by default (EDGE and MDM sample from an
     # EMA too). Its horizon, 1 / (1 − decay) = 1,000 steps, is 20 min of one-core training: short
     # enough to follow a session-long run, long enough to average out the checkpoint-to-checkpoint
     # swing measured on the default model (hand contact 9–22% between steps 11,692 and 13,661).
@@ -60,9 +60,9 @@ class Preset:
     mirror_prob: float = 0.5  # left/right mirrored windows (roles kept): doubles the 7.6 min of data
     losses: LossWeights = field(default_factory=LossWeights)
     geometric_max_t: int = 700  # geometric loss terms only for t ≤ this (InterGen's T_BAR)
-    # the joint affinity (the hold) for t ≤ this: every level. At 30 DDIM steps the hold and the
-    # tempo are both settled by the steps above t = 850 (benchmarks/inference.md, "when guidance
-    # acts"); from step 13,661 of the default model, before which it was geometric_max_t
+    # the joint affinity (the hold) for t ≤ this, i.e. at every level: at 30 DDIM steps the hold
+    # and the tempo are both settled by the steps above t = 850 (benchmarks/inference.md, "when
+    # guidance acts"). The default model has it from step 13,662; before, it was geometric_max_t.
     joint_affinity_max_t: int = 1000
     # --- default sampler written into the manifest (docs/contracts.md §5) ---
     sampler_steps: int = 50  # DDIM steps

@@ -4,8 +4,8 @@ drawn diffusion step with condition dropout (classifier-free guidance).
 
 A checkpoint describes itself (weights, their moving average, optimiser, preset, feature set,
 normaliser, step, elapsed minutes, loss history), so `--resume` continues a run and `export` needs
-nothing else. Window draws
-are seeded per step, so a resumed run draws the same windows a straight run would have.
+nothing else. Window draws are seeded per step, so a resumed run draws the same windows a straight
+run would have.
 """
 
 from __future__ import annotations
