@@ -50,10 +50,11 @@ class Preset:
     grad_clip: float = 1.0  # max gradient norm
     max_steps: int = 100_000  # optimiser steps unless the --minutes budget ends first
     log_every: int = 25  # steps between loss-curve points
-    # Exponential moving average of the weights, which export ships by default (EDGE and MDM sample from an
-    # EMA too). Its horizon, 1 / (1 − decay) = 1,000 steps, is 20 min of one-core training: short
-    # enough to follow a session-long run, long enough to average out the checkpoint-to-checkpoint
-    # swing measured on the default model (hand contact 9–22% between steps 11,692 and 13,661).
+    # Exponential moving average of the weights, which export ships by default (EDGE and MDM
+    # sample from an EMA too). Its horizon, 1 / (1 − decay) = 1,000 steps, is 20 min of one-core
+    # training: short enough to follow a session-long run, long enough to average out the
+    # checkpoint-to-checkpoint swing measured on the default model (hand contact 9–22% between
+    # steps 11,692 and 13,661).
     ema_decay: float = 0.999
     checkpoint_minutes: float = 10.0  # wall-clock minutes between checkpoints (a CPU step takes seconds)
     bf16: bool = False  # bf16 autocast: at latent 128 it was slower than fp32 on this CPU (1.20 vs 1.08 s/step, batch 16)
