@@ -31,6 +31,11 @@ def _positions(motion: torch.Tensor) -> torch.Tensor:
     return dancers[..., POS].reshape(B, T, 2, N_JOINTS, 3)
 
 
+def _partner_distances(joints: torch.Tensor) -> torch.Tensor:
+    """joints (B, T, 2, 22, 3) → (B·T, 22, 22): distance (m) from each lead joint to each follow joint."""
+    return torch.cdist(joints[:, :, 0].flatten(0, 1), joints[:, :, 1].flatten(0, 1))
+
+
 def _facing(joints: torch.Tensor) -> torch.Tensor:
     """joints (..., 22, 3) → unit horizontal forward (..., 2) as (x, z): up × (right − left hip)."""
     across = joints[..., 2, :] - joints[..., 1, :]
@@ -97,8 +102,7 @@ def _geometric_terms(pred: torch.Tensor, target: torch.Tensor) -> dict[str, torc
         return torch.stack([(joints[..., c, :] - joints[..., q, :]).norm(dim=-1) for c, q in _BONES], dim=-1)
 
     # Distance map between the dancers' joints, only where the prediction puts them within 1 m.
-    p_dist = torch.cdist(p[:, :, 0].flatten(0, 1), p[:, :, 1].flatten(0, 1))  # (B'·T, 22, 22)
-    g_dist = torch.cdist(g[:, :, 0].flatten(0, 1), g[:, :, 1].flatten(0, 1))
+    p_dist, g_dist = _partner_distances(p), _partner_distances(g)
     near = (p_dist < DISTANCE_MAP_RADIUS).float()
     distance_map = (((p_dist - g_dist) ** 2) * near).sum() / near.sum().clamp_min(1)
 
@@ -118,8 +122,6 @@ def _joint_affinity(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     distance map is masked by the prediction, so hands predicted a metre apart get no pull from it;
     this term gives them one. InterGen pulls such pairs to distance 0; we pull them to the data's
     distance, so the term vanishes on the data itself."""
-    p, g = _positions(pred), _positions(target)
-    p_dist = torch.cdist(p[:, :, 0].flatten(0, 1), p[:, :, 1].flatten(0, 1))  # (B'·T, 22, 22)
-    g_dist = torch.cdist(g[:, :, 0].flatten(0, 1), g[:, :, 1].flatten(0, 1))
+    p_dist, g_dist = _partner_distances(_positions(pred)), _partner_distances(_positions(target))
     touching = (g_dist < JOINT_AFFINITY_RADIUS).float()
     return (((p_dist - g_dist) ** 2) * touching).sum() / touching.sum().clamp_min(1)
