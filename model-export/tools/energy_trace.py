@@ -1,0 +1,106 @@
+"""Where does the generated motion lose its energy? Joint speed and acceleration of real held-out
+windows against the same windows' DDIM samples from pure noise, from the real motion noised to a
+step (SDEdit starts: how much the denoising chain below that step keeps) and the one-shot x0
+prediction of the noised real motion. Prints a Markdown table (benchmarks/inference.md, "Where the
+energy goes").
+
+    cd model-export && PYTHONPATH=src OMP_NUM_THREADS=2 .venv/bin/python tools/energy_trace.py \\
+        checkpoints/salsa-mel-rhythm.pt --windows 12 --steps 30 --guidance 3.5
+
+Speeds are mean joint speed over both dancers, m/s, split into the root (pelvis travel and sway)
+and the limbs relative to the root; acceleration is `metrics.mean_joint_acceleration` (m/s²), the
+evaluation's smoothness measure. The windows are random 5-s windows of the test split (fixed
+seed), their own music; the noise is seeded, so two checkpoints are compared on the same inputs.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from duodance_train.constants import DIMS_PER_DANCER
+from duodance_train.diffusion import alpha_at, cosine_alphas_cumprod, ddim_step, ddim_timesteps
+from duodance_train.metrics import mean_joint_acceleration
+from duodance_train.representation import positions_of
+from duodance_train.train import TrainState, load_pairs, random_windows
+
+DATASET = Path(__file__).resolve().parents[1] / "data" / "build" / "duodance-salsa-v1.npz"
+
+
+def energy(world: np.ndarray) -> tuple[float, float, float, float]:
+    """world: (N, 150, 524) denormalised → (joint speed, root speed, limb speed, acceleration)."""
+    couple = np.stack([positions_of(world[..., :DIMS_PER_DANCER]), positions_of(world[..., DIMS_PER_DANCER:])])
+    root = couple[..., :1, :]  # (2, N, 150, 1, 3)
+    speed = lambda p: float(np.linalg.norm(np.diff(p, axis=-3), axis=-1).mean() * 30)  # m/frame → m/s
+    return speed(couple), speed(root), speed(couple - root), mean_joint_acceleration(couple)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("checkpoint", type=Path)
+    parser.add_argument("--dataset", type=Path, default=DATASET)
+    parser.add_argument("--windows", type=int, default=12)
+    parser.add_argument("--steps", type=int, default=30)
+    parser.add_argument("--guidance", type=float, default=3.5)
+    parser.add_argument("--starts", default="100,300,600,900", help="SDEdit start steps (≤ 999)")
+    parser.add_argument("--one-shot", default="10,150,500,900", help="steps of the one-shot x0 predictions")
+    parser.add_argument("--raw-weights", action="store_true", help="the last step's weights, not the moving average")
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    state = TrainState.load(args.checkpoint)
+    model, weights = state.exported_weights(raw=args.raw_weights)
+    model.eval()
+    n = state.normalizer
+    _, test, _ = load_pairs(args.dataset, state.feature_set)
+    motion, audio = random_windows(test, args.windows, np.random.default_rng(0))
+    x0_real = (motion - n.motion_mean) / n.motion_std
+    audio_t = torch.from_numpy(((audio - n.audio_mean) / n.audio_std).astype(np.float32))
+    alphas = cosine_alphas_cumprod(state.preset.train_steps)
+    noise = np.random.default_rng(1).standard_normal(x0_real.shape)
+    on, off = torch.ones(args.windows), torch.zeros(args.windows)
+
+    def guided_x0(x_t: np.ndarray, t: int) -> np.ndarray:
+        x, timestep = torch.from_numpy(x_t.astype(np.float32)), torch.full((args.windows,), t)
+        with torch.no_grad():
+            conditional, unconditional = model(x, timestep, audio_t, on), model(x, timestep, audio_t, off)
+        return (unconditional + args.guidance * (conditional - unconditional)).numpy().astype(np.float64)
+
+    def noised(t: int) -> np.ndarray:
+        a = alpha_at(alphas, t)
+        return np.sqrt(a) * x0_real + np.sqrt(1 - a) * noise
+
+    def ddim_from(start: int | None) -> np.ndarray:
+        """DDIM from pure noise (start None) or from the real windows noised to the last schedule
+        step ≤ start."""
+        times = ddim_timesteps(args.steps, state.preset.train_steps)
+        first = args.steps if start is None else max(j for j in range(args.steps + 1) if times[j] <= start)
+        x_t = noise.copy() if start is None else noised(times[first])
+        for j in range(first, 0, -1):
+            x0 = guided_x0(x_t, times[j])
+            x_t = ddim_step(x_t, x0, alpha_at(alphas, times[j]), alpha_at(alphas, times[j - 1]), 0.0, None)
+        return x_t
+
+    world = lambda x: x * n.motion_std + n.motion_mean
+    rows = [("real held-out windows", energy(motion))]
+    rows.append((f"DDIM {args.steps} steps from noise", energy(world(ddim_from(None)))))
+    for start in (int(s) for s in args.starts.split(",")):
+        rows.append((f"DDIM from the real motion noised to t = {start}", energy(world(ddim_from(start)))))
+    for t in (int(s) for s in args.one_shot.split(",")):
+        rows.append((f"one-shot x0 at t = {t}", energy(world(guided_x0(noised(t), t)))))
+
+    real = rows[0][1]
+    print(f"checkpoint `{args.checkpoint.name}` step {state.step} ({weights}), guidance {args.guidance:g}, "
+          f"{args.windows} windows\n")
+    print("| row | joint speed m/s | root | limbs | accel m/s² | speed / real |")
+    print("|---|---|---|---|---|---|")
+    for label, (speed, root, limbs, accel) in rows:
+        print(f"| {label} | {speed:.3f} | {root:.3f} | {limbs:.3f} | {accel:.2f} | {speed / real[0]:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
