@@ -1,7 +1,5 @@
 """The denoiser: shapes, the shared block's symmetry, the null audio, ONNX export parity."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 import torch
@@ -133,27 +131,3 @@ def test_onnx_graphs_compose_to_torch_at_other_batch_sizes(tiny, tmp_path):
     with torch.no_grad():
         expected = tiny(x_t, t, audio, mask).numpy()
     assert np.abs(got - expected).max() < 1e-4
-
-
-def test_edm_preconditioning_passes_x_t_through_at_low_noise_and_exports(tmp_path):
-    torch.manual_seed(0)
-    model = DuetDenoiser(dataclasses.replace(get_preset("tiny"), preconditioning="edm"), AUDIO_DIMS).eval()
-    x_t, _, audio, mask = inputs(2, seed=4)
-    with torch.no_grad():
-        network = model.motion_out.bias.abs().max()  # the raw output is not x_t-sized zero
-        low = model(x_t, torch.zeros(2, dtype=torch.long), audio, mask)  # √ᾱ_0 ≈ 1
-        high = model(x_t, torch.full((2,), 999), audio, mask)  # √ᾱ_999 ≈ 0: the network's own output
-        model.preconditioning = "none"
-        plain_high = model(x_t, torch.full((2,), 999), audio, mask)
-    assert network > 0
-    assert (low - x_t).abs().max() < 0.05
-    assert (high - x_t).abs().max() > 0.5
-    torch.testing.assert_close(high, plain_high, atol=0.05, rtol=0)
-    model.preconditioning = "edm"
-    export_onnx(model, tmp_path)
-    assert check_onnx_against_torch(model, tmp_path) < 1e-4
-
-
-def test_unknown_preconditioning_is_refused():
-    with pytest.raises(ValueError, match="preconditioning"):
-        DuetDenoiser(dataclasses.replace(get_preset("tiny"), preconditioning="eps"), AUDIO_DIMS)

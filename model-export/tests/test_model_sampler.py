@@ -127,7 +127,8 @@ def test_guidance_combines_conditional_and_unconditional_rows():
     result = sample_song(constant_denoiser(cond, uncond, calls), np.zeros((frames, 2), np.float32), identity_normalizer(),
                          ALPHAS, steps=1, guidance=2.5, eta=0.0, noise=np.zeros((1, 150, 524), np.float32))
     np.testing.assert_allclose(result.motion, (base + 1.25)[0, :frames], atol=1e-5)
-    assert [(rows, list(mask), list(timestep)) for rows, mask, timestep in calls] == [(1, [1.0], [999]), (1, [0.0], [999])]
+    rows, mask, timestep = calls[0]
+    assert rows == 2 and list(mask) == [1.0, 0.0] and list(timestep) == [999, 999]
 
 
 def test_max_batch_splits_rows_without_changing_the_result():
@@ -136,9 +137,9 @@ def test_max_batch_splits_rows_without_changing_the_result():
     kwargs = dict(steps=2, guidance=2.0, eta=0.0, noise=np.zeros((3, 150, 524), np.float32))
     audio = np.zeros((300, 2), np.float32)
     full = sample_song(constant_denoiser(song, song), audio, identity_normalizer(), ALPHAS, **kwargs)
-    split = sample_song(constant_denoiser(song, song, calls), audio, identity_normalizer(), ALPHAS, max_batch=2, **kwargs)
+    split = sample_song(constant_denoiser(song, song, calls), audio, identity_normalizer(), ALPHAS, max_batch=4, **kwargs)
     np.testing.assert_array_equal(full.motion, split.motion)
-    assert [c[0] for c in calls] == [2, 1, 2, 1] * 2  # per step: the conditional half, then the unconditional
+    assert [c[0] for c in calls] == [4, 2, 4, 2]
 
 
 def test_the_audio_context_is_encoded_once_per_request_not_per_step():
@@ -159,9 +160,9 @@ def test_the_audio_context_is_encoded_once_per_request_not_per_step():
     sample_song(Denoiser(encode_audio, denoise), audio, identity_normalizer(), ALPHAS, steps=5, guidance=2.0, eta=0.0,
                 noise=np.zeros((3, 150, 524), np.float32), max_batch=2)
     assert [list(m) for m in encoded] == [[1.0, 1.0], [1.0], [0.0]]
-    assert len(stepped) == 5 * 4  # per step: 3 conditional rows in chunks of 2, then 3 unconditional
+    assert len(stepped) == 5 * 3  # 6 rows per step in chunks of 2
     window_starts = [0.0, 75.0, 150.0]
-    np.testing.assert_array_equal(np.concatenate(stepped[:4]), [10 + s for s in window_starts] + [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(np.concatenate(stepped[:3]), [10 + s for s in window_starts] + [0.0, 0.0, 0.0])
 
 
 def test_prefix_and_reactive_constraints_hold_in_the_output():

@@ -146,22 +146,3 @@ def test_a_checkpoint_from_before_the_average_resumes_with_one_started_from_its_
     assert resumed.ema_steps == 0 and resumed.exported_weights()[1] == "last step"
     for a, b in zip(resumed.model.state_dict().values(), resumed.ema.state_dict().values()):
         torch.testing.assert_close(a, b)
-
-
-def test_switching_the_preconditioning_on_resume_is_kept_by_the_checkpoint(pairs, tmp_path):
-    state = new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=4, normalizer_windows=100)
-    x_t, timestep = torch.randn(1, 150, 524), torch.tensor([500])
-    audio, mask = torch.zeros(1, 150, 80), torch.ones(1)
-    with torch.no_grad():
-        before = state.model(x_t, timestep, audio, mask)
-    state.switch_preconditioning("edm")
-    checkpoint = tmp_path / "edm.pt"
-    state.save(checkpoint)
-    resumed = TrainState.load(checkpoint)
-    assert resumed.preset.preconditioning == "edm"
-    assert resumed.model.preconditioning == resumed.ema.preconditioning == "edm"
-    with torch.no_grad():
-        after = resumed.model(x_t, timestep, audio, mask)
-    assert not torch.allclose(before, after, atol=1e-3)  # same weights, new output map
-    with pytest.raises(ValueError, match="preconditioning"):
-        state.switch_preconditioning("eps")

@@ -51,8 +51,6 @@ def _train(args) -> None:
         if args.batch is not None:  # recorded in the checkpoint's preset, so a resume keeps it
             preset = dataclasses.replace(preset, batch=args.batch)
         state = new_state(preset, feature_set, pairs, dataset, sha256, args.seed)
-    if args.preconditioning is not None:
-        state.switch_preconditioning(args.preconditioning)
     checkpoint = Path(args.resume or args.checkpoint)
     state = train(state, pairs, minutes=args.minutes, max_steps=args.max_steps, checkpoint=checkpoint, threads=args.threads,
                   held_out=held_out)
@@ -63,33 +61,23 @@ def _train(args) -> None:
 
 def _export(args) -> None:
     from .diffusion import cosine_alphas_cumprod
-    from .export import Guide, TrainingCard, export_model_dir
+    from .export import TrainingCard, export_model_dir
     from .train import TrainState, plot_loss
 
     state = TrainState.load(Path(args.checkpoint))
     if args.guidance is not None:  # a default measured after training (EVALUATION.md), not a training choice
         state.preset = dataclasses.replace(state.preset, sampler_guidance=args.guidance)
-    if args.guide_below_t is not None:
-        state.preset = dataclasses.replace(state.preset, sampler_guide_below_t=args.guide_below_t)
     if not SKELETON_JSON.exists():
         sys.exit(f"{SKELETON_JSON} is missing (written by the data pipeline); shipped models must carry the real skeleton")
     out = Path(args.out)
     weights, weights_name = state.exported_weights(raw=args.raw_weights)
-    guide = None
-    if args.guide:
-        guide_state = TrainState.load(Path(args.guide))
-        if (guide_state.feature_set, guide_state.dataset_sha256) != (state.feature_set, state.dataset_sha256) or any(
-                not np.array_equal(getattr(guide_state.normalizer, k), getattr(state.normalizer, k))
-                for k in ("motion_mean", "motion_std", "audio_mean", "audio_std")):
-            sys.exit("--guide must be an earlier checkpoint of the same run (same features, data and normaliser)")
-        guide = Guide(guide_state.model, f"{args.name}-{guide_state.step}", guide_state.step)
     manifest = export_model_dir(
         weights, out, name=args.name, version=args.version or f"{args.name}-{state.step}",
         description=args.description or f"DuoDance duet model, {state.feature_set} features, preset {state.preset.name}.",
         preset=state.preset, feature_set=state.feature_set, normalizer=state.normalizer,
         alphas_cumprod=cosine_alphas_cumprod(state.preset.train_steps),
         card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256, args.notes, weights_name), skeleton=json.loads(SKELETON_JSON.read_text()),
-        default=args.default, guide=guide,
+        default=args.default,
     )
     if state.history:
         plot_loss(state.history, out / "loss.png")
@@ -218,8 +206,6 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--synthetic", action="store_true", help="train on the synthetic stand-in data instead")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=None, help="windows per step (default: the preset's; ignored with --resume)")
-    p.add_argument("--preconditioning", default=None, choices=("none", "edm"),
-                   help="output preconditioning (presets.py); on --resume, fine-tune the checkpoint under it")
     p.add_argument("--threads", type=int, default=2)
     p.set_defaults(run=_train)
 
@@ -232,11 +218,6 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--notes", default="", help="a paragraph for MODEL_CARD.md (how these weights came to be)")
     p.add_argument("--default", action="store_true",
                    help='mark it the model a server serves when a request names none (manifest "default": true)')
-    p.add_argument("--guide", default=None,
-                   help="an earlier checkpoint of the same run to guide with (autoguidance: its unconditional "
-                        "rows replace the model's own; docs/contracts.md §5)")
-    p.add_argument("--guide-below-t", type=int, default=None,
-                   help="with --guide: guide only the steps with t below this (classifier-free guidance above)")
     p.add_argument("--raw-weights", action="store_true",
                    help="ship the last step's weights instead of their moving average (to compare the two)")
     p.add_argument("--guidance", type=float, default=None,

@@ -21,7 +21,7 @@ from .constants import (
 )
 from .model import DuetDenoiser, parameter_count
 from .presets import Preset
-from .sampler import GUIDE_PREFIX, Normalizer, ort_denoiser
+from .sampler import Normalizer, ort_denoiser
 
 ONNX_OPSET = 17
 PARITY_TOLERANCE = 1e-4  # max |ORT − torch| on the check batch
@@ -43,40 +43,29 @@ class TrainingCard:
     weights: str = "last step"  # which weights: "last step", or "EMA <decay> over <n> steps" (train.TrainState)
 
 
-@dataclass
-class Guide:
-    """The unconditional rows' network of an autoguided model directory (docs/contracts.md §5): an
-    earlier checkpoint of the same run (same preset, features and normaliser), its last-step weights."""
-
-    model: DuetDenoiser
-    version: str
-    steps: int
-
-
 # File names of the two graphs in a model directory (docs/contracts.md §4).
 AUDIO_CONTEXT_FILE = "audio_context.onnx"
 DENOISER_FILE = "denoiser.onnx"
 
 
-def graph_specs(preset: Preset, audio_dims: int, prefix: str = "") -> dict:
-    """The manifest's `graphs` entries of one network: tensor names and shapes of both graphs (-1 =
-    the dynamic batch), keys and files under `prefix` (GUIDE_PREFIX for a guide). The audio-context
-    graph's outputs are exactly the denoiser's inputs besides x_t and timestep, by name and shape:
-    the server runs the first once per window of a request and feeds what it returned to every
-    DDIM step."""
+def graph_specs(preset: Preset, audio_dims: int) -> dict:
+    """The manifest's `graphs` section: tensor names and shapes of both graphs (-1 = the dynamic
+    batch). The audio-context graph's outputs are exactly the denoiser's inputs besides x_t and
+    timestep, by name and shape: the server runs the first once per window of a request and feeds
+    what it returned to every DDIM step."""
     C, heads = preset.latent, preset.heads
     context = {
         "audio_in": [-1, WINDOW_FRAMES, C],
         "audio_kv": [-1, preset.blocks, 2, heads, WINDOW_FRAMES, C // heads],
     }
     return {
-        f"{prefix}audio_context": {
-            "file": prefix + AUDIO_CONTEXT_FILE,
+        "audio_context": {
+            "file": AUDIO_CONTEXT_FILE,
             "inputs": {"audio": [-1, WINDOW_FRAMES, audio_dims], "audio_mask": [-1]},
             "outputs": context,
         },
-        f"{prefix}denoiser": {
-            "file": prefix + DENOISER_FILE,
+        "denoiser": {
+            "file": DENOISER_FILE,
             "inputs": {"x_t": [-1, WINDOW_FRAMES, PAIR_DIMS], "timestep": [-1], **context},
             "outputs": {"x0": [-1, WINDOW_FRAMES, PAIR_DIMS]},
         },
@@ -105,10 +94,9 @@ class _DenoiserGraph(nn.Module):
         return self.model.denoise(x_t, timestep, audio_in, audio_kv)
 
 
-def export_onnx(model: DuetDenoiser, out_dir: Path, prefix: str = "") -> tuple[Path, Path]:
+def export_onnx(model: DuetDenoiser, out_dir: Path) -> tuple[Path, Path]:
     """Writes the audio-context graph (audio, audio_mask → audio_in, audio_kv) and the per-step
-    denoiser graph (x_t, timestep, audio_in, audio_kv → x0) into out_dir (file names under
-    `prefix`) and returns their paths;
+    denoiser graph (x_t, timestep, audio_in, audio_kv → x0) into out_dir and returns their paths;
     the batch axis is dynamic, every other axis fixed. Initializers keep the state_dict names
     under a `model.` prefix (tools/recover_checkpoint.py reads them back)."""
     model.eval()
@@ -118,10 +106,9 @@ def export_onnx(model: DuetDenoiser, out_dir: Path, prefix: str = "") -> tuple[P
     with torch.no_grad():
         context = model.encode_audio(*audio)
     step = (torch.zeros(batch, WINDOW_FRAMES, PAIR_DIMS), torch.zeros(batch, dtype=torch.int64), *context)
-    context_path, denoiser_path = out_dir / (prefix + AUDIO_CONTEXT_FILE), out_dir / (prefix + DENOISER_FILE)
     graphs = [
-        (_AudioContextGraph(model), audio, context_path, ["audio", "audio_mask"], ["audio_in", "audio_kv"]),
-        (_DenoiserGraph(model), step, denoiser_path, ["x_t", "timestep", "audio_in", "audio_kv"], ["x0"]),
+        (_AudioContextGraph(model), audio, out_dir / AUDIO_CONTEXT_FILE, ["audio", "audio_mask"], ["audio_in", "audio_kv"]),
+        (_DenoiserGraph(model), step, out_dir / DENOISER_FILE, ["x_t", "timestep", "audio_in", "audio_kv"], ["x0"]),
     ]
     for module, example, path, inputs, outputs in graphs:
         with warnings.catch_warnings():
@@ -130,10 +117,10 @@ def export_onnx(model: DuetDenoiser, out_dir: Path, prefix: str = "") -> tuple[P
                 module, example, str(path), input_names=inputs, output_names=outputs,
                 dynamic_axes={name: {0: "batch"} for name in inputs + outputs}, opset_version=ONNX_OPSET, dynamo=False,
             )
-    return context_path, denoiser_path
+    return out_dir / AUDIO_CONTEXT_FILE, out_dir / DENOISER_FILE
 
 
-def check_onnx_against_torch(model: DuetDenoiser, model_dir: Path, batch: int = 3, seed: int = 0, prefix: str = "") -> float:
+def check_onnx_against_torch(model: DuetDenoiser, model_dir: Path, batch: int = 3, seed: int = 0) -> float:
     """Max |ORT − torch| of x0 through both graphs (audio-context graph, then the denoiser graph on
     its outputs) against the torch forward, over a random batch with mixed timesteps and audio
     masks; raises ExportError above PARITY_TOLERANCE. Uses a batch size other than the export
@@ -146,7 +133,7 @@ def check_onnx_against_torch(model: DuetDenoiser, model_dir: Path, batch: int = 
     model.eval()
     with torch.no_grad():
         expected = model(*(torch.from_numpy(a) for a in (x_t, timestep, audio, audio_mask))).numpy()
-    ort = ort_denoiser(Path(model_dir) / (prefix + AUDIO_CONTEXT_FILE), Path(model_dir) / (prefix + DENOISER_FILE), threads=1)
+    ort = ort_denoiser(Path(model_dir) / AUDIO_CONTEXT_FILE, Path(model_dir) / DENOISER_FILE, threads=1)
     got = ort.denoise(x_t, timestep, ort.encode_audio(audio, audio_mask))
     error = float(np.abs(got - expected).max())
     if not error < PARITY_TOLERANCE:
@@ -156,10 +143,10 @@ def check_onnx_against_torch(model: DuetDenoiser, model_dir: Path, batch: int = 
 
 def build_manifest(
     *, name: str, version: str, description: str, preset: Preset, feature_set: str, normalizer: Normalizer,
-    alphas_cumprod: np.ndarray, card: TrainingCard, default: bool = False, guide: Guide | None = None,
+    alphas_cumprod: np.ndarray, card: TrainingCard, default: bool = False,
 ) -> dict:
     """default: mark the model a server serves when a request names none (docs/contracts.md §5);
-    needed once a models directory holds more than one. guide: add its graphs and `guide` section."""
+    needed once a models directory holds more than one."""
     dims = feature_dims(feature_set)
     shapes = {
         "motion_mean": (normalizer.motion_mean, PAIR_DIMS), "motion_std": (normalizer.motion_std, PAIR_DIMS),
@@ -192,10 +179,6 @@ def build_manifest(
             "train_minutes": round(card.train_minutes, 2), "weights": card.weights, "acknowledgment": CMU_ACKNOWLEDGMENT,
         },
     }
-    if guide is not None:
-        manifest["graphs"].update(graph_specs(preset, dims, GUIDE_PREFIX))
-        manifest["guide"] = {"version": guide.version, "steps": guide.steps, "weights": "last step"}
-        manifest["sampler"]["guide_below_t"] = preset.sampler_guide_below_t
     if default:
         manifest["default"] = True
     return manifest
@@ -229,26 +212,20 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
 def export_model_dir(
     model: DuetDenoiser, out_dir: Path, *, name: str, version: str, description: str, preset: Preset,
     feature_set: str, normalizer: Normalizer, alphas_cumprod: np.ndarray, card: TrainingCard, skeleton: dict,
-    default: bool = False, guide: Guide | None = None,
+    default: bool = False,
 ) -> dict:
     """Writes the whole model directory and returns the manifest. The manifest is written last,
-    after the ORT-vs-torch check (of the guide's graphs too) passed."""
+    after the ORT-vs-torch check passed."""
     if model.audio_dims != feature_dims(feature_set):
         raise ExportError(f"model takes {model.audio_dims} audio dims but feature set {feature_set!r} has {feature_dims(feature_set)}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     manifest = build_manifest(
         name=name, version=version, description=description, preset=preset, feature_set=feature_set,
-        normalizer=normalizer, alphas_cumprod=alphas_cumprod, card=card, default=default, guide=guide,
+        normalizer=normalizer, alphas_cumprod=alphas_cumprod, card=card, default=default,
     )
     export_onnx(model, out_dir)
     parity_error = check_onnx_against_torch(model, out_dir)
-    if guide is not None:
-        shapes = lambda network: {name: tuple(p.shape) for name, p in network.state_dict().items()}
-        if shapes(guide.model) != shapes(model):
-            raise ExportError("the guide must have the model's architecture and audio features (same graphs)")
-        export_onnx(guide.model, out_dir, GUIDE_PREFIX)
-        parity_error = max(parity_error, check_onnx_against_torch(guide.model, out_dir, prefix=GUIDE_PREFIX))
     (out_dir / "skeleton.json").write_text(json.dumps(skeleton, indent=1) + "\n")
     (out_dir / "MODEL_CARD.md").write_text(model_card(manifest, parameter_count(model), parity_error, card.notes))
     (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")

@@ -42,10 +42,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from .constants import DIMS_PER_DANCER, WINDOW_FRAMES
-from .diffusion import cosine_alphas_cumprod
 from .presets import Preset
-
-PRECONDITIONINGS = ("none", "edm")
 
 
 class Rotary(nn.Module):
@@ -203,13 +200,6 @@ class DuetDenoiser(nn.Module):
         )
         self.out_norm = nn.LayerNorm(C)
         self.motion_out = nn.Linear(C, DIMS_PER_DANCER)
-        if preset.preconditioning not in PRECONDITIONINGS:
-            raise ValueError(f"unknown preconditioning {preset.preconditioning!r}; known: {PRECONDITIONINGS}")
-        self.preconditioning = preset.preconditioning
-        # (train_steps,) √ᾱ_t of the training schedule, for the "edm" skip; not saved (derived from
-        # the preset), so checkpoints keep their keys whatever the preconditioning.
-        alphas = torch.tensor(cosine_alphas_cumprod(preset.train_steps), dtype=torch.float32)
-        self.register_buffer("sqrt_alphas_cumprod", alphas.sqrt(), persistent=False)
 
     def forward(self, x_t, timestep, audio, audio_mask):
         """One denoiser call as training sees it: x_t: (B, 150, 524) normalised; timestep: (B,) i64
@@ -244,11 +234,7 @@ class DuetDenoiser(nn.Module):
             partner = torch.cat((h[B:], h[:B]), dim=0)  # (2B, T, C): [follow; lead]
             h = block(h, partner, audio_k, audio_v, t_emb)
         out = self.motion_out(self.out_norm(h))  # (2B, T, 262)
-        out = torch.cat((out[:B], out[B:]), dim=-1)  # (B, T, 524)
-        if self.preconditioning == "none":
-            return out
-        skip = self.sqrt_alphas_cumprod[timestep][:, None, None]  # (B, 1, 1) √ᾱ_t
-        return skip * x_t + (1 - skip * skip).sqrt() * out
+        return torch.cat((out[:B], out[B:]), dim=-1)  # (B, T, 524)
 
 
 def parameter_count(model: nn.Module) -> int:

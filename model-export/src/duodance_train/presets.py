@@ -65,16 +65,10 @@ class Preset:
     # and the tempo are both settled by the steps above t = 850 (benchmarks/inference.md, "when
     # guidance acts"). The default model has it from step 13,662; before, it was geometric_max_t.
     joint_affinity_max_t: int = 1000
-    # How the network's output F becomes x0. "none": x0 = F. "edm": x0 = √ᾱ_t·x_t + √(1−ᾱ_t)·F,
-    # EDM's c_skip/c_out for unit-variance data in VP form (= predicting −v). Without the skip a
-    # 128-wide network must rebuild every detail of x_t at low noise, and the shipped x0 model lost
-    # 10% of joint speed doing so even at t = 10 (benchmarks/inference.md, "Where the energy goes").
-    preconditioning: str = "none"
     # --- default sampler written into the manifest (docs/contracts.md §5) ---
     sampler_steps: int = 50  # DDIM steps
     sampler_eta: float = 0.0  # 0 = deterministic given the initial noise
     sampler_guidance: float = 2.0  # classifier-free guidance weight
-    sampler_guide_below_t: int = 1_000_000  # with a guide (export --guide): its steps are those with t below this
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -26,9 +26,6 @@ from .diffusion import alpha_at, ddim_step, ddim_timesteps
 from .representation import canonical_transform as lead_heading_and_root
 from .rotations import yaw_rotation
 
-# Manifest `graphs` keys (and file names) of a guide's two graphs carry this prefix (§4).
-GUIDE_PREFIX = "guide_"
-
 # One array per context tensor of the model (docs/contracts.md §4: audio_in, audio_kv), batch first.
 Context = tuple[np.ndarray, ...]
 
@@ -204,17 +201,12 @@ def sample_song(
     step_noise: np.ndarray | None = None,
     constraints: Constraints | None = None,
     max_batch: int = 64,
-    guide: Denoiser | None = None,
-    guide_below_t: int = 1_000_000,
 ) -> SampleResult:
     """Generates the pair motion for a whole song.
 
     audio_features: (F, A) raw features as `duodance features` writes them.
     noise: (K, 150, 524) initial x_T (normalised space). step_noise: (steps, K, 150, 524), row i used
     by the i-th executed step (j = steps − i), required when eta > 0.
-    guide: the network of the unconditional rows, x0 = x0_u + guidance·(x0_c − x0_u): None for the
-    model itself (classifier-free guidance), or the model directory's guide (an earlier checkpoint
-    of the same model: autoguidance, docs/contracts.md §5).
     """
     constraints = constraints or Constraints()
     _check_constraints(constraints)
@@ -235,23 +227,17 @@ def sample_song(
     # The music's context, once per request: every window's, and the null audio's (the same for
     # every window, so one row, encoded from zeros with mask 0).
     conditional = _encode_chunked(denoiser, audio, np.ones(k_windows, np.float32), max_batch)
-    null_of = lambda net: net.encode_audio(np.zeros_like(audio[:1]), np.zeros(1, np.float32))
-    null = null_of(denoiser)
-    guide_null = null_of(guide) if guide is not None else None
+    null = denoiser.encode_audio(np.zeros_like(audio[:1]), np.zeros(1, np.float32))
     lead_to_window = lead_window_transforms(constraints.lead, k_windows) if constraints.lead is not None else []
 
     times = ddim_timesteps(steps, len(alphas_cumprod))
     x_t = noise.astype(np.float64)
     for i, j in enumerate(range(steps, 0, -1)):
         t, t_next = times[j], times[j - 1]
-        x_rows = x_t.astype(np.float32)
-        x0_c = _denoise_chunked(denoiser, x_rows, t, lambda rows: tuple(c[rows] for c in conditional),
-                                max_batch).astype(np.float64)
-        guided_step = guide is not None and t < guide_below_t
-        net, net_null = (guide, guide_null) if guided_step else (denoiser, null)
-        x0_u = _denoise_chunked(net, x_rows, t,
-                                lambda rows: tuple(np.repeat(c, rows.stop - rows.start, axis=0) for c in net_null),
-                                max_batch).astype(np.float64)
+        timestep = np.full(2 * k_windows, t, dtype=np.int64)
+        x_rows = np.concatenate((x_t, x_t)).astype(np.float32)
+        pred = _denoise_chunked(denoiser, x_rows, timestep, conditional, null, max_batch)
+        x0_c, x0_u = pred[:k_windows].astype(np.float64), pred[k_windows:].astype(np.float64)
         x0 = x0_u + guidance * (x0_c - x0_u)
 
         world = x0 * normalizer.motion_std + normalizer.motion_mean  # denormalised, window frames
@@ -272,16 +258,19 @@ def _encode_chunked(denoiser: Denoiser, audio: np.ndarray, mask: np.ndarray, max
     return tuple(np.concatenate(parts) for parts in zip(*chunks))
 
 
-def _denoise_chunked(denoiser: Denoiser, x: np.ndarray, t: int, context_of: Callable[[slice], Context],
-                     max_batch: int) -> np.ndarray:
-    """Runs the denoiser over the K windows (one guidance half) at step t in chunks of at most
-    max_batch rows (memory bound); context_of(rows) gives those rows' context."""
-    chunks = []
-    for start in range(0, len(x), max_batch):
-        rows = slice(start, min(start + max_batch, len(x)))
-        timestep = np.full(rows.stop - rows.start, t, dtype=np.int64)
-        chunks.append(denoiser.denoise(x[rows], timestep, context_of(rows)))
-    return np.concatenate(chunks)
+def _denoise_chunked(denoiser: Denoiser, x, timestep, conditional: Context, null: Context, max_batch: int) -> np.ndarray:
+    """Runs the denoiser over the 2K rows (K conditional, then K unconditional) in chunks of at
+    most max_batch (memory bound). Row r < K takes window r's context, every row ≥ K the null one."""
+    k_windows = len(x) // 2
+
+    def context(start: int, stop: int) -> Context:
+        n_null = stop - max(start, k_windows)
+        return tuple(np.concatenate((c[start:stop], np.repeat(z, max(n_null, 0), axis=0))) for c, z in zip(conditional, null))
+
+    return np.concatenate(
+        [denoiser.denoise(x[s : s + max_batch], timestep[s : s + max_batch], context(s, min(s + max_batch, len(x))))
+         for s in range(0, len(x), max_batch)]
+    )
 
 
 def assemble(window_x0: np.ndarray, frames: int) -> tuple[np.ndarray, list[Rigid]]:
@@ -348,27 +337,22 @@ def torch_denoiser(model) -> Denoiser:
 
 @dataclass
 class ModelDir:
-    """A model directory of docs/contracts.md §4 opened for sampling; guide: its guide graphs
-    (the unconditional rows' network), when the manifest has them."""
+    """A model directory of docs/contracts.md §4 opened for sampling."""
 
     manifest: dict
     denoiser: Denoiser
     normalizer: Normalizer
     alphas_cumprod: np.ndarray
-    guide: Denoiser | None = None
 
     @staticmethod
     def open(path: Path, threads: int = 2) -> "ModelDir":
         manifest = json.loads((Path(path) / "manifest.json").read_text())
         graphs = manifest["graphs"]
-        graph_pair = lambda prefix: ort_denoiser(Path(path) / graphs[f"{prefix}audio_context"]["file"],
-                                                 Path(path) / graphs[f"{prefix}denoiser"]["file"], threads)
         return ModelDir(
             manifest,
-            graph_pair(""),
+            ort_denoiser(Path(path) / graphs["audio_context"]["file"], Path(path) / graphs["denoiser"]["file"], threads),
             Normalizer.from_manifest(manifest),
             np.asarray(manifest["diffusion"]["alphas_cumprod"], dtype=np.float64),
-            graph_pair(GUIDE_PREFIX) if f"{GUIDE_PREFIX}denoiser" in graphs else None,
         )
 
 

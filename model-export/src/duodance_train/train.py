@@ -11,7 +11,6 @@ run would have.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import hashlib
 import time
 from dataclasses import dataclass
@@ -196,17 +195,6 @@ class TrainState:
         if raw or not self.ema_steps:
             return self.model, "last step"
         return self.ema, f"EMA {self.preset.ema_decay:g} over the last {self.ema_steps} steps"
-
-    def switch_preconditioning(self, name: str) -> None:
-        """Fine-tunes a checkpoint under another output preconditioning (presets.py): the weights
-        stay, the preset records the change, so later resumes and the export keep it."""
-        from .model import PRECONDITIONINGS
-
-        if name not in PRECONDITIONINGS:
-            raise ValueError(f"unknown preconditioning {name!r}; known: {PRECONDITIONINGS}")
-        self.preset = dataclasses.replace(self.preset, preconditioning=name)
-        for network in (self.model, self.ema):
-            network.preconditioning = name
 
     def save(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
