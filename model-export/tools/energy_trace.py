@@ -1,8 +1,9 @@
 """Where does the generated motion lose its energy? Joint speed and acceleration of real held-out
 windows against the same windows' DDIM samples from pure noise, from the real motion noised to a
 step (SDEdit starts: how much the denoising chain below that step keeps) and the one-shot x0
-prediction of the noised real motion. Prints a Markdown table (benchmarks/inference.md, "Where the
-energy goes").
+prediction of the noised real motion; then what the evaluation's FID_k makes of lost energy: the
+real held-out clips of EVALUATION.md with their motion scaled about its per-clip mean. Prints two
+Markdown tables (benchmarks/inference.md, "Where the energy goes").
 
     cd model-export && PYTHONPATH=src OMP_NUM_THREADS=2 .venv/bin/python tools/energy_trace.py \\
         checkpoints/salsa-mel-rhythm.pt --windows 12 --steps 30 --guidance 3.5
@@ -21,7 +22,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from duodance_train import evaluate, metrics
 from duodance_train.constants import DIMS_PER_DANCER
+from duodance_train.dataset import load_dataset
 from duodance_train.diffusion import alpha_at, cosine_alphas_cumprod, ddim_step, ddim_timesteps
 from duodance_train.metrics import mean_joint_acceleration
 from duodance_train.representation import positions_of
@@ -47,6 +50,7 @@ def main() -> None:
     parser.add_argument("--guidance", type=float, default=3.5)
     parser.add_argument("--starts", default="100,300,600,900", help="SDEdit start steps (≤ 999)")
     parser.add_argument("--one-shot", default="10,150,500,900", help="steps of the one-shot x0 predictions")
+    parser.add_argument("--fid-scales", default="1,0.8,0.65,0.55", help="amplitude scales of the FID_k table")
     parser.add_argument("--raw-weights", action="store_true", help="the last step's weights, not the moving average")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
@@ -100,6 +104,36 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for label, (speed, root, limbs, accel) in rows:
         print(f"| {label} | {speed:.3f} | {root:.3f} | {limbs:.3f} | {accel:.2f} | {speed / real[0]:.2f} |")
+
+
+    print()
+    fid_of_scaled_real_clips(args.dataset, state.feature_set, [float(s) for s in args.fid_scales.split(",")])
+
+
+def fid_of_scaled_real_clips(dataset_path: Path, feature_set: str, scales: list[float]) -> None:
+    """The held-out table's real clips (evaluate's songs, cut to its 10 s) with every joint's
+    motion scaled about the clip's mean position by s: speed and acceleration × s, the timing
+    untouched. Scored like the model rows, against the same training reference."""
+    dataset = load_dataset(dataset_path)
+    reference = evaluate.ClipFeatures.of(evaluate.training_clips(dataset, evaluate.FULL["reference_clips"]))
+    plan = evaluate.FULL
+    songs = evaluate.held_out_songs(dataset, feature_set, plan["held_out_songs"], plan["song_seconds"])
+    frames = round(plan["song_seconds"] * 30)
+    clips = [clip for song in songs for clip in evaluate.cut_clips(
+        evaluate.Performance(song.name, song.real_motion[:frames], song.beats_s, "real"))]
+    print(f"{len(clips)} real held-out clips, FID against {len(reference.kinetic) // 2} training clips\n")
+    print("| amplitude scale | FID_k | Div_k | FID_g | accel m/s² |")
+    print("|---|---|---|---|---|")
+    for scale in scales:
+        scaled = []
+        for clip in clips:
+            mean = clip.couple.mean(axis=1, keepdims=True)  # (2, 1, 22, 3)
+            scaled.append(evaluate.Clip(clip.performance, clip.start_frame, mean + scale * (clip.couple - mean), clip.beat_frames))
+        features = evaluate.ClipFeatures.of(scaled)
+        kinetic = metrics.distribution_scores(reference.kinetic, features.kinetic)
+        geometric = metrics.distribution_scores(reference.geometric, features.geometric)
+        accel = np.mean([metrics.mean_joint_acceleration(c.couple) for c in scaled])
+        print(f"| {scale:g} | {kinetic.fid:.1f} | {kinetic.diversity:.2f} | {geometric.fid:.1f} | {accel:.2f} |")
 
 
 if __name__ == "__main__":
