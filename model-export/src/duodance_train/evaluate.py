@@ -288,8 +288,7 @@ def generate(model: ModelDir, song: Song, seed: int, guidance: float, steps: int
     noise, step_noise = seeded_noise(seed, window_count(len(song.features)), steps, eta)
     result = sample_song(model.denoiser, song.features, model.normalizer, model.alphas_cumprod,
                          steps=steps, guidance=guidance, eta=eta, noise=noise,
-                         step_noise=step_noise, guide=model.guide,
-                         guide_weight=float(model.manifest["sampler"].get("guide_weight", 0.0)))
+                         step_noise=step_noise)
     return result.motion
 
 

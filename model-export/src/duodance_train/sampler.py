@@ -201,8 +201,6 @@ def sample_song(
     step_noise: np.ndarray | None = None,
     constraints: Constraints | None = None,
     max_batch: int = 64,
-    guide: "Denoiser | None" = None,
-    guide_weight: float = 0.0,
 ) -> SampleResult:
     """Generates the pair motion for a whole song.
 
@@ -230,7 +228,6 @@ def sample_song(
     # every window, so one row, encoded from zeros with mask 0).
     conditional = _encode_chunked(denoiser, audio, np.ones(k_windows, np.float32), max_batch)
     null = denoiser.encode_audio(np.zeros_like(audio[:1]), np.zeros(1, np.float32))
-    guide_context = _encode_chunked(guide, audio, np.ones(k_windows, np.float32), max_batch) if guide_weight else None
     lead_to_window = lead_window_transforms(constraints.lead, k_windows) if constraints.lead is not None else []
 
     times = ddim_timesteps(steps, len(alphas_cumprod))
@@ -242,11 +239,6 @@ def sample_song(
         pred = _denoise_chunked(denoiser, x_rows, timestep, conditional, null, max_batch)
         x0_c, x0_u = pred[:k_windows].astype(np.float64), pred[k_windows:].astype(np.float64)
         x0 = x0_u + guidance * (x0_c - x0_u)
-        if guide_weight:
-            x0_g = np.concatenate([guide.denoise(x_rows[s:min(s + max_batch, k_windows)], timestep[s:min(s + max_batch, k_windows)],
-                                                 tuple(c[s:min(s + max_batch, k_windows)] for c in guide_context))
-                                   for s in range(0, k_windows, max_batch)]).astype(np.float64)
-            x0 = x0 + guide_weight * (x0_c - x0_g)
 
         world = x0 * normalizer.motion_std + normalizer.motion_mean  # denormalised, window frames
         apply_constraints(world, constraints, lead_to_window, stitch=t_next >= 0)
@@ -351,19 +343,16 @@ class ModelDir:
     denoiser: Denoiser
     normalizer: Normalizer
     alphas_cumprod: np.ndarray
-    guide: "Denoiser | None" = None
 
     @staticmethod
     def open(path: Path, threads: int = 2) -> "ModelDir":
         manifest = json.loads((Path(path) / "manifest.json").read_text())
         graphs = manifest["graphs"]
-        pair = lambda p: ort_denoiser(Path(path) / graphs[p + "audio_context"]["file"], Path(path) / graphs[p + "denoiser"]["file"], threads)
         return ModelDir(
             manifest,
-            pair(""),
+            ort_denoiser(Path(path) / graphs["audio_context"]["file"], Path(path) / graphs["denoiser"]["file"], threads),
             Normalizer.from_manifest(manifest),
             np.asarray(manifest["diffusion"]["alphas_cumprod"], dtype=np.float64),
-            pair("guide_") if "guide_denoiser" in graphs else None,
         )
 
 
