@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use duodance_audio::{constants::SAMPLE_RATE, Analysis, DecodeLimits};
-use duodance_inference::onnx::{init_runtime, resolve_library};
+use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::pool::{PoolError, Ticket, WorkerPool};
 use duodance_inference::{sample_song, Constraints, Denoiser, Model, SampleError, SamplerSettings, SeededNoise, StepHooks};
 use duodance_motion::representation::{decode_dancer, encode_dancer, RotationSource, DANCER_DIMS, PAIR_DIMS};
@@ -294,7 +294,7 @@ impl Engine {
         for _ in 0..config.workers {
             let mut denoisers: BTreeMap<String, Box<dyn Denoiser>> = BTreeMap::new();
             for (name, model) in &loaded {
-                let denoiser = model.open_denoiser(environment, config.intra_op_threads)?;
+                let denoiser = model.open_denoiser(environment, SessionThreads::for_pool(config.workers, config.intra_op_threads))?;
                 denoisers.insert(name.clone(), Box::new(denoiser));
             }
             states.push(WorkerState { denoisers });

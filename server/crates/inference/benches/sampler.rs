@@ -8,7 +8,7 @@ use std::path::Path;
 use criterion::{criterion_group, criterion_main, Criterion};
 use duodance_inference::denoiser::WINDOW_VALUES;
 use duodance_inference::manifest::WINDOW_FRAMES;
-use duodance_inference::onnx::{init_runtime, resolve_library};
+use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::{
     sample_song, AudioContext, Constraints, ContextInput, Denoiser, DenoiserInput, FakeDenoiser, Model, Normalizer, SamplerSettings,
     SeededNoise, StepHooks,
@@ -45,7 +45,7 @@ fn onnx_step(c: &mut Criterion) {
         eprintln!("skipping the ONNX bench: no tiny-test model or no ONNX Runtime at {}", library.display());
         return;
     };
-    let mut denoiser = model.open_denoiser(environment, 1).unwrap();
+    let mut denoiser = model.open_denoiser(environment, SessionThreads::for_pool(1, 1)).unwrap();
     for rows in [2usize, 16] {
         let x_t = vec![0.1f32; rows * WINDOW_VALUES];
         let audio = vec![0.1f32; rows * WINDOW_FRAMES * denoiser.audio_dims()];

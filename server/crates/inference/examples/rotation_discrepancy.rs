@@ -7,7 +7,7 @@
 
 use std::path::PathBuf;
 
-use duodance_inference::onnx::{init_runtime, resolve_library};
+use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::{sample_song, Constraints, Model, NoiseSource, SamplerSettings, SeededNoise, StepHooks};
 use duodance_motion::representation::{decode_dancer, position_error, RotationSource, DANCER_DIMS, PAIR_DIMS};
 
@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seconds: f32 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(20.0);
     let model = Model::open(&dir)?;
     let environment = init_runtime(&resolve_library(None))?;
-    let mut denoiser = model.open_denoiser(environment, 1)?;
+    let mut denoiser = model.open_denoiser(environment, SessionThreads::for_pool(1, 1))?;
     let dims = model.manifest.features.dims;
     let frames = 1 + (seconds * 15_360.0) as usize / 512;
     let mut audio = vec![0.0f32; frames * dims];

@@ -6,7 +6,7 @@ use duodance_audio::FeatureSet;
 use duodance_motion::{DuetSkeleton, SkeletonError};
 
 use crate::manifest::{Manifest, ManifestError};
-use crate::onnx::{GraphFiles, OnnxDenoiser, OnnxError};
+use crate::onnx::{GraphFiles, OnnxDenoiser, OnnxError, SessionThreads};
 
 pub const MANIFEST_FILE: &str = "manifest.json";
 
@@ -107,9 +107,9 @@ impl Model {
     }
 
     /// New ONNX Runtime sessions for this model's two graphs.
-    pub fn open_denoiser(&self, environment: &ort::environment::Environment, intra_op_threads: usize) -> Result<OnnxDenoiser, ModelError> {
+    pub fn open_denoiser(&self, environment: &ort::environment::Environment, threads: SessionThreads) -> Result<OnnxDenoiser, ModelError> {
         let (dims, context) = (self.manifest.features.dims, self.manifest.context_tensors());
-        Ok(OnnxDenoiser::open(environment, &self.graph_files(), dims, context, intra_op_threads)?)
+        Ok(OnnxDenoiser::open(environment, &self.graph_files(), dims, context, threads)?)
     }
 }
 

@@ -89,16 +89,39 @@ pub struct OnnxDenoiser {
     context_values: Vec<usize>,
 }
 
+/// How a worker's sessions use the cores: `intra_op` threads per session, and whether those
+/// threads spin between operators instead of sleeping. Spinning took 17% off the shipped model's
+/// 30-second song with two threads on an idle 2-core machine (benchmarks/inference.md), but
+/// spinning threads of several workers steal each other's cores, so it is on only when the pool's
+/// threads fit the cores. One worker's two sessions never run at the same time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SessionThreads {
+    pub intra_op: usize,
+    pub spinning: bool,
+}
+
+impl SessionThreads {
+    /// For a pool of `workers` workers with `intra_op` threads each on this machine's cores.
+    pub fn for_pool(workers: usize, intra_op: usize) -> Self {
+        let cores = std::thread::available_parallelism().map_or(1, usize::from);
+        Self::for_pool_on(workers, intra_op, cores)
+    }
+
+    fn for_pool_on(workers: usize, intra_op: usize, cores: usize) -> Self {
+        let intra_op = intra_op.max(1);
+        SessionThreads { intra_op, spinning: intra_op > 1 && workers.max(1) * intra_op <= cores }
+    }
+}
+
 impl OnnxDenoiser {
-    /// Opens both graphs with `intra_op_threads` threads each (spinning off: several sessions may
-    /// share the cores) and checks their inputs and outputs against the contract (§4) and the
-    /// manifest's context tensors.
+    /// Opens both graphs with `threads` and checks their inputs and outputs against the contract
+    /// (§4) and the manifest's context tensors.
     pub fn open(
         environment: &ort::environment::Environment,
         graphs: &GraphFiles,
         audio_dims: usize,
         context: Vec<ContextTensor>,
-        intra_op_threads: usize,
+        threads: SessionThreads,
     ) -> Result<Self, OnnxError> {
         let window = WINDOW_FRAMES as i64;
         let context_outputs: Vec<(&str, Vec<i64>)> = context
@@ -106,11 +129,11 @@ impl OnnxDenoiser {
             .map(|tensor| (tensor.name.as_str(), std::iter::once(-1).chain(tensor.shape.iter().map(|&d| d as i64)).collect()))
             .collect();
         let audio_inputs = [("audio", vec![-1, window, audio_dims as i64]), ("audio_mask", vec![-1])];
-        let audio_context = open_session(environment, &graphs.audio_context, intra_op_threads, false, &audio_inputs, &context_outputs)?;
+        let audio_context = open_session(environment, &graphs.audio_context, threads, false, &audio_inputs, &context_outputs)?;
         let mut step_inputs = vec![("x_t", vec![-1, window, PAIR_DIMS as i64]), ("timestep", vec![-1])];
         step_inputs.extend(context_outputs.iter().cloned());
         let x0 = [("x0", vec![-1, window, PAIR_DIMS as i64])];
-        let denoiser = open_session(environment, &graphs.denoiser, intra_op_threads, true, &step_inputs, &x0)?;
+        let denoiser = open_session(environment, &graphs.denoiser, threads, true, &step_inputs, &x0)?;
         let context_values = context.iter().map(ContextTensor::values).collect();
         Ok(OnnxDenoiser { audio_context, denoiser, audio_dims, context, context_values })
     }
@@ -124,7 +147,7 @@ impl OnnxDenoiser {
 fn open_session(
     environment: &ort::environment::Environment,
     graph: &Path,
-    intra_op_threads: usize,
+    threads: SessionThreads,
     arena: bool,
     inputs: &[(&str, Vec<i64>)],
     outputs: &[(&str, Vec<i64>)],
@@ -138,11 +161,11 @@ fn open_session(
         .map_err(|e| graph_error(e.to_string()))?
         .with_optimization_level(GraphOptimizationLevel::Level3)
         .map_err(option_error)?
-        .with_intra_threads(intra_op_threads.max(1))
+        .with_intra_threads(threads.intra_op)
         .map_err(option_error)?
         .with_inter_threads(1)
         .map_err(option_error)?
-        .with_intra_op_spinning(false)
+        .with_intra_op_spinning(threads.spinning)
         .map_err(option_error)?
         .with_execution_providers([ort::ep::CPU::default().with_arena_allocator(arena).build()])
         .map_err(option_error)?
@@ -244,5 +267,13 @@ mod tests {
         assert!(check_dims("x_t", Some(vec![2, 150, 524]), &[-1, 150, 524]).is_err());
         assert!(check_dims("audio", Some(vec![-1, 150, 35]), &[-1, 150, 80]).is_err());
         assert!(check_dims("audio", None, &[-1]).is_err());
+    }
+
+    #[test]
+    fn threads_spin_only_when_the_pool_fits_the_cores() {
+        assert_eq!(SessionThreads::for_pool_on(1, 2, 2), SessionThreads { intra_op: 2, spinning: true });
+        assert!(!SessionThreads::for_pool_on(2, 2, 2).spinning, "four spinning threads on two cores");
+        assert!(!SessionThreads::for_pool_on(2, 1, 2).spinning, "one thread per session has no pool to spin");
+        assert_eq!(SessionThreads::for_pool_on(1, 0, 2), SessionThreads { intra_op: 1, spinning: false });
     }
 }

@@ -8,7 +8,7 @@
 mod support;
 
 use duodance_inference::noise::RecordedNoise;
-use duodance_inference::onnx::{init_runtime, resolve_library};
+use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::{sample_song, Constraints, Model, SamplerSettings, StepHooks};
 use support::{read_npy, relative_error, repo_root};
 
@@ -22,7 +22,7 @@ fn rust_sampler_matches_the_python_reference_on_every_golden_case() {
     assert_eq!(index["model_version"], model.manifest.version.as_str(), "goldens were made with another model version");
     let library = resolve_library(None);
     let environment = init_runtime(&library).unwrap_or_else(|e| panic!("{e}"));
-    let mut denoiser = model.open_denoiser(environment, 1).unwrap();
+    let mut denoiser = model.open_denoiser(environment, SessionThreads::for_pool(1, 1)).unwrap();
     let noise_scale = index["noise_scale"].as_f64().unwrap() as f32;
 
     let cases = index["cases"].as_object().unwrap();
