@@ -7,7 +7,7 @@ import torch
 from duodance_train.constants import POS
 from duodance_train.metrics import L_WRIST, R_WRIST
 from duodance_train.losses import diffusion_losses
-from duodance_train.presets import LossWeights, get_preset
+from duodance_train.presets import LossWeights, Preset, get_preset
 from duodance_train.representation import canonicalize
 from duodance_train.train import TrainState, fit_normalizer, new_state, random_windows, synthetic_pairs, train
 
@@ -146,3 +146,15 @@ def test_a_checkpoint_from_before_the_average_resumes_with_one_started_from_its_
     assert resumed.ema_steps == 0 and resumed.exported_weights()[1] == "last step"
     for a, b in zip(resumed.model.state_dict().values(), resumed.ema.state_dict().values()):
         torch.testing.assert_close(a, b)
+
+
+def test_a_preset_with_unknown_fields_is_refused_by_name():
+    saved = get_preset("tiny").to_dict()
+    assert Preset.from_dict(saved) == get_preset("tiny")
+    with pytest.raises(ValueError, match="preconditioning"):
+        Preset.from_dict({**saved, "preconditioning": "edm"})
+    with pytest.raises(ValueError, match=r"preset.losses .*'spin'"):
+        Preset.from_dict({**saved, "losses": {**saved["losses"], "spin": 1.0}})
+    older = dict(saved)
+    del older["ema_decay"]  # a field added after the checkpoint: its default
+    assert Preset.from_dict(older).ema_decay == get_preset("tiny").ema_decay

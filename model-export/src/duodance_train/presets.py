@@ -75,7 +75,15 @@ class Preset:
 
     @staticmethod
     def from_dict(values: dict) -> "Preset":
+        """The inverse of to_dict. Fields this code lacks are refused by name: a checkpoint written
+        by other code (an experiment's knob) would otherwise resume as a different model. Fields
+        added since the checkpoint was written take their defaults."""
         values = dict(values)
+        for cls, given, where in ((Preset, values, "preset"), (LossWeights, values.get("losses", {}), "preset.losses")):
+            unknown = sorted(set(given) - {f.name for f in dataclasses.fields(cls)})
+            if unknown:
+                raise ValueError(f"{where} has fields this model-export does not know: {unknown} "
+                                 "(written by other code; check it out to load this checkpoint)")
         values["losses"] = LossWeights(**values["losses"])
         return Preset(**values)
 
