@@ -23,28 +23,26 @@ import numpy as np
 import torch
 
 from duodance_train import evaluate, metrics
-from duodance_train.constants import DIMS_PER_DANCER
+from duodance_train.constants import DIMS_PER_DANCER, FPS
 from duodance_train.dataset import load_dataset
 from duodance_train.diffusion import alpha_at, cosine_alphas_cumprod, ddim_step, ddim_timesteps
 from duodance_train.metrics import mean_joint_acceleration
 from duodance_train.representation import positions_of
-from duodance_train.train import TrainState, load_pairs, random_windows
-
-DATASET = Path(__file__).resolve().parents[1] / "data" / "build" / "duodance-salsa-v1.npz"
+from duodance_train.train import DEFAULT_DATASET, TrainState, load_pairs, random_windows
 
 
 def energy(world: np.ndarray) -> tuple[float, float, float, float]:
     """world: (N, 150, 524) denormalised → (joint speed, root speed, limb speed, acceleration)."""
     couple = np.stack([positions_of(world[..., :DIMS_PER_DANCER]), positions_of(world[..., DIMS_PER_DANCER:])])
     root = couple[..., :1, :]  # (2, N, 150, 1, 3)
-    speed = lambda p: float(np.linalg.norm(np.diff(p, axis=-3), axis=-1).mean() * 30)  # m/frame → m/s
+    speed = lambda p: float(np.linalg.norm(np.diff(p, axis=-3), axis=-1).mean() * FPS)  # m/frame → m/s
     return speed(couple), speed(root), speed(couple - root), mean_joint_acceleration(couple)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("checkpoint", type=Path)
-    parser.add_argument("--dataset", type=Path, default=DATASET)
+    parser.add_argument("--dataset", type=Path, default=DEFAULT_DATASET)
     parser.add_argument("--windows", type=int, default=12)
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--guidance", type=float, default=3.5)
@@ -104,8 +102,6 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for label, (speed, root, limbs, accel) in rows:
         print(f"| {label} | {speed:.3f} | {root:.3f} | {limbs:.3f} | {accel:.2f} | {speed / real[0]:.2f} |")
-
-
     print()
     fid_of_scaled_real_clips(args.dataset, state.feature_set, [float(s) for s in args.fid_scales.split(",")])
 
@@ -114,11 +110,10 @@ def fid_of_scaled_real_clips(dataset_path: Path, feature_set: str, scales: list[
     """The held-out table's real clips (evaluate's songs, cut to its 10 s) with every joint's
     motion scaled about the clip's mean position by s: speed and acceleration × s, the timing
     untouched. Scored like the model rows, against the same training reference."""
-    dataset = load_dataset(dataset_path)
-    reference = evaluate.ClipFeatures.of(evaluate.training_clips(dataset, evaluate.FULL["reference_clips"]))
-    plan = evaluate.FULL
+    dataset, plan = load_dataset(dataset_path), evaluate.FULL
+    reference = evaluate.ClipFeatures.of(evaluate.training_clips(dataset, plan["reference_clips"]))
     songs = evaluate.held_out_songs(dataset, feature_set, plan["held_out_songs"], plan["song_seconds"])
-    frames = round(plan["song_seconds"] * 30)
+    frames = round(plan["song_seconds"] * FPS)
     clips = [clip for song in songs for clip in evaluate.cut_clips(
         evaluate.Performance(song.name, song.real_motion[:frames], song.beats_s, "real"))]
     print(f"{len(clips)} real held-out clips, FID against {len(reference.kinetic) // 2} training clips\n")
