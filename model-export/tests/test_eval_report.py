@@ -68,6 +68,24 @@ def test_quick_evaluation_scores_every_row_and_writes_the_report(tiny_model, tmp
     assert (tmp_path / "docs" / "eval" / "frames.png").stat().st_size > 1000
 
 
+def test_a_noise_offset_draws_the_later_noises_of_each_song(tiny_model):
+    dims = len(tiny_model.normalizer.audio_mean)
+    songs = [_song("take-a", 120.0, 10.0, dims, 1, "test-take music"),
+             _song("take-b", 150.0, 10.0, dims, 2, "test-take music")]
+    reference = ev.cut_clips(ev.Performance("train", songs[0].real_motion, songs[0].beats_s, "train"))
+
+    def generated(seeds, noise_offset):
+        settings = ev.Settings(steps=2, guidances=(2.0,), seeds=seeds, song_seconds=10.0, noise_offset=noise_offset)
+        return ev.run_evaluation(tiny_model, songs, reference, settings, progress=lambda _: None).generated
+
+    both, later = generated(seeds=2, noise_offset=0), generated(seeds=1, noise_offset=1)
+    for song in songs:  # the report's rows score seed 0: with an offset, a different draw
+        np.testing.assert_array_equal(later[(song.name, 2.0, 0)], both[(song.name, 2.0, 1)])
+        assert not np.allclose(later[(song.name, 2.0, 0)], both[(song.name, 2.0, 0)])
+    with pytest.raises(ev.EvaluationError):
+        ev.Settings(steps=2, guidances=(2.0,), seeds=2, song_seconds=10.0, noise_offset=ev.NOISES_PER_SONG - 1)
+
+
 def test_same_motion_has_zero_conditioning_distance_and_shifted_motion_does_not():
     couple, _ = stepping_couple(120.0)
     motion = as_pair_motion(couple)

@@ -4,8 +4,10 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from duodance_train.cli import main
+from duodance_train.train import TrainState
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -14,8 +16,10 @@ def test_train_resume_export_sample(tmp_path, capsys):
     checkpoint = tmp_path / "tiny.pt"
     common = ["--minutes", "1", "--synthetic", "--threads", "1"]
     main(["train", "--preset", "tiny", "--features", "mel", "--max-steps", "2", "--checkpoint", str(checkpoint), *common])
-    main(["train", "--resume", str(checkpoint), "--max-steps", "3", *common])
+    main(["train", "--resume", str(checkpoint), "--max-steps", "3", "--loss-weight", "joint_affinity=0.5", *common])
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["step"] == 3
+    # a retuned term is part of the checkpoint: the next resume trains with it too
+    assert TrainState.load(checkpoint).preset.losses.joint_affinity == 0.5
     assert checkpoint.with_suffix(".loss.png").stat().st_size > 0
 
     model_dir = tmp_path / "model"
@@ -33,3 +37,14 @@ def test_train_resume_export_sample(tmp_path, capsys):
     main(["sample", str(model_dir), str(features), "--out", str(out), "--steps", "2", "--threads", "1"])
     motion = np.load(out)
     assert motion.shape == (601, 524) and np.all(np.isfinite(motion))
+
+
+def test_an_unknown_or_malformed_loss_weight_is_refused(tmp_path, capsys):
+    common = ["train", "--preset", "tiny", "--synthetic", "--minutes", "1", "--max-steps", "1",
+              "--checkpoint", str(tmp_path / "x.pt")]
+    with pytest.raises(SystemExit):
+        main([*common, "--loss-weight", "joint_affinity"])
+    assert "expected NAME=VALUE" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="unknown loss term.*'spin'"):
+        main([*common, "--loss-weight", "spin=1"])
+    assert not (tmp_path / "x.pt").exists()

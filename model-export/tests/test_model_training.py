@@ -88,6 +88,41 @@ def test_hands_held_in_the_data_but_apart_in_the_prediction_cost_joint_affinity_
     assert float(bounded["joint_affinity"]) == 0
 
 
+def test_a_joint_inside_the_partners_limb_costs_separation_unless_the_data_has_it_there():
+    """The follow's forearm lies along z at x = 0; the lead's right wrist is 20 cm beside it in the
+    data and 1 cm in the prediction (inside the arm). Every other joint is far from every other."""
+    from duodance_train.metrics import L_ELBOW
+
+    frames = 150
+    target = torch.zeros(1, frames, 524)
+    target[..., POS] = torch.arange(66, dtype=torch.float32) * 10.0
+    target[..., 262:328] = -torch.arange(66, dtype=torch.float32) * 10.0
+    lead_wrist, elbow, wrist = 3 * R_WRIST, 262 + 3 * L_ELBOW, 262 + 3 * L_WRIST
+    target[..., elbow:elbow + 3] = torch.tensor([0.0, 1.0, 0.0])
+    target[..., wrist:wrist + 3] = torch.tensor([0.0, 1.0, 0.3])
+    target[..., lead_wrist:lead_wrist + 3] = torch.tensor([0.2, 1.0, 0.15])
+    inside = target.clone()
+    inside[..., lead_wrist] = 0.01
+    mean, std = torch.zeros(524), torch.ones(524)
+    low_noise = torch.zeros(1, dtype=torch.int64)
+
+    def separation(pred, data, t=low_noise, max_t=1000):
+        return diffusion_losses(pred, data, t, mean, std, LossWeights(), geometric_max_t=700, joint_affinity_max_t=max_t)["separation"]
+
+    assert float(separation(target, target)) == 0
+    inside.requires_grad_(True)
+    cost = separation(inside, target)
+    # one near pair (the wrist and the forearm), 4 cm short of the 5 cm margin, on every frame
+    assert cost.item() == pytest.approx(LossWeights().separation * 0.04**2, rel=1e-4)
+    cost.backward()
+    assert float(inside.grad[..., lead_wrist].sum()) < 0  # descent moves the wrist out of the arm (+x)
+    # As close as the data has it (a hand on the partner's arm) is not penetration.
+    assert float(separation(inside.detach(), inside.detach())) == 0
+    # Counted at every noise level the hold is, and bounded with it.
+    assert float(separation(inside.detach(), target, low_noise + 900)) == pytest.approx(cost.item())
+    assert float(separation(inside.detach(), target, low_noise + 900, max_t=700)) == 0
+
+
 def test_short_training_run_lowers_the_loss(pairs):
     held_out = synthetic_pairs(takes=1, frames=300, audio_dims=80, seed=9)
     state = new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=0, normalizer_windows=100)

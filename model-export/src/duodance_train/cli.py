@@ -51,6 +51,14 @@ def _train(args) -> None:
         if args.batch is not None:  # recorded in the checkpoint's preset, so a resume keeps it
             preset = dataclasses.replace(preset, batch=args.batch)
         state = new_state(preset, feature_set, pairs, dataset, sha256, args.seed)
+    if args.loss_weight:
+        changed = dict(args.loss_weight)
+        before = {name: getattr(state.preset.losses, name) for name in changed if hasattr(state.preset.losses, name)}
+        try:
+            state.preset = state.preset.with_loss_weights(changed)
+        except ValueError as error:
+            sys.exit(f"--loss-weight: {error}")
+        print(json.dumps({"step": state.step, "loss_weights": {k: [before[k], v] for k, v in changed.items()}}))
     checkpoint = Path(args.resume or args.checkpoint)
     state = train(state, pairs, minutes=args.minutes, max_steps=args.max_steps, checkpoint=checkpoint, threads=args.threads,
                   held_out=held_out)
@@ -190,6 +198,17 @@ def _goldens(args) -> None:
                       for name, c in index["cases"].items()}))
 
 
+def _loss_weight(text: str) -> tuple[str, float]:
+    """`NAME=VALUE` of --loss-weight."""
+    name, sep, value = text.partition("=")
+    try:
+        if not sep:
+            raise ValueError
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE (e.g. joint_affinity=2), got {text!r}") from None
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="duodance-train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -207,6 +226,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=None, help="windows per step (default: the preset's; ignored with --resume)")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--loss-weight", type=_loss_weight, action="append", default=[], metavar="NAME=VALUE",
+                   help="set a loss term's weight (presets.LossWeights), e.g. joint_affinity=2; repeatable. "
+                        "Kept in the checkpoint, so it also retunes a --resume for good")
     p.set_defaults(run=_train)
 
     p = sub.add_parser("export", help="checkpoint → model directory (ONNX + manifest)")

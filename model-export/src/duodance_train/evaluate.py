@@ -265,9 +265,12 @@ class Settings:
     guidances: tuple[float, ...]
     seeds: int  # samples per song at the headline guidance (≥ 2 gives multimodality)
     song_seconds: float  # each song is cut to this length before generation
+    # first noise of every song: choosing between models (weights, guidance) on noises ≥ the
+    # seeds of the reported run keeps the reported numbers from being the draw the choice was made on
+    noise_offset: int = 0
 
     def __post_init__(self):
-        if (self.steps < 1 or not 1 <= self.seeds <= NOISES_PER_SONG
+        if (self.steps < 1 or self.noise_offset < 0 or not 1 <= self.seeds <= NOISES_PER_SONG - self.noise_offset
                 or self.song_seconds * FPS < CLIP_FRAMES):
             raise EvaluationError(f"bad settings: {self}")
 
@@ -364,7 +367,7 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
     for index, (song_index, guidance, seed) in enumerate(jobs, 1):
         t0 = time.perf_counter()
         song = songs[song_index]
-        noise_seed = noise_seed_of(song_index, seed)
+        noise_seed = noise_seed_of(song_index, settings.noise_offset + seed)
         generated[(song.name, guidance, seed)] = generate(model, song, noise_seed, guidance, settings.steps)
         progress(f"[{index}/{len(jobs)}] {song.name} guidance {guidance:g} seed {seed}: "
                  f"{time.perf_counter() - t0:.1f} s")
@@ -571,10 +574,13 @@ def detector_ceiling(clips: list[Clip], take_bpm: dict[str, float], seed: int = 
 # --quick: the whole pipeline in seconds (2 songs, 2 DDIM steps): tests the plumbing, not the model.
 QUICK = dict(steps=2, held_out_songs=2, unseen_tempos=(), seeds=2, song_seconds=10.0,
              reference_clips=100)
-# Full: 6 held-out pairs + 6 unseen songs of 10 s (2 clips each → 24 clips per row), guidances
-# manifest/1/0 and a second seed = 48 generations at 20 DDIM steps: under 10 min on this machine.
-FULL = dict(steps=20, held_out_songs=6, unseen_tempos=UNSEEN_TEMPOS_BPM, seeds=2,
-            song_seconds=10.0, reference_clips=400)
+# Full: the 18 held-out pairs of 20 s or more (72 clips) + 6 unseen songs (24 clips), guidances
+# manifest/1/0 and a second seed: about 12 min at 30 steps on this machine. It was 6 pairs and 6
+# songs of 10 s (12 + 12 clips) until two noise draws of one model differed by more than the
+# criteria's margins (FID_k 59 vs 79, tempo 0.46 vs 0.58, hand contact 11.5% vs 16.8%;
+# benchmarks/inference.md, "How much one draw moves the numbers").
+FULL = dict(steps=20, held_out_songs=18, unseen_tempos=UNSEEN_TEMPOS_BPM, seeds=2,
+            song_seconds=20.0, reference_clips=400)
 
 
 def _git_commit(repo) -> str:
@@ -618,6 +624,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--guidance", type=float, action="append",
                         help="guidance weights, repeatable; default: the manifest's, 1 and 0 (no music)")
     parser.add_argument("--seeds", type=int, help="noises per song at the headline guidance (≥ 2 for multimodality)")
+    parser.add_argument("--noise-offset", type=int, default=0,
+                        help="first noise seed per song (model selection on other noises than the report's)")
     parser.add_argument("--out", type=Path, default=repo / "EVALUATION.md")
     parser.add_argument("--plots", type=Path, default=repo / "docs" / "eval")
     parser.add_argument("--threads", type=int, default=2, help="onnxruntime intra-op threads")
@@ -651,7 +659,8 @@ def main(argv: list[str] | None = None) -> int:
     # The budget's steps, but never more than the model's own default.
     steps = args.steps or min(plan["steps"], int(model.manifest["sampler"]["steps"]))
     settings = Settings(steps=steps, guidances=guidances,
-                        seeds=args.seeds or plan["seeds"], song_seconds=plan["song_seconds"])
+                        seeds=args.seeds or plan["seeds"], song_seconds=plan["song_seconds"],
+                        noise_offset=args.noise_offset)
     feature_set = model.manifest["features"]["set"]
     try:
         songs = held_out_songs(dataset, feature_set, plan["held_out_songs"], plan["song_seconds"])

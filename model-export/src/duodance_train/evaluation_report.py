@@ -191,7 +191,7 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
         f"(preset `{training.get('preset', '?')}`, dataset {training.get('dataset', '?')})",
         f"- sampling: DDIM {s.steps} steps (manifest default {sampler.get('steps', '?')}), eta "
         f"{sampler.get('eta', '?')}, guidances {', '.join(f'{g:g}' for g in s.guidances)}; "
-        f"{s.seeds} seed(s) per song; songs cut to {s.song_seconds:g} s, scored in 5-s clips",
+        f"{s.seeds} seed(s) per song" + (f" from noise {s.noise_offset}" if s.noise_offset else "") + f"; songs cut to {s.song_seconds:g} s, scored in 5-s clips",
         "- songs: " + ", ".join(f"{sum(1 for x in result.songs if x.source == src)} {src}"
                                  for src in sorted({x.source for x in result.songs})),
         f"- wall time {result.seconds / 60:.1f} min on {machine}",

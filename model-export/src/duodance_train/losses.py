@@ -4,8 +4,8 @@ All geometric terms work on denormalised values: metres, metres per frame at 30 
 acceleration (m/s², so its weight reads on the scale of real motion's ≈ 3 m/s² mean). Per dancer
 (lead and follow alike): velocity, acceleration, foot contact, bone length; between the dancers:
 the masked distance map and the relative orientation, only at low noise (t ≤ 700, InterGen's T_BAR);
-the joint affinity (the hold) up to its own preset bound, every noise level in the default. The
-simple term is the MSE on normalised x0.
+the joint affinity (the hold) and the separation (no body inside the partner's) up to their own
+preset bound, every noise level in the default. The simple term is the MSE on normalised x0.
 """
 
 from __future__ import annotations
@@ -20,6 +20,9 @@ DISTANCE_MAP_RADIUS = 1.0  # m: InterGen compares only lead–follow joint pairs
 # m: joint pairs the data has this close count for the joint-affinity term: the evaluation's
 # hand-contact radius, so the loss and the judged metric agree on what touching is (InterGen: 0.1 m).
 JOINT_AFFINITY_RADIUS = HAND_CONTACT_DISTANCE_M
+# m: a joint of one dancer closer than this to a bone (centre line) of the other is inside the
+# partner's limb (limbs are ≥ 5 cm thick); the evaluation counts penetration at 1 cm.
+SEPARATION_MARGIN_M = 0.05
 GEOMETRIC_TERMS = ("velocity", "acceleration", "foot_contact", "bone_length", "distance_map", "relative_orientation")
 _BONES = [(joint, parent) for joint, parent in enumerate(PARENTS) if parent >= 0]  # 21 (child, parent)
 
@@ -60,7 +63,7 @@ def diffusion_losses(
     """pred_norm, target_norm: (B, 150, 524) normalised x0; timestep: (B,); motion_mean, motion_std:
     (524,). The geometric terms count only rows with timestep ≤ geometric_max_t (InterGen's T_BAR:
     at high noise the best x0 is a blur, and bone or contact terms on it only add noise). The
-    joint affinity counts rows with timestep ≤ joint_affinity_max_t: the sampler decides whether
+    joint affinity and the separation count rows with timestep ≤ joint_affinity_max_t: the sampler decides whether
     the partners hold hands in its first steps (t > 850), where T_BAR would leave the hold untrained.
     Returns the weighted terms and their sum under "total" (all scalars)."""
     pred = pred_norm.float() * motion_std + motion_mean
@@ -78,7 +81,11 @@ def diffusion_losses(
     else:
         terms.update({name: pred.new_zeros(()) for name in GEOMETRIC_TERMS})
     hold_rows = timestep <= joint_affinity_max_t
-    terms["joint_affinity"] = _joint_affinity(pred[hold_rows], target[hold_rows]) if hold_rows.any() else pred.new_zeros(())
+    if hold_rows.any():
+        terms["joint_affinity"] = _joint_affinity(pred[hold_rows], target[hold_rows])
+        terms["separation"] = _separation(pred[hold_rows], target[hold_rows])
+    else:
+        terms["joint_affinity"] = terms["separation"] = pred.new_zeros(())
     weighted = {name: getattr(weights, name) * value for name, value in terms.items()}
     weighted["total"] = sum(weighted.values())
     return weighted
@@ -125,3 +132,31 @@ def _joint_affinity(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     p_dist, g_dist = _partner_distances(_positions(pred)), _partner_distances(_positions(target))
     touching = (g_dist < JOINT_AFFINITY_RADIUS).float()
     return (((p_dist - g_dist) ** 2) * touching).sum() / touching.sum().clamp_min(1)
+
+
+def _joint_to_bone_distances(points: torch.Tensor, skeleton: torch.Tensor) -> torch.Tensor:
+    """points (..., 22, 3), skeleton (..., 22, 3) → (..., 22, 21): distance (m) from each point to
+    each bone segment (joint–parent) of the skeleton (metrics.py measures penetration the same way)."""
+    children = torch.tensor([child for child, _ in _BONES])
+    parents = torch.tensor([parent for _, parent in _BONES])
+    start, bone = skeleton[..., parents, :], skeleton[..., children, :] - skeleton[..., parents, :]
+    relative = points.unsqueeze(-2) - start.unsqueeze(-3)  # (..., 22, 21, 3)
+    along = ((relative * bone.unsqueeze(-3)).sum(-1) / (bone**2).sum(-1).clamp_min(1e-12).unsqueeze(-2)).clamp(0, 1)
+    return (relative - along.unsqueeze(-1) * bone.unsqueeze(-3)).norm(dim=-1)
+
+
+def _separation(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """pred, target: (B', 150, 524) denormalised → mean squared shortfall (m²) of the joint-to-bone
+    distances between the dancers (each dancer's joints against the other's bones) below
+    min(SEPARATION_MARGIN_M, the data's distance), over the pairs the prediction puts within the
+    margin. A joint may come as close to the partner's limb as the data has it (a hand on a
+    shoulder), never closer: the term vanishes on the data. Without it, training that bought the
+    motion's amplitude back also pushed the evaluation's cross-penetration from 0.2% to 2.3% of frames."""
+    p, g = _positions(pred), _positions(target)  # (B', T, 2, 22, 3)
+    shortfall, near = [], []
+    for dancer in (0, 1):
+        d_pred = _joint_to_bone_distances(p[:, :, dancer], p[:, :, 1 - dancer])
+        d_data = _joint_to_bone_distances(g[:, :, dancer], g[:, :, 1 - dancer])
+        shortfall.append(torch.relu(d_data.clamp_max(SEPARATION_MARGIN_M) - d_pred) ** 2)
+        near.append((d_pred < SEPARATION_MARGIN_M).float())
+    return sum(s.sum() for s in shortfall) / sum(n.sum() for n in near).clamp_min(1)

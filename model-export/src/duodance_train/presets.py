@@ -25,6 +25,9 @@ class LossWeights:
     # lead–follow joint pairs the data has within 15 cm keep that distance (InterGen JA's weight;
     # added at step 10520 of the shipped default, whose hand contact was 6% against the data's 18%)
     joint_affinity: float = 3.0
+    # a joint of one dancer no nearer a bone of the other than the data has it, within 5 cm (ours;
+    # added at step 21,095 of the default, whose penetration had risen to 2.3% against the data's 0.4%)
+    separation: float = 3.0
     relative_orientation: float = 0.01  # lead–follow relative heading (InterGen RO)
     acceleration: float = 0.01  # (m/s²)² of joint acceleration error: against jitter (tempo prototype)
     contact_label: float = 1.0  # BCE-like L2 on the 4 contact channels per dancer, in [0, 1] units
@@ -86,6 +89,16 @@ class Preset:
                                  "(written by other code; check it out to load this checkpoint)")
         values["losses"] = LossWeights(**values["losses"])
         return Preset(**values)
+
+    def with_loss_weights(self, overrides: dict[str, float]) -> "Preset":
+        """This preset with some loss weights changed (`train --loss-weight NAME=VALUE`): how a
+        resumed run retunes a term. The change lands in the checkpoint's preset, so every later
+        resume keeps it. Unknown names are refused, listing the known ones."""
+        known = {f.name for f in dataclasses.fields(LossWeights)}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise ValueError(f"unknown loss term(s) {unknown}; known: {sorted(known)}")
+        return dataclasses.replace(self, losses=dataclasses.replace(self.losses, **overrides))
 
 
 PRESETS: dict[str, Preset] = {
