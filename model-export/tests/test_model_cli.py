@@ -20,12 +20,16 @@ def test_train_resume_export_sample(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["step"] == 3
     # a retuned term is part of the checkpoint: the next resume trains with it too
     assert TrainState.load(checkpoint).preset.losses.joint_affinity == 0.5
+    main(["train", "--resume", str(checkpoint), "--max-steps", "4", "--lr", "2e-5", *common])
+    resumed = TrainState.load(checkpoint)  # the optimiser takes the preset's rate, not its saved one
+    assert resumed.preset.lr == 2e-5 and {g["lr"] for g in resumed.optimizer.param_groups} == {2e-5}
+    assert resumed.preset.losses.joint_affinity == 0.5
     assert checkpoint.with_suffix(".loss.png").stat().st_size > 0
 
     model_dir = tmp_path / "model"
     main(["export", str(checkpoint), "--out", str(model_dir), "--name", "tiny-cli"])
     manifest = json.loads((model_dir / "manifest.json").read_text())
-    assert manifest["version"] == "tiny-cli-3" and manifest["training"]["steps"] == 3
+    assert manifest["version"] == "tiny-cli-4" and manifest["training"]["steps"] == 4
     assert "default" not in manifest  # only --default marks the model a server falls back to
     assert {p.name for p in model_dir.iterdir()} >= {"manifest.json", "audio_context.onnx", "denoiser.onnx", "skeleton.json", "MODEL_CARD.md", "loss.png"}
 

@@ -51,6 +51,11 @@ def _train(args) -> None:
         if args.batch is not None:  # recorded in the checkpoint's preset, so a resume keeps it
             preset = dataclasses.replace(preset, batch=args.batch)
         state = new_state(preset, feature_set, pairs, dataset, sha256, args.seed)
+    if args.lr is not None:  # into the preset, which TrainState.load hands the optimizer: later resumes keep it
+        print(json.dumps({"step": state.step, "lr": [state.preset.lr, args.lr]}))
+        state.preset = dataclasses.replace(state.preset, lr=args.lr)
+        for group in state.optimizer.param_groups:
+            group["lr"] = args.lr
     if args.loss_weight:
         changed = dict(args.loss_weight)
         before = {name: getattr(state.preset.losses, name) for name in changed if hasattr(state.preset.losses, name)}
@@ -226,6 +231,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=None, help="windows per step (default: the preset's; ignored with --resume)")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--lr", type=float, default=None,
+                   help="AdamW learning rate (default: the preset's); with --resume it replaces the checkpoint's for good")
     p.add_argument("--loss-weight", type=_loss_weight, action="append", default=[], metavar="NAME=VALUE",
                    help="set a loss term's weight (presets.LossWeights), e.g. joint_affinity=2; repeatable. "
                         "Kept in the checkpoint, so it also retunes a --resume for good")

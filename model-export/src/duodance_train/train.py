@@ -217,6 +217,8 @@ class TrainState:
         model.load_state_dict(ckpt["model"])
         optimizer = make_optimizer(model, preset)
         optimizer.load_state_dict(ckpt["optimizer"])
+        for group in optimizer.param_groups:  # the preset's rate, not the one saved with the moments
+            group["lr"] = preset.lr
         ema = None
         if "ema" in ckpt:
             ema = DuetDenoiser(preset, feature_dims(ckpt["feature_set"])).eval().requires_grad_(False)
