@@ -151,7 +151,9 @@ def _separation(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     min(SEPARATION_MARGIN_M, the data's distance), over the pairs the prediction puts within the
     margin. A joint may come as close to the partner's limb as the data has it (a hand on a
     shoulder), never closer: the term vanishes on the data. Without it, training that bought the
-    motion's amplitude back also pushed the evaluation's cross-penetration from 0.2% to 2.3% of frames."""
+    motion's amplitude back also pushed the evaluation's cross-penetration from 0.2% to 2.3% of
+    frames. Cost: about a quarter of a training step (22 × 21 point–segment distances per frame,
+    both ways)."""
     p, g = _positions(pred), _positions(target)  # (B', T, 2, 22, 3)
     shortfall, near = [], []
     for dancer in (0, 1):

@@ -25,9 +25,11 @@ class LossWeights:
     # lead–follow joint pairs the data has within 15 cm keep that distance (InterGen JA's weight;
     # added at step 10520 of the shipped default, whose hand contact was 6% against the data's 18%)
     joint_affinity: float = 3.0
-    # a joint of one dancer no nearer a bone of the other than the data has it, within 5 cm (ours;
-    # added at step 21,095 of the default, whose penetration had risen to 2.3% against the data's 0.4%)
-    separation: float = 3.0
+    # a joint of one dancer no nearer a bone of the other than the data has it, within 5 cm (ours).
+    # Not in the shipped step-16,888 model: continuations past step 21,094 penetrated on 2.3–3.8% of
+    # frames (data 0.4%); 1,000 steps at weight 10 brought that to 0.6%, weight 3 did not
+    # (benchmarks/inference.md, "Checkpoint to checkpoint")
+    separation: float = 10.0
     relative_orientation: float = 0.01  # lead–follow relative heading (InterGen RO)
     acceleration: float = 0.01  # (m/s²)² of joint acceleration error: against jitter (tempo prototype)
     contact_label: float = 1.0  # BCE-like L2 on the 4 contact channels per dancer, in [0, 1] units
