@@ -576,9 +576,8 @@ QUICK = dict(steps=2, held_out_songs=2, unseen_tempos=(), seeds=2, song_seconds=
              reference_clips=100)
 # Full: the 18 held-out pairs of 20 s or more (72 clips) + 6 unseen songs (24 clips), guidances
 # manifest/1/0 and a second seed: 17 min at 30 steps, 1 thread, beside a training run
-# (benchmarks/evaluation.md). It was 6 pairs and 6
-# songs of 10 s (12 + 12 clips) until two noise draws of one model differed by more than the
-# criteria's margins (FID_k 59 vs 79, tempo 0.46 vs 0.58, hand contact 11.5% vs 16.8%;
+# (benchmarks/evaluation.md). It was 6 pairs and 6 songs of 10 s (12 + 12 clips) until two noise
+# draws of one model differed by more than the criteria's margins (FID_k 59 vs 79, tempo 0.46 vs 0.58, hand contact 11.5% vs 16.8%;
 # benchmarks/inference.md, "How much one draw moves the numbers").
 FULL = dict(steps=20, held_out_songs=18, unseen_tempos=UNSEEN_TEMPOS_BPM, seeds=2,
             song_seconds=20.0, reference_clips=400)
