@@ -59,14 +59,21 @@ def test_perfect_prediction_has_zero_loss_and_a_wrong_one_does_not(pairs):
     assert float(wrong["foot_contact"]) > float(same["foot_contact"])
 
 
+def _far_apart_couple(frames: int = 150) -> torch.Tensor:
+    """(1, frames, 524) motion in metres whose every joint is metres from every other, lead and
+    follow alike: the partner-loss tests then place the few joints they are about."""
+    motion = torch.zeros(1, frames, 524)
+    motion[..., POS] = torch.arange(66, dtype=torch.float32) * 10.0
+    motion[..., 262:328] = -torch.arange(66, dtype=torch.float32) * 10.0
+    return motion
+
+
 def test_hands_held_in_the_data_but_apart_in_the_prediction_cost_joint_affinity_only():
     """The distance map is masked by the prediction, so it cannot pull apart hands together; the
     joint affinity (masked by the data) must. Two dancers, one joint pair: the lead's right wrist
     on the follow's left wrist in the target, 1.2 m away in the prediction."""
-    frames, zero = 150, torch.zeros(())
-    target = torch.zeros(1, frames, 524)
-    target[..., POS] = torch.arange(66, dtype=torch.float32) * 10.0  # every joint far from every other
-    target[..., 262:328] = -torch.arange(66, dtype=torch.float32) * 10.0
+    zero = torch.zeros(())
+    target = _far_apart_couple()
     lead_wrist, follow_wrist = 3 * R_WRIST, 262 + 3 * L_WRIST
     target[..., lead_wrist:lead_wrist + 3] = torch.tensor([0.0, 1.0, 0.0])
     target[..., follow_wrist:follow_wrist + 3] = torch.tensor([0.1, 1.0, 0.0])
@@ -93,10 +100,7 @@ def test_a_joint_inside_the_partners_limb_costs_separation_unless_the_data_has_i
     data and 1 cm in the prediction (inside the arm). Every other joint is far from every other."""
     from duodance_train.metrics import L_ELBOW
 
-    frames = 150
-    target = torch.zeros(1, frames, 524)
-    target[..., POS] = torch.arange(66, dtype=torch.float32) * 10.0
-    target[..., 262:328] = -torch.arange(66, dtype=torch.float32) * 10.0
+    target = _far_apart_couple()
     lead_wrist, elbow, wrist = 3 * R_WRIST, 262 + 3 * L_ELBOW, 262 + 3 * L_WRIST
     target[..., elbow:elbow + 3] = torch.tensor([0.0, 1.0, 0.0])
     target[..., wrist:wrist + 3] = torch.tensor([0.0, 1.0, 0.3])
