@@ -24,12 +24,19 @@ def test_train_resume_export_sample(tmp_path, capsys):
     resumed = TrainState.load(checkpoint)  # the optimiser takes the preset's rate, not its saved one
     assert resumed.preset.lr == 2e-5 and {g["lr"] for g in resumed.optimizer.param_groups} == {2e-5}
     assert resumed.preset.losses.joint_affinity == 0.5
+    main(["train", "--resume", str(checkpoint), "--anneal-to-step", "6", *common])  # runs to step 6, not max_steps
+    annealed = TrainState.load(checkpoint)
+    assert annealed.step == 6 and (annealed.preset.lr_decay_from, annealed.preset.lr_decay_to) == (4, 6)
+    assert [annealed.preset.lr_at(s) for s in (3, 4, 5, 6)] == pytest.approx([2e-5, 2e-5, 1e-5, 0.0])
+    assert {g["lr"] for g in annealed.optimizer.param_groups} == {0.0}
+    with pytest.raises(SystemExit, match="already at step 6"):
+        main(["train", "--resume", str(checkpoint), "--anneal-to-step", "5", *common])
     assert checkpoint.with_suffix(".loss.png").stat().st_size > 0
 
     model_dir = tmp_path / "model"
     main(["export", str(checkpoint), "--out", str(model_dir), "--name", "tiny-cli"])
     manifest = json.loads((model_dir / "manifest.json").read_text())
-    assert manifest["version"] == "tiny-cli-4" and manifest["training"]["steps"] == 4
+    assert manifest["version"] == "tiny-cli-6" and manifest["training"]["steps"] == 6
     assert "default" not in manifest  # only --default marks the model a server falls back to
     assert {p.name for p in model_dir.iterdir()} >= {"manifest.json", "audio_context.onnx", "denoiser.onnx", "skeleton.json", "MODEL_CARD.md", "loss.png"}
 

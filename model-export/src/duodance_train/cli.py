@@ -56,6 +56,12 @@ def _train(args) -> None:
         state.preset = dataclasses.replace(state.preset, lr=args.lr)
         for group in state.optimizer.param_groups:
             group["lr"] = args.lr
+    if args.anneal_to_step is not None:  # from this step's rate to 0 at that step, and stop there
+        if args.anneal_to_step <= state.step:
+            sys.exit(f"--anneal-to-step {args.anneal_to_step}: the checkpoint is already at step {state.step}")
+        state.preset = dataclasses.replace(state.preset, lr_decay_from=state.step, lr_decay_to=args.anneal_to_step)
+        args.max_steps = args.anneal_to_step if args.max_steps is None else args.max_steps
+        print(json.dumps({"step": state.step, "anneal": {"lr": state.preset.lr, "to_zero_at_step": args.anneal_to_step}}))
     if args.loss_weight:
         changed = dict(args.loss_weight)
         before = {name: getattr(state.preset.losses, name) for name in changed if hasattr(state.preset.losses, name)}
@@ -233,6 +239,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--lr", type=float, default=None,
                    help="AdamW learning rate (default: the preset's); with --resume it replaces the checkpoint's for good")
+    p.add_argument("--anneal-to-step", type=int, default=None, metavar="STEP",
+                   help="cosine-decay the learning rate from its value now to 0 at this total step, and stop "
+                        "there (kept in the checkpoint: a resume goes on down the same curve)")
     p.add_argument("--loss-weight", type=_loss_weight, action="append", default=[], metavar="NAME=VALUE",
                    help="set a loss term's weight (presets.LossWeights), e.g. joint_affinity=2; repeatable. "
                         "Kept in the checkpoint, so it also retunes a --resume for good")

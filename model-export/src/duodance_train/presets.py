@@ -10,6 +10,7 @@ guidance rows per DDIM step, so ORT time per 150-frame row × rows × steps must
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 
@@ -51,6 +52,12 @@ class Preset:
     # --- training (train.py) ---
     batch: int = 32  # windows per optimiser step
     lr: float = 1e-4  # AdamW learning rate (thesis)
+    # Cosine decay of the rate from `lr` at step lr_decay_from to 0 at step lr_decay_to (both 0:
+    # a constant rate). At a constant 2e-4 the last-step weights of the default swung between
+    # checkpoints by more than the evaluation's margins (FID_k 29 → 76 in 645 steps); a run that
+    # ends at rate 0 ends on weights that stopped moving. Set by `train --anneal-to-step`.
+    lr_decay_from: int = 0
+    lr_decay_to: int = 0
     weight_decay: float = 0.01  # AdamW weight decay
     grad_clip: float = 1.0  # max gradient norm
     max_steps: int = 100_000  # optimiser steps unless the --minutes budget ends first
@@ -91,6 +98,14 @@ class Preset:
                                  "(written by other code; check it out to load this checkpoint)")
         values["losses"] = LossWeights(**values["losses"])
         return Preset(**values)
+
+    def lr_at(self, step: int) -> float:
+        """The learning rate of optimiser step `step` (0-based: the step that makes state.step
+        step + 1): `lr`, or on the cosine from `lr` to 0 between lr_decay_from and lr_decay_to."""
+        if self.lr_decay_to <= self.lr_decay_from or step < self.lr_decay_from:
+            return self.lr
+        done = min(1.0, (step - self.lr_decay_from) / (self.lr_decay_to - self.lr_decay_from))
+        return 0.5 * self.lr * (1 + math.cos(math.pi * done))
 
     def with_loss_weights(self, overrides: dict[str, float]) -> "Preset":
         """This preset with some loss weights changed (`train --loss-weight NAME=VALUE`): how a

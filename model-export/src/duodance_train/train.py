@@ -218,7 +218,7 @@ class TrainState:
         optimizer = make_optimizer(model, preset)
         optimizer.load_state_dict(ckpt["optimizer"])
         for group in optimizer.param_groups:  # the preset's rate, not the one saved with the moments
-            group["lr"] = preset.lr
+            group["lr"] = preset.lr_at(ckpt["step"])
         ema = None
         if "ema" in ckpt:
             ema = DuetDenoiser(preset, feature_dims(ckpt["feature_set"])).eval().requires_grad_(False)
@@ -309,6 +309,8 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
             pred = model(x_t, timestep, audio, audio_mask)
         terms = diffusion_losses(pred, x0, timestep, m_mean, m_std, preset.losses, preset.geometric_max_t,
                                  preset.joint_affinity_max_t)
+        for group in state.optimizer.param_groups:
+            group["lr"] = preset.lr_at(state.step)
         state.optimizer.zero_grad(set_to_none=True)
         terms["total"].backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), preset.grad_clip)
