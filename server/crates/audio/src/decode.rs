@@ -24,6 +24,7 @@ use crate::constants::{
     DEFAULT_MAX_DURATION_S, MAX_CONSECUTIVE_DECODE_ERRORS, MIN_DURATION_S, SAMPLE_RATE,
     SILENCE_PEAK, TRUNCATION_TOLERANCE_S,
 };
+use crate::mp4_priming::{self, EditStart};
 use crate::resample::StreamResampler;
 use crate::AudioError;
 
@@ -116,20 +117,24 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, Audio
 
 /// [`decode`] of a non-empty source.
 fn decode_source(
-    source: Box<dyn MediaSource>,
+    mut source: Box<dyn MediaSource>,
     limits: &DecodeLimits,
 ) -> Result<DecodedAudio, AudioError> {
     // Symphonia is the only code here that could panic on hostile input; real checks come first,
     // this is the last line of defence.
-    catch_unwind(AssertUnwindSafe(|| decode_checked(source, limits))).unwrap_or_else(|_| {
+    let edit_start = mp4_priming::edit_start(&mut source);
+    catch_unwind(AssertUnwindSafe(|| decode_checked(source, edit_start, limits))).unwrap_or_else(|_| {
         Err(AudioError::Corrupt {
             detail: "the decoder failed on this stream".to_string(),
         })
     })
 }
 
+/// `edit_start`: where an MP4's edit list starts presentation (its encoder priming), trimmed here
+/// unless the demuxer already reports a delay (symphonia 0.5 does for MP3's LAME tag, not MP4).
 fn decode_checked(
     source: Box<dyn MediaSource>,
+    edit_start: Option<EditStart>,
     limits: &DecodeLimits,
 ) -> Result<DecodedAudio, AudioError> {
     let stream = MediaSourceStream::new(source, Default::default());
@@ -165,7 +170,13 @@ fn decode_checked(
         (Some(frames), Some(rate)) if rate > 0 => Some(frames as f64 / rate as f64),
         _ => None,
     };
-    let mut stream = StreamState::default();
+    let mut stream = StreamState {
+        priming_left: match (params.delay, edit_start, params.sample_rate) {
+            (None, Some(start), Some(rate)) => start.frames_at(rate),
+            _ => 0,
+        },
+        ..Default::default()
+    };
     let mut warnings = Vec::new();
     loop {
         let packet = match reader.next_packet() {
@@ -275,6 +286,8 @@ struct StreamState {
     mono: Vec<f32>,
     consecutive_errors: usize,
     skipped_packets: usize,
+    /// Leading native-rate frames still to drop: the encoder priming of an MP4 track.
+    priming_left: u64,
 }
 
 impl StreamState {
@@ -327,7 +340,9 @@ impl StreamState {
             AudioBufferRef::F32(b) => downmix(b, &mut self.mono),
             AudioBufferRef::F64(b) => downmix(b, &mut self.mono),
         }
-        resampler.push(&self.mono)?;
+        let priming = self.priming_left.min(self.mono.len() as u64);
+        self.priming_left -= priming;
+        resampler.push(&self.mono[priming as usize..])?;
         let decoded_s = resampler.input_frames() as f64 / self.sample_rate as f64;
         if decoded_s > limits.max_duration_s as f64 {
             return Err(AudioError::TooLong {

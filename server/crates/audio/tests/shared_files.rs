@@ -215,8 +215,7 @@ fn the_same_excerpt_in_wav_and_aac_gives_nearly_the_same_features() {
         compute_features(&aac.samples_15360, &set),
     );
     let frames = a.frames.min(b.frames);
-    // Mid-band log-mel agrees frame by frame. Not perfectly: symphonia 0.5 does not trim the
-    // AAC encoder's 1024-sample priming from M4A (the AAC decodes 21 ms late, under a frame).
+    // Mid-band log-mel agrees frame by frame (AAC is lossy: not exactly).
     for band in [10, 30, 50] {
         let (x, y): (Vec<f32>, Vec<f32>) = (0..frames)
             .map(|t| (a.frame(t)[band], b.frame(t)[band]))
@@ -224,4 +223,24 @@ fn the_same_excerpt_in_wav_and_aac_gives_nearly_the_same_features() {
         let r = common::pearson(&x, &y);
         assert!(r > 0.9, "band {band}: r = {r}");
     }
+}
+
+/// The M4A's edit list starts presentation 1,024 samples in (the AAC encoder's priming, 21 ms at
+/// 48 kHz); with it trimmed, the AAC decode lines up with the WAV it was encoded from.
+#[test]
+fn the_aac_priming_is_trimmed_so_m4a_and_wav_line_up() {
+    let wav = decode_shared("tracks/swing_openmsx_moo-moo-boogie_48k_30s.wav").unwrap();
+    let aac = decode_shared("tracks/swing_openmsx_moo-moo-boogie_aac_30s.m4a").unwrap();
+    let (a, b) = (&wav.samples_15360, &aac.samples_15360);
+    let span = 2 * 15_360..7 * 15_360; // 5 s of music, away from the edges
+    let max_lag = 640_i64; // ±42 ms at 15,360 Hz, twice the priming
+    let correlation = |lag: i64| -> f64 {
+        span.clone()
+            .map(|i| a[i] as f64 * b[(i as i64 + lag) as usize] as f64)
+            .sum()
+    };
+    let best = (-max_lag..=max_lag)
+        .max_by(|&x, &y| correlation(x).total_cmp(&correlation(y)))
+        .unwrap();
+    assert!(best.abs() <= 1, "the AAC decode is {best} samples (at 15,360 Hz) off the WAV");
 }
