@@ -51,11 +51,9 @@ def _train(args) -> None:
         if args.batch is not None:  # recorded in the checkpoint's preset, so a resume keeps it
             preset = dataclasses.replace(preset, batch=args.batch)
         state = new_state(preset, feature_set, pairs, dataset, sha256, args.seed)
-    if args.lr is not None:  # into the preset, which TrainState.load hands the optimizer: later resumes keep it
+    if args.lr is not None:  # into the preset, from which train() sets the optimiser's rate at every step
         print(json.dumps({"step": state.step, "lr": [state.preset.lr, args.lr]}))
         state.preset = dataclasses.replace(state.preset, lr=args.lr)
-        for group in state.optimizer.param_groups:
-            group["lr"] = args.lr
     if args.anneal_to_step is not None:  # from this step's rate to 0 at that step, and stop there
         if args.anneal_to_step <= state.step:
             sys.exit(f"--anneal-to-step {args.anneal_to_step}: the checkpoint is already at step {state.step}")
