@@ -24,7 +24,7 @@ use crate::constants::{
     DEFAULT_MAX_DURATION_S, MAX_CONSECUTIVE_DECODE_ERRORS, MIN_DURATION_S, SAMPLE_RATE,
     SILENCE_PEAK, TRUNCATION_TOLERANCE_S,
 };
-use crate::mp4_priming::{self, EditStart};
+use crate::mp4_edit::{self, Edit};
 use crate::resample::StreamResampler;
 use crate::AudioError;
 
@@ -122,19 +122,20 @@ fn decode_source(
 ) -> Result<DecodedAudio, AudioError> {
     // Symphonia is the only code here that could panic on hostile input; real checks come first,
     // this is the last line of defence.
-    let edit_start = mp4_priming::edit_start(&mut source);
-    catch_unwind(AssertUnwindSafe(|| decode_checked(source, edit_start, limits))).unwrap_or_else(|_| {
+    let edit = mp4_edit::edit(&mut source);
+    catch_unwind(AssertUnwindSafe(|| decode_checked(source, edit, limits))).unwrap_or_else(|_| {
         Err(AudioError::Corrupt {
             detail: "the decoder failed on this stream".to_string(),
         })
     })
 }
 
-/// `edit_start`: where an MP4's edit list starts presentation (its encoder priming), trimmed here
-/// unless the demuxer already reports a delay (symphonia 0.5 does for MP3's LAME tag, not MP4).
+/// `edit`: the span an MP4's edit list presents. Its start (the encoder priming) and its end (the
+/// last packet's padding) are trimmed here unless the demuxer already reports a delay (symphonia
+/// 0.5 does for MP3's LAME tag, not for MP4).
 fn decode_checked(
     source: Box<dyn MediaSource>,
-    edit_start: Option<EditStart>,
+    edit: Option<Edit>,
     limits: &DecodeLimits,
 ) -> Result<DecodedAudio, AudioError> {
     let stream = MediaSourceStream::new(source, Default::default());
@@ -170,11 +171,13 @@ fn decode_checked(
         (Some(frames), Some(rate)) if rate > 0 => Some(frames as f64 / rate as f64),
         _ => None,
     };
+    let edit = match (params.delay, edit, params.sample_rate) {
+        (None, Some(edit), Some(rate)) => Some((edit, rate)),
+        _ => None,
+    };
     let mut stream = StreamState {
-        priming_left: match (params.delay, edit_start, params.sample_rate) {
-            (None, Some(start), Some(rate)) => start.frames_at(rate),
-            _ => 0,
-        },
+        priming_left: edit.map_or(0, |(edit, rate)| edit.priming_frames(rate)),
+        presented_left: edit.and_then(|(edit, rate)| edit.presented_frames(rate)),
         ..Default::default()
     };
     let mut warnings = Vec::new();
@@ -288,6 +291,9 @@ struct StreamState {
     skipped_packets: usize,
     /// Leading native-rate frames still to drop: the encoder priming of an MP4 track.
     priming_left: u64,
+    /// Native-rate frames still to keep after the priming, when an MP4 edit list says how long
+    /// presentation lasts (the rest is the encoder's padding).
+    presented_left: Option<u64>,
 }
 
 impl StreamState {
@@ -342,7 +348,13 @@ impl StreamState {
         }
         let priming = self.priming_left.min(self.mono.len() as u64);
         self.priming_left -= priming;
-        resampler.push(&self.mono[priming as usize..])?;
+        let mut presented = &self.mono[priming as usize..];
+        if let Some(left) = self.presented_left.as_mut() {
+            let kept = (*left).min(presented.len() as u64);
+            *left -= kept;
+            presented = &presented[..kept as usize];
+        }
+        resampler.push(presented)?;
         let decoded_s = resampler.input_frames() as f64 / self.sample_rate as f64;
         if decoded_s > limits.max_duration_s as f64 {
             return Err(AudioError::TooLong {

@@ -7,7 +7,7 @@
 //! # Layout
 //! - [`constants`]: every number of the contract and of the librosa definitions.
 //! - [`decode`]: bytes → mono 15,360 Hz samples (symphonia, streaming, capped), typed errors.
-//! - [`mp4_priming`]: the encoder priming an MP4's edit list declares (trimmed by [`decode`]).
+//! - [`mp4_edit`]: the span an MP4's edit list presents (its encoder priming and padding are trimmed by [`decode`]).
 //! - [`resample`]: streaming, delay-compensated rubato resampling to 15,360 Hz.
 //! - [`spectrum`], [`mel`], [`mfcc`], [`chroma`], [`onset`]: librosa 0.11's definitions.
 //! - [`beats`]: tempo, per-window tempo and the dynamic-programming beat tracker.
@@ -33,7 +33,7 @@ pub mod error;
 pub mod features;
 pub mod mel;
 pub mod mfcc;
-pub mod mp4_priming;
+pub mod mp4_edit;
 pub mod npy;
 pub mod onset;
 mod parallel;

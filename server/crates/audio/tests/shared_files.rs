@@ -226,9 +226,10 @@ fn the_same_excerpt_in_wav_and_aac_gives_nearly_the_same_features() {
 }
 
 /// The M4A's edit list starts presentation 1,024 samples in (the AAC encoder's priming, 21 ms at
-/// 48 kHz); with it trimmed, the AAC decode lines up with the WAV it was encoded from.
+/// 48 kHz) and ends it before the last packet's padding; with both trimmed, the AAC decode lines
+/// up with the WAV it was encoded from, start and end.
 #[test]
-fn the_aac_priming_is_trimmed_so_m4a_and_wav_line_up() {
+fn the_aac_priming_and_padding_are_trimmed_so_m4a_and_wav_line_up() {
     let wav = decode_shared("tracks/swing_openmsx_moo-moo-boogie_48k_30s.wav").unwrap();
     let aac = decode_shared("tracks/swing_openmsx_moo-moo-boogie_aac_30s.m4a").unwrap();
     let (a, b) = (&wav.samples_15360, &aac.samples_15360);
@@ -243,4 +244,6 @@ fn the_aac_priming_is_trimmed_so_m4a_and_wav_line_up() {
         .max_by(|&x, &y| correlation(x).total_cmp(&correlation(y)))
         .unwrap();
     assert!(best.abs() <= 1, "the AAC decode is {best} samples (at 15,360 Hz) off the WAV");
+    let extra = b.len() as i64 - a.len() as i64;
+    assert!(extra.abs() <= 1, "the AAC decode is {extra} samples (at 15,360 Hz) longer than the WAV");
 }

@@ -1,9 +1,10 @@
-//! The encoder priming of an MP4/M4A audio track, read from its edit list.
+//! The presented span of an MP4/M4A audio track, read from its edit list.
 //!
 //! An AAC encoder emits `media_time` samples of priming before the first sample of the song
-//! (1,024 for the shared M4A; iTunes writes 2,112), and the MP4 edit list (`moov/trak/edts/elst`)
-//! says where presentation starts. symphonia 0.5 does not read the edit list, so without this the
-//! decoded audio — and every beat the model is conditioned on — is 21–44 ms late.
+//! (1,024 for the shared M4A; iTunes writes 2,112) and pads the last packet past its end; the MP4
+//! edit list (`moov/trak/edts/elst`) says where presentation starts and how long it lasts.
+//! symphonia 0.5 does not read the edit list, so without this the decoded audio — and every beat
+//! the model is conditioned on — is 21–44 ms late, and the song a packet's padding too long.
 //!
 //! This is a bounded box walker, not an MP4 parser: it reads box headers, skips payloads with
 //! seeks, and gives up (returns `None`) on anything it does not expect. It never panics.
@@ -14,34 +15,49 @@ use std::io::{Read, Seek, SeekFrom};
 /// track are ≈ 0.2 MB).
 const MAX_MOOV_BYTES: u64 = 16 << 20;
 
-/// Where presentation starts in the first audio track that has an edit list: `media_time` in the
-/// track's media timescale (units per second, from `mdhd`).
+/// The presented span of the first sound track that has an edit list.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct EditStart {
+pub struct Edit {
+    /// Where presentation starts (the encoder priming), in the track's media timescale.
     pub media_time: u64,
-    pub timescale: u32,
+    /// The media timescale (units per second, from `mdhd`).
+    pub media_timescale: u32,
+    /// How long presentation lasts, in the movie timescale; `None` when the track has more than
+    /// one non-empty edit (a cut-up presentation this decoder does not reassemble) or a zero
+    /// duration (some writers' "to the end").
+    pub duration: Option<u64>,
+    /// The movie timescale (from `mvhd`); the edit durations are in it.
+    pub movie_timescale: u32,
 }
 
-impl EditStart {
+impl Edit {
     /// The priming in samples at `sample_rate` (the decoded stream's rate), rounded.
-    pub fn frames_at(&self, sample_rate: u32) -> u64 {
-        if self.timescale == 0 {
-            return 0;
-        }
-        ((self.media_time as u128 * sample_rate as u128 + self.timescale as u128 / 2)
-            / self.timescale as u128) as u64
+    pub fn priming_frames(&self, sample_rate: u32) -> u64 {
+        rescale(self.media_time, self.media_timescale, sample_rate).unwrap_or(0)
+    }
+
+    /// How many samples at `sample_rate` are presented after the priming (the rest is the last
+    /// packet's padding), rounded; `None` when the edit list does not say.
+    pub fn presented_frames(&self, sample_rate: u32) -> Option<u64> {
+        rescale(self.duration?, self.movie_timescale, sample_rate)
     }
 }
 
-/// The edit start of `source` if it is an MP4 file with an audio track whose first non-empty edit
-/// starts past 0. The source is rewound to its start before returning, whatever happens.
-pub fn edit_start<R: Read + Seek>(source: &mut R) -> Option<EditStart> {
-    let found = find_edit_start(source);
+/// `value` units of 1/`from` s in units of 1/`to` s, rounded; `None` for a zero timescale.
+fn rescale(value: u64, from: u32, to: u32) -> Option<u64> {
+    (from > 0).then(|| ((value as u128 * to as u128 + from as u128 / 2) / from as u128) as u64)
+}
+
+/// The edit of `source` if it is an MP4 file with a sound track whose edit list trims something
+/// (a start past 0 or a duration). The source is rewound to its start before returning, whatever
+/// happens.
+pub fn edit<R: Read + Seek>(source: &mut R) -> Option<Edit> {
+    let found = find_edit(source);
     source.seek(SeekFrom::Start(0)).ok()?;
     found
 }
 
-fn find_edit_start<R: Read + Seek>(source: &mut R) -> Option<EditStart> {
+fn find_edit<R: Read + Seek>(source: &mut R) -> Option<Edit> {
     let end = source.seek(SeekFrom::End(0)).ok()?;
     source.seek(SeekFrom::Start(0)).ok()?;
     let first = read_header(source, end)?;
@@ -56,10 +72,11 @@ fn find_edit_start<R: Read + Seek>(source: &mut R) -> Option<EditStart> {
     source.seek(SeekFrom::Start(moov.payload)).ok()?;
     let mut bytes = vec![0; moov_len as usize];
     source.read_exact(&mut bytes).ok()?;
-    let start = children(&bytes)
+    let movie_timescale = header_timescale(child(&bytes, b"mvhd")?)?;
+    let edit = children(&bytes)
         .filter(|(kind, _)| kind == b"trak")
-        .find_map(|(_, trak)| audio_track_edit_start(trak));
-    start
+        .find_map(|(_, trak)| sound_track_edit(trak, movie_timescale));
+    edit
 }
 
 /// A box found in the stream: its type, where its payload starts and where it ends.
@@ -136,48 +153,64 @@ fn child<'a>(bytes: &'a [u8], kind: &[u8; 4]) -> Option<&'a [u8]> {
         .map(|(_, payload)| payload)
 }
 
-/// `trak` → its edit start, if it is a sound track (`mdia/hdlr` handler `soun`) with an edit list.
-fn audio_track_edit_start(trak: &[u8]) -> Option<EditStart> {
+/// `trak` → its edit, if it is a sound track (`mdia/hdlr` handler `soun`) with an edit list that
+/// trims something.
+fn sound_track_edit(trak: &[u8], movie_timescale: u32) -> Option<Edit> {
     let mdia = child(trak, b"mdia")?;
     let handler = child(mdia, b"hdlr")?.get(8..12)?; // version/flags, pre_defined, handler_type
     if handler != b"soun" {
         return None;
     }
-    let timescale = mdhd_timescale(child(mdia, b"mdhd")?)?;
-    let media_time = first_edit_media_time(child(child(trak, b"edts")?, b"elst")?)?;
-    (media_time > 0).then_some(EditStart {
+    let media_timescale = header_timescale(child(mdia, b"mdhd")?)?;
+    let edits = non_empty_edits(child(child(trak, b"edts")?, b"elst")?)?;
+    let &(first_duration, media_time) = edits.first()?;
+    let duration = (edits.len() == 1 && first_duration > 0).then_some(first_duration);
+    (media_time > 0 || duration.is_some()).then_some(Edit {
         media_time,
-        timescale,
+        media_timescale,
+        duration,
+        movie_timescale,
     })
 }
 
-/// `mdhd` payload → the media timescale (version 0: 32-bit times, version 1: 64-bit).
-fn mdhd_timescale(mdhd: &[u8]) -> Option<u32> {
-    let offset = match *mdhd.first()? {
+/// `mvhd` or `mdhd` payload → its timescale (version 0: 32-bit times before it, version 1: 64-bit).
+fn header_timescale(header: &[u8]) -> Option<u32> {
+    let offset = match *header.first()? {
         0 => 12, // version/flags 4, creation 4, modification 4
         1 => 20, // version/flags 4, creation 8, modification 8
         _ => return None,
     };
     Some(u32::from_be_bytes(
-        mdhd.get(offset..offset + 4)?.try_into().ok()?,
+        header.get(offset..offset + 4)?.try_into().ok()?,
     ))
 }
 
-/// `elst` payload → the media time of its first edit that is not an empty edit (media_time −1,
-/// a delay before the track starts, which does not trim samples).
-fn first_edit_media_time(elst: &[u8]) -> Option<u64> {
+/// `elst` payload → its (segment duration, media time) entries that are not empty edits (media
+/// time −1: a delay before the track starts, which trims no samples). `None` if an entry the count
+/// declares is missing.
+fn non_empty_edits(elst: &[u8]) -> Option<Vec<(u64, u64)>> {
     let version = *elst.first()?;
     let count = u32::from_be_bytes(elst.get(4..8)?.try_into().ok()?) as usize;
     let entry_len = if version == 1 { 20 } else { 12 };
-    (0..count).find_map(|i| {
+    let mut edits = Vec::new();
+    for i in 0..count {
         let entry = elst.get(8 + i * entry_len..8 + (i + 1) * entry_len)?;
-        let media_time = if version == 1 {
-            i64::from_be_bytes(entry[8..16].try_into().ok()?)
+        let (duration, media_time) = if version == 1 {
+            (
+                u64::from_be_bytes(entry[..8].try_into().ok()?),
+                i64::from_be_bytes(entry[8..16].try_into().ok()?),
+            )
         } else {
-            i32::from_be_bytes(entry[4..8].try_into().ok()?) as i64
+            (
+                u32::from_be_bytes(entry[..4].try_into().ok()?) as u64,
+                i32::from_be_bytes(entry[4..8].try_into().ok()?) as i64,
+            )
         };
-        u64::try_from(media_time).ok() // −1 (empty edit) → skipped
-    })
+        if let Ok(media_time) = u64::try_from(media_time) {
+            edits.push((duration, media_time));
+        }
+    }
+    Some(edits)
 }
 
 #[cfg(test)]
@@ -192,8 +225,8 @@ mod tests {
         out
     }
 
-    /// ftyp, a big mdat, then moov with one sound track whose edit list is `edits`
-    /// ((segment duration, media time) pairs, version 0) at media timescale 48,000.
+    /// ftyp, a big mdat, then moov (movie timescale 1,000) with one sound track whose edit list is
+    /// `edits` ((segment duration, media time) pairs, version 0) at media timescale 48,000.
     fn m4a_with_edits(edits: &[(u32, i32)], handler: &[u8; 4]) -> Vec<u8> {
         let mut elst = vec![0, 0, 0, 0];
         elst.extend_from_slice(&(edits.len() as u32).to_be_bytes());
@@ -209,6 +242,9 @@ mod tests {
         hdlr.extend_from_slice(handler);
         hdlr.extend_from_slice(&[0; 13]);
         let mdia = [mp4_box(b"mdhd", &mdhd), mp4_box(b"hdlr", &hdlr)].concat();
+        let mut mvhd = vec![0; 12];
+        mvhd.extend_from_slice(&1_000u32.to_be_bytes());
+        mvhd.extend_from_slice(&[0; 84]);
         let trak = [
             mp4_box(b"tkhd", &[0; 84]),
             mp4_box(b"edts", &mp4_box(b"elst", &elst)),
@@ -220,38 +256,58 @@ mod tests {
             mp4_box(b"mdat", &[7; 5000]),
             mp4_box(
                 b"moov",
-                &[mp4_box(b"mvhd", &[0; 100]), mp4_box(b"trak", &trak)].concat(),
+                &[mp4_box(b"mvhd", &mvhd), mp4_box(b"trak", &trak)].concat(),
             ),
         ]
         .concat()
     }
 
     #[test]
-    fn the_first_non_empty_edit_of_the_sound_track_is_the_priming() {
+    fn the_first_non_empty_edit_of_the_sound_track_is_the_presented_span() {
         let file = m4a_with_edits(&[(500, -1), (30_000, 2112)], b"soun");
         let mut cursor = Cursor::new(file);
-        let start = edit_start(&mut cursor).unwrap();
+        let found = edit(&mut cursor).unwrap();
         assert_eq!(
-            start,
-            EditStart {
+            found,
+            Edit {
                 media_time: 2112,
-                timescale: 48_000
+                media_timescale: 48_000,
+                duration: Some(30_000),
+                movie_timescale: 1_000,
             }
         );
         assert_eq!(cursor.position(), 0, "rewound for the decoder");
-        assert_eq!(start.frames_at(48_000), 2112);
-        assert_eq!(start.frames_at(24_000), 1056);
+        assert_eq!(found.priming_frames(48_000), 2112);
+        assert_eq!(found.priming_frames(24_000), 1056);
+        assert_eq!(found.presented_frames(48_000), Some(1_440_000)); // 30 s
+        assert_eq!(found.presented_frames(22_050), Some(661_500));
     }
 
     #[test]
-    fn no_priming_without_a_sound_track_an_edit_past_zero_or_an_mp4() {
+    fn a_cut_up_presentation_keeps_its_priming_but_not_its_duration() {
+        let found = edit(&mut Cursor::new(m4a_with_edits(
+            &[(1_000, 1024), (2_000, 96_000)],
+            b"soun",
+        )))
+        .unwrap();
+        assert_eq!((found.priming_frames(48_000), found.presented_frames(48_000)), (1024, None));
+        let tail_only = edit(&mut Cursor::new(m4a_with_edits(&[(2_500, 0)], b"soun"))).unwrap();
+        assert_eq!(
+            (tail_only.priming_frames(48_000), tail_only.presented_frames(48_000)),
+            (0, Some(120_000))
+        );
+    }
+
+    #[test]
+    fn no_edit_without_a_sound_track_a_trimming_edit_list_or_an_mp4() {
         for file in [
-            m4a_with_edits(&[(30_000, 0)], b"soun"),
+            m4a_with_edits(&[(0, 0)], b"soun"),
+            m4a_with_edits(&[(500, -1)], b"soun"),
             m4a_with_edits(&[(30_000, 1024)], b"vide"),
             b"RIFF\x24\0\0\0WAVEfmt ".to_vec(),
             Vec::new(),
         ] {
-            assert_eq!(edit_start(&mut Cursor::new(file)), None);
+            assert_eq!(edit(&mut Cursor::new(file)), None);
         }
     }
 
@@ -259,10 +315,10 @@ mod tests {
     fn every_truncation_of_an_m4a_is_refused_without_a_panic() {
         let file = m4a_with_edits(&[(30_000, 1024)], b"soun");
         for cut in 0..file.len() {
-            let _ = edit_start(&mut Cursor::new(&file[..cut]));
+            let _ = edit(&mut Cursor::new(&file[..cut]));
         }
         let mut huge = file.clone();
         huge[..4].copy_from_slice(&1u32.to_be_bytes()); // a 64-bit size past the end of the file
-        assert_eq!(edit_start(&mut Cursor::new(huge)), None);
+        assert_eq!(edit(&mut Cursor::new(huge)), None);
     }
 }
