@@ -131,3 +131,24 @@ def test_onnx_graphs_compose_to_torch_at_other_batch_sizes(tiny, tmp_path):
     with torch.no_grad():
         expected = tiny(x_t, t, audio, mask).numpy()
     assert np.abs(got - expected).max() < 1e-4
+
+
+def test_the_x0_skip_starts_closed_opens_per_timestep_and_exports(tiny, tmp_path):
+    import dataclasses
+
+    skip_preset = dataclasses.replace(get_preset("tiny"), x0_skip=True)
+    skipping = DuetDenoiser(skip_preset, AUDIO_DIMS).eval()
+    missing, unexpected = skipping.load_state_dict(tiny.state_dict(), strict=False)
+    assert not unexpected and sorted(missing) == ["x0_skip.bias", "x0_skip.weight"]
+    assert [name for name, _ in skipping.named_parameters()][-2:] == ["x0_skip.weight", "x0_skip.bias"]
+    x_t, t, audio, mask = inputs(2, seed=5)
+    with torch.no_grad():
+        assert torch.equal(skipping(x_t, t, audio, mask), tiny(x_t, t, audio, mask))  # closed: the same function
+        skipping.x0_skip.bias.fill_(1.0)  # wide open at every timestep: x0 is x_t
+        assert torch.allclose(skipping(x_t, t, audio, mask), x_t, atol=1e-6)
+        skipping.x0_skip.bias.fill_(0.5)
+        skipping.x0_skip.weight.normal_(0, 0.1)  # gates that depend on the timestep
+        low, high = skipping(x_t, torch.tensor([3, 3]), audio, mask), skipping(x_t, torch.tensor([900, 900]), audio, mask)
+        assert not torch.allclose(low, high)
+    export_onnx(skipping, tmp_path)
+    assert check_onnx_against_torch(skipping, tmp_path) < 1e-4

@@ -200,6 +200,12 @@ class DuetDenoiser(nn.Module):
         )
         self.out_norm = nn.LayerNorm(C)
         self.motion_out = nn.Linear(C, DIMS_PER_DANCER)
+        # presets.Preset.x0_skip: the gates g(t) (C → 262 per dancer), zero at the start. Registered
+        # last, so its parameters come after every other one (optimizer state indices stay valid).
+        self.x0_skip = nn.Linear(C, DIMS_PER_DANCER) if preset.x0_skip else None
+        if self.x0_skip is not None:
+            nn.init.zeros_(self.x0_skip.weight)
+            nn.init.zeros_(self.x0_skip.bias)
 
     def forward(self, x_t, timestep, audio, audio_mask):
         """One denoiser call as training sees it: x_t: (B, 150, 524) normalised; timestep: (B,) i64
@@ -234,6 +240,9 @@ class DuetDenoiser(nn.Module):
             partner = torch.cat((h[B:], h[:B]), dim=0)  # (2B, T, C): [follow; lead]
             h = block(h, partner, audio_k, audio_v, t_emb)
         out = self.motion_out(self.out_norm(h))  # (2B, T, 262)
+        if self.x0_skip is not None:
+            gate = self.x0_skip(t_emb)[:, None, :]  # (2B, 1, 262): per timestep and channel
+            out = out + gate * (torch.cat((lead, follow), dim=0) - out)
         return torch.cat((out[:B], out[B:]), dim=-1)  # (B, T, 524)
 
 

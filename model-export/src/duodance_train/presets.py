@@ -77,10 +77,22 @@ class Preset:
     # and the tempo are both settled by the steps above t = 850 (benchmarks/inference.md, "when
     # guidance acts"). The default model has it from step 13,662; before, it was geometric_max_t.
     joint_affinity_max_t: int = 1000
+    # A learned, timestep-gated skip from x_t to the output: x0 = F + g(t) ⊙ (x_t − F), with
+    # g = a linear map of the timestep embedding to one gate per channel (zero-initialised, so a
+    # checkpoint switched to it starts as the same function: tools/add_x0_skip.py). At low noise
+    # x_t already is x0 up to a little noise, and without the skip the 128-wide tokens must rebuild
+    # its detail: the x0 prediction from t = 10 kept 88% of the real joint speed
+    # (benchmarks/inference.md, "Where the energy goes"). EDM's fixed skip failed here because it
+    # passes the noise through at every level; this one learns where to open.
+    x0_skip: bool = False
     # --- default sampler written into the manifest (docs/contracts.md §5) ---
     sampler_steps: int = 50  # DDIM steps
     sampler_eta: float = 0.0  # 0 = deterministic given the initial noise
     sampler_guidance: float = 2.0  # classifier-free guidance weight
+    # A stronger weight for the steps with t ≥ this min_t (manifest `sampler.early_guidance`;
+    # sampler.EarlyGuidance); None: the one weight at every step. Set at export (`--early-guidance`).
+    sampler_early_guidance_min_t: int | None = None
+    sampler_early_guidance: float | None = None
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
