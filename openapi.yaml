@@ -326,7 +326,10 @@ components:
     guidance:
       name: guidance
       in: query
-      description: Classifier-free guidance weight (default the model's).
+      description: >-
+        Classifier-free guidance weight, one weight for every DDIM step. Default: the model's
+        schedule, its `guidance` and, where the model has one, its `early_guidance` for the
+        first, noisiest steps (`GET /v1/models`).
       schema: { type: number, minimum: 0, maximum: 20 }
     eta:
       name: eta
@@ -531,6 +534,21 @@ components:
         steps: { type: integer }
         eta: { type: number }
         guidance: { type: number }
+        early_guidance:
+          description: The default schedule's weight for the steps with t ≥ min_t; null without one.
+          oneOf:
+            - $ref: "#/components/schemas/EarlyGuidance"
+            - type: "null"
+
+    EarlyGuidance:
+      type: object
+      description: >-
+        A stronger classifier-free guidance weight for the DDIM steps whose diffusion time is
+        t ≥ min_t (docs/contracts.md §5).
+      required: [min_t, weight]
+      properties:
+        min_t: { type: integer, minimum: 0 }
+        weight: { type: number }
 
     # Dance… schemas: owned by the export work (server/crates/export), edited there.
     Dance:
@@ -598,6 +616,9 @@ components:
             steps: { type: integer, minimum: 0, description: DDIM steps. }
             eta: { type: number, description: DDIM eta (0 = deterministic). }
             guidance: { type: number, description: Classifier-free guidance weight. }
+            early_guidance:
+              $ref: "#/components/schemas/EarlyGuidance"
+              description: Present when the first steps used a stronger weight.
 
     DanceSkeleton:
       type: object

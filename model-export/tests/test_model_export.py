@@ -8,8 +8,10 @@ import pytest
 
 from duodance_train.constants import CMU_ACKNOWLEDGMENT, feature_dims
 from duodance_train.diffusion import cosine_alphas_cumprod
+from duodance_train.export import ExportError, sampler_defaults
 from duodance_train.goldens import CASES, NOISE_SCALE, PREFIX_FRAMES
-from duodance_train.sampler import Constraints, ModelDir, sample_song
+from duodance_train.presets import get_preset
+from duodance_train.sampler import Constraints, EarlyGuidance, ModelDir, sample_song
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = REPO / "tests" / "fixtures" / "models" / "tiny-test"
@@ -43,6 +45,21 @@ def test_tiny_manifest_follows_the_contract(tiny):
     assert json.loads((TINY / "skeleton.json").read_text()) == json.loads((REPO / "model-export" / "data" / "skeleton.json").read_text())
 
 
+def test_the_early_guidance_reaches_the_manifest_whole_or_not_at_all():
+    import dataclasses
+
+    preset = get_preset("default")
+    assert "early_guidance" not in sampler_defaults(preset)
+    early = dataclasses.replace(preset, sampler_early_guidance_min_t=832, sampler_early_guidance=5.75)
+    block = sampler_defaults(early)
+    assert block["early_guidance"] == {"min_t": 832, "weight": 5.75}
+    assert EarlyGuidance.from_manifest(block) == EarlyGuidance(832, 5.75)
+    for broken in (dataclasses.replace(preset, sampler_early_guidance=5.75),
+                   dataclasses.replace(early, sampler_early_guidance_min_t=1000)):
+        with pytest.raises(ExportError):
+            sampler_defaults(broken)
+
+
 def test_golden_index_lists_every_case_and_file():
     index = json.loads((GOLDEN / "index.json").read_text())
     assert set(index["cases"]) == set(CASES) and index["noise_scale"] == NOISE_SCALE
@@ -53,7 +70,7 @@ def test_golden_index_lists_every_case_and_file():
         assert case["sensitivity"] < 1e-4
 
 
-@pytest.mark.parametrize("name", ["single_window_eta", "song_20s", "prefix", "reactive"])
+@pytest.mark.parametrize("name", ["single_window_eta", "song_20s", "prefix", "reactive", "early_guidance"])
 def test_goldens_match_the_current_sampler(tiny, name):
     """The stored expected motion is what this code computes from the stored inputs (stale
     fixtures would make the Rust parity test chase an old sampler)."""
@@ -63,8 +80,10 @@ def test_goldens_match_the_current_sampler(tiny, name):
     step_noise = load("step_noise").astype(np.float32) / NOISE_SCALE if case["eta"] > 0 else None
     constraints = Constraints(prefix=load("prefix") if "prefix" in case["files"] else None,
                               lead=load("lead") if "lead" in case["files"] else None)
+    early = case.get("early_guidance")
     result = sample_song(tiny.denoiser, load("audio_features"), tiny.normalizer, tiny.alphas_cumprod, steps=case["steps"],
-                         guidance=case["guidance"], eta=case["eta"], noise=noise, step_noise=step_noise, constraints=constraints)
+                         guidance=case["guidance"], eta=case["eta"], noise=noise, step_noise=step_noise, constraints=constraints,
+                         early_guidance=EarlyGuidance(early["min_t"], early["weight"]) if early else None)
     expected = load("motion")
     assert result.motion.shape == expected.shape == (case["frames"], 524)
     assert np.abs(result.motion - expected).max() / np.abs(expected).max() < 1e-5

@@ -7,7 +7,7 @@ import pytest
 
 from duodance_train.diffusion import cosine_alphas_cumprod
 from duodance_train.sampler import (
-    Constraints, Denoiser, Normalizer, Rigid, SamplerError, apply_constraints, assemble, audio_windows, canonical_transform,
+    Constraints, Denoiser, EarlyGuidance, Normalizer, Rigid, SamplerError, apply_constraints, assemble, audio_windows, canonical_transform,
     lead_window_transforms, sample_song, window_count,
 )
 from duodance_train.rotations import yaw_rotation
@@ -129,6 +129,22 @@ def test_guidance_combines_conditional_and_unconditional_rows():
     np.testing.assert_allclose(result.motion, (base + 1.25)[0, :frames], atol=1e-5)
     rows, mask, timestep = calls[0]
     assert rows == 2 and list(mask) == [1.0, 0.0] and list(timestep) == [999, 999]
+
+
+def test_early_guidance_weights_only_the_steps_at_or_above_its_min_t():
+    """4 steps from t = 999, 749, 499, 249: the result is the last step's guided x0 (from t = 249),
+    so the early weight shows in it only when min_t ≤ 249."""
+    base = world_motion(150)[None]
+    cond, uncond = (base + 0.5).astype(np.float32), base.astype(np.float32)
+    for min_t, offset in ((250, 1.0), (249, 2.0)):
+        result = sample_song(constant_denoiser(cond, uncond), np.zeros((100, 2), np.float32), identity_normalizer(), ALPHAS,
+                             steps=4, guidance=2.0, eta=0.0, noise=np.zeros((1, 150, 524), np.float32),
+                             early_guidance=EarlyGuidance(min_t, 4.0))
+        np.testing.assert_allclose(result.motion, (base + offset)[0, :100], atol=1e-5)
+    with pytest.raises(SamplerError, match="early guidance"):
+        sample_song(constant_denoiser(cond, uncond), np.zeros((100, 2), np.float32), identity_normalizer(), ALPHAS,
+                    steps=1, guidance=2.0, eta=0.0, noise=np.zeros((1, 150, 524), np.float32),
+                    early_guidance=EarlyGuidance(0, math.inf))
 
 
 def test_max_batch_splits_rows_without_changing_the_result():

@@ -18,7 +18,7 @@ use duodance_inference::pool::{PoolError, Ticket, WorkerPool};
 use duodance_inference::{sample_song, Constraints, Denoiser, Model, SampleError, SamplerSettings, SeededNoise, StepHooks};
 use duodance_motion::representation::{decode_dancer, encode_dancer, RotationSource, DANCER_DIMS, PAIR_DIMS};
 use duodance_motion::skeleton::FPS;
-use duodance_motion::{Dance, GenerationInfo, MusicInfo, PlanarTransform};
+use duodance_motion::{Dance, EarlyGuidance, GenerationInfo, MusicInfo, PlanarTransform};
 use sha2::{Digest, Sha256};
 use tokio::sync::oneshot;
 
@@ -31,7 +31,8 @@ pub struct GenerateOptions {
     pub seed: u64,
     /// DDIM steps (1…1000).
     pub steps: Option<u32>,
-    /// Classifier-free guidance weight (0 = unconditional, 1 = conditional only).
+    /// Classifier-free guidance weight (0 = unconditional, 1 = conditional only), one weight for
+    /// every step; `None` = the model's schedule (its guidance, and its early guidance if any).
     pub guidance: Option<f32>,
     /// DDIM eta (0 = deterministic given the initial noise).
     pub eta: Option<f32>,
@@ -214,6 +215,8 @@ pub struct ModelInfo {
     pub steps: u32,
     pub eta: f32,
     pub guidance: f32,
+    /// The default schedule's weight for the first steps (manifest `sampler.early_guidance`).
+    pub early_guidance: Option<EarlyGuidance>,
 }
 
 /// Why a generation did not produce a dance. Every variant has a stable [`code`](Self::code)
@@ -431,6 +434,7 @@ fn model_info(name: &str, model: &Model, default: bool) -> ModelInfo {
         steps: m.sampler.steps,
         eta: m.sampler.eta,
         guidance: m.sampler.guidance,
+        early_guidance: m.sampler.early_guidance,
     }
 }
 
@@ -461,7 +465,11 @@ impl Request {
         if !(1..=train_steps).contains(&steps) {
             return Err(invalid("steps", format!("{steps} is not in 1…{train_steps}")));
         }
-        let guidance = options.guidance.unwrap_or(info.guidance);
+        // A request's guidance is one weight for every step; without one, the model's schedule.
+        let (guidance, early_guidance) = match options.guidance {
+            Some(guidance) => (guidance, None),
+            None => (info.guidance, info.early_guidance),
+        };
         if !(guidance.is_finite() && (0.0..=MAX_GUIDANCE).contains(&guidance)) {
             return Err(invalid("guidance", format!("{guidance} is not in 0…{MAX_GUIDANCE}")));
         }
@@ -488,7 +496,7 @@ impl Request {
         Ok(Request {
             model_name: info.name.clone(),
             seed: options.seed,
-            settings: SamplerSettings { steps, guidance, eta, max_batch: MAX_BATCH_ROWS },
+            settings: SamplerSettings { steps, guidance, early_guidance, eta, max_batch: MAX_BATCH_ROWS },
             start_s,
             duration_s: options.duration_s,
             max_audio_s,
@@ -580,6 +588,7 @@ fn sample_dance(
             steps: request.settings.steps,
             eta: request.settings.eta,
             guidance: request.settings.guidance,
+            early_guidance: request.settings.early_guidance,
         },
         warnings: Vec::new(),
     })
@@ -751,6 +760,23 @@ mod tests {
     fn farthest(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
         assert_eq!(a.len(), b.len());
         a.iter().zip(b).map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f32>().sqrt()).fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn the_model_schedule_applies_unless_the_request_names_a_guidance() {
+        let mut run = FakeRun::new();
+        let early = EarlyGuidance { min_t: 832, weight: 5.75 };
+        run.info.early_guidance = Some(early);
+        let resolve = |guidance| {
+            let options = GenerateOptions { guidance, ..Default::default() };
+            Request::resolve(&run.info, &run.model, options, &GivenMotion::default(), 600.0).unwrap().settings
+        };
+        let default = resolve(None);
+        assert_eq!((default.guidance, default.early_guidance), (run.info.guidance, Some(early)));
+        let explicit = resolve(Some(3.0));
+        assert_eq!((explicit.guidance, explicit.early_guidance), (3.0, None));
+        let dance = run.dance(1, &GivenMotion::default(), None);
+        assert_eq!(dance.generation.early_guidance, Some(early), "the document records the schedule it was sampled with");
     }
 
     #[test]

@@ -85,6 +85,7 @@ impl FakeEngine {
             steps: 4,
             eta: 0.0,
             guidance: 2.0,
+            early_guidance: None,
         }
     }
 }
@@ -160,6 +161,7 @@ impl DanceService for FakeEngine {
                     steps,
                     eta: options.eta.unwrap_or(0.0),
                     guidance: options.guidance.unwrap_or(2.0),
+                    early_guidance: None,
                 };
                 Ok(dance)
             }

@@ -84,6 +84,9 @@ def _export(args) -> None:
     state = TrainState.load(Path(args.checkpoint))
     if args.guidance is not None:  # a default measured after training (EVALUATION.md), not a training choice
         state.preset = dataclasses.replace(state.preset, sampler_guidance=args.guidance)
+    if args.early_guidance is not None:
+        min_t, weight = args.early_guidance
+        state.preset = dataclasses.replace(state.preset, sampler_early_guidance_min_t=min_t, sampler_early_guidance=weight)
     if not SKELETON_JSON.exists():
         sys.exit(f"{SKELETON_JSON} is missing (written by the data pipeline); shipped models must carry the real skeleton")
     out = Path(args.out)
@@ -102,18 +105,28 @@ def _export(args) -> None:
                       "onnx_bytes": {key: os.path.getsize(out / graph["file"]) for key, graph in manifest["graphs"].items()}}))
 
 
+def _early_guidance(text: str) -> tuple[int, float]:
+    try:
+        min_t, weight = text.split(":")
+        return int(min_t), float(weight)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MIN_T:WEIGHT (e.g. 832:6.5), got {text!r}") from None
+
+
 def _sample(args) -> None:
-    from .sampler import ModelDir, sample_song, seeded_noise, window_count
+    from .sampler import EarlyGuidance, ModelDir, sample_song, seeded_noise, window_count
 
     model = ModelDir.open(Path(args.model), threads=args.threads)
     features = np.load(args.features)
     defaults = model.manifest["sampler"]
     steps = args.steps or defaults["steps"]
+    # An explicit --guidance is one weight for every step; the default is the manifest's schedule.
     guidance = defaults["guidance"] if args.guidance is None else args.guidance
+    early_guidance = EarlyGuidance.from_manifest(defaults) if args.guidance is None else None
     eta = defaults["eta"] if args.eta is None else args.eta
     noise, step_noise = seeded_noise(args.seed, window_count(len(features)), steps, eta)
     result = sample_song(model.denoiser, features, model.normalizer, model.alphas_cumprod, steps=steps, guidance=guidance,
-                         eta=eta, noise=noise, step_noise=step_noise)
+                         eta=eta, noise=noise, step_noise=step_noise, early_guidance=early_guidance)
     np.save(args.out, result.motion.astype(np.float32))
 
 
@@ -258,6 +271,8 @@ def main(argv: list[str] | None = None) -> None:
                    help="ship the last step's weights instead of their moving average (to compare the two)")
     p.add_argument("--guidance", type=float, default=None,
                    help="the manifest's default guidance weight (default: the preset's sampler_guidance)")
+    p.add_argument("--early-guidance", type=_early_guidance, default=None, metavar="MIN_T:WEIGHT",
+                   help="the manifest's weight for the steps with t ≥ MIN_T (sampler.early_guidance)")
     p.set_defaults(run=_export)
 
     p = sub.add_parser("sample", help="reference sampler: features .npy → world motion .npy [F, 524]")

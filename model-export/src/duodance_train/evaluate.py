@@ -31,7 +31,7 @@ from . import metrics
 from . import motion_tempo as tempo
 from .constants import DIMS_PER_DANCER, FPS, PAIR_DIMS, WINDOW_FRAMES
 from .representation import canonicalize, positions_of
-from .sampler import ModelDir, sample_song, seeded_noise, window_count
+from .sampler import EarlyGuidance, ModelDir, sample_song, seeded_noise, window_count
 
 if TYPE_CHECKING:
     from .dataset import Dataset
@@ -286,12 +286,17 @@ def noise_seed_of(song_index: int, seed: int) -> int:
 
 def generate(model: ModelDir, song: Song, seed: int, guidance: float, steps: int) -> np.ndarray:
     """The model's world motion [F, 524] for a song, from seeded noise (the same seed gives the
-    same initial noise whatever the guidance, which the conditioning test relies on)."""
-    eta = float(model.manifest["sampler"]["eta"])
+    same initial noise whatever the guidance, which the conditioning test relies on). The
+    manifest's own guidance is sampled with the manifest's schedule (its early guidance), as the
+    server samples a request that names no guidance; every other weight is one weight throughout,
+    so the controls (1: conditional rows only, 0: no music) stay what they say."""
+    sampler_defaults = model.manifest["sampler"]
+    eta = float(sampler_defaults["eta"])
+    early = EarlyGuidance.from_manifest(sampler_defaults) if guidance == float(sampler_defaults["guidance"]) else None
     noise, step_noise = seeded_noise(seed, window_count(len(song.features)), steps, eta)
     result = sample_song(model.denoiser, song.features, model.normalizer, model.alphas_cumprod,
                          steps=steps, guidance=guidance, eta=eta, noise=noise,
-                         step_noise=step_noise)
+                         step_noise=step_noise, early_guidance=early)
     return result.motion
 
 

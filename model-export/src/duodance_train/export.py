@@ -172,7 +172,7 @@ def build_manifest(
             "train_steps": preset.train_steps, "schedule": "cosine", "prediction": "x0",
             "alphas_cumprod": [float(a) for a in alphas_cumprod],
         },
-        "sampler": {"steps": preset.sampler_steps, "eta": preset.sampler_eta, "guidance": preset.sampler_guidance},
+        "sampler": sampler_defaults(preset),
         "graphs": graph_specs(preset, dims),
         "training": {
             "preset": preset.name, "steps": card.steps, "dataset": card.dataset, "dataset_sha256": card.dataset_sha256,
@@ -186,6 +186,8 @@ def build_manifest(
 
 def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> str:
     t, s = manifest["training"], manifest["sampler"]
+    e = s.get("early_guidance")
+    early = f" ({e['weight']} at the steps with t ≥ {e['min_t']})" if e else ""
     return f"""# {manifest['name']} ({manifest['version']})
 
 {manifest['description']}
@@ -195,7 +197,7 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
   tokens frame by frame, mutual attention to the partner, FiLM by timestep), preset `{t['preset']}`, {params:,} parameters; predicts x0; cosine schedule
   over {manifest['diffusion']['train_steps']} diffusion steps.
 - Audio features: `{manifest['features']['set']}` ({manifest['features']['dims']} dims, 30 fps).
-- Default sampler: DDIM {s['steps']} steps, eta {s['eta']}, guidance {s['guidance']}; 5 s windows
+- Default sampler: DDIM {s['steps']} steps, eta {s['eta']}, guidance {s['guidance']}{early}; 5 s windows
   stitched with 2.5 s overlap (docs/contracts.md §5).
 - Training: {t['steps']} optimiser steps, {t['train_minutes']} minutes, weights: {t['weights']}; dataset `{t['dataset']}`
   (content sha256 `{t['dataset_sha256']}`, train.array_checksum).
@@ -207,6 +209,18 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
 ## Data acknowledgment
 {t['acknowledgment']}
 """
+
+
+def sampler_defaults(preset: Preset) -> dict:
+    """The manifest's `sampler` block (docs/contracts.md §5)."""
+    defaults = {"steps": preset.sampler_steps, "eta": preset.sampler_eta, "guidance": preset.sampler_guidance}
+    if (preset.sampler_early_guidance_min_t is None) != (preset.sampler_early_guidance is None):
+        raise ExportError("the early guidance needs both its min_t and its weight")
+    if preset.sampler_early_guidance is not None:
+        if not 0 <= preset.sampler_early_guidance_min_t < preset.train_steps:
+            raise ExportError(f"early guidance min_t must be in 0…{preset.train_steps - 1}")
+        defaults["early_guidance"] = {"min_t": preset.sampler_early_guidance_min_t, "weight": preset.sampler_early_guidance}
+    return defaults
 
 
 def export_model_dir(

@@ -21,7 +21,8 @@ from .constants import DIMS_PER_DANCER, HOP_LENGTH, PAIR_DIMS, SAMPLE_RATE, WIND
 from .diffusion import cosine_alphas_cumprod
 from .export import TrainingCard, export_model_dir
 from .presets import get_preset
-from .sampler import Constraints, Denoiser, ModelDir, audio_windows, canonical_transform, sample_song, window_count
+from .sampler import (Constraints, Denoiser, EarlyGuidance, ModelDir, audio_windows, canonical_transform, sample_song,
+                      window_count)
 from .train import SKELETON_JSON, array_checksum, new_state, synthetic_pairs, train
 
 FEATURE_SET = "mel"  # the tiny test model's features: the first set the Rust audio crate serves
@@ -35,6 +36,7 @@ class Case:
     guidance: float
     eta: float
     constraint: str | None = None  # None, "prefix" (first PREFIX_FRAMES frames) or "reactive" (the lead)
+    early_guidance: EarlyGuidance | None = None  # the weight of the steps with t ≥ its min_t
 
 
 PREFIX_FRAMES = 40
@@ -48,6 +50,9 @@ CASES = {
     "song_20s": Case(20.0, 10, 2.0, 0.0),  # F = 601, K = 8 windows: stitching and cross-fade
     "prefix": Case(4.9, 5, 2.0, 0.0, "prefix"),  # continue a given motion
     "reactive": Case(5.0, 5, 2.0, 0.0, "reactive"),  # F = 151, K = 2: a follow for a given lead
+    # the first 4 of 10 steps (t = 999…699) at guidance 4, the rest at 2; last, so that the cases
+    # above draw the same noise as before it existed
+    "early_guidance": Case(4.9, 10, 2.0, 0.0, early_guidance=EarlyGuidance(699, 4.0)),
 }
 
 
@@ -108,7 +113,8 @@ def write_case(model: ModelDir, out_dir: Path, name: str, case: Case, rng) -> di
 
     def run(denoiser):
         return sample_song(denoiser, features, norm, model.alphas_cumprod, steps=case.steps, guidance=case.guidance,
-                           eta=case.eta, noise=noise, step_noise=step_noise, constraints=constraints)
+                           eta=case.eta, noise=noise, step_noise=step_noise, constraints=constraints,
+                           early_guidance=case.early_guidance)
 
     result = run(model.denoiser)
     case_dir = out_dir / name
@@ -126,11 +132,14 @@ def write_case(model: ModelDir, out_dir: Path, name: str, case: Case, rng) -> di
     if constraints.lead is not None:
         files["lead"] = _save(case_dir, "lead", constraints.lead)
     files["motion"] = _save(case_dir, "motion", result.motion)
-    return {
+    entry = {
         "dir": name, "song_seconds": case.seconds, "samples": samples, "frames": frames, "windows": k_windows,
         "steps": case.steps, "guidance": case.guidance, "eta": case.eta, "constraint": case.constraint, "files": files,
         "sensitivity": _sensitivity(model, run, result.motion),
     }
+    if case.early_guidance is not None:
+        entry["early_guidance"] = {"min_t": case.early_guidance.min_t, "weight": case.early_guidance.weight}
+    return entry
 
 
 def _sensitivity(model: ModelDir, run, motion) -> float:

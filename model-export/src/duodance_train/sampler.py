@@ -181,6 +181,22 @@ class Normalizer:
         return Normalizer(*(np.asarray(n[key], dtype=np.float64) for key in ("motion_mean", "motion_std", "audio_mean", "audio_std")))
 
 
+@dataclass(frozen=True)
+class EarlyGuidance:
+    """A stronger guidance weight for the first, noisiest DDIM steps (manifest
+    `sampler.early_guidance`, docs/contracts.md §5): the steps with t ≥ min_t use `weight`, the
+    others the request's guidance. Those steps settle how much the couple moves
+    (benchmarks/inference.md, "Guidance in the first steps"); later ones refine it."""
+
+    min_t: int
+    weight: float
+
+    @staticmethod
+    def from_manifest(sampler: dict) -> "EarlyGuidance | None":
+        early = sampler.get("early_guidance")
+        return None if early is None else EarlyGuidance(int(early["min_t"]), float(early["weight"]))
+
+
 @dataclass
 class SampleResult:
     motion: np.ndarray  # (F, 524) world motion, metres, float64
@@ -201,12 +217,14 @@ def sample_song(
     step_noise: np.ndarray | None = None,
     constraints: Constraints | None = None,
     max_batch: int = 64,
+    early_guidance: EarlyGuidance | None = None,
 ) -> SampleResult:
     """Generates the pair motion for a whole song.
 
     audio_features: (F, A) raw features as `duodance features` writes them.
     noise: (K, 150, 524) initial x_T (normalised space). step_noise: (steps, K, 150, 524), row i used
-    by the i-th executed step (j = steps − i), required when eta > 0.
+    by the i-th executed step (j = steps − i), required when eta > 0. early_guidance: the weight of
+    the steps with t ≥ its min_t instead of `guidance` (None: `guidance` at every step).
     """
     constraints = constraints or Constraints()
     _check_constraints(constraints)
@@ -214,6 +232,8 @@ def sample_song(
         raise SamplerError(f"audio features must be (frames, {len(normalizer.audio_mean)}), got {audio_features.shape}")
     if not np.isfinite(guidance):
         raise SamplerError(f"guidance must be finite, got {guidance}")
+    if early_guidance is not None and not np.isfinite(early_guidance.weight):
+        raise SamplerError(f"early guidance must be finite, got {early_guidance.weight}")
     frames = audio_features.shape[0]
     k_windows = window_count(frames)
     if noise.shape != (k_windows, WINDOW_FRAMES, PAIR_DIMS):
@@ -238,7 +258,8 @@ def sample_song(
         x_rows = np.concatenate((x_t, x_t)).astype(np.float32)
         pred = _denoise_chunked(denoiser, x_rows, timestep, conditional, null, max_batch)
         x0_c, x0_u = pred[:k_windows].astype(np.float64), pred[k_windows:].astype(np.float64)
-        x0 = x0_u + guidance * (x0_c - x0_u)
+        weight = early_guidance.weight if early_guidance is not None and t >= early_guidance.min_t else guidance
+        x0 = x0_u + weight * (x0_c - x0_u)
 
         world = x0 * normalizer.motion_std + normalizer.motion_mean  # denormalised, window frames
         apply_constraints(world, constraints, lead_to_window, stitch=t_next >= 0)

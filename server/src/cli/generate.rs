@@ -26,7 +26,7 @@ pub struct Args {
     /// DDIM steps (default: the model's manifest).
     #[arg(long)]
     pub steps: Option<u32>,
-    /// Classifier-free guidance weight (default: the model's manifest).
+    /// Classifier-free guidance weight at every step (default: the model's schedule, manifest `sampler`).
     #[arg(long)]
     pub guidance: Option<f32>,
     /// DDIM eta, 0…1 (default: the model's manifest).

@@ -158,6 +158,7 @@ mod tests {
             steps: 50,
             eta: 0.0,
             guidance: 2.0,
+            early_guidance: None,
         }
     }
 

@@ -73,6 +73,7 @@ pub fn synthetic_duet(frames: usize) -> Dance {
             steps: 0,
             eta: 0.0,
             guidance: 0.0,
+            early_guidance: None,
         },
         warnings: vec!["procedural test motion, not generated from music".into()],
     }

@@ -29,6 +29,7 @@ pub fn check_dance(dance: &Dance) -> Result<(), ExportError> {
         music.duration_s,
         generation.eta,
         generation.guidance,
+        generation.early_guidance.map_or(0.0, |early| early.weight),
     ];
     if scalars.iter().chain(&music.beats_s).any(|v| !v.is_finite()) {
         return invalid("tempo, beat times, duration, eta and guidance must be finite".into());

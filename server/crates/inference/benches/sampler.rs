@@ -27,7 +27,7 @@ fn sampler_overhead(c: &mut Criterion) {
         audio_std: vec![1.0; AUDIO_DIMS],
     };
     let alphas: Vec<f64> = (0..1000).map(|t| 1.0 - (t as f64 + 1.0) / 1001.0).collect();
-    let settings = SamplerSettings { steps: 10, guidance: 2.0, eta: 0.0, max_batch: 16 };
+    let settings = SamplerSettings { steps: 10, guidance: 2.0, early_guidance: None, eta: 0.0, max_batch: 16 };
     c.bench_function("sample_song 30 s, 10 steps, fake denoiser", |b| {
         b.iter(|| {
             let mut denoiser = FakeDenoiser::new(AUDIO_DIMS);

@@ -26,7 +26,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         *v = model.normalizer.audio_mean[i % dims] + model.normalizer.audio_std[i % dims] * *v;
     }
     let s = &model.manifest.sampler;
-    let settings = SamplerSettings { steps: s.steps, guidance: s.guidance, eta: s.eta, max_batch: 16 };
+    let settings = SamplerSettings { steps: s.steps, guidance: s.guidance, early_guidance: s.early_guidance, eta: s.eta, max_batch: 16 };
     let output = sample_song(
         &mut denoiser, &audio, &model.normalizer, &model.manifest.diffusion.alphas_cumprod, &settings,
         &Constraints::default(), &mut SeededNoise::new(1), &StepHooks::none(),

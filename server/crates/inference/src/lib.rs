@@ -32,4 +32,4 @@ pub use denoiser::{AudioContext, ContextInput, ContextRows, DenoiseError, Denois
 pub use manifest::{Manifest, ManifestError};
 pub use model::{Model, ModelError, Normalizer};
 pub use noise::{NoiseSource, SeededNoise};
-pub use sampler::{sample_song, SampleError, SampleOutput, SamplerSettings, StepHooks};
+pub use sampler::{sample_song, EarlyGuidance, SampleError, SampleOutput, SamplerSettings, StepHooks};

@@ -10,6 +10,8 @@ use duodance_audio::constants::{FPS, HOP_LENGTH, N_FFT, SAMPLE_RATE};
 use duodance_audio::FeatureSet;
 use duodance_motion::representation::{DANCER_DIMS, PAIR_DIMS};
 
+use crate::sampler::EarlyGuidance;
+
 /// The manifest layout this server reads.
 pub const FORMAT_VERSION: u32 = 1;
 /// Frames per 5 s window (30 fps).
@@ -78,6 +80,9 @@ pub struct SamplerDefaults {
     pub steps: u32,
     pub eta: f32,
     pub guidance: f32,
+    /// A stronger weight for the first, noisiest steps; absent: `guidance` at every step.
+    #[serde(default)]
+    pub early_guidance: Option<EarlyGuidance>,
 }
 
 /// The model's two ONNX graphs (docs/contracts.md §4).
@@ -212,6 +217,14 @@ impl Manifest {
         if !s.guidance.is_finite() {
             return Err(field("sampler.guidance", "must be finite"));
         }
+        if let Some(early) = s.early_guidance {
+            if early.min_t < 0 || early.min_t as usize >= d.train_steps {
+                return Err(field("sampler.early_guidance.min_t", format!("{} is not in 0…{}", early.min_t, d.train_steps - 1)));
+            }
+            if !early.weight.is_finite() {
+                return Err(field("sampler.early_guidance.weight", "must be finite"));
+            }
+        }
         self.validate_graphs(dims)
     }
 
@@ -300,6 +313,10 @@ pub(crate) mod tests {
     fn accepts_a_contract_manifest() {
         let manifest = parse(&manifest_json()).unwrap();
         assert_eq!(manifest.sampler.steps, 50);
+        assert_eq!(manifest.sampler.early_guidance, None);
+        let mut value = manifest_json();
+        value["sampler"]["early_guidance"] = serde_json::json!({"min_t": 832, "weight": 5.75});
+        assert_eq!(parse(&value).unwrap().sampler.early_guidance, Some(EarlyGuidance { min_t: 832, weight: 5.75 }));
         assert!(!manifest.default);
         let context = manifest.context_tensors();
         assert_eq!(context.iter().map(|c| (c.name.as_str(), c.values())).collect::<Vec<_>>(), [("audio_in", 4800), ("audio_kv", 19200)]);
@@ -319,11 +336,12 @@ pub(crate) mod tests {
     #[test]
     fn names_the_offending_field() {
         type Edit = fn(&mut serde_json::Value);
-        let cases: [(&str, Edit); 10] = [
+        let cases: [(&str, Edit); 11] = [
             ("features.dims", |v| v["features"]["dims"] = 88.into()),
             ("motion.window_frames", |v| v["motion"]["window_frames"] = 120.into()),
             ("normalizer.motion_std", |v| v["normalizer"]["motion_std"][3] = 0.0.into()),
             ("sampler.steps", |v| v["sampler"]["steps"] = 0.into()),
+            ("sampler.early_guidance.min_t", |v| v["sampler"]["early_guidance"] = serde_json::json!({"min_t": 1000, "weight": 5.0})),
             ("graphs.audio_context.inputs", |v| v["graphs"]["audio_context"]["inputs"]["audio"] = serde_json::json!([-1, 150, 35])),
             ("graphs.audio_context.outputs", |v| v["graphs"]["audio_context"]["outputs"]["audio_in"] = serde_json::json!([-1, 150, 0])),
             // a context tensor the denoiser does not take, and one whose shape differs

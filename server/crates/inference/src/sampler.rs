@@ -13,6 +13,7 @@
 //! 10-minute song's 240 windows) plus `min(K, max_batch)` copies of the null context, so that a
 //! chunk of either kind is a borrowed slice, never copied per step.
 
+pub use duodance_motion::EarlyGuidance;
 use duodance_motion::PlanarTransform;
 
 use crate::assemble::assemble;
@@ -29,10 +30,24 @@ pub struct SamplerSettings {
     pub steps: u32,
     /// Classifier-free guidance weight g (0 = unconditional, 1 = conditional only).
     pub guidance: f32,
+    /// The weight of the steps with `t ≥ min_t` instead of `guidance`; `None`: `guidance` at
+    /// every step. The first, noisiest steps settle how much the couple moves, and a larger
+    /// weight there buys amplitude that the later steps keep (benchmarks/inference.md).
+    pub early_guidance: Option<EarlyGuidance>,
     /// DDIM eta in [0, 1] (0 = deterministic given x_T).
     pub eta: f32,
     /// Most rows per denoiser call: bounds memory (`max_batch × 150 × 524` floats per buffer).
     pub max_batch: usize,
+}
+
+impl SamplerSettings {
+    /// The guidance weight of the step from diffusion time `t`.
+    pub fn guidance_at(&self, t: i64) -> f32 {
+        match self.early_guidance {
+            Some(early) if t >= early.min_t => early.weight,
+            _ => self.guidance,
+        }
+    }
 }
 
 /// Called by the sampler between steps, on the sampling thread.
@@ -103,14 +118,18 @@ pub fn sample_song(
     let lead_to_window = constraints.lead_window_transforms(k_windows);
     let has_constraints = k_windows > 1 || constraints.prefix.is_some() || constraints.lead.is_some();
 
-    let guidance = f64::from(settings.guidance);
-    let mut contexts = Vec::with_capacity(2); // (the contexts of one guidance half, its weight)
-    if guidance != 0.0 {
-        contexts.push((Contexts::conditional(denoiser, &audio, k_windows, settings.max_batch)?, guidance));
-    }
-    if 1.0 - guidance != 0.0 {
-        contexts.push((Contexts::null(denoiser, audio.len() / k_windows, settings.max_batch.min(k_windows))?, 1.0 - guidance));
-    }
+    let times = step_times(settings.steps, alphas_cumprod.len());
+    // x0 = g·x0_c + (1 − g)·x0_u at each step's weight g; a half whose weight is 0 at every step
+    // is never built nor run.
+    let weights: Vec<f64> = (1..=settings.steps as usize).rev().map(|j| f64::from(settings.guidance_at(times[j]))).collect();
+    let conditional = match weights.iter().any(|&g| g != 0.0) {
+        true => Some(Contexts::conditional(denoiser, &audio, k_windows, settings.max_batch)?),
+        false => None,
+    };
+    let null = match weights.iter().any(|&g| 1.0 - g != 0.0) {
+        true => Some(Contexts::null(denoiser, audio.len() / k_windows, settings.max_batch.min(k_windows))?),
+        false => None,
+    };
     drop(audio);
 
     let mut x_t = vec![0.0f32; k_windows * WINDOW_VALUES];
@@ -118,16 +137,18 @@ pub fn sample_song(
     let mut z = vec![0.0f32; if settings.eta > 0.0 { x_t.len() } else { 0 }];
     let mut x0 = vec![0.0f32; x_t.len()];
     let mut batch = RowBatch::new(settings.max_batch);
-    let times = step_times(settings.steps, alphas_cumprod.len());
 
     for (done, j) in (1..=settings.steps as usize).rev().enumerate() {
         if (hooks.is_canceled)() {
             return Err(SampleError::Canceled);
         }
         let (t, t_next) = (times[j], times[j - 1]);
+        let guidance = weights[done];
         x0.fill(0.0);
-        for (context, weight) in &contexts {
-            batch.predict_weighted(denoiser, &x_t, context, t, *weight, &mut x0)?;
+        for (context, weight) in [(&conditional, guidance), (&null, 1.0 - guidance)] {
+            if let Some(context) = context.as_ref().filter(|_| weight != 0.0) {
+                batch.predict_weighted(denoiser, &x_t, context, t, weight, &mut x0)?;
+            }
         }
         if has_constraints {
             normalizer.denormalize_motion(&mut x0);
@@ -157,6 +178,9 @@ fn check_settings(settings: &SamplerSettings, train_steps: usize) -> Result<(), 
     }
     if !settings.guidance.is_finite() {
         return invalid("guidance must be finite".into());
+    }
+    if settings.early_guidance.is_some_and(|early| !early.weight.is_finite()) {
+        return invalid("early guidance must be finite".into());
     }
     if settings.max_batch == 0 {
         return invalid("max_batch must be ≥ 1".into());

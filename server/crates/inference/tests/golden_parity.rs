@@ -9,7 +9,7 @@ mod support;
 
 use duodance_inference::noise::RecordedNoise;
 use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
-use duodance_inference::{sample_song, Constraints, Model, SamplerSettings, StepHooks};
+use duodance_inference::{sample_song, Constraints, EarlyGuidance, Model, SamplerSettings, StepHooks};
 use support::{read_npy, relative_error, repo_root};
 
 const TOLERANCE: f64 = 1e-3;
@@ -38,6 +38,10 @@ fn rust_sampler_matches_the_python_reference_on_every_golden_case() {
         let settings = SamplerSettings {
             steps: case["steps"].as_u64().unwrap() as u32,
             guidance: case["guidance"].as_f64().unwrap() as f32,
+            early_guidance: case.get("early_guidance").map(|early| EarlyGuidance {
+                min_t: early["min_t"].as_i64().unwrap(),
+                weight: early["weight"].as_f64().unwrap() as f32,
+            }),
             eta: case["eta"].as_f64().unwrap() as f32,
             max_batch: 4, // smaller than the 20 s song's 8 windows: chunking is exercised
         };

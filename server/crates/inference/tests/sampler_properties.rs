@@ -8,8 +8,8 @@ use std::cell::{Cell, RefCell};
 use duodance_inference::denoiser::{DenoiseError, WINDOW_VALUES};
 use duodance_inference::manifest::{OVERLAP_FRAMES, WINDOW_FRAMES};
 use duodance_inference::{
-    sample_song, AudioContext, Constraints, ContextInput, Denoiser, DenoiserInput, FakeDenoiser, Normalizer, SampleError,
-    SamplerSettings, SeededNoise, StepHooks,
+    sample_song, AudioContext, Constraints, ContextInput, Denoiser, DenoiserInput, EarlyGuidance, FakeDenoiser, Normalizer,
+    SampleError, SamplerSettings, SeededNoise, StepHooks,
 };
 use duodance_motion::representation::{DANCER_DIMS, PAIR_DIMS};
 
@@ -28,7 +28,7 @@ fn audio(frames: usize) -> Vec<f32> {
 }
 
 fn settings(steps: u32, guidance: f32) -> SamplerSettings {
-    SamplerSettings { steps, guidance, eta: 0.0, max_batch: 3 }
+    SamplerSettings { steps, guidance, early_guidance: None, eta: 0.0, max_batch: 3 }
 }
 
 fn run(denoiser: &mut dyn Denoiser, frames: usize, settings: &SamplerSettings, constraints: &Constraints, seed: u64) -> Vec<f32> {
@@ -109,6 +109,23 @@ fn a_fixed_prediction_is_the_result_and_guidance_extrapolates() {
 }
 
 #[test]
+fn early_guidance_weights_only_the_steps_at_or_above_its_min_t() {
+    // 4 steps from t = 999, 749, 499, 249; the result is the last step's guided x0 (from t = 249).
+    let mut oracle = Oracle { value: |_, _, mask| if mask == 1.0 { 3.0 } else { 1.0 } };
+    let early = |min_t, weight| SamplerSettings { early_guidance: Some(EarlyGuidance { min_t, weight }), ..settings(4, 2.0) };
+    for (min_t, want) in [(250, 5.0f32), (249, 9.0)] {
+        let motion = run(&mut oracle, 100, &early(min_t, 4.0), &Constraints::default(), 1);
+        assert!(motion.iter().all(|v| (v - want).abs() < 1e-4), "min_t {min_t}: {:?}", &motion[..4]);
+    }
+    // Conditional rows only (g = 1) except the two steps from t ≥ 500 at g = 2: the null context
+    // is encoded once, and its rows run at those two steps only (one window: 2 + 2 + 1 + 1 rows).
+    let mut counting = Counting { fake: FakeDenoiser::new(DIMS), encoded_masks: vec![], denoised_rows: 0 };
+    let schedule = SamplerSettings { early_guidance: Some(EarlyGuidance { min_t: 500, weight: 2.0 }), ..settings(4, 1.0) };
+    run(&mut counting, 100, &schedule, &Constraints::default(), 1);
+    assert_eq!((counting.encoded_masks, counting.denoised_rows), (vec![1.0, 0.0], 6));
+}
+
+#[test]
 fn same_seed_same_bits_other_seed_other_motion() {
     let s = settings(5, 2.0);
     let a = run(&mut FakeDenoiser::new(DIMS), 400, &s, &Constraints::default(), 42);
@@ -156,6 +173,7 @@ fn bad_settings_and_inputs_are_errors() {
         SamplerSettings { steps: 1001, ..settings(1, 2.0) },
         SamplerSettings { eta: 1.5, ..settings(1, 2.0) },
         SamplerSettings { guidance: f32::NAN, ..settings(1, 2.0) },
+        SamplerSettings { early_guidance: Some(EarlyGuidance { min_t: 0, weight: f32::INFINITY }), ..settings(1, 2.0) },
         SamplerSettings { max_batch: 0, ..settings(1, 2.0) },
     ];
     for s in bad {

@@ -76,6 +76,18 @@ pub struct GenerationInfo {
     pub steps: u32,
     pub eta: f32,
     pub guidance: f32,
+    /// A stronger guidance weight for the first, noisiest steps, when the sampler used one.
+    pub early_guidance: Option<EarlyGuidance>,
+}
+
+/// A guidance weight for the DDIM steps whose diffusion time is `t ≥ min_t` (the model
+/// manifest's `sampler.early_guidance`, docs/contracts.md §5); the sampler
+/// (`duodance_inference::sampler`) applies it, the dance documents record it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EarlyGuidance {
+    /// The steps with diffusion time `t ≥ min_t` (0…train_steps − 1) use `weight`.
+    pub min_t: i64,
+    pub weight: f32,
 }
 
 /// A generated (or ground-truth) duet.

@@ -17,6 +17,6 @@ pub mod rotation;
 pub mod skeleton;
 
 pub use canonical::PlanarTransform;
-pub use dance::{Dance, DancerMotion, GenerationInfo, MusicInfo, Skeleton};
+pub use dance::{Dance, DancerMotion, EarlyGuidance, GenerationInfo, MusicInfo, Skeleton};
 pub use representation::{decode_dancer, encode_dancer, DecodeError, RotationSource};
 pub use skeleton::{DuetSkeleton, SkeletonError};

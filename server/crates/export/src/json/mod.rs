@@ -15,7 +15,7 @@ pub mod read;
 
 use std::borrow::Cow;
 
-use duodance_motion::{Dance, DancerMotion};
+use duodance_motion::{Dance, DancerMotion, EarlyGuidance};
 use serde::ser::{SerializeSeq, Serializer};
 use serde::{Deserialize, Serialize};
 
@@ -55,6 +55,7 @@ pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportE
                 steps: dance.generation.steps,
                 eta: dance.generation.eta,
                 guidance: dance.generation.guidance,
+                early_guidance: dance.generation.early_guidance,
             },
         },
         warnings: Cow::Borrowed(&dance.warnings),
@@ -106,6 +107,9 @@ struct Sampler {
     steps: u32,
     eta: f32,
     guidance: f32,
+    /// Written only when the sampler used one (older documents have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    early_guidance: Option<EarlyGuidance>,
 }
 
 #[derive(Serialize, Deserialize)]

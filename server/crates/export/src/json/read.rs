@@ -117,6 +117,7 @@ pub fn decode(bytes: &[u8], max_frames: usize) -> Result<Dance, ReadError> {
             steps: generation.sampler.steps,
             eta: generation.sampler.eta,
             guidance: generation.sampler.guidance,
+            early_guidance: generation.sampler.early_guidance,
         },
         warnings: document.warnings.into_owned(),
     };
@@ -216,7 +217,8 @@ mod tests {
 
     #[test]
     fn what_the_writer_writes_the_reader_reads_back_within_the_rounding() {
-        let dance = synthetic_duet(40);
+        let mut dance = synthetic_duet(40);
+        dance.generation.early_guidance = Some(duodance_motion::EarlyGuidance { min_t: 832, weight: 5.75 });
         let bytes = super::super::encode(&dance, RootMotion::World).unwrap();
         let back = decode(&bytes, MAX_FRAMES).unwrap();
         assert_eq!(back.frame_count(), 40);
