@@ -122,13 +122,15 @@ pub fn sample_song(
     // x0 = g·x0_c + (1 − g)·x0_u at each step's weight g; a half whose weight is 0 at every step
     // is never built nor run.
     let weights: Vec<f64> = (1..=settings.steps as usize).rev().map(|j| f64::from(settings.guidance_at(times[j]))).collect();
-    let conditional = match weights.iter().any(|&g| g != 0.0) {
-        true => Some(Contexts::conditional(denoiser, &audio, k_windows, settings.max_batch)?),
-        false => None,
+    let conditional = if weights.iter().any(|&g| g != 0.0) {
+        Some(Contexts::conditional(denoiser, &audio, k_windows, settings.max_batch)?)
+    } else {
+        None
     };
-    let null = match weights.iter().any(|&g| 1.0 - g != 0.0) {
-        true => Some(Contexts::null(denoiser, audio.len() / k_windows, settings.max_batch.min(k_windows))?),
-        false => None,
+    let null = if weights.iter().any(|&g| 1.0 - g != 0.0) {
+        Some(Contexts::null(denoiser, audio.len() / k_windows, settings.max_batch.min(k_windows))?)
+    } else {
+        None
     };
     drop(audio);
 
