@@ -18,6 +18,8 @@ VARIANT:
   prediction, as the DDIM update gets it. It replaces `sampler.ddim_step`;
 - `guidance-above:T:G` / `guidance-below:T:G`: the uniform DDIM steps, with guidance weight G
   instead of the row's at the steps whose t ≥ T (or < T); rows without music (guidance 0) keep 0.
+  A manifest's own `sampler.early_guidance` is switched off for it (`guidance-above` is that
+  schedule, measured before it was a product setting).
   It rescales the conditional rows of `sampler._denoise_chunked`'s output so that the sampler's
   `x0_u + w·(x0_c − x0_u)` becomes `x0_u + G·(x0_c − x0_u)` there.
 The remaining arguments go to `duodance_train.evaluate`.
@@ -82,6 +84,7 @@ def install_guidance_interval(variant: str) -> None:
 
     def sample_song_recording_guidance(*args, guidance, **kwargs):
         row_guidance["w"] = guidance
+        kwargs["early_guidance"] = None  # this variant replaces a manifest's own schedule
         return sample_song(*args, guidance=guidance, **kwargs)
 
     def denoise_with_interval(denoiser, x, timestep, conditional, null, max_batch):
