@@ -11,7 +11,7 @@ tests/fixtures/golden/README.md documents the layout.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -138,7 +138,7 @@ def write_case(model: ModelDir, out_dir: Path, name: str, case: Case, rng) -> di
         "sensitivity": _sensitivity(model, run, result.motion),
     }
     if case.early_guidance is not None:
-        entry["early_guidance"] = {"min_t": case.early_guidance.min_t, "weight": case.early_guidance.weight}
+        entry["early_guidance"] = asdict(case.early_guidance)  # the manifest's shape (docs/contracts.md §4)
     return entry
 
 
