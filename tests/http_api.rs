@@ -52,8 +52,15 @@ async fn a_repeated_request_is_served_from_the_store_with_an_etag() {
     assert_eq!(second.bytes().await.unwrap(), first_body);
     assert_eq!(engine.generated.load(Ordering::SeqCst), 1, "the repeat must not generate again");
 
-    let conditional = server.client.post(server.url("/v1/dances?seed=7")).header("content-type", "audio/wav")
-        .header("if-none-match", &etag).body(clip()).send().await.unwrap();
+    let conditional = server
+        .client
+        .post(server.url("/v1/dances?seed=7"))
+        .header("content-type", "audio/wav")
+        .header("if-none-match", &etag)
+        .body(clip())
+        .send()
+        .await
+        .unwrap();
     assert_eq!(conditional.status(), 304);
 
     // Another seed is another dance; another format of the same dance is another entity.
@@ -101,7 +108,13 @@ async fn a_job_reports_progress_over_sse_and_serves_its_result() {
     assert!(result.text().await.unwrap().starts_with("HIERARCHY"));
     let json = server.client.get(server.url(&format!("{location}/result?format=json"))).send().await.unwrap();
     assert_eq!(json.headers()["content-type"], "application/json");
-    let again = server.client.get(server.url(&format!("{location}/result"))).header("if-none-match", &etag).send().await.unwrap();
+    let again = server
+        .client
+        .get(server.url(&format!("{location}/result")))
+        .header("if-none-match", &etag)
+        .send()
+        .await
+        .unwrap();
     assert_eq!(again.status(), 304);
     server.stop().await.unwrap();
 }
@@ -117,7 +130,8 @@ async fn a_canceled_job_stops_and_has_no_result() {
     let not_yet = server.client.get(server.url(&format!("/v1/jobs/{id}/result"))).send().await.unwrap();
     assert_eq!(problem_code(not_yet).await, (409, "job_not_ready".into()));
 
-    let canceled: Value = server.client.delete(server.url(&format!("/v1/jobs/{id}"))).send().await.unwrap().json().await.unwrap();
+    let canceled: Value =
+        server.client.delete(server.url(&format!("/v1/jobs/{id}"))).send().await.unwrap().json().await.unwrap();
     assert_eq!(canceled["state"], "canceled");
     assert_eq!(wait_for_end(&server, id).await["state"], "canceled");
     let result = server.client.get(server.url(&format!("/v1/jobs/{id}/result"))).send().await.unwrap();
@@ -137,8 +151,13 @@ async fn an_idempotency_key_returns_the_first_job_and_refuses_another_request() 
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(engine.clone(), data.path(), &[]).await;
     let submit = |seed: u32| {
-        server.client.post(server.url(&format!("/v1/jobs?seed={seed}"))).header("content-type", "audio/wav")
-            .header("idempotency-key", "order-42").body(clip()).send()
+        server
+            .client
+            .post(server.url(&format!("/v1/jobs?seed={seed}")))
+            .header("content-type", "audio/wav")
+            .header("idempotency-key", "order-42")
+            .body(clip())
+            .send()
     };
     let first = submit(1).await.unwrap();
     assert_eq!(first.status(), 202);
@@ -259,8 +278,11 @@ async fn a_replica_that_starts_leaves_another_replicas_running_job_alone_and_rep
     assert_eq!(wait_for_end(&other, &id).await["state"], "succeeded");
     // SSE on the replica that does not run the job follows the store to the end.
     let text = events.text().await.unwrap();
-    let states: Vec<Value> =
-        text.lines().filter_map(|line| line.strip_prefix("data: ")).map(|data| serde_json::from_str(data).unwrap()).collect();
+    let states: Vec<Value> = text
+        .lines()
+        .filter_map(|line| line.strip_prefix("data: "))
+        .map(|data| serde_json::from_str(data).unwrap())
+        .collect();
     assert_eq!(states.last().unwrap()["state"], "succeeded", "{text}");
     assert!(states.iter().any(|s| s["state"] == "running"), "{text}");
     other.stop().await.unwrap();
@@ -274,10 +296,16 @@ async fn a_stalled_upload_gets_408_and_frees_its_upload_slot() {
     let server = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(1)), data.path(), &args).await;
     // The first kilobyte, then nothing more, ever.
     let head = clip()[..1024].to_vec();
-    let stalled = futures_util::stream::once(async move { Ok::<_, std::io::Error>(head) })
-        .chain(futures_util::stream::pending());
-    let response = server.client.post(server.url("/v1/dances")).header("content-type", "audio/wav")
-        .body(reqwest::Body::wrap_stream(stalled)).send().await.unwrap();
+    let stalled =
+        futures_util::stream::once(async move { Ok::<_, std::io::Error>(head) }).chain(futures_util::stream::pending());
+    let response = server
+        .client
+        .post(server.url("/v1/dances"))
+        .header("content-type", "audio/wav")
+        .body(reqwest::Body::wrap_stream(stalled))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(problem_code(response).await, (408, "upload_timeout".into()));
     // The only upload slot is free again.
     assert_eq!(post(&server, "/v1/dances", clip()).await.status(), 200);
@@ -325,12 +353,16 @@ async fn a_job_on_the_tiny_model_reports_progress_and_serves_every_format() {
     let created = post(&server, "/v1/jobs?steps=3&duration_s=3", clip()).await;
     assert_eq!(created.status(), 202);
     let location = created.headers()["location"].to_str().unwrap().to_owned();
-    let events = server.client.get(server.url(&format!("{location}/events"))).send().await.unwrap().text().await.unwrap();
-    let last: Value = serde_json::from_str(events.lines().filter_map(|l| l.strip_prefix("data: ")).last().unwrap()).unwrap();
+    let events =
+        server.client.get(server.url(&format!("{location}/events"))).send().await.unwrap().text().await.unwrap();
+    let last: Value =
+        serde_json::from_str(events.lines().filter_map(|l| l.strip_prefix("data: ")).last().unwrap()).unwrap();
     assert_eq!(last["state"], "succeeded", "{events}");
     assert_eq!(last["progress"], 1.0);
     assert_eq!(last["model"], "tiny-test");
-    for (format, content_type) in [("json", "application/json"), ("glb", "model/gltf-binary"), ("bvh", "application/zip")] {
+    for (format, content_type) in
+        [("json", "application/json"), ("glb", "model/gltf-binary"), ("bvh", "application/zip")]
+    {
         let result = server.client.get(server.url(&format!("{location}/result?format={format}"))).send().await.unwrap();
         assert_eq!(result.status(), 200, "{format}");
         assert_eq!(result.headers()["content-type"], content_type);

@@ -130,7 +130,13 @@ async fn check(name: &str, fixture: &Fixture, response: reqwest::Response) -> Re
     let content_type = response.headers().get("content-type").and_then(|v| v.to_str().ok()).unwrap_or("").to_owned();
     let has_request_id = response.headers().contains_key("x-request-id");
     let body = response.bytes().await.map_err(|e| format!("{name}: body: {e}"))?;
-    let describe = || format!("{name} ({}): got {status} {content_type} {}", fixture.description, String::from_utf8_lossy(&body[..body.len().min(300)]));
+    let describe = || {
+        format!(
+            "{name} ({}): got {status} {content_type} {}",
+            fixture.description,
+            String::from_utf8_lossy(&body[..body.len().min(300)])
+        )
+    };
     if status != fixture.expect.status {
         return Err(describe());
     }
@@ -193,7 +199,9 @@ fn every_shared_music_file_has_a_fixture() {
     let referenced: HashSet<PathBuf> = load_fixtures()
         .iter()
         .filter_map(|(_, f)| match &f.request.body {
-            Some(Body::File(p) | Body::MultipartFile(p)) if f.engine == Engine::Model => Some(shared_file(p).canonicalize().expect("fixture file exists")),
+            Some(Body::File(p) | Body::MultipartFile(p)) if f.engine == Engine::Model => {
+                Some(shared_file(p).canonicalize().expect("fixture file exists"))
+            }
             _ => None,
         })
         .collect();

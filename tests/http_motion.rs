@@ -44,7 +44,9 @@ fn read(bytes: &[u8]) -> Dance {
 fn canonical(motion: &DancerMotion, frames: std::ops::Range<usize>, lead: &DancerMotion, at: usize) -> Vec<[f32; 3]> {
     let pose: Vec<f32> = lead.frame_positions(at).iter().flatten().copied().collect();
     let transform = PlanarTransform::canonical_of_frame(&pose);
-    frames.flat_map(|f| motion.frame_positions(f).iter().map(|&p| transform.apply_point(p)).collect::<Vec<_>>()).collect()
+    frames
+        .flat_map(|f| motion.frame_positions(f).iter().map(|&p| transform.apply_point(p)).collect::<Vec<_>>())
+        .collect()
 }
 
 /// The largest distance between corresponding points, metres.
@@ -58,8 +60,14 @@ async fn reactive_mode_dances_the_given_lead_and_generates_a_follow() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(tiny_model_engine(1, 4), data.path(), &[]).await;
     // 6 s: 181 frames, three stitched windows.
-    let first = server.client.post(server.url("/v1/dances?seed=1&steps=2&duration_s=6")).header("content-type", "audio/wav")
-        .body(clip()).send().await.unwrap();
+    let first = server
+        .client
+        .post(server.url("/v1/dances?seed=1&steps=2&duration_s=6"))
+        .header("content-type", "audio/wav")
+        .body(clip())
+        .send()
+        .await
+        .unwrap();
     assert_eq!(first.status(), 200);
     let lead_document = first.bytes().await.unwrap();
     let given = read(&lead_document);
@@ -104,9 +112,19 @@ async fn finished(server: &TestServer, location: &str) -> Value {
 async fn a_job_continues_a_dance_from_its_last_seconds() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(tiny_model_engine(1, 4), data.path(), &[]).await;
-    let before = server.client.post(server.url("/v1/dances?seed=5&steps=2&duration_s=3")).header("content-type", "audio/wav")
-        .body(clip()).send().await.unwrap().bytes().await.unwrap();
-    let created = post_form(&server, "/v1/jobs?seed=6&steps=2&duration_s=4&prefix_s=0.5", &[("prefix", &before[..])]).await;
+    let before = server
+        .client
+        .post(server.url("/v1/dances?seed=5&steps=2&duration_s=3"))
+        .header("content-type", "audio/wav")
+        .body(clip())
+        .send()
+        .await
+        .unwrap()
+        .bytes()
+        .await
+        .unwrap();
+    let created =
+        post_form(&server, "/v1/jobs?seed=6&steps=2&duration_s=4&prefix_s=0.5", &[("prefix", &before[..])]).await;
     assert_eq!(created.status(), 202);
     let location = created.headers()["location"].to_str().unwrap().to_owned();
     let job = finished(&server, &location).await;
@@ -135,7 +153,8 @@ fn document(frames: usize, edit: impl FnOnce(&mut Value)) -> Vec<u8> {
 async fn every_unusable_dance_is_a_422_that_names_the_problem() {
     let data = tempfile::tempdir().unwrap();
     // 2 s of audio at most: given dances of up to 61 frames.
-    let server = TestServer::start(FakeEngine::new(1, 8, Duration::from_millis(1)), data.path(), &["--max-audio-s", "2"]).await;
+    let server =
+        TestServer::start(FakeEngine::new(1, 8, Duration::from_millis(1)), data.path(), &["--max-audio-s", "2"]).await;
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         ("not JSON", clip(), "not JSON"),
         ("another JSON document", br#"{"asset": {"version": "2.0"}}"#.to_vec(), "not a dance document"),
@@ -143,10 +162,22 @@ async fn every_unusable_dance_is_a_422_that_names_the_problem() {
         ("a newer version", document(10, |d| d["format_version"] = json!(2)), "format_version"),
         ("in place", document(10, |d| d["root_motion"] = json!("in_place")), "in_place"),
         ("60 fps", document(10, |d| d["fps"] = json!(60)), "`fps` is 60"),
-        ("other joints", document(10, |d| d["dancers"]["lead"]["skeleton"]["joint_names"][0] = json!("hips")), "joint_names"),
-        ("a ragged row", document(10, |d| d["dancers"]["follow"]["positions"][3] = json!([0.0, 1.0])), "follow.positions row 3 has 2 numbers"),
+        (
+            "other joints",
+            document(10, |d| d["dancers"]["lead"]["skeleton"]["joint_names"][0] = json!("hips")),
+            "joint_names",
+        ),
+        (
+            "a ragged row",
+            document(10, |d| d["dancers"]["follow"]["positions"][3] = json!([0.0, 1.0])),
+            "follow.positions row 3 has 2 numbers",
+        ),
         ("a missing row", document(10, |d| d["frame_count"] = json!(11)), "has 10 rows, expected 11"),
-        ("a number beyond f32", document(10, |d| d["dancers"]["lead"]["rotations"][1][0] = json!(1e39)), "out of range"),
+        (
+            "a number beyond f32",
+            document(10, |d| d["dancers"]["lead"]["rotations"][1][0] = json!(1e39)),
+            "out of range",
+        ),
         ("too many frames", document(62, |_| {}), "at most 61"),
     ];
     let mut failures = Vec::new();
@@ -155,7 +186,8 @@ async fn every_unusable_dance_is_a_422_that_names_the_problem() {
             let answer = problem(post_form(&server, path, &[(part, bytes.as_slice())]).await).await;
             let named = answer.2.contains(&format!("`{part}`")) && answer.2.contains(detail);
             if answer.0 != 422 || answer.1 != "invalid_motion" || !named {
-                failures.push(format!("{path} {part}, {label}: {answer:?}, expected 422 invalid_motion naming {detail:?}"));
+                failures
+                    .push(format!("{path} {part}, {label}: {answer:?}, expected 422 invalid_motion naming {detail:?}"));
             }
         }
     }
@@ -170,7 +202,12 @@ async fn every_unusable_dance_is_a_422_that_names_the_problem() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn parts_and_prefix_seconds_that_do_not_fit_together_are_refused() {
     let data = tempfile::tempdir().unwrap();
-    let server = TestServer::start(FakeEngine::new(1, 8, Duration::from_millis(1)), data.path(), &["--max-motion-bytes", "200000"]).await;
+    let server = TestServer::start(
+        FakeEngine::new(1, 8, Duration::from_millis(1)),
+        data.path(),
+        &["--max-motion-bytes", "200000"],
+    )
+    .await;
     let short = document(10, |_| {});
     let dance = short.as_slice();
     let cases: Vec<(&str, Vec<(&str, &[u8])>, (u16, &str), &str)> = vec![
@@ -205,7 +242,12 @@ async fn an_idempotency_key_is_bound_to_the_given_dance_too() {
     let server = TestServer::start(FakeEngine::new(1, 8, Duration::from_millis(1)), data.path(), &[]).await;
     let submit = |parts: Vec<(&'static str, Vec<u8>)>| {
         let borrowed: Vec<(&str, &[u8])> = parts.iter().map(|(n, b)| (*n, b.as_slice())).collect();
-        server.client.post(server.url("/v1/jobs?seed=1")).header("idempotency-key", "reactive-7").multipart(form(&borrowed)).send()
+        server
+            .client
+            .post(server.url("/v1/jobs?seed=1"))
+            .header("idempotency-key", "reactive-7")
+            .multipart(form(&borrowed))
+            .send()
     };
     let lead = document(20, |_| {});
     let first = submit(vec![("lead", lead.clone())]).await.unwrap();

@@ -31,7 +31,8 @@ fn validate(doc: &Value, schema: &Value, instance: &Value) -> Result<(), String>
     object.insert("$schema".into(), json!("https://json-schema.org/draft/2020-12/schema"));
     object.insert("allOf".into(), json!([schema]));
     let validator = jsonschema::validator_for(&root).map_err(|e| format!("schema: {e}"))?;
-    let errors: Vec<String> = validator.iter_errors(instance).map(|e| format!("{} at {}", e, e.instance_path)).collect();
+    let errors: Vec<String> =
+        validator.iter_errors(instance).map(|e| format!("{} at {}", e, e.instance_path)).collect();
     if errors.is_empty() {
         Ok(())
     } else {
@@ -53,7 +54,12 @@ fn form_with_prefix() -> reqwest::multipart::Form {
 }
 
 /// Checks one answer against the operation's documented responses.
-async fn check_response(doc: &Value, operation: &Value, label: &str, response: reqwest::Response) -> Result<u16, String> {
+async fn check_response(
+    doc: &Value,
+    operation: &Value,
+    label: &str,
+    response: reqwest::Response,
+) -> Result<u16, String> {
     let status = response.status().as_u16();
     let content_type = response.headers().get("content-type").and_then(|v| v.to_str().ok()).unwrap_or("").to_owned();
     let body = response.bytes().await.map_err(|e| e.to_string())?;
@@ -82,12 +88,22 @@ async fn every_documented_operation_is_routed_and_answers_as_documented() {
     let server = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(1)), data.path(), &[]).await;
 
     // A finished job, so the `{id}` operations can succeed.
-    let created: Value = server.client.post(server.url("/v1/jobs")).header("content-type", "audio/wav").body(clip())
-        .send().await.unwrap().json().await.unwrap();
+    let created: Value = server
+        .client
+        .post(server.url("/v1/jobs"))
+        .header("content-type", "audio/wav")
+        .body(clip())
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     let id = created["id"].as_str().unwrap().to_owned();
     let deadline = Instant::now() + Duration::from_secs(10);
     while Instant::now() < deadline {
-        let job: Value = server.client.get(server.url(&format!("/v1/jobs/{id}"))).send().await.unwrap().json().await.unwrap();
+        let job: Value =
+            server.client.get(server.url(&format!("/v1/jobs/{id}"))).send().await.unwrap().json().await.unwrap();
         if job["state"] == "succeeded" {
             break;
         }
@@ -110,8 +126,12 @@ async fn every_documented_operation_is_routed_and_answers_as_documented() {
             }
             let response = request.send().await.unwrap();
             match check_response(&doc, operation, &label, response).await {
-                Ok(status) if status == 404 || status == 405 => failures.push(format!("{label}: not routed ({status})")),
-                Ok(status) if !(200..300).contains(&status) => failures.push(format!("{label}: {status} for a valid request")),
+                Ok(status) if status == 404 || status == 405 => {
+                    failures.push(format!("{label}: not routed ({status})"))
+                }
+                Ok(status) if !(200..300).contains(&status) => {
+                    failures.push(format!("{label}: {status} for a valid request"))
+                }
                 Ok(_) => {}
                 Err(e) => failures.push(e),
             }
@@ -168,8 +188,14 @@ async fn every_documented_query_parameter_is_accepted_and_errors_are_documented_
         }
         // Errors validate as documented problems too.
         let label = format!("{method} {path}?steps=0");
-        let response = server.client.post(server.url(&format!("{path}?steps=0"))).header("content-type", "audio/wav")
-            .body(clip()).send().await.unwrap();
+        let response = server
+            .client
+            .post(server.url(&format!("{path}?steps=0")))
+            .header("content-type", "audio/wav")
+            .body(clip())
+            .send()
+            .await
+            .unwrap();
         if let Err(e) = check_response(&doc, operation, &label, response).await {
             failures.push(e);
         }
@@ -182,10 +208,16 @@ async fn every_documented_query_parameter_is_accepted_and_errors_are_documented_
 fn every_problem_code_of_the_contract_is_in_the_schema() {
     let doc = openapi();
     let codes: Vec<&str> = doc["components"]["schemas"]["Problem"]["properties"]["code"]["enum"]
-        .as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap())
+        .collect();
     let contract = std::fs::read_to_string(repo_root().join("docs/contracts.md")).unwrap();
     let section = contract.split("## 6.").nth(1).expect("contracts §6");
-    for code in section.split('`').skip(1).step_by(2).filter(|c| c.chars().all(|ch| ch.is_ascii_lowercase() || ch == '_')) {
+    for code in
+        section.split('`').skip(1).step_by(2).filter(|c| c.chars().all(|ch| ch.is_ascii_lowercase() || ch == '_'))
+    {
         // `code` is the field's own name; `interrupted` appears in job errors only.
         if code != "interrupted" && code != "code" {
             assert!(codes.contains(&code), "contract code `{code}` missing from openapi.yaml Problem.code");
@@ -199,7 +231,8 @@ fn the_schema_check_rejects_bodies_that_break_the_contract() {
     let job = json!({ "$ref": "#/components/schemas/Job" });
     assert!(validate(&doc, &job, &json!({ "id": 5 })).is_err());
     let problem = json!({ "$ref": "#/components/schemas/Problem" });
-    let valid = json!({ "type": "urn:x", "title": "Bad Request", "status": 400, "code": "invalid_parameter", "detail": "d" });
+    let valid =
+        json!({ "type": "urn:x", "title": "Bad Request", "status": 400, "code": "invalid_parameter", "detail": "d" });
     assert!(validate(&doc, &problem, &valid).is_ok());
     let unknown_code = json!({ "type": "urn:x", "title": "Bad Request", "status": 400, "code": "oops", "detail": "d" });
     assert!(validate(&doc, &problem, &unknown_code).is_err());

@@ -15,7 +15,9 @@ use anyhow::Context as _;
 use duodance_audio::{constants::SAMPLE_RATE, Analysis, DecodeLimits};
 use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::pool::{PoolError, Ticket, WorkerPool};
-use duodance_inference::{sample_song, Constraints, Denoiser, Model, SampleError, SamplerSettings, SeededNoise, StepHooks};
+use duodance_inference::{
+    sample_song, Constraints, Denoiser, Model, SampleError, SamplerSettings, SeededNoise, StepHooks,
+};
 use duodance_motion::representation::{decode_dancer, encode_dancer, RotationSource, DANCER_DIMS, PAIR_DIMS};
 use duodance_motion::skeleton::FPS;
 use duodance_motion::{Dance, EarlyGuidance, GenerationInfo, MusicInfo, PlanarTransform};
@@ -115,7 +117,10 @@ impl GivenMotion {
     pub fn resolve_prefix_s(&self, prefix_s: Option<f32>) -> Result<Option<f32>, GenerateError> {
         let invalid = |name: &'static str, message: String| GenerateError::InvalidParameter { name, message };
         if self.lead.is_some() && self.prefix.is_some() {
-            return Err(invalid("prefix", "cannot be combined with `lead` (a prefix already fixes its frames' lead)".into()));
+            return Err(invalid(
+                "prefix",
+                "cannot be combined with `lead` (a prefix already fixes its frames' lead)".into(),
+            ));
         }
         match (&self.prefix, prefix_s) {
             (None, None) => Ok(None),
@@ -123,7 +128,10 @@ impl GivenMotion {
             (Some(_), requested) => {
                 let seconds = requested.unwrap_or(DEFAULT_PREFIX_S);
                 if !(seconds.is_finite() && seconds > 0.0 && seconds <= MAX_PREFIX_S) {
-                    return Err(invalid("prefix_s", format!("{seconds} is not a duration in (0, {MAX_PREFIX_S}] seconds")));
+                    return Err(invalid(
+                        "prefix_s",
+                        format!("{seconds} is not a duration in (0, {MAX_PREFIX_S}] seconds"),
+                    ));
                 }
                 Ok(Some(seconds))
             }
@@ -297,7 +305,8 @@ impl Engine {
         for _ in 0..config.workers {
             let mut denoisers: BTreeMap<String, Box<dyn Denoiser>> = BTreeMap::new();
             for (name, model) in &loaded {
-                let denoiser = model.open_denoiser(environment, SessionThreads::for_pool(config.workers, config.intra_op_threads))?;
+                let denoiser = model
+                    .open_denoiser(environment, SessionThreads::for_pool(config.workers, config.intra_op_threads))?;
                 denoisers.insert(name.clone(), Box::new(denoiser));
             }
             states.push(WorkerState { denoisers });
@@ -409,7 +418,11 @@ fn load_models(models_dir: &Path) -> anyhow::Result<BTreeMap<String, Arc<Model>>
 /// only model.
 fn choose_default(loaded: &BTreeMap<String, Arc<Model>>, configured: Option<&str>) -> anyhow::Result<String> {
     if let Some(name) = configured {
-        anyhow::ensure!(loaded.contains_key(name), "the default model `{name}` is not among {:?}", loaded.keys().collect::<Vec<_>>());
+        anyhow::ensure!(
+            loaded.contains_key(name),
+            "the default model `{name}` is not among {:?}",
+            loaded.keys().collect::<Vec<_>>()
+        );
         return Ok(name.to_string());
     }
     let marked: Vec<&String> = loaded.iter().filter(|(_, m)| m.manifest.default).map(|(n, _)| n).collect();
@@ -598,7 +611,8 @@ fn sample_dance(
 fn crop<'a>(samples: &'a [f32], request: &Request) -> Result<&'a [f32], GenerateError> {
     let rate = SAMPLE_RATE as f64;
     let start = (f64::from(request.start_s) * rate).round() as usize;
-    let end = request.duration_s.map_or(samples.len(), |d| start.saturating_add((f64::from(d) * rate).round() as usize));
+    let end =
+        request.duration_s.map_or(samples.len(), |d| start.saturating_add((f64::from(d) * rate).round() as usize));
     let end = end.min(samples.len());
     if end < start + SAMPLE_RATE as usize {
         return Err(GenerateError::InvalidParameter {
@@ -676,10 +690,22 @@ mod tests {
         let seen = steps_seen.clone();
         let progress: ProgressFn = Arc::new(move |p| seen.lock().unwrap().push(p));
         let audio = wav(6.0);
-        let a = engine.submit(audio.clone(), options.clone(), GivenMotion::default(), progress, CancelToken::new()).unwrap().wait_blocking().unwrap();
-        let b = engine.submit(audio.clone(), options.clone(), GivenMotion::default(), no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
+        let a = engine
+            .submit(audio.clone(), options.clone(), GivenMotion::default(), progress, CancelToken::new())
+            .unwrap()
+            .wait_blocking()
+            .unwrap();
+        let b = engine
+            .submit(audio.clone(), options.clone(), GivenMotion::default(), no_progress(), CancelToken::new())
+            .unwrap()
+            .wait_blocking()
+            .unwrap();
         let other_seed = GenerateOptions { seed: 6, ..options };
-        let c = engine.submit(audio, other_seed, GivenMotion::default(), no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
+        let c = engine
+            .submit(audio, other_seed, GivenMotion::default(), no_progress(), CancelToken::new())
+            .unwrap()
+            .wait_blocking()
+            .unwrap();
         // 6 s at 15,360 Hz = 92,160 samples → 1 + 92160 / 512 = 181 frames.
         assert_eq!(a.frame_count(), 181);
         assert_eq!(a.lead.positions.len(), 181 * 22);
@@ -695,7 +721,9 @@ mod tests {
     #[test]
     fn bad_requests_fail_before_queueing_and_cancellation_is_reported() {
         let engine = Engine::start(config(1, 1)).unwrap();
-        let submit = |options: GenerateOptions, cancel: CancelToken| engine.submit(wav(2.0), options, GivenMotion::default(), no_progress(), cancel);
+        let submit = |options: GenerateOptions, cancel: CancelToken| {
+            engine.submit(wav(2.0), options, GivenMotion::default(), no_progress(), cancel)
+        };
         let unknown = GenerateOptions { model: Some("nope".into()), ..Default::default() };
         assert!(matches!(submit(unknown, CancelToken::new()), Err(GenerateError::UnknownModel(_))));
         for bad in [
@@ -708,11 +736,23 @@ mod tests {
         }
         let late_start = GenerateOptions { start_s: Some(1.5), ..Default::default() };
         let result = submit(late_start, CancelToken::new()).unwrap().wait_blocking();
-        assert!(matches!(result, Err(GenerateError::InvalidParameter { name: "start_s" | "duration_s", .. })), "{result:?}");
+        assert!(
+            matches!(result, Err(GenerateError::InvalidParameter { name: "start_s" | "duration_s", .. })),
+            "{result:?}"
+        );
         let canceled = CancelToken::new();
         canceled.cancel();
-        assert!(matches!(submit(GenerateOptions::default(), canceled).unwrap().wait_blocking(), Err(GenerateError::Canceled)));
-        let garbage = engine.submit(b"not audio at all".to_vec(), GenerateOptions::default(), GivenMotion::default(), no_progress(), CancelToken::new());
+        assert!(matches!(
+            submit(GenerateOptions::default(), canceled).unwrap().wait_blocking(),
+            Err(GenerateError::Canceled)
+        ));
+        let garbage = engine.submit(
+            b"not audio at all".to_vec(),
+            GenerateOptions::default(),
+            GivenMotion::default(),
+            no_progress(),
+            CancelToken::new(),
+        );
         assert_eq!(garbage.unwrap().wait_blocking().err().map(|e| e.code()), Some("not_audio"));
     }
 
@@ -738,8 +778,17 @@ mod tests {
             let request = Request::resolve(&self.info, &self.model, options, motion, 600.0).unwrap();
             let mut denoiser = FakeDenoiser::new(self.model.manifest.features.dims);
             let music = MusicInfo::default();
-            sample_dance(&mut denoiser, &self.model, &self.features, music, &request, motion, &no_progress(), &CancelToken::new())
-                .unwrap()
+            sample_dance(
+                &mut denoiser,
+                &self.model,
+                &self.features,
+                music,
+                &request,
+                motion,
+                &no_progress(),
+                &CancelToken::new(),
+            )
+            .unwrap()
         }
     }
 
@@ -751,10 +800,17 @@ mod tests {
 
     /// Joint positions of frames `frames` of a dancer, moved so that `reference` (a frame of
     /// the lead) is canonical (docs/contracts.md §3): `[frames][22]`.
-    fn canonical_positions(motion: &DancerMotion, frames: std::ops::Range<usize>, reference: &DancerMotion, at: usize) -> Vec<[f32; 3]> {
+    fn canonical_positions(
+        motion: &DancerMotion,
+        frames: std::ops::Range<usize>,
+        reference: &DancerMotion,
+        at: usize,
+    ) -> Vec<[f32; 3]> {
         let pose: Vec<f32> = reference.frame_positions(at).iter().flatten().copied().collect();
         let canonical = PlanarTransform::canonical_of_frame(&pose);
-        frames.flat_map(|f| motion.frame_positions(f).iter().map(|&p| canonical.apply_point(p)).collect::<Vec<_>>()).collect()
+        frames
+            .flat_map(|f| motion.frame_positions(f).iter().map(|&p| canonical.apply_point(p)).collect::<Vec<_>>())
+            .collect()
     }
 
     fn farthest(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
@@ -776,7 +832,11 @@ mod tests {
         let explicit = resolve(Some(3.0));
         assert_eq!((explicit.guidance, explicit.early_guidance), (3.0, None));
         let dance = run.dance(1, &GivenMotion::default(), None);
-        assert_eq!(dance.generation.early_guidance, Some(early), "the document records the schedule it was sampled with");
+        assert_eq!(
+            dance.generation.early_guidance,
+            Some(early),
+            "the document records the schedule it was sampled with"
+        );
     }
 
     #[test]
@@ -811,7 +871,9 @@ mod tests {
         let after_default = run.dance(4, &motion, None);
         let want = canonical_positions(&before.lead, 181..211, &before.lead, 181);
         assert!(farthest(&after_default.lead.positions[..30 * 22], &want) < 1e-3, "the default keeps the last second");
-        assert!(farthest(&after_default.lead.positions[30 * 22..60 * 22], &after.lead.positions[30 * 22..60 * 22]) > 0.01);
+        assert!(
+            farthest(&after_default.lead.positions[30 * 22..60 * 22], &after.lead.positions[30 * 22..60 * 22]) > 0.01
+        );
     }
 
     #[test]
@@ -840,7 +902,12 @@ mod tests {
 
     #[test]
     fn a_given_dance_longer_than_the_longest_song_is_refused() {
-        let document = duodance_export::encode(&duodance_export::synthetic::synthetic_duet(62), duodance_export::Format::Json, &Default::default()).unwrap();
+        let document = duodance_export::encode(
+            &duodance_export::synthetic::synthetic_duet(62),
+            duodance_export::Format::Json,
+            &Default::default(),
+        )
+        .unwrap();
         // 2 s of audio have 61 frames.
         let error = GivenDance::read(MotionPart::Prefix, &document, 2.0).unwrap_err();
         assert_eq!(error.code(), "invalid_motion");
@@ -852,13 +919,25 @@ mod tests {
     fn the_engine_keeps_a_given_lead_deterministically() {
         let engine = Engine::start(config(1, 2)).unwrap();
         let free = engine
-            .submit(wav(3.0), GenerateOptions { seed: 1, steps: Some(2), ..Default::default() }, GivenMotion::default(), no_progress(), CancelToken::new())
+            .submit(
+                wav(3.0),
+                GenerateOptions { seed: 1, steps: Some(2), ..Default::default() },
+                GivenMotion::default(),
+                no_progress(),
+                CancelToken::new(),
+            )
             .unwrap()
             .wait_blocking()
             .unwrap();
         let motion = GivenMotion { lead: Some(given(&free)), prefix: None };
         let options = GenerateOptions { seed: 9, steps: Some(2), ..Default::default() };
-        let reactive = || engine.submit(wav(3.0), options.clone(), motion.clone(), no_progress(), CancelToken::new()).unwrap().wait_blocking().unwrap();
+        let reactive = || {
+            engine
+                .submit(wav(3.0), options.clone(), motion.clone(), no_progress(), CancelToken::new())
+                .unwrap()
+                .wait_blocking()
+                .unwrap()
+        };
         let (a, b) = (reactive(), reactive());
         assert_eq!(serde_json::to_vec(&a).unwrap(), serde_json::to_vec(&b).unwrap());
         let given_lead = &motion.lead.as_ref().unwrap().dance.lead;

@@ -169,7 +169,9 @@ impl DanceService for FakeEngine {
             let _ = done.send(outcome);
         });
         Ok(SubmittedDance {
-            dance: Box::pin(async move { result.await.unwrap_or(Err(GenerateError::Internal("fake worker vanished".into()))) }),
+            dance: Box::pin(async move {
+                result.await.unwrap_or(Err(GenerateError::Internal("fake worker vanished".into())))
+            }),
         })
     }
 

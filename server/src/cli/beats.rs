@@ -31,10 +31,7 @@ struct BeatsReport<'a> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let limits = DecodeLimits {
-        max_duration_s: args.max_duration_s,
-        ..DecodeLimits::default()
-    };
+    let limits = DecodeLimits { max_duration_s: args.max_duration_s, ..DecodeLimits::default() };
     let audio = decode_file(&args.audio, &limits)?;
     let beats = track_beats(&audio.samples_15360);
     let report = BeatsReport {

@@ -30,28 +30,18 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let limits = DecodeLimits {
-        max_duration_s: args.max_duration_s,
-        ..DecodeLimits::default()
-    };
+    let limits = DecodeLimits { max_duration_s: args.max_duration_s, ..DecodeLimits::default() };
     let audio = decode_file(&args.audio, &limits)?;
     for warning in &audio.warnings {
         eprintln!("warning: {}: {warning}", args.audio.display());
     }
     let features = compute_features(&audio.samples_15360, &args.set);
-    let out =
-        File::create(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    features
-        .write_npy(BufWriter::new(out))
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    let out = File::create(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    features.write_npy(BufWriter::new(out)).with_context(|| format!("writing {}", args.out.display()))?;
     if let Some(path) = &args.dump_samples {
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        npy::write_f32(
-            BufWriter::new(file),
-            &[audio.samples_15360.len()],
-            &audio.samples_15360,
-        )
-        .with_context(|| format!("writing {}", path.display()))?;
+        npy::write_f32(BufWriter::new(file), &[audio.samples_15360.len()], &audio.samples_15360)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }

@@ -11,7 +11,9 @@ use anyhow::Context as _;
 use duodance_export::{ExportOptions, Format};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::pipeline::{CancelToken, Engine, EngineConfig, GenerateOptions, GivenDance, GivenMotion, MotionPart, Progress};
+use crate::pipeline::{
+    CancelToken, Engine, EngineConfig, GenerateOptions, GivenDance, GivenMotion, MotionPart, Progress,
+};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -94,7 +96,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         prefix_s: args.prefix_s,
     };
     let bar = ProgressBar::new(1);
-    bar.set_style(ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta}")?.progress_chars("=> "));
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta}")?
+            .progress_chars("=> "),
+    );
     bar.set_message("decoding");
     let progress_bar = bar.clone();
     let started = Instant::now();

@@ -210,7 +210,9 @@ async fn read_multipart(mut multipart: Multipart, limits: &Limits) -> Result<Par
             "audio" => (&mut parts.audio, limits.max_body_bytes),
             "lead" => (&mut parts.lead, limits.max_motion_bytes),
             "prefix" => (&mut parts.prefix, limits.max_motion_bytes),
-            _ => return Err(ApiError::invalid("body", format!("unknown part `{name}` (expected audio, lead, prefix)"))),
+            _ => {
+                return Err(ApiError::invalid("body", format!("unknown part `{name}` (expected audio, lead, prefix)")))
+            }
         };
         if slot.is_some() {
             return Err(ApiError::invalid(name, "the part is sent more than once"));

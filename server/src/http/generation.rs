@@ -27,13 +27,18 @@ pub struct Prepared {
 
 /// Reads the uploaded dance documents (`invalid_motion` when one cannot be used), on a blocking
 /// thread: a 10-minute dance is about 40 MB of JSON to parse and hash.
-pub async fn read_motion(state: &AppState, lead: Option<Bytes>, prefix: Option<Bytes>) -> Result<GivenMotion, ApiError> {
+pub async fn read_motion(
+    state: &AppState,
+    lead: Option<Bytes>,
+    prefix: Option<Bytes>,
+) -> Result<GivenMotion, ApiError> {
     if lead.is_none() && prefix.is_none() {
         return Ok(GivenMotion::default());
     }
     let max_audio_s = state.limits.max_audio_s;
     let read = move || -> Result<GivenMotion, GenerateError> {
-        let read = |part, bytes: Option<Bytes>| bytes.map(|bytes| GivenDance::read(part, &bytes, max_audio_s)).transpose();
+        let read =
+            |part, bytes: Option<Bytes>| bytes.map(|bytes| GivenDance::read(part, &bytes, max_audio_s)).transpose();
         Ok(GivenMotion { lead: read(MotionPart::Lead, lead)?, prefix: read(MotionPart::Prefix, prefix)? })
     };
     let motion = tokio::task::spawn_blocking(read)
@@ -44,7 +49,12 @@ pub async fn read_motion(state: &AppState, lead: Option<Bytes>, prefix: Option<B
 
 /// Resolves the model and its defaults; fails with `model_not_found` (or a bad combination of
 /// given motion and `prefix_s`) before any work is queued.
-pub fn prepare(state: &AppState, audio: &[u8], options: GenerateOptions, motion: &GivenMotion) -> Result<Prepared, ApiError> {
+pub fn prepare(
+    state: &AppState,
+    audio: &[u8],
+    options: GenerateOptions,
+    motion: &GivenMotion,
+) -> Result<Prepared, ApiError> {
     let model = state.service.model(options.model.as_deref())?;
     let options = GenerateOptions {
         model: Some(model.name.clone()),

@@ -174,11 +174,8 @@ impl StageClock {
 
 /// Middleware (a route layer, so the matched route template is known): counts and times requests.
 pub async fn track_requests(State(state): State<AppState>, request: Request, next: Next) -> Response {
-    let route = request
-        .extensions()
-        .get::<MatchedPath>()
-        .map(|p| p.as_str().to_owned())
-        .unwrap_or_else(|| "unmatched".into());
+    let route =
+        request.extensions().get::<MatchedPath>().map(|p| p.as_str().to_owned()).unwrap_or_else(|| "unmatched".into());
     let method = request.method().to_string();
     let started = Instant::now();
     let response = next.run(request).await;
@@ -194,8 +191,5 @@ pub async fn track_requests(State(state): State<AppState>, request: Request, nex
 /// `GET /metrics`.
 pub async fn metrics_endpoint(State(state): State<AppState>) -> impl IntoResponse {
     let text = state.metrics.render(state.service.queue_depth(), state.service.in_flight(), state.jobs.active_count());
-    (
-        [(header::CONTENT_TYPE, HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"))],
-        text,
-    )
+    ([(header::CONTENT_TYPE, HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"))], text)
 }

@@ -66,17 +66,24 @@ pub fn router(state: AppState) -> Router {
         .layer(DefaultBodyLimit::max(state.limits.max_request_bytes() + extract::MULTIPART_OVERHEAD_BYTES))
         .layer(CatchPanicLayer::custom(|_| problem::ApiError::Internal("a handler panicked".into()).into_response()))
         .layer(PropagateRequestIdLayer::x_request_id())
-        .layer(TraceLayer::new_for_http().make_span_with(|request: &Request| {
-            let request_id = request.headers().get("x-request-id").and_then(|v| v.to_str().ok()).unwrap_or("");
-            tracing::info_span!("request", method = %request.method(), path = %request.uri().path(), request_id)
-        })
-        .on_response(DefaultOnResponse::new().level(tracing::Level::INFO).latency_unit(LatencyUnit::Millis)))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(|request: &Request| {
+                    let request_id = request.headers().get("x-request-id").and_then(|v| v.to_str().ok()).unwrap_or("");
+                    tracing::info_span!("request", method = %request.method(), path = %request.uri().path(), request_id)
+                })
+                .on_response(DefaultOnResponse::new().level(tracing::Level::INFO).latency_unit(LatencyUnit::Millis)),
+        )
         .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
         .with_state(state)
 }
 
 /// Starts the engine and the store from `config`, then [`serve`]s.
-pub async fn run(config: ServeConfig, listener: TcpListener, shutdown: impl Future<Output = ()> + Send + 'static) -> anyhow::Result<()> {
+pub async fn run(
+    config: ServeConfig,
+    listener: TcpListener,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
     let service = service::start_engine(&config).await?;
     let store: Arc<dyn Store> = match &config.store_url {
         Some(url) => Arc::new(S3Store::open(url).await?),
@@ -114,7 +121,8 @@ pub async fn serve(
         }
     });
     tracing::info!(address = %listener.local_addr()?, "listening");
-    let server = axum::serve(listener, router(state.clone())).with_graceful_shutdown(stopping.clone().cancelled_owned());
+    let server =
+        axum::serve(listener, router(state.clone())).with_graceful_shutdown(stopping.clone().cancelled_owned());
     let open_requests = async {
         tokio::select! {
             outcome = server => outcome.context("serving HTTP"),

@@ -7,8 +7,8 @@ use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
 use crate::pipeline::GenerateError;
-use duodance_export::ExportError;
 use crate::store::StoreError;
+use duodance_export::ExportError;
 
 /// Seconds a refused client is told to wait (`Retry-After`) before trying again. Generations take
 /// seconds, so a shorter hint would only bring the same client back into a still-full queue.
@@ -108,8 +108,8 @@ pub fn status_of(code: &str) -> StatusCode {
         "unsupported_media_type" => StatusCode::UNSUPPORTED_MEDIA_TYPE,
         // The upload arrived intact but is not audio we can dance to, or a given dance document
         // we cannot keep.
-        "empty_file" | "not_audio" | "unsupported_codec" | "too_short" | "too_long" | "silent"
-        | "corrupt" | "invalid_motion" => StatusCode::UNPROCESSABLE_ENTITY,
+        "empty_file" | "not_audio" | "unsupported_codec" | "too_short" | "too_long" | "silent" | "corrupt"
+        | "invalid_motion" => StatusCode::UNPROCESSABLE_ENTITY,
         "overloaded" | "not_ready" => StatusCode::SERVICE_UNAVAILABLE,
         "timeout" => StatusCode::GATEWAY_TIMEOUT,
         _ => StatusCode::INTERNAL_SERVER_ERROR,
@@ -170,10 +170,24 @@ mod tests {
     fn every_contract_code_has_a_deliberate_status() {
         // docs/contracts.md §6: none of these may fall through to 500.
         for code in [
-            "empty_file", "not_audio", "unsupported_codec", "too_short", "too_long", "silent",
-            "corrupt", "invalid_parameter", "model_not_found", "overloaded", "canceled",
-            "payload_too_large", "unsupported_media_type", "not_found", "unauthorized", "timeout",
-            "upload_timeout", "invalid_motion",
+            "empty_file",
+            "not_audio",
+            "unsupported_codec",
+            "too_short",
+            "too_long",
+            "silent",
+            "corrupt",
+            "invalid_parameter",
+            "model_not_found",
+            "overloaded",
+            "canceled",
+            "payload_too_large",
+            "unsupported_media_type",
+            "not_found",
+            "unauthorized",
+            "timeout",
+            "upload_timeout",
+            "invalid_motion",
         ] {
             assert_ne!(status_of(code), StatusCode::INTERNAL_SERVER_ERROR, "{code}");
         }

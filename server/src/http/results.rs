@@ -8,7 +8,7 @@ use duodance_motion::Dance;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use super::metrics::{StageClock, Stage};
+use super::metrics::{Stage, StageClock};
 use super::output::OutputSpec;
 use super::problem::ApiError;
 use super::state::AppState;
@@ -103,9 +103,11 @@ pub async fn save(state: &AppState, key: &ResultKey, dance: &Dance) -> Result<()
 /// Whether the client's `If-None-Match` already holds this encoding (then answer 304).
 pub fn client_has(headers: &HeaderMap, key: &ResultKey, spec: &OutputSpec) -> bool {
     let etag = key.etag(spec);
-    headers.get_all(header::IF_NONE_MATCH).iter().filter_map(|v| v.to_str().ok()).any(|value| {
-        value.split(',').map(str::trim).any(|tag| tag == "*" || tag.trim_start_matches("W/") == etag)
-    })
+    headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .any(|value| value.split(',').map(str::trim).any(|tag| tag == "*" || tag.trim_start_matches("W/") == etag))
 }
 
 /// `304 Not Modified` for a client that has this encoding.
@@ -170,8 +172,14 @@ mod tests {
         assert_eq!(base, ResultKey::compute(b"audio", &model("1"), &options.clone(), &none));
         assert_ne!(base, ResultKey::compute(b"audio!", &model("1"), &options, &none));
         assert_ne!(base, ResultKey::compute(b"audio", &model("2"), &options, &none));
-        assert_ne!(base, ResultKey::compute(b"audio", &model("1"), &GenerateOptions { seed: 2, ..options.clone() }, &none));
-        assert_ne!(base, ResultKey::compute(b"audio", &model("1"), &GenerateOptions { steps: Some(49), ..options.clone() }, &none));
+        assert_ne!(
+            base,
+            ResultKey::compute(b"audio", &model("1"), &GenerateOptions { seed: 2, ..options.clone() }, &none)
+        );
+        assert_ne!(
+            base,
+            ResultKey::compute(b"audio", &model("1"), &GenerateOptions { steps: Some(49), ..options.clone() }, &none)
+        );
         // A given dance is an input like the audio: by its bytes, and by the part it came in.
         let document = |frames| {
             let dance = duodance_export::synthetic::synthetic_duet(frames);

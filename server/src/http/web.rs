@@ -49,22 +49,10 @@ const ASSETS: &[Asset] = &[
     asset!("vendor/three-0.187.0/LICENSE", TEXT),
     asset!("vendor/three-0.187.0/build/three.module.js", JAVASCRIPT),
     asset!("vendor/three-0.187.0/build/three.core.js", JAVASCRIPT),
-    asset!(
-        "vendor/three-0.187.0/examples/jsm/loaders/GLTFLoader.js",
-        JAVASCRIPT
-    ),
-    asset!(
-        "vendor/three-0.187.0/examples/jsm/utils/BufferGeometryUtils.js",
-        JAVASCRIPT
-    ),
-    asset!(
-        "vendor/three-0.187.0/examples/jsm/utils/SkeletonUtils.js",
-        JAVASCRIPT
-    ),
-    asset!(
-        "vendor/three-0.187.0/examples/jsm/controls/OrbitControls.js",
-        JAVASCRIPT
-    ),
+    asset!("vendor/three-0.187.0/examples/jsm/loaders/GLTFLoader.js", JAVASCRIPT),
+    asset!("vendor/three-0.187.0/examples/jsm/utils/BufferGeometryUtils.js", JAVASCRIPT),
+    asset!("vendor/three-0.187.0/examples/jsm/utils/SkeletonUtils.js", JAVASCRIPT),
+    asset!("vendor/three-0.187.0/examples/jsm/controls/OrbitControls.js", JAVASCRIPT),
 ];
 
 /// Routes of the page: `GET /` and `GET /web/{*path}` (HEAD too). Stateless, so it merges into a
@@ -79,31 +67,17 @@ pub fn router<S: Clone + Send + Sync + 'static>() -> Router<S> {
 
 async fn web_file(Path(path): Path<String>) -> Result<Response, ApiError> {
     let asset = ASSETS.iter().find(|asset| asset.path == path);
-    asset
-        .map(serve)
-        .ok_or_else(|| ApiError::NotFound(format!("web page file `{path}`")))
+    asset.map(serve).ok_or_else(|| ApiError::NotFound(format!("web page file `{path}`")))
 }
 
 fn serve(asset: &Asset) -> Response {
-    let cache_control = if asset.path.starts_with(VENDOR_PREFIX) {
-        "public, max-age=31536000, immutable"
-    } else {
-        "no-cache"
-    };
+    let cache_control =
+        if asset.path.starts_with(VENDOR_PREFIX) { "public, max-age=31536000, immutable" } else { "no-cache" };
     (
         [
-            (
-                header::CONTENT_TYPE,
-                HeaderValue::from_static(asset.content_type),
-            ),
-            (
-                header::CACHE_CONTROL,
-                HeaderValue::from_static(cache_control),
-            ),
-            (
-                header::X_CONTENT_TYPE_OPTIONS,
-                HeaderValue::from_static("nosniff"),
-            ),
+            (header::CONTENT_TYPE, HeaderValue::from_static(asset.content_type)),
+            (header::CACHE_CONTROL, HeaderValue::from_static(cache_control)),
+            (header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff")),
         ],
         asset.body,
     )
@@ -119,15 +93,11 @@ mod tests {
 
     async fn get(uri: &str) -> Response {
         let app: Router = router();
-        app.oneshot(Request::get(uri).body(Body::empty()).unwrap())
-            .await
-            .unwrap()
+        app.oneshot(Request::get(uri).body(Body::empty()).unwrap()).await.unwrap()
     }
 
     async fn body_text(response: Response) -> String {
-        let bytes = axum::body::to_bytes(response.into_body(), usize::MAX)
-            .await
-            .unwrap();
+        let bytes = axum::body::to_bytes(response.into_body(), usize::MAX).await.unwrap();
         String::from_utf8(bytes.to_vec()).unwrap()
     }
 
@@ -160,84 +130,46 @@ mod tests {
         let uri = "/web/vendor/three-0.187.0/build/three.core.js";
         let asset = ASSETS.iter().find(|a| uri.ends_with(a.path)).unwrap();
         let app: Router = router();
-        let request = Request::get(uri)
-            .header(header::ACCEPT_ENCODING, "gzip")
-            .body(Body::empty())
-            .unwrap();
+        let request = Request::get(uri).header(header::ACCEPT_ENCODING, "gzip").body(Body::empty()).unwrap();
         let gzipped = app.oneshot(request).await.unwrap();
         assert_eq!(header_of(&gzipped, header::CONTENT_ENCODING), "gzip");
-        let compressed = axum::body::to_bytes(gzipped.into_body(), usize::MAX)
-            .await
-            .unwrap();
+        let compressed = axum::body::to_bytes(gzipped.into_body(), usize::MAX).await.unwrap();
         assert_eq!(&compressed[..2], [0x1f, 0x8b], "gzip magic");
-        assert!(
-            compressed.len() < asset.body.len() / 3,
-            "{} of {} bytes",
-            compressed.len(),
-            asset.body.len()
-        );
+        assert!(compressed.len() < asset.body.len() / 3, "{} of {} bytes", compressed.len(), asset.body.len());
 
         let plain = get(uri).await;
         assert!(plain.headers().get(header::CONTENT_ENCODING).is_none());
-        assert_eq!(
-            axum::body::to_bytes(plain.into_body(), usize::MAX)
-                .await
-                .unwrap(),
-            asset.body
-        );
+        assert_eq!(axum::body::to_bytes(plain.into_body(), usize::MAX).await.unwrap(), asset.body);
     }
 
     #[tokio::test]
     async fn unknown_files_and_escapes_are_not_found_problems() {
-        for uri in [
-            "/web/nope.js",
-            "/web/../Cargo.toml",
-            "/web/vendor/",
-            "/web/index.html/x",
-        ] {
+        for uri in ["/web/nope.js", "/web/../Cargo.toml", "/web/vendor/", "/web/index.html/x"] {
             let response = get(uri).await;
             assert_eq!(response.status(), StatusCode::NOT_FOUND, "{uri}");
-            assert_eq!(
-                header_of(&response, header::CONTENT_TYPE),
-                "application/problem+json"
-            );
-            let problem: serde_json::Value =
-                serde_json::from_str(&body_text(response).await).unwrap();
+            assert_eq!(header_of(&response, header::CONTENT_TYPE), "application/problem+json");
+            let problem: serde_json::Value = serde_json::from_str(&body_text(response).await).unwrap();
             assert_eq!(problem["code"], "not_found", "{uri}");
         }
     }
 
     /// The import map of index.html: (specifier or prefix, URL relative to the page).
     fn import_map(html: &str) -> Vec<(String, String)> {
-        let start = html
-            .find(r#"<script type="importmap">"#)
-            .expect("index.html has an import map");
+        let start = html.find(r#"<script type="importmap">"#).expect("index.html has an import map");
         let json_start = start + html[start..].find('{').unwrap();
         let json_end = json_start + html[json_start..].find("</script>").unwrap();
         let map: serde_json::Value = serde_json::from_str(&html[json_start..json_end]).unwrap();
         let imports = map["imports"].as_object().unwrap();
-        imports
-            .iter()
-            .map(|(k, v)| (k.clone(), v.as_str().unwrap().to_owned()))
-            .collect()
+        imports.iter().map(|(k, v)| (k.clone(), v.as_str().unwrap().to_owned())).collect()
     }
 
     /// Module specifiers of the top-level `import … from '…'` / `export … from '…'` statements.
     fn static_imports(source: &str) -> Vec<String> {
         source
             .lines()
-            .filter(|line| {
-                ["import ", "export ", "} "]
-                    .iter()
-                    .any(|start| line.starts_with(start))
-            })
+            .filter(|line| ["import ", "export ", "} "].iter().any(|start| line.starts_with(start)))
             .filter_map(|line| {
-                let rest = line
-                    .trim_end()
-                    .strip_suffix(';')
-                    .unwrap_or(line)
-                    .split(" from ")
-                    .nth(1)?;
+                let rest = line.trim_end().strip_suffix(';').unwrap_or(line).split(" from ").nth(1)?;
                 Some(rest.trim_matches(|c| c == '\'' || c == '"').to_owned())
             })
             .collect()
@@ -260,21 +192,16 @@ mod tests {
             }
             return segments.join("/");
         }
-        let exact = map
-            .iter()
-            .find(|(key, _)| key == specifier)
-            .map(|(_, target)| target.clone());
+        let exact = map.iter().find(|(key, _)| key == specifier).map(|(_, target)| target.clone());
         let by_prefix = || {
             map.iter()
                 .find(|(key, _)| key.ends_with('/') && specifier.starts_with(key.as_str()))
                 .map(|(key, target)| format!("{target}{}", &specifier[key.len()..]))
         };
-        let url = exact.or_else(by_prefix).unwrap_or_else(|| {
-            panic!("`{importer}` imports `{specifier}`, which the import map does not map")
-        });
-        url.strip_prefix("./web/")
-            .unwrap_or_else(|| panic!("{url} is not under ./web/"))
-            .to_owned()
+        let url = exact
+            .or_else(by_prefix)
+            .unwrap_or_else(|| panic!("`{importer}` imports `{specifier}`, which the import map does not map"));
+        url.strip_prefix("./web/").unwrap_or_else(|| panic!("{url} is not under ./web/")).to_owned()
     }
 
     #[test]
@@ -287,10 +214,7 @@ mod tests {
             if seen.contains(&path) {
                 continue;
             }
-            let asset = ASSETS
-                .iter()
-                .find(|a| a.path == path)
-                .unwrap_or_else(|| panic!("{path} not embedded"));
+            let asset = ASSETS.iter().find(|a| a.path == path).unwrap_or_else(|| panic!("{path} not embedded"));
             for specifier in static_imports(std::str::from_utf8(asset.body).unwrap()) {
                 pending.push(resolve(&specifier, &path, &map));
             }
@@ -298,10 +222,8 @@ mod tests {
         }
         // app.js, three (module + core), GLTFLoader and its two utils, OrbitControls.
         assert_eq!(seen.len(), 7, "modules reached: {seen:?}");
-        let unreached: Vec<_> = ASSETS
-            .iter()
-            .filter(|a| a.content_type == JAVASCRIPT && !seen.contains(&a.path.to_owned()))
-            .collect();
+        let unreached: Vec<_> =
+            ASSETS.iter().filter(|a| a.content_type == JAVASCRIPT && !seen.contains(&a.path.to_owned())).collect();
         assert!(
             unreached.is_empty(),
             "embedded but never loaded: {:?}",

@@ -106,8 +106,7 @@ mod tests {
         store.put(&key("jobs/a.json"), Bytes::from_static(b"two")).await.unwrap();
         store.put(&key("jobs/b.json"), Bytes::from_static(b"x")).await.unwrap();
         assert_eq!(store.get(&key("jobs/a.json")).await.unwrap().unwrap(), "two");
-        let mut listed: Vec<String> =
-            store.list(&key("jobs")).await.unwrap().iter().map(|k| k.to_string()).collect();
+        let mut listed: Vec<String> = store.list(&key("jobs")).await.unwrap().iter().map(|k| k.to_string()).collect();
         listed.sort();
         assert_eq!(listed, ["jobs/a.json", "jobs/b.json"]);
         assert!(store.list(&key("nothing")).await.unwrap().is_empty());

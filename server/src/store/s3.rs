@@ -49,23 +49,16 @@ pub struct S3Store {
 /// Bucket and prefix of a store URL `s3://BUCKET[/PREFIX]`.
 fn parse_url(url: &str) -> Result<(String, String), StoreError> {
     let invalid = |why: &str| StoreError::Backend(format!("invalid S3 store URL `{url}`: {why}"));
-    let rest = url
-        .strip_prefix(SCHEME)
-        .ok_or_else(|| invalid("expected s3://BUCKET[/PREFIX]"))?;
+    let rest = url.strip_prefix(SCHEME).ok_or_else(|| invalid("expected s3://BUCKET[/PREFIX]"))?;
     let (bucket, prefix) = rest.split_once('/').unwrap_or((rest, ""));
     let bucket_ok = (3..=63).contains(&bucket.len())
-        && bucket
-            .bytes()
-            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'.');
+        && bucket.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'.');
     if !bucket_ok {
-        return Err(invalid(
-            "the bucket name must be 3–63 characters of a–z, 0–9, '-' and '.'",
-        ));
+        return Err(invalid("the bucket name must be 3–63 characters of a–z, 0–9, '-' and '.'"));
     }
     let prefix = prefix.trim_end_matches('/');
     if !prefix.is_empty() {
-        StoreKey::new(prefix)
-            .map_err(|_| invalid("the prefix must be /-separated segments of A–Z a–z 0–9 . _ -"))?;
+        StoreKey::new(prefix).map_err(|_| invalid("the prefix must be /-separated segments of A–Z a–z 0–9 . _ -"))?;
     }
     Ok((bucket.to_owned(), prefix.to_owned()))
 }
@@ -80,21 +73,12 @@ impl S3Store {
 
     async fn open_with(builder: AmazonS3Builder, url: &str) -> Result<Self, StoreError> {
         let (bucket, prefix) = parse_url(url)?;
-        let retry = RetryConfig {
-            backoff: BackoffConfig::default(),
-            max_retries: MAX_RETRIES,
-            retry_timeout: RETRY_TIMEOUT,
-        };
+        let retry =
+            RetryConfig { backoff: BackoffConfig::default(), max_retries: MAX_RETRIES, retry_timeout: RETRY_TIMEOUT };
         let objects = builder
             .with_bucket_name(bucket)
-            .with_config(
-                AmazonS3ConfigKey::Client(ClientConfigKey::Timeout),
-                REQUEST_TIMEOUT,
-            )
-            .with_config(
-                AmazonS3ConfigKey::Client(ClientConfigKey::ConnectTimeout),
-                CONNECT_TIMEOUT,
-            )
+            .with_config(AmazonS3ConfigKey::Client(ClientConfigKey::Timeout), REQUEST_TIMEOUT)
+            .with_config(AmazonS3ConfigKey::Client(ClientConfigKey::ConnectTimeout), CONNECT_TIMEOUT)
             .with_retry(retry)
             .build()
             .map_err(|e| StoreError::Backend(format!("configuring the S3 store `{url}`: {e}")))?;
@@ -110,11 +94,7 @@ impl S3Store {
 
     /// A store over any `object_store` backend (the tests use an in-memory one).
     fn with_objects(objects: Arc<dyn ObjectStore>, prefix: String, url: &str) -> Self {
-        Self {
-            objects,
-            prefix,
-            url: url.to_owned(),
-        }
+        Self { objects, prefix, url: url.to_owned() }
     }
 
     fn prefix_path(&self) -> Option<Path> {
@@ -133,11 +113,8 @@ impl S3Store {
     /// The key of an object name under the prefix; `None` for names this store did not write.
     fn key_of(&self, path: &Path) -> Option<StoreKey> {
         let name = path.as_ref();
-        let relative = if self.prefix.is_empty() {
-            name
-        } else {
-            name.strip_prefix(self.prefix.as_str())?.strip_prefix('/')?
-        };
+        let relative =
+            if self.prefix.is_empty() { name } else { name.strip_prefix(self.prefix.as_str())?.strip_prefix('/')? };
         StoreKey::new(relative).ok()
     }
 
@@ -154,11 +131,7 @@ impl Store for S3Store {
             Err(object_store::Error::NotFound { .. }) => return Ok(None),
             Err(e) => return Err(self.backend_error(key, e)),
         };
-        found
-            .bytes()
-            .await
-            .map(Some)
-            .map_err(|e| self.backend_error(key, e))
+        found.bytes().await.map(Some).map_err(|e| self.backend_error(key, e))
     }
 
     async fn put(&self, key: &StoreKey, value: Bytes) -> Result<(), StoreError> {
@@ -177,10 +150,7 @@ impl Store for S3Store {
             .await
             .map_err(|e| self.backend_error(prefix, e))?;
         let objects = listing.objects.iter().map(|meta| &meta.location);
-        Ok(objects
-            .chain(&listing.common_prefixes)
-            .filter_map(|path| self.key_of(path))
-            .collect())
+        Ok(objects.chain(&listing.common_prefixes).filter_map(|path| self.key_of(path)).collect())
     }
 }
 
@@ -195,38 +165,20 @@ mod tests {
 
     fn in_memory(prefix: &str) -> (S3Store, Arc<InMemory>) {
         let objects = Arc::new(InMemory::new());
-        (
-            S3Store::with_objects(objects.clone(), prefix.into(), "s3://test-bucket"),
-            objects,
-        )
+        (S3Store::with_objects(objects.clone(), prefix.into(), "s3://test-bucket"), objects)
     }
 
     async fn sorted_list(store: &S3Store, prefix: &str) -> Vec<String> {
-        let mut keys: Vec<String> = store
-            .list(&key(prefix))
-            .await
-            .unwrap()
-            .iter()
-            .map(|k| k.to_string())
-            .collect();
+        let mut keys: Vec<String> = store.list(&key(prefix)).await.unwrap().iter().map(|k| k.to_string()).collect();
         keys.sort();
         keys
     }
 
     #[test]
     fn store_urls_name_a_bucket_and_an_optional_prefix() {
-        assert_eq!(
-            parse_url("s3://results").unwrap(),
-            ("results".into(), String::new())
-        );
-        assert_eq!(
-            parse_url("s3://results/").unwrap(),
-            ("results".into(), String::new())
-        );
-        assert_eq!(
-            parse_url("s3://my.bucket-1/prod/eu/").unwrap(),
-            ("my.bucket-1".into(), "prod/eu".into())
-        );
+        assert_eq!(parse_url("s3://results").unwrap(), ("results".into(), String::new()));
+        assert_eq!(parse_url("s3://results/").unwrap(), ("results".into(), String::new()));
+        assert_eq!(parse_url("s3://my.bucket-1/prod/eu/").unwrap(), ("my.bucket-1".into(), "prod/eu".into()));
         for bad in [
             "results",
             "http://results",
@@ -246,59 +198,24 @@ mod tests {
     async fn values_round_trip_under_the_prefix_and_missing_keys_are_none() {
         let (store, objects) = in_memory("deploy/a");
         assert_eq!(store.get(&key("jobs/1.json")).await.unwrap(), None);
-        store
-            .put(&key("jobs/1.json"), Bytes::from_static(b"one"))
-            .await
-            .unwrap();
-        store
-            .put(&key("jobs/1.json"), Bytes::from_static(b"two"))
-            .await
-            .unwrap();
-        assert_eq!(
-            store.get(&key("jobs/1.json")).await.unwrap().unwrap(),
-            "two"
-        );
+        store.put(&key("jobs/1.json"), Bytes::from_static(b"one")).await.unwrap();
+        store.put(&key("jobs/1.json"), Bytes::from_static(b"two")).await.unwrap();
+        assert_eq!(store.get(&key("jobs/1.json")).await.unwrap().unwrap(), "two");
         // The object really is under the prefix, where another replica with the same URL looks.
-        let raw = objects
-            .get(&Path::from("deploy/a/jobs/1.json"))
-            .await
-            .unwrap()
-            .bytes()
-            .await
-            .unwrap();
+        let raw = objects.get(&Path::from("deploy/a/jobs/1.json")).await.unwrap().bytes().await.unwrap();
         assert_eq!(raw, "two");
     }
 
     #[tokio::test]
     async fn listing_shows_what_is_directly_under_a_folder() {
         let (store, objects) = in_memory("p");
-        for k in [
-            "jobs/a.json",
-            "jobs/b.json",
-            "jobs/old/c.json",
-            "results/r.json",
-        ] {
+        for k in ["jobs/a.json", "jobs/b.json", "jobs/old/c.json", "results/r.json"] {
             store.put(&key(k), Bytes::from_static(b"x")).await.unwrap();
         }
         // Written by someone else outside the prefix, or under a name no key can have.
-        objects
-            .put(
-                &Path::from("other/jobs/z.json"),
-                PutPayload::from_static(b"x"),
-            )
-            .await
-            .unwrap();
-        objects
-            .put(
-                &Path::from("p/jobs/with space.json"),
-                PutPayload::from_static(b"x"),
-            )
-            .await
-            .unwrap();
-        assert_eq!(
-            sorted_list(&store, "jobs").await,
-            ["jobs/a.json", "jobs/b.json", "jobs/old"]
-        );
+        objects.put(&Path::from("other/jobs/z.json"), PutPayload::from_static(b"x")).await.unwrap();
+        objects.put(&Path::from("p/jobs/with space.json"), PutPayload::from_static(b"x")).await.unwrap();
+        assert_eq!(sorted_list(&store, "jobs").await, ["jobs/a.json", "jobs/b.json", "jobs/old"]);
         assert!(sorted_list(&store, "nothing").await.is_empty());
     }
 
@@ -308,34 +225,22 @@ mod tests {
         let replica_a = S3Store::with_objects(objects.clone(), "prod".into(), "s3://b/prod");
         let replica_b = S3Store::with_objects(objects.clone(), "prod".into(), "s3://b/prod");
         let staging = S3Store::with_objects(objects, "staging".into(), "s3://b/staging");
-        replica_a
-            .put(&key("jobs/j.json"), Bytes::from_static(b"done"))
-            .await
-            .unwrap();
-        assert_eq!(
-            replica_b.get(&key("jobs/j.json")).await.unwrap().unwrap(),
-            "done"
-        );
+        replica_a.put(&key("jobs/j.json"), Bytes::from_static(b"done")).await.unwrap();
+        assert_eq!(replica_b.get(&key("jobs/j.json")).await.unwrap().unwrap(), "done");
         assert_eq!(staging.get(&key("jobs/j.json")).await.unwrap(), None);
     }
 
     #[tokio::test]
     async fn an_unreachable_endpoint_fails_at_open_not_later() {
         // A loopback port that was just free: the connection is refused at once.
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let builder = AmazonS3Builder::new()
             .with_endpoint(format!("http://127.0.0.1:{port}"))
             .with_allow_http(true)
             .with_access_key_id("test")
             .with_secret_access_key("test")
             .with_region("us-east-1");
-        let error = S3Store::open_with(builder, "s3://results/x")
-            .await
-            .unwrap_err();
+        let error = S3Store::open_with(builder, "s3://results/x").await.unwrap_err();
         assert!(error.to_string().contains("not usable"), "{error}");
     }
 
@@ -349,25 +254,11 @@ mod tests {
         let id = uuid::Uuid::new_v4().simple().to_string();
         let record = key(&format!("test-{id}/jobs/a.json"));
         assert_eq!(store.get(&record).await.unwrap(), None);
-        store
-            .put(&record, Bytes::from_static(b"{\"state\":\"queued\"}"))
-            .await
-            .unwrap();
-        store
-            .put(&record, Bytes::from_static(b"{\"state\":\"succeeded\"}"))
-            .await
-            .unwrap();
-        assert_eq!(
-            store.get(&record).await.unwrap().unwrap(),
-            "{\"state\":\"succeeded\"}"
-        );
-        let listed: Vec<String> = store
-            .list(&key(&format!("test-{id}/jobs")))
-            .await
-            .unwrap()
-            .iter()
-            .map(|k| k.to_string())
-            .collect();
+        store.put(&record, Bytes::from_static(b"{\"state\":\"queued\"}")).await.unwrap();
+        store.put(&record, Bytes::from_static(b"{\"state\":\"succeeded\"}")).await.unwrap();
+        assert_eq!(store.get(&record).await.unwrap().unwrap(), "{\"state\":\"succeeded\"}");
+        let listed: Vec<String> =
+            store.list(&key(&format!("test-{id}/jobs"))).await.unwrap().iter().map(|k| k.to_string()).collect();
         assert_eq!(listed, [record.to_string()]);
     }
 }

@@ -11,8 +11,8 @@
 use realfft::RealFftPlanner;
 
 use crate::constants::{
-    BEAT_LATENCY_FRAMES, BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE,
-    TEMPOGRAM_WINDOW_S, TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
+    BEAT_LATENCY_FRAMES, BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE, TEMPOGRAM_WINDOW_S,
+    TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
 };
 use crate::parallel::for_two_halves;
 use crate::spectrum::periodic_hann;
@@ -48,12 +48,7 @@ pub fn frame_to_seconds(frame: usize) -> f64 {
 pub fn track_beats_from_envelope(envelope: &[f32]) -> BeatInfo {
     let envelope: Vec<f64> = envelope.iter().map(|&v| v as f64).collect();
     if !envelope.iter().any(|&v| v != 0.0) {
-        return BeatInfo {
-            tempo_bpm: 0.0,
-            beat_frames: Vec::new(),
-            beats_s: Vec::new(),
-            window_tempos: Vec::new(),
-        };
+        return BeatInfo { tempo_bpm: 0.0, beat_frames: Vec::new(), beats_s: Vec::new(), window_tempos: Vec::new() };
     }
     let tempogram = Tempogram::new(&envelope);
     let tempo_bpm = tempogram.tempo(0, envelope.len());
@@ -69,10 +64,8 @@ pub fn track_beats_from_envelope(envelope: &[f32]) -> BeatInfo {
             }
         })
         .collect();
-    let beat_frames: Vec<usize> = dp_beats(&envelope, tempo_bpm)
-        .into_iter()
-        .map(|frame| frame.saturating_sub(BEAT_LATENCY_FRAMES))
-        .collect();
+    let beat_frames: Vec<usize> =
+        dp_beats(&envelope, tempo_bpm).into_iter().map(|frame| frame.saturating_sub(BEAT_LATENCY_FRAMES)).collect();
     BeatInfo {
         tempo_bpm,
         beats_s: beat_frames.iter().map(|&f| frame_to_seconds(f)).collect(),
@@ -113,21 +106,13 @@ impl Tempogram {
                 for (k, slot) in buffer[..lags].iter_mut().enumerate() {
                     *slot = padded[t + k] * window[k] as f64;
                 }
-                forward
-                    .process(&mut buffer, &mut spectrum)
-                    .expect("buffers come from the same plan");
+                forward.process(&mut buffer, &mut spectrum).expect("buffers come from the same plan");
                 for bin in spectrum.iter_mut() {
                     *bin = bin.norm_sqr().into();
                 }
-                inverse
-                    .process(&mut spectrum, &mut buffer)
-                    .expect("buffers come from the same plan");
+                inverse.process(&mut spectrum, &mut buffer).expect("buffers come from the same plan");
                 let max = buffer[..lags].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                let scale = if max > f64::from(f32::MIN_POSITIVE) {
-                    max
-                } else {
-                    fft_len as f64
-                };
+                let scale = if max > f64::from(f32::MIN_POSITIVE) { max } else { fft_len as f64 };
                 for (out, value) in row.iter_mut().zip(&buffer[..lags]) {
                     *out = value / scale;
                 }
@@ -151,8 +136,7 @@ impl Tempogram {
             if bpm >= MAX_TEMPO_BPM {
                 continue;
             }
-            let prior =
-                -0.5 * ((bpm.log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2);
+            let prior = -0.5 * ((bpm.log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2);
             let score = (1e6 * strength).ln_1p() + prior;
             if score > best.0 {
                 best = (score, bpm);
@@ -188,9 +172,8 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
     let nearest = round_half_even(period / 2.0) as i64;
     let farthest = 2 * period as i64;
     // The penalty of an interval depends on its length only: tabulated up to `farthest`.
-    let penalty: Vec<f64> = (0..=farthest)
-        .map(|interval| BEAT_TIGHTNESS * ((interval as f64).ln() - period.ln()).powi(2))
-        .collect();
+    let penalty: Vec<f64> =
+        (0..=farthest).map(|interval| BEAT_TIGHTNESS * ((interval as f64).ln() - period.ln()).powi(2)).collect();
     let mut backlink = vec![-1i64; n];
     let mut cumulative = vec![0.0f64; n];
     let mut first_beat = true;
@@ -204,11 +187,7 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
             }
             loc -= 1;
         }
-        cumulative[i] = if best.1 >= 0 {
-            local[i] + best.0
-        } else {
-            local[i]
-        };
+        cumulative[i] = if best.1 >= 0 { local[i] + best.0 } else { local[i] };
         if first_beat && local[i] < score_threshold {
             backlink[i] = -1;
         } else {
@@ -219,32 +198,18 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
 
     // The last beat: the last local maximum of the cumulative score above half their median.
     let is_local_max = |i: usize| {
-        let before = if i == 0 {
-            cumulative[0]
-        } else {
-            cumulative[i - 1]
-        };
-        let after = if i + 1 == n {
-            cumulative[n - 1]
-        } else {
-            cumulative[i + 1]
-        };
+        let before = if i == 0 { cumulative[0] } else { cumulative[i - 1] };
+        let after = if i + 1 == n { cumulative[n - 1] } else { cumulative[i + 1] };
         cumulative[i] > before && cumulative[i] >= after
     };
-    let mut maxima: Vec<f64> = (0..n)
-        .filter(|&i| is_local_max(i))
-        .map(|i| cumulative[i])
-        .collect();
+    let mut maxima: Vec<f64> = (0..n).filter(|&i| is_local_max(i)).map(|i| cumulative[i]).collect();
     maxima.sort_by(f64::total_cmp);
     let median = match maxima.len() {
         0 => f64::NAN,
         m if m % 2 == 1 => maxima[m / 2],
         m => 0.5 * (maxima[m / 2 - 1] + maxima[m / 2]),
     };
-    let tail = (0..n)
-        .rev()
-        .find(|&i| is_local_max(i) && cumulative[i] >= 0.5 * median)
-        .unwrap_or(n - 1);
+    let tail = (0..n).rev().find(|&i| is_local_max(i) && cumulative[i] >= 0.5 * median).unwrap_or(n - 1);
     let mut is_beat = vec![false; n];
     let mut at = tail as i64;
     while at >= 0 {
@@ -261,22 +226,17 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
 fn local_score(envelope: &[f64], period: f64) -> Vec<f64> {
     let n = envelope.len();
     let mean = envelope.iter().sum::<f64>() / n as f64;
-    let variance =
-        envelope.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0).max(1.0);
+    let variance = envelope.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0).max(1.0);
     let scale = variance.sqrt() + f64::from(f32::MIN_POSITIVE);
     let normalized: Vec<f64> = envelope.iter().map(|v| v / scale).collect();
     let half = period as i64;
-    let window: Vec<f64> = (-half..=half)
-        .map(|j| (-0.5 * (j as f64 * 32.0 / period).powi(2)).exp())
-        .collect();
+    let window: Vec<f64> = (-half..=half).map(|j| (-0.5 * (j as f64 * 32.0 / period).powi(2)).exp()).collect();
     let centre = window.len() as i64 / 2;
     (0..n as i64)
         .map(|i| {
             let first = (i + centre - n as i64 + 1).max(0);
             let last = (i + centre).min(window.len() as i64);
-            (first..last)
-                .map(|k| window[k as usize] * normalized[(i + centre - k) as usize])
-                .sum()
+            (first..last).map(|k| window[k as usize] * normalized[(i + centre - k) as usize]).sum()
         })
         .collect()
 }
@@ -284,10 +244,7 @@ fn local_score(envelope: &[f64], period: f64) -> Vec<f64> {
 /// Removes beats before the first and after the last frame whose smoothed onset exceeds half the
 /// RMS of the (Hann-smoothed) onset strength at the beats (librosa `__trim_beats`, `trim=True`).
 fn trim_weak_edges(local: &[f64], is_beat: &mut [bool]) {
-    let at_beats: Vec<f64> = (0..local.len())
-        .filter(|&i| is_beat[i])
-        .map(|i| local[i])
-        .collect();
+    let at_beats: Vec<f64> = (0..local.len()).filter(|&i| is_beat[i]).map(|i| local[i]).collect();
     if at_beats.is_empty() {
         return;
     }
@@ -296,14 +253,10 @@ fn trim_weak_edges(local: &[f64], is_beat: &mut [bool]) {
     let full_len = at_beats.len() + hann5.len() - 1;
     let smoothed: Vec<f64> = (2..full_len)
         .map(|m| {
-            (0..hann5.len())
-                .filter(|&j| m >= j && m - j < at_beats.len())
-                .map(|j| hann5[j] * at_beats[m - j])
-                .sum()
+            (0..hann5.len()).filter(|&j| m >= j && m - j < at_beats.len()).map(|j| hann5[j] * at_beats[m - j]).sum()
         })
         .collect();
-    let threshold =
-        0.5 * (smoothed.iter().map(|v| v * v).sum::<f64>() / smoothed.len() as f64).sqrt();
+    let threshold = 0.5 * (smoothed.iter().map(|v| v * v).sum::<f64>() / smoothed.len() as f64).sqrt();
     for i in 0..local.len() {
         if local[i] > threshold {
             break;
@@ -324,44 +277,19 @@ mod tests {
 
     /// An onset envelope with a pulse every `period` frames starting at `phase`.
     fn pulses(frames: usize, period: usize, phase: usize) -> Vec<f32> {
-        (0..frames)
-            .map(|i| {
-                if i >= phase && (i - phase).is_multiple_of(period) {
-                    1.0
-                } else {
-                    0.05
-                }
-            })
-            .collect()
+        (0..frames).map(|i| if i >= phase && (i - phase).is_multiple_of(period) { 1.0 } else { 0.05 }).collect()
     }
 
     #[test]
     fn a_regular_pulse_train_gives_its_tempo_and_its_beats() {
         // 15 frames per beat at 30 fps = 120 BPM.
         let info = track_beats_from_envelope(&pulses(900, 15, 7));
-        assert!(
-            (info.tempo_bpm - 120.0).abs() < 1e-9,
-            "tempo {}",
-            info.tempo_bpm
-        );
-        assert!(
-            info.beat_frames.len() >= 55,
-            "{} beats",
-            info.beat_frames.len()
-        );
+        assert!((info.tempo_bpm - 120.0).abs() < 1e-9, "tempo {}", info.tempo_bpm);
+        assert!(info.beat_frames.len() >= 55, "{} beats", info.beat_frames.len());
         // Pulses at 7 + 15k; librosa's tracker lands on them, reported one latency frame earlier.
-        let on_pulse = |f: usize| {
-            f + BEAT_LATENCY_FRAMES >= 7 && (f + BEAT_LATENCY_FRAMES - 7).is_multiple_of(15)
-        };
-        assert!(
-            info.beat_frames.iter().all(|&f| on_pulse(f)),
-            "{:?}",
-            info.beat_frames
-        );
-        assert!(info
-            .window_tempos
-            .iter()
-            .all(|w| (w.tempo_bpm - 120.0).abs() < 1e-9));
+        let on_pulse = |f: usize| f + BEAT_LATENCY_FRAMES >= 7 && (f + BEAT_LATENCY_FRAMES - 7).is_multiple_of(15);
+        assert!(info.beat_frames.iter().all(|&f| on_pulse(f)), "{:?}", info.beat_frames);
+        assert!(info.window_tempos.iter().all(|w| (w.tempo_bpm - 120.0).abs() < 1e-9));
         assert_eq!(info.window_tempos.len(), 6);
     }
 

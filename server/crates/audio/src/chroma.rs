@@ -18,8 +18,8 @@ use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 
 use crate::constants::{
-    CENS_QUANT_STEPS, CENS_SMOOTHING_FRAMES, CQT_BINS_PER_OCTAVE, CQT_FMIN_HZ, CQT_OCTAVES,
-    CQT_SPARSITY, HOP_LENGTH, N_CHROMA, SAMPLE_RATE,
+    CENS_QUANT_STEPS, CENS_SMOOTHING_FRAMES, CQT_BINS_PER_OCTAVE, CQT_FMIN_HZ, CQT_OCTAVES, CQT_SPARSITY, HOP_LENGTH,
+    N_CHROMA, SAMPLE_RATE,
 };
 use crate::features::Features;
 use crate::parallel::for_two_halves;
@@ -35,11 +35,7 @@ pub fn chroma_cens(samples: &[f32]) -> Features {
         normalize(chroma.frame_mut(t), 1);
     }
     for value in chroma.data.iter_mut() {
-        *value = 0.25
-            * CENS_QUANT_STEPS
-                .iter()
-                .filter(|&&step| *value > step)
-                .count() as f32;
+        *value = 0.25 * CENS_QUANT_STEPS.iter().filter(|&&step| *value > step).count() as f32;
     }
     let mut cens = smooth_over_time(&chroma);
     for t in 0..cens.frames {
@@ -168,10 +164,7 @@ impl OctaveKernel {
                 // Real input: bins above n/2 mirror those below. The ½ undoes the two-frame
                 // split's doubling (see `respond`).
                 let gain = 0.5 / length.sqrt();
-                sparsify(&buffer[..n_fft / 2 + 1])
-                    .into_iter()
-                    .map(|(k, c)| (k, c * gain))
-                    .collect()
+                sparsify(&buffer[..n_fft / 2 + 1]).into_iter().map(|(k, c)| (k, c * gain)).collect()
             })
             .collect();
         let first = sparse.iter().flat_map(|f| f.first()).map(|&(k, _)| k).min();
@@ -191,12 +184,7 @@ impl OctaveKernel {
                 BandFilter { offset, re, im }
             })
             .collect();
-        Self {
-            n_fft,
-            fft: FftPlanner::new().plan_fft_forward(n_fft),
-            band,
-            filters,
-        }
+        Self { n_fft, fft: FftPlanner::new().plan_fft_forward(n_fft), band, filters }
     }
 
     fn scratch(&self) -> Scratch {
@@ -228,11 +216,8 @@ impl OctaveKernel {
             for (p, pair) in scratch.pairs.chunks_exact_mut(n).take(pairs).enumerate() {
                 let t = batch_start + 2 * p;
                 let (re_offset, re) = frame_overlap(signal, t * hop, n);
-                let (im_offset, im) = if 2 * p + 1 < count {
-                    frame_overlap(signal, (t + 1) * hop, n)
-                } else {
-                    (0, &[][..])
-                };
+                let (im_offset, im) =
+                    if 2 * p + 1 < count { frame_overlap(signal, (t + 1) * hop, n) } else { (0, &[][..]) };
                 if re.len() == n && im.len() == n {
                     for ((z, &a), &b) in pair.iter_mut().zip(re).zip(im) {
                         *z = Complex::new(a, b);
@@ -248,8 +233,7 @@ impl OctaveKernel {
                     z.im = x;
                 }
             }
-            self.fft
-                .process_with_scratch(&mut scratch.pairs[..pairs * n], &mut scratch.fft);
+            self.fft.process_with_scratch(&mut scratch.pairs[..pairs * n], &mut scratch.fft);
             // With z = a + i·b for real frames a, b: A[k] = Z[k] + conj Z[n−k] and
             // B[k] = −i·(Z[k] − conj Z[n−k]), both twice the true DFTs (the filters hold the ½).
             for (p, spectrum) in scratch.pairs.chunks_exact(n).take(pairs).enumerate() {
@@ -331,11 +315,7 @@ fn decimate_by_two(signal: &[f32]) -> Vec<f32> {
     // h(k) = h(−k) for odd k, and fold the two sides of each pair into one multiply.
     let tap = |k: usize| {
         let j = k as f64;
-        let sinc = if k == 0 {
-            0.5
-        } else {
-            (PI * j / 2.0).sin() / (PI * j)
-        };
+        let sinc = if k == 0 { 0.5 } else { (PI * j / 2.0).sin() / (PI * j) };
         let ratio = j / HALF_TAPS as f64;
         let window = bessel_i0(KAISER_BETA * (1.0 - ratio * ratio).sqrt()) / bessel_i0(KAISER_BETA);
         (sinc * window * 2f64.sqrt()) as f32
@@ -392,9 +372,7 @@ fn normalize(values: &mut [f32], p: i32) {
 /// [`CENS_SMOOTHING_FRAMES`] non-zero taps, zero outside the song (scipy `ndimage.convolve`).
 fn smooth_over_time(chroma: &Features) -> Features {
     let len = CENS_SMOOTHING_FRAMES + 2;
-    let window: Vec<f64> = (0..len)
-        .map(|i| 0.5 - 0.5 * (TAU * i as f64 / (len - 1) as f64).cos())
-        .collect();
+    let window: Vec<f64> = (0..len).map(|i| 0.5 - 0.5 * (TAU * i as f64 / (len - 1) as f64).cos()).collect();
     let total: f64 = window.iter().sum();
     let weights: Vec<f32> = window.iter().map(|&w| (w / total) as f32).collect();
     let half = (len / 2) as isize;
@@ -420,9 +398,7 @@ mod tests {
 
     fn sine(freq: f64, seconds: f64) -> Vec<f32> {
         let n = (SAMPLE_RATE as f64 * seconds) as usize;
-        (0..n)
-            .map(|i| (TAU * freq * i as f64 / SAMPLE_RATE as f64).sin() as f32 * 0.5)
-            .collect()
+        (0..n).map(|i| (TAU * freq * i as f64 / SAMPLE_RATE as f64).sin() as f32 * 0.5).collect()
     }
 
     #[test]
@@ -439,9 +415,7 @@ mod tests {
         for (bin, label) in [(3 * 36 + 27, "A4"), (5 * 36 + 12, "E6"), (36 + 7, "~C#2")] {
             let cqt = constant_q_magnitude(&sine(cqt_bin_hz(bin), 3.0));
             let frame = cqt.frame(cqt.frames / 2);
-            let peak = (0..N_CQT_BINS)
-                .max_by(|&a, &b| frame[a].total_cmp(&frame[b]))
-                .unwrap();
+            let peak = (0..N_CQT_BINS).max_by(|&a, &b| frame[a].total_cmp(&frame[b])).unwrap();
             assert_eq!(peak, bin, "{label}");
         }
     }
@@ -451,18 +425,10 @@ mod tests {
         // librosa 0.11 `abs(cqt(0.5·sin(2π f t), sr=15360, n_bins=252, bins_per_octave=36,
         // tuning=0))` at the centre frame, f = the bin's frequency (computed once with librosa):
         // √2 less per octave up, as its `scale=True` divides by √(filter length).
-        for (bin, librosa) in [
-            (45, 25.318_607f32),
-            (81, 17.902_958),
-            (153, 8.951_484),
-            (225, 4.475_741_4),
-        ] {
+        for (bin, librosa) in [(45, 25.318_607f32), (81, 17.902_958), (153, 8.951_484), (225, 4.475_741_4)] {
             let cqt = constant_q_magnitude(&sine(cqt_bin_hz(bin), 4.0));
             let ours = cqt.frame(cqt.frames / 2)[bin];
-            assert!(
-                (ours / librosa - 1.0).abs() < 0.02,
-                "bin {bin}: {ours} vs librosa {librosa}"
-            );
+            assert!((ours / librosa - 1.0).abs() < 0.02, "bin {bin}: {ours} vs librosa {librosa}");
         }
     }
 
@@ -487,9 +453,7 @@ mod tests {
             let cqt = constant_q_magnitude(&samples);
             for octave in 0..CQT_OCTAVES {
                 let bin = N_CQT_BINS - CQT_BINS_PER_OCTAVE * octave - 1;
-                let peak = (0..cqt.frames)
-                    .max_by(|&a, &b| cqt.frame(a)[bin].total_cmp(&cqt.frame(b)[bin]))
-                    .unwrap();
+                let peak = (0..cqt.frames).max_by(|&a, &b| cqt.frame(a)[bin].total_cmp(&cqt.frame(b)[bin])).unwrap();
                 assert_eq!(peak, click_frame, "octave {octave}, bin {bin}");
             }
         }
@@ -502,9 +466,7 @@ mod tests {
             let cens = chroma_cens(&sine(freq, 3.0));
             assert_eq!(cens.dims, 12);
             let frame = cens.frame(cens.frames / 2);
-            let peak = (0..12)
-                .max_by(|&a, &b| frame[a].total_cmp(&frame[b]))
-                .unwrap();
+            let peak = (0..12).max_by(|&a, &b| frame[a].total_cmp(&frame[b])).unwrap();
             assert_eq!(peak, class, "{freq} Hz");
             let norm: f32 = frame.iter().map(|v| v * v).sum();
             assert!((norm - 1.0).abs() < 1e-4);

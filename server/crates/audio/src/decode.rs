@@ -11,18 +11,18 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
 use symphonia::core::audio::{AudioBuffer, AudioBufferRef, Signal};
-use symphonia::core::conv::IntoSample;
-use symphonia::core::sample::Sample;
 use symphonia::core::codecs::{self, CodecType, DecoderOptions, CODEC_TYPE_NULL};
+use symphonia::core::conv::IntoSample;
 use symphonia::core::errors::Error as SymphoniaError;
 use symphonia::core::formats::FormatOptions;
 use symphonia::core::io::{MediaSource, MediaSourceStream};
 use symphonia::core::meta::MetadataOptions;
 use symphonia::core::probe::Hint;
+use symphonia::core::sample::Sample;
 
 use crate::constants::{
-    DEFAULT_MAX_DURATION_S, MAX_CONSECUTIVE_DECODE_ERRORS, MIN_DURATION_S, SAMPLE_RATE,
-    SILENCE_PEAK, TRUNCATION_TOLERANCE_S,
+    DEFAULT_MAX_DURATION_S, MAX_CONSECUTIVE_DECODE_ERRORS, MIN_DURATION_S, SAMPLE_RATE, SILENCE_PEAK,
+    TRUNCATION_TOLERANCE_S,
 };
 use crate::mp4_edit::{self, Edit};
 use crate::resample::StreamResampler;
@@ -39,10 +39,7 @@ pub struct DecodeLimits {
 
 impl Default for DecodeLimits {
     fn default() -> Self {
-        Self {
-            max_duration_s: DEFAULT_MAX_DURATION_S,
-            min_duration_s: MIN_DURATION_S,
-        }
+        Self { max_duration_s: DEFAULT_MAX_DURATION_S, min_duration_s: MIN_DURATION_S }
     }
 }
 
@@ -75,10 +72,7 @@ pub struct SourceInfo {
 #[derive(Debug, thiserror::Error)]
 pub enum DecodeFileError {
     #[error("cannot read {}: {error}", path.display())]
-    Read {
-        path: PathBuf,
-        error: std::io::Error,
-    },
+    Read { path: PathBuf, error: std::io::Error },
     #[error("{}: {error} [{}]", path.display(), error.code())]
     Audio { path: PathBuf, error: AudioError },
 }
@@ -86,10 +80,7 @@ pub enum DecodeFileError {
 /// Decodes a file (see [`decode`]). A regular file is streamed to the decoder rather than read
 /// into memory first.
 pub fn decode_file(path: &Path, limits: &DecodeLimits) -> Result<DecodedAudio, DecodeFileError> {
-    let read_error = |error| DecodeFileError::Read {
-        path: path.to_path_buf(),
-        error,
-    };
+    let read_error = |error| DecodeFileError::Read { path: path.to_path_buf(), error };
     let file = File::open(path).map_err(read_error)?;
     let metadata = file.metadata().map_err(read_error)?;
     let decoded = if metadata.is_file() {
@@ -101,10 +92,7 @@ pub fn decode_file(path: &Path, limits: &DecodeLimits) -> Result<DecodedAudio, D
     } else {
         decode(&std::fs::read(path).map_err(read_error)?, limits)
     };
-    decoded.map_err(|error| DecodeFileError::Audio {
-        path: path.to_path_buf(),
-        error,
-    })
+    decoded.map_err(|error| DecodeFileError::Audio { path: path.to_path_buf(), error })
 }
 
 /// Decodes a whole upload. Never panics; every failure is an [`AudioError`] with a stable code.
@@ -116,18 +104,12 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, Audio
 }
 
 /// [`decode`] of a non-empty source.
-fn decode_source(
-    mut source: Box<dyn MediaSource>,
-    limits: &DecodeLimits,
-) -> Result<DecodedAudio, AudioError> {
+fn decode_source(mut source: Box<dyn MediaSource>, limits: &DecodeLimits) -> Result<DecodedAudio, AudioError> {
     // Symphonia is the only code here that could panic on hostile input; real checks come first,
     // this is the last line of defence.
     let edit = mp4_edit::edit(&mut source);
-    catch_unwind(AssertUnwindSafe(|| decode_checked(source, edit, limits))).unwrap_or_else(|_| {
-        Err(AudioError::Corrupt {
-            detail: "the decoder failed on this stream".to_string(),
-        })
-    })
+    catch_unwind(AssertUnwindSafe(|| decode_checked(source, edit, limits)))
+        .unwrap_or_else(|_| Err(AudioError::Corrupt { detail: "the decoder failed on this stream".to_string() }))
 }
 
 /// `edit`: the span an MP4's edit list presents. Its start (the encoder priming) and its end (the
@@ -139,33 +121,20 @@ fn decode_checked(
     limits: &DecodeLimits,
 ) -> Result<DecodedAudio, AudioError> {
     let stream = MediaSourceStream::new(source, Default::default());
-    let format_options = FormatOptions {
-        enable_gapless: true,
-        ..Default::default()
-    };
+    let format_options = FormatOptions { enable_gapless: true, ..Default::default() };
     let probed = symphonia::default::get_probe()
-        .format(
-            &Hint::new(),
-            stream,
-            &format_options,
-            &MetadataOptions::default(),
-        )
+        .format(&Hint::new(), stream, &format_options, &MetadataOptions::default())
         .map_err(|_| AudioError::NotAudio)?;
     let mut reader = probed.format;
 
-    let track = reader
-        .tracks()
-        .iter()
-        .find(|track| track.codec_params.codec != CODEC_TYPE_NULL)
-        .ok_or(AudioError::NotAudio)?;
+    let track =
+        reader.tracks().iter().find(|track| track.codec_params.codec != CODEC_TYPE_NULL).ok_or(AudioError::NotAudio)?;
     let track_id = track.id;
     let params = track.codec_params.clone();
     let codec = codec_name(params.codec);
     let mut decoder = symphonia::default::get_codecs()
         .make(&params, &DecoderOptions::default())
-        .map_err(|_| AudioError::UnsupportedCodec {
-            codec: codec.clone(),
-        })?;
+        .map_err(|_| AudioError::UnsupportedCodec { codec: codec.clone() })?;
 
     let declared_duration_s = match (params.n_frames, params.sample_rate) {
         (Some(frames), Some(rate)) if rate > 0 => Some(frames as f64 / rate as f64),
@@ -191,11 +160,7 @@ fn decode_checked(
                 }
                 continue;
             }
-            Err(error) => {
-                return Err(AudioError::Corrupt {
-                    detail: error.to_string(),
-                })
-            }
+            Err(error) => return Err(AudioError::Corrupt { detail: error.to_string() }),
         };
         if packet.track_id() != track_id {
             continue;
@@ -214,23 +179,15 @@ fn decode_checked(
                 }
             }
             Err(SymphoniaError::Unsupported(feature)) => {
-                return Err(AudioError::UnsupportedCodec {
-                    codec: format!("{codec} ({feature})"),
-                })
+                return Err(AudioError::UnsupportedCodec { codec: format!("{codec} ({feature})") })
             }
-            Err(error) => {
-                return Err(AudioError::Corrupt {
-                    detail: error.to_string(),
-                })
-            }
+            Err(error) => return Err(AudioError::Corrupt { detail: error.to_string() }),
         }
     }
 
     let Some(resampler) = stream.resampler else {
         return Err(if stream.skipped_packets > 0 {
-            AudioError::Corrupt {
-                detail: "no packet could be decoded".to_string(),
-            }
+            AudioError::Corrupt { detail: "no packet could be decoded".to_string() }
         } else {
             AudioError::NotAudio
         });
@@ -242,38 +199,22 @@ fn decode_checked(
 
     if let Some(declared) = declared_duration_s {
         if declared - decoded_native_s > TRUNCATION_TOLERANCE_S {
-            warnings.push(format!(
-                "truncated: decoded {decoded_native_s:.1} s of a declared {declared:.1} s"
-            ));
+            warnings.push(format!("truncated: decoded {decoded_native_s:.1} s of a declared {declared:.1} s"));
         }
     }
     if stream.skipped_packets > 0 {
-        warnings.push(format!(
-            "damaged: skipped {} undecodable packets",
-            stream.skipped_packets
-        ));
+        warnings.push(format!("damaged: skipped {} undecodable packets", stream.skipped_packets));
     }
     if duration_s < limits.min_duration_s as f64 {
-        return Err(AudioError::TooShort {
-            duration_s: duration_s as f32,
-            min_s: limits.min_duration_s,
-        });
+        return Err(AudioError::TooShort { duration_s: duration_s as f32, min_s: limits.min_duration_s });
     }
-    if samples_15360
-        .iter()
-        .all(|sample| sample.abs() <= SILENCE_PEAK)
-    {
+    if samples_15360.iter().all(|sample| sample.abs() <= SILENCE_PEAK) {
         return Err(AudioError::Silent);
     }
     Ok(DecodedAudio {
         samples_15360,
         duration_s,
-        source: SourceInfo {
-            codec,
-            sample_rate: native_rate,
-            channels: stream.channels,
-            declared_duration_s,
-        },
+        source: SourceInfo { codec, sample_rate: native_rate, channels: stream.channels, declared_duration_s },
         warnings,
     })
 }
@@ -312,18 +253,13 @@ impl StreamState {
         let spec = *buffer.spec();
         let channels = spec.channels.count();
         if channels == 0 {
-            return Err(AudioError::Corrupt {
-                detail: "a packet has no channels".to_string(),
-            });
+            return Err(AudioError::Corrupt { detail: "a packet has no channels".to_string() });
         }
         let resampler = match self.resampler.as_mut() {
             Some(resampler) => {
                 if spec.rate != self.sample_rate {
                     return Err(AudioError::Corrupt {
-                        detail: format!(
-                            "sample rate changed mid-stream from {} to {} Hz",
-                            self.sample_rate, spec.rate
-                        ),
+                        detail: format!("sample rate changed mid-stream from {} to {} Hz", self.sample_rate, spec.rate),
                     });
                 }
                 resampler
@@ -357,9 +293,7 @@ impl StreamState {
         resampler.push(presented)?;
         let decoded_s = resampler.input_frames() as f64 / self.sample_rate as f64;
         if decoded_s > limits.max_duration_s as f64 {
-            return Err(AudioError::TooLong {
-                max_s: limits.max_duration_s,
-            });
+            return Err(AudioError::TooLong { max_s: limits.max_duration_s });
         }
         Ok(())
     }
@@ -409,8 +343,5 @@ fn codec_name(codec: CodecType) -> String {
     known_undecodable
         .iter()
         .find(|(known, _)| *known == codec)
-        .map_or_else(
-            || format!("unknown codec {codec}"),
-            |(_, name)| name.to_string(),
-        )
+        .map_or_else(|| format!("unknown codec {codec}"), |(_, name)| name.to_string())
 }

@@ -8,8 +8,7 @@ use std::fmt;
 use crate::beats::{track_beats_from_envelope, BeatInfo};
 use crate::chroma::chroma_cens;
 use crate::constants::{
-    BASELINE_DIMS, BASELINE_TOP_DB, MEL_DIMS, N_MELS_FEATURE, N_MELS_LIBROSA_DEFAULT, N_MFCC,
-    RHYTHM_DIMS,
+    BASELINE_DIMS, BASELINE_TOP_DB, MEL_DIMS, N_MELS_FEATURE, N_MELS_LIBROSA_DEFAULT, N_MFCC, RHYTHM_DIMS,
 };
 use crate::mel::{clip_below_peak, log_mel_spectrograms, MelFilterbank};
 use crate::mfcc::mfcc;
@@ -27,11 +26,7 @@ pub struct Features {
 
 impl Features {
     pub fn zeros(frames: usize, dims: usize) -> Self {
-        Self {
-            frames,
-            dims,
-            data: vec![0.0; frames * dims],
-        }
+        Self { frames, dims, data: vec![0.0; frames * dims] }
     }
 
     /// The `dims` values of frame `t`.
@@ -45,12 +40,7 @@ impl Features {
 
     /// Column `d` over all frames.
     pub fn column(&self, d: usize) -> Vec<f32> {
-        self.data
-            .iter()
-            .skip(d)
-            .step_by(self.dims)
-            .copied()
-            .collect()
+        self.data.iter().skip(d).step_by(self.dims).copied().collect()
     }
 
     /// Concatenates feature blocks of the same frame count along dims, in order.
@@ -102,11 +92,7 @@ impl FeatureBlock {
         }
     }
 
-    const ALL: [FeatureBlock; 3] = [
-        FeatureBlock::Baseline,
-        FeatureBlock::Mel,
-        FeatureBlock::Rhythm,
-    ];
+    const ALL: [FeatureBlock; 3] = [FeatureBlock::Baseline, FeatureBlock::Mel, FeatureBlock::Rhythm];
 }
 
 /// Blocks concatenated along dims in the order written (`mel+rhythm`: mel's 80 first).
@@ -212,10 +198,7 @@ impl<'a> Analysis<'a> {
     pub fn features(&self, set: &FeatureSet) -> Features {
         let blocks = set.blocks();
         // Every block but `mel` reads the 128-band spectrogram (MFCC, onsets, beats).
-        self.compute_mels(
-            blocks.contains(&FeatureBlock::Mel),
-            blocks.iter().any(|&b| b != FeatureBlock::Mel),
-        );
+        self.compute_mels(blocks.contains(&FeatureBlock::Mel), blocks.iter().any(|&b| b != FeatureBlock::Mel));
         let blocks: Vec<Features> = blocks
             .iter()
             .map(|block| match block {
@@ -262,14 +245,11 @@ impl<'a> Analysis<'a> {
 
     /// Onset strength with librosa's default mean over bands (the `baseline` and `rhythm` value).
     pub fn onset_envelope(&self) -> &[f32] {
-        self.onset_mean
-            .get_or_init(|| onset_strength(self.mel128_db(), BandAggregate::Mean))
+        self.onset_mean.get_or_init(|| onset_strength(self.mel128_db(), BandAggregate::Mean))
     }
 
     pub fn beats(&self) -> &BeatInfo {
-        self.beats.get_or_init(|| {
-            track_beats_from_envelope(&onset_strength(self.mel128_db(), BandAggregate::Median))
-        })
+        self.beats.get_or_init(|| track_beats_from_envelope(&onset_strength(self.mel128_db(), BandAggregate::Median)))
     }
 
     /// EDGE's 35 dims: envelope, MFCC, chroma CENS, onset peak one-hot, beat one-hot.
@@ -303,47 +283,26 @@ mod tests {
         assert_eq!(FeatureSet::parse("rhythm").unwrap().dims(), 8);
         let composed = FeatureSet::parse("mel+rhythm").unwrap();
         assert_eq!(composed.dims(), 88);
-        assert_eq!(
-            composed.blocks(),
-            &[FeatureBlock::Mel, FeatureBlock::Rhythm]
-        );
+        assert_eq!(composed.blocks(), &[FeatureBlock::Mel, FeatureBlock::Rhythm]);
         assert_eq!(composed.to_string(), "mel+rhythm");
     }
 
     #[test]
     fn bad_set_names_are_typed_errors() {
         assert_eq!(FeatureSet::parse(""), Err(FeatureSetError::Empty));
-        assert_eq!(
-            FeatureSet::parse("mfcc"),
-            Err(FeatureSetError::UnknownBlock("mfcc".into()))
-        );
-        assert_eq!(
-            FeatureSet::parse("mel+mel"),
-            Err(FeatureSetError::Repeated("mel"))
-        );
+        assert_eq!(FeatureSet::parse("mfcc"), Err(FeatureSetError::UnknownBlock("mfcc".into())));
+        assert_eq!(FeatureSet::parse("mel+mel"), Err(FeatureSetError::Repeated("mel")));
         assert!(FeatureSet::parse("mel+").is_err());
     }
 
     #[test]
     fn every_set_has_the_contract_frame_count() {
-        let samples: Vec<f32> = (0..15_360 * 2 + 300)
-            .map(|i| ((i % 97) as f32 / 97.0) - 0.5)
-            .collect();
+        let samples: Vec<f32> = (0..15_360 * 2 + 300).map(|i| ((i % 97) as f32 / 97.0) - 0.5).collect();
         let expected_frames = 1 + samples.len() / 512;
-        for name in [
-            "baseline",
-            "mel",
-            "rhythm",
-            "mel+rhythm",
-            "baseline+mel+rhythm",
-        ] {
+        for name in ["baseline", "mel", "rhythm", "mel+rhythm", "baseline+mel+rhythm"] {
             let set = FeatureSet::parse(name).unwrap();
             let features = compute_features(&samples, &set);
-            assert_eq!(
-                (features.frames, features.dims),
-                (expected_frames, set.dims()),
-                "{name}"
-            );
+            assert_eq!((features.frames, features.dims), (expected_frames, set.dims()), "{name}");
             assert!(features.data.iter().all(|v| v.is_finite()), "{name}");
         }
     }

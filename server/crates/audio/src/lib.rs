@@ -44,6 +44,4 @@ pub mod spectrum;
 pub use beats::{BeatInfo, WindowTempo};
 pub use decode::{decode, decode_file, DecodeFileError, DecodeLimits, DecodedAudio, SourceInfo};
 pub use error::AudioError;
-pub use features::{
-    compute_features, track_beats, Analysis, FeatureBlock, FeatureSet, FeatureSetError, Features,
-};
+pub use features::{compute_features, track_beats, Analysis, FeatureBlock, FeatureSet, FeatureSetError, Features};

@@ -107,10 +107,7 @@ impl MelFilterbank {
 pub fn log_mel_spectrograms(samples: &[f32], banks: &[&MelFilterbank]) -> Vec<Features> {
     let frames = frame_count(samples.len());
     let middle = frames / 2;
-    let mut spectrograms: Vec<Features> = banks
-        .iter()
-        .map(|bank| Features::zeros(frames, bank.n_mels()))
-        .collect();
+    let mut spectrograms: Vec<Features> = banks.iter().map(|bank| Features::zeros(frames, bank.n_mels())).collect();
     let (mut first, mut second): (Vec<&mut [f32]>, Vec<&mut [f32]>) = spectrograms
         .iter_mut()
         .map(|spectrogram| {
@@ -129,10 +126,7 @@ pub fn log_mel_spectrograms(samples: &[f32], banks: &[&MelFilterbank]) -> Vec<Fe
             }
         });
     };
-    join(
-        || fill(0..middle, &mut first),
-        || fill(middle..frames, &mut second),
-    );
+    join(|| fill(0..middle, &mut first), || fill(middle..frames, &mut second));
     spectrograms
 }
 
@@ -184,9 +178,8 @@ mod tests {
     fn the_one_pass_spectrograms_are_the_per_frame_definition_bit_for_bit() {
         // The `mel` set feeds a model: batching, threads and the fused pass must not change a bit.
         // Reference: one frame at a time, |FFT|², then each band's sum over its bins in order.
-        let samples: Vec<f32> = (0..40 * 512 + 77)
-            .map(|i| ((i as f32 * 0.013).sin() + (i as f32 * 0.37).cos() * 0.3) * 0.5)
-            .collect();
+        let samples: Vec<f32> =
+            (0..40 * 512 + 77).map(|i| ((i as f32 * 0.013).sin() + (i as f32 * 0.37).cos() * 0.3) * 0.5).collect();
         let banks = [MelFilterbank::new(80), MelFilterbank::new(128)];
         let ours = log_mel_spectrograms(&samples, &[&banks[0], &banks[1]]);
         let window = crate::spectrum::periodic_hann(N_FFT);

@@ -104,11 +104,7 @@ fn read_header<R: Read + Seek>(source: &mut R, limit: u64) -> Option<StreamBox> 
         size => (size, 8),
     };
     let end = start.checked_add(size)?;
-    (size >= header_len && end <= limit).then_some(StreamBox {
-        kind,
-        payload: start + header_len,
-        end,
-    })
+    (size >= header_len && end <= limit).then_some(StreamBox { kind, payload: start + header_len, end })
 }
 
 /// The first top-level box of type `kind` after `previous`.
@@ -134,10 +130,7 @@ fn children(mut bytes: &[u8]) -> impl Iterator<Item = ([u8; 4], &[u8])> {
         let size = u32::from_be_bytes(bytes.get(..4)?.try_into().ok()?) as usize;
         let kind: [u8; 4] = bytes.get(4..8)?.try_into().ok()?;
         let (header_len, size) = match size {
-            1 => (
-                16,
-                usize::try_from(u64::from_be_bytes(bytes.get(8..16)?.try_into().ok()?)).ok()?,
-            ),
+            1 => (16, usize::try_from(u64::from_be_bytes(bytes.get(8..16)?.try_into().ok()?)).ok()?),
             0 => (8, bytes.len()),
             size => (8, size),
         };
@@ -148,9 +141,7 @@ fn children(mut bytes: &[u8]) -> impl Iterator<Item = ([u8; 4], &[u8])> {
 }
 
 fn child<'a>(bytes: &'a [u8], kind: &[u8; 4]) -> Option<&'a [u8]> {
-    children(bytes)
-        .find(|(k, _)| k == kind)
-        .map(|(_, payload)| payload)
+    children(bytes).find(|(k, _)| k == kind).map(|(_, payload)| payload)
 }
 
 /// `trak` → its edit, if it is a sound track (`mdia/hdlr` handler `soun`) with an edit list that
@@ -165,12 +156,7 @@ fn sound_track_edit(trak: &[u8], movie_timescale: u32) -> Option<Edit> {
     let edits = non_empty_edits(child(child(trak, b"edts")?, b"elst")?)?;
     let &(first_duration, media_time) = edits.first()?;
     let duration = (edits.len() == 1 && first_duration > 0).then_some(first_duration);
-    (media_time > 0 || duration.is_some()).then_some(Edit {
-        media_time,
-        media_timescale,
-        duration,
-        movie_timescale,
-    })
+    (media_time > 0 || duration.is_some()).then_some(Edit { media_time, media_timescale, duration, movie_timescale })
 }
 
 /// `mvhd` or `mdhd` payload → its timescale (version 0: 32-bit times before it, version 1: 64-bit).
@@ -180,9 +166,7 @@ fn header_timescale(header: &[u8]) -> Option<u32> {
         1 => 20, // version/flags 4, creation 8, modification 8
         _ => return None,
     };
-    Some(u32::from_be_bytes(
-        header.get(offset..offset + 4)?.try_into().ok()?,
-    ))
+    Some(u32::from_be_bytes(header.get(offset..offset + 4)?.try_into().ok()?))
 }
 
 /// `elst` payload → its (segment duration, media time) entries that are not empty edits (media
@@ -196,10 +180,7 @@ fn non_empty_edits(elst: &[u8]) -> Option<Vec<(u64, u64)>> {
     for i in 0..count {
         let entry = elst.get(8 + i * entry_len..8 + (i + 1) * entry_len)?;
         let (duration, media_time) = if version == 1 {
-            (
-                u64::from_be_bytes(entry[..8].try_into().ok()?),
-                i64::from_be_bytes(entry[8..16].try_into().ok()?),
-            )
+            (u64::from_be_bytes(entry[..8].try_into().ok()?), i64::from_be_bytes(entry[8..16].try_into().ok()?))
         } else {
             (
                 u32::from_be_bytes(entry[..4].try_into().ok()?) as u64,
@@ -245,19 +226,12 @@ mod tests {
         let mut mvhd = vec![0; 12];
         mvhd.extend_from_slice(&1_000u32.to_be_bytes());
         mvhd.extend_from_slice(&[0; 84]);
-        let trak = [
-            mp4_box(b"tkhd", &[0; 84]),
-            mp4_box(b"edts", &mp4_box(b"elst", &elst)),
-            mp4_box(b"mdia", &mdia),
-        ]
-        .concat();
+        let trak =
+            [mp4_box(b"tkhd", &[0; 84]), mp4_box(b"edts", &mp4_box(b"elst", &elst)), mp4_box(b"mdia", &mdia)].concat();
         [
             mp4_box(b"ftyp", b"M4A \0\0\0\0"),
             mp4_box(b"mdat", &[7; 5000]),
-            mp4_box(
-                b"moov",
-                &[mp4_box(b"mvhd", &mvhd), mp4_box(b"trak", &trak)].concat(),
-            ),
+            mp4_box(b"moov", &[mp4_box(b"mvhd", &mvhd), mp4_box(b"trak", &trak)].concat()),
         ]
         .concat()
     }
@@ -269,12 +243,7 @@ mod tests {
         let found = edit(&mut cursor).unwrap();
         assert_eq!(
             found,
-            Edit {
-                media_time: 2112,
-                media_timescale: 48_000,
-                duration: Some(30_000),
-                movie_timescale: 1_000,
-            }
+            Edit { media_time: 2112, media_timescale: 48_000, duration: Some(30_000), movie_timescale: 1_000 }
         );
         assert_eq!(cursor.position(), 0, "rewound for the decoder");
         assert_eq!(found.priming_frames(48_000), 2112);
@@ -285,17 +254,10 @@ mod tests {
 
     #[test]
     fn a_cut_up_presentation_keeps_its_priming_but_not_its_duration() {
-        let found = edit(&mut Cursor::new(m4a_with_edits(
-            &[(1_000, 1024), (2_000, 96_000)],
-            b"soun",
-        )))
-        .unwrap();
+        let found = edit(&mut Cursor::new(m4a_with_edits(&[(1_000, 1024), (2_000, 96_000)], b"soun"))).unwrap();
         assert_eq!((found.priming_frames(48_000), found.presented_frames(48_000)), (1024, None));
         let tail_only = edit(&mut Cursor::new(m4a_with_edits(&[(2_500, 0)], b"soun"))).unwrap();
-        assert_eq!(
-            (tail_only.priming_frames(48_000), tail_only.presented_frames(48_000)),
-            (0, Some(120_000))
-        );
+        assert_eq!((tail_only.priming_frames(48_000), tail_only.presented_frames(48_000)), (0, Some(120_000)));
     }
 
     #[test]

@@ -9,21 +9,12 @@ pub fn write_f32<W: Write>(mut out: W, shape: &[usize], data: &[f32]) -> io::Res
     if expected != data.len() {
         return Err(io::Error::new(
             io::ErrorKind::InvalidInput,
-            format!(
-                "shape {shape:?} holds {expected} values, got {}",
-                data.len()
-            ),
+            format!("shape {shape:?} holds {expected} values, got {}", data.len()),
         ));
     }
     let shape_text = match shape {
         [single] => format!("({single},)"),
-        dims => format!(
-            "({})",
-            dims.iter()
-                .map(usize::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
+        dims => format!("({})", dims.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")),
     };
     let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape_text}, }}");
     // Magic (6) + version (2) + header length (2) + header, padded with spaces to a multiple of
@@ -31,8 +22,8 @@ pub fn write_f32<W: Write>(mut out: W, shape: &[usize], data: &[f32]) -> io::Res
     let unpadded = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - unpadded % 64) % 64));
     header.push('\n');
-    let header_len = u16::try_from(header.len())
-        .map_err(|_| io::Error::new(io::ErrorKind::InvalidInput, "npy header too long"))?;
+    let header_len =
+        u16::try_from(header.len()).map_err(|_| io::Error::new(io::ErrorKind::InvalidInput, "npy header too long"))?;
     out.write_all(b"\x93NUMPY\x01\x00")?;
     out.write_all(&header_len.to_le_bytes())?;
     out.write_all(header.as_bytes())?;
@@ -56,10 +47,7 @@ mod tests {
         let header = std::str::from_utf8(&buffer[10..10 + header_len]).unwrap();
         assert!(header.contains("'shape': (2, 3)") && header.ends_with('\n'));
         assert_eq!(buffer.len(), 10 + header_len + 24);
-        assert_eq!(
-            &buffer[10 + header_len + 4..10 + header_len + 8],
-            &1.0f32.to_le_bytes()
-        );
+        assert_eq!(&buffer[10 + header_len + 4..10 + header_len + 8], &1.0f32.to_le_bytes());
     }
 
     #[test]

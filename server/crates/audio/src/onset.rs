@@ -2,8 +2,8 @@
 //! `onset.onset_detect` with their defaults at 30 fps).
 
 use crate::constants::{
-    HOP_LENGTH, N_FFT, ONSET_PEAK_DELTA, ONSET_PEAK_POST_AVG, ONSET_PEAK_POST_MAX,
-    ONSET_PEAK_PRE_AVG, ONSET_PEAK_PRE_MAX, ONSET_PEAK_WAIT,
+    HOP_LENGTH, N_FFT, ONSET_PEAK_DELTA, ONSET_PEAK_POST_AVG, ONSET_PEAK_POST_MAX, ONSET_PEAK_PRE_AVG,
+    ONSET_PEAK_PRE_MAX, ONSET_PEAK_WAIT,
 };
 use crate::features::Features;
 
@@ -34,8 +34,7 @@ pub fn onset_strength(log_mel: &Features, aggregate: BandAggregate) -> Vec<f32> 
         }
         *slot = match aggregate {
             BandAggregate::Mean => {
-                (differences.iter().map(|&d| d as f64).sum::<f64>() / differences.len() as f64)
-                    as f32
+                (differences.iter().map(|&d| d as f64).sum::<f64>() / differences.len() as f64) as f32
             }
             BandAggregate::Median => median(&mut differences),
         };
@@ -68,20 +67,12 @@ pub fn onset_peaks(envelope: &[f32]) -> Vec<usize> {
     }
     let min = envelope.iter().copied().fold(f32::INFINITY, f32::min);
     let max = envelope.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let x: Vec<f32> = envelope
-        .iter()
-        .map(|&v| (v - min) / ((max - min) + f32::MIN_POSITIVE))
-        .collect();
+    let x: Vec<f32> = envelope.iter().map(|&v| (v - min) / ((max - min) + f32::MIN_POSITIVE)).collect();
     if !x.iter().any(|&v| v != 0.0) || !x.iter().all(|v| v.is_finite()) {
         return Vec::new();
     }
     let n = x.len();
-    let window_max = |from: usize, to: usize| {
-        x[from..to.min(n)]
-            .iter()
-            .copied()
-            .fold(f32::NEG_INFINITY, f32::max)
-    };
+    let window_max = |from: usize, to: usize| x[from..to.min(n)].iter().copied().fold(f32::NEG_INFINITY, f32::max);
     let window_mean = |from: usize, to: usize| {
         let window = &x[from..to.min(n)];
         window.iter().map(|&v| v as f64).sum::<f64>() / window.len() as f64
@@ -97,15 +88,9 @@ pub fn onset_peaks(envelope: &[f32]) -> Vec<usize> {
         1
     };
     while i < n {
-        let is_peak =
-            x[i] == window_max(
-                i.saturating_sub(ONSET_PEAK_PRE_MAX),
-                i + ONSET_PEAK_POST_MAX,
-            ) && x[i] as f64
-                >= window_mean(
-                    i.saturating_sub(ONSET_PEAK_PRE_AVG),
-                    i + ONSET_PEAK_POST_AVG,
-                ) + ONSET_PEAK_DELTA as f64;
+        let is_peak = x[i] == window_max(i.saturating_sub(ONSET_PEAK_PRE_MAX), i + ONSET_PEAK_POST_MAX)
+            && x[i] as f64
+                >= window_mean(i.saturating_sub(ONSET_PEAK_PRE_AVG), i + ONSET_PEAK_POST_AVG) + ONSET_PEAK_DELTA as f64;
         if is_peak {
             peaks.push(i);
             i += ONSET_PEAK_WAIT + 1;
@@ -148,20 +133,12 @@ mod tests {
 
     #[test]
     fn median_is_the_middle_of_the_sorted_values() {
-        for values in [
-            vec![3.0f32],
-            vec![2.0, 1.0],
-            vec![5.0, 1.0, 4.0, 4.0, 0.0, 2.0],
-            vec![0.5, 7.0, 7.0, 1.0, 3.0],
-        ] {
+        for values in [vec![3.0f32], vec![2.0, 1.0], vec![5.0, 1.0, 4.0, 4.0, 0.0, 2.0], vec![0.5, 7.0, 7.0, 1.0, 3.0]]
+        {
             let mut sorted = values.clone();
             sorted.sort_by(f32::total_cmp);
             let m = sorted.len() / 2;
-            let expected = if sorted.len() % 2 == 1 {
-                sorted[m]
-            } else {
-                0.5 * (sorted[m - 1] + sorted[m])
-            };
+            let expected = if sorted.len() % 2 == 1 { sorted[m] } else { 0.5 * (sorted[m - 1] + sorted[m]) };
             assert_eq!(median(&mut values.clone()), expected, "{values:?}");
         }
     }

@@ -16,20 +16,14 @@ where
     std::thread::scope(|scope| {
         let helper = scope.spawn(a);
         let b = b();
-        let a = helper
-            .join()
-            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        let a = helper.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
         (a, b)
     })
 }
 
 /// Calls `work(first_row, rows)` on the two halves of `data`, rows of `row_len` values each
 /// (`data.len()` is a multiple of `row_len`), the first half on the helper thread.
-pub(crate) fn for_two_halves<T: Send>(
-    data: &mut [T],
-    row_len: usize,
-    work: impl Fn(usize, &mut [T]) + Sync,
-) {
+pub(crate) fn for_two_halves<T: Send>(data: &mut [T], row_len: usize, work: impl Fn(usize, &mut [T]) + Sync) {
     let rows = data.len() / row_len.max(1);
     let middle = rows / 2;
     let (first, second) = data.split_at_mut(middle * row_len);

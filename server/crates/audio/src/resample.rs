@@ -32,9 +32,7 @@ impl StreamResampler {
     pub fn new(input_rate: u32) -> Result<Self, AudioError> {
         if !(MIN_INPUT_RATE_HZ..=MAX_INPUT_RATE_HZ).contains(&input_rate) {
             return Err(AudioError::Corrupt {
-                detail: format!(
-                    "sample rate {input_rate} Hz outside {MIN_INPUT_RATE_HZ}–{MAX_INPUT_RATE_HZ} Hz"
-                ),
+                detail: format!("sample rate {input_rate} Hz outside {MIN_INPUT_RATE_HZ}–{MAX_INPUT_RATE_HZ} Hz"),
             });
         }
         let resampler = if input_rate == SAMPLE_RATE {
@@ -52,17 +50,8 @@ impl StreamResampler {
             })?;
             Some(resampler)
         };
-        let chunk_out = resampler
-            .as_ref()
-            .map_or_else(Vec::new, |r| r.output_buffer_allocate(true));
-        Ok(Self {
-            input_rate,
-            resampler,
-            pending: Vec::new(),
-            output: Vec::new(),
-            chunk_out,
-            input_frames: 0,
-        })
+        let chunk_out = resampler.as_ref().map_or_else(Vec::new, |r| r.output_buffer_allocate(true));
+        Ok(Self { input_rate, resampler, pending: Vec::new(), output: Vec::new(), chunk_out, input_frames: 0 })
     }
 
     /// Input frames pushed so far (native rate).
@@ -82,9 +71,8 @@ impl StreamResampler {
         while self.pending.len() - consumed >= resampler.input_frames_next() {
             let needed = resampler.input_frames_next();
             let chunk = &self.pending[consumed..consumed + needed];
-            let (used, written) = resampler
-                .process_into_buffer(&[chunk], &mut self.chunk_out, None)
-                .map_err(resample_failed)?;
+            let (used, written) =
+                resampler.process_into_buffer(&[chunk], &mut self.chunk_out, None).map_err(resample_failed)?;
             consumed += used;
             self.output.extend_from_slice(&self.chunk_out[0][..written]);
         }
@@ -102,14 +90,9 @@ impl StreamResampler {
         let mut tail = std::mem::take(&mut self.pending);
         // Zero-pad until the delayed output covers every input sample.
         while self.output.len() < delay + wanted {
-            let input = if tail.is_empty() {
-                None
-            } else {
-                Some(&[tail.as_slice()][..])
-            };
-            let (_, written) = resampler
-                .process_partial_into_buffer(input, &mut self.chunk_out, None)
-                .map_err(resample_failed)?;
+            let input = if tail.is_empty() { None } else { Some(&[tail.as_slice()][..]) };
+            let (_, written) =
+                resampler.process_partial_into_buffer(input, &mut self.chunk_out, None).map_err(resample_failed)?;
             tail.clear();
             self.output.extend_from_slice(&self.chunk_out[0][..written]);
         }
@@ -126,11 +109,7 @@ fn chunk_frames_with_even_fft(input_rate: u32) -> usize {
     let gcd = greatest_common_divisor(input_rate as usize, SAMPLE_RATE as usize);
     let period = input_rate as usize / gcd;
     let periods = RESAMPLER_CHUNK_FRAMES.div_ceil(period).max(1);
-    let even_periods = if period % 2 == 1 {
-        periods + periods % 2
-    } else {
-        periods
-    };
+    let even_periods = if period % 2 == 1 { periods + periods % 2 } else { periods };
     even_periods * period
 }
 
@@ -149,9 +128,7 @@ pub fn expected_output_len(input_frames: u64, input_rate: u32) -> usize {
 }
 
 fn resample_failed(error: rubato::ResampleError) -> AudioError {
-    AudioError::Corrupt {
-        detail: format!("resampling failed: {error}"),
-    }
+    AudioError::Corrupt { detail: format!("resampling failed: {error}") }
 }
 
 /// Resamples a whole mono signal (tests, synthetic input).
@@ -167,23 +144,15 @@ mod tests {
 
     fn sine(rate: u32, freq: f32, seconds: f32) -> Vec<f32> {
         let n = (rate as f32 * seconds) as usize;
-        (0..n)
-            .map(|i| (std::f32::consts::TAU * freq * i as f32 / rate as f32).sin())
-            .collect()
+        (0..n).map(|i| (std::f32::consts::TAU * freq * i as f32 / rate as f32).sin()).collect()
     }
 
     #[test]
     fn output_length_is_the_rounded_duration_for_common_rates() {
-        for rate in [
-            8_000, 11_025, 15_360, 16_000, 22_050, 32_000, 44_100, 48_000, 96_000,
-        ] {
+        for rate in [8_000, 11_025, 15_360, 16_000, 22_050, 32_000, 44_100, 48_000, 96_000] {
             for n in [0usize, 1, 999, 44_100, 100_003] {
                 let out = resample_to_feature_rate(&vec![0.1; n], rate).unwrap();
-                assert_eq!(
-                    out.len(),
-                    expected_output_len(n as u64, rate),
-                    "rate {rate}, n {n}"
-                );
+                assert_eq!(out.len(), expected_output_len(n as u64, rate), "rate {rate}, n {n}");
             }
         }
     }
@@ -208,10 +177,7 @@ mod tests {
                 .map(|tenths| (error_at_shift(tenths as f32 / 10.0), tenths as f32 / 10.0))
                 .min_by(|a, b| a.0.total_cmp(&b.0))
                 .unwrap();
-            assert!(
-                best_shift.abs() <= 0.5,
-                "rate {rate}: shifted by {best_shift} samples"
-            );
+            assert!(best_shift.abs() <= 0.5, "rate {rate}: shifted by {best_shift} samples");
             assert!(best_error < 0.01, "rate {rate}: max error {best_error}");
         }
     }
@@ -230,10 +196,7 @@ mod tests {
     #[test]
     fn absurd_rates_are_rejected_not_allocated() {
         for rate in [0, 999, 768_001, u32::MAX] {
-            assert_eq!(
-                StreamResampler::new(rate).err().map(|e| e.code()),
-                Some("corrupt")
-            );
+            assert_eq!(StreamResampler::new(rate).err().map(|e| e.code()), Some("corrupt"));
         }
     }
 }

@@ -49,11 +49,7 @@ pub fn beat_positions(beats: &BeatInfo, frames: usize) -> Vec<BeatPosition> {
     let on_regular_grid = |anchor: f64, anchor_index: i64, period: f64, frame: f64| {
         let beats_since = (frame - anchor) / period;
         let whole = beats_since.floor();
-        BeatPosition {
-            index: anchor_index + whole as i64,
-            phase: beats_since - whole,
-            period_frames: period,
-        }
+        BeatPosition { index: anchor_index + whole as i64, phase: beats_since - whole, period_frames: period }
     };
     let mut interval = 0; // grid[interval] <= frame < grid[interval + 1]
     (0..frames)
@@ -62,15 +58,10 @@ pub fn beat_positions(beats: &BeatInfo, frames: usize) -> Vec<BeatPosition> {
             match grid.len() {
                 0 => on_regular_grid(0.0, 0, fallback_period, f),
                 1 => on_regular_grid(grid[0] as f64, 0, fallback_period, f),
-                _ if frame < grid[0] => {
-                    on_regular_grid(grid[0] as f64, 0, (grid[1] - grid[0]) as f64, f)
+                _ if frame < grid[0] => on_regular_grid(grid[0] as f64, 0, (grid[1] - grid[0]) as f64, f),
+                m if frame >= grid[m - 1] => {
+                    on_regular_grid(grid[m - 1] as f64, m as i64 - 1, (grid[m - 1] - grid[m - 2]) as f64, f)
                 }
-                m if frame >= grid[m - 1] => on_regular_grid(
-                    grid[m - 1] as f64,
-                    m as i64 - 1,
-                    (grid[m - 1] - grid[m - 2]) as f64,
-                    f,
-                ),
                 _ => {
                     while grid[interval + 1] <= frame {
                         interval += 1;
@@ -105,11 +96,7 @@ pub fn rhythm_features(beats: &BeatInfo, onset_envelope: &[f32]) -> Features {
         }
         let bpm = 60.0 * FPS as f64 / position.period_frames;
         row[6] = bpm as f32 / RHYTHM_TEMPO_REFERENCE_BPM;
-        row[7] = if onset_scale > f32::MIN_POSITIVE {
-            onset_envelope[frame] / onset_scale
-        } else {
-            0.0
-        };
+        row[7] = if onset_scale > f32::MIN_POSITIVE { onset_envelope[frame] / onset_scale } else { 0.0 };
     }
     out
 }

@@ -20,9 +20,7 @@ pub fn frame_count(n_samples: usize) -> usize {
 
 /// Periodic Hann window of `len` samples (scipy `get_window("hann", len, fftbins=True)`).
 pub fn periodic_hann(len: usize) -> Vec<f32> {
-    (0..len)
-        .map(|i| (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / len as f64).cos()) as f32)
-        .collect()
+    (0..len).map(|i| (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / len as f64).cos()) as f32).collect()
 }
 
 /// The part of the `len`-sample frame centred on `centre` (its sample `len / 2`) that lies inside
@@ -62,29 +60,20 @@ pub struct PowerBatch {
 /// The power spectra `|STFT|²` of frames `frames` (indices as in [`frame_count`]), handed to
 /// `sink` batch by batch in frame order. Each value is `re² + im²` of the frame's FFT, the same
 /// bits whatever the batching.
-pub fn for_each_power_batch(
-    samples: &[f32],
-    frames: Range<usize>,
-    mut sink: impl FnMut(&PowerBatch),
-) {
+pub fn for_each_power_batch(samples: &[f32], frames: Range<usize>, mut sink: impl FnMut(&PowerBatch)) {
     let window = periodic_hann(N_FFT);
     let fft = RealFftPlanner::<f32>::new().plan_fft_forward(N_FFT);
     let mut input = fft.make_input_vec();
     let mut spectrum = fft.make_output_vec();
     let mut scratch = fft.make_scratch_vec();
-    let mut batch = PowerBatch {
-        first_frame: frames.start,
-        frames: 0,
-        power: vec![0.0; N_BINS * POWER_BATCH],
-    };
+    let mut batch = PowerBatch { first_frame: frames.start, frames: 0, power: vec![0.0; N_BINS * POWER_BATCH] };
     for first_frame in frames.clone().step_by(POWER_BATCH) {
         batch.first_frame = first_frame;
         batch.frames = POWER_BATCH.min(frames.end - first_frame);
         for lane in 0..batch.frames {
             let t = first_frame + lane;
             centred_frame(samples, t * HOP_LENGTH, &window, &mut input);
-            fft.process_with_scratch(&mut input, &mut spectrum, &mut scratch)
-                .expect("buffers come from the same plan");
+            fft.process_with_scratch(&mut input, &mut spectrum, &mut scratch).expect("buffers come from the same plan");
             for (bin, value) in spectrum.iter().enumerate() {
                 batch.power[bin * POWER_BATCH + lane] = value.norm_sqr();
             }
@@ -121,22 +110,15 @@ mod tests {
     fn a_sine_peaks_in_its_bin_with_parseval_energy() {
         // 750 Hz sits exactly on bin 750 · 2048 / 15360 = 100.
         let n = SAMPLE_RATE as usize;
-        let samples: Vec<f32> = (0..n)
-            .map(|i| (std::f32::consts::TAU * 750.0 * i as f32 / SAMPLE_RATE as f32).sin())
-            .collect();
+        let samples: Vec<f32> =
+            (0..n).map(|i| (std::f32::consts::TAU * 750.0 * i as f32 / SAMPLE_RATE as f32).sin()).collect();
         let power = power_spectrogram(&samples);
         let frame = &power[15];
-        let peak = (0..N_BINS)
-            .max_by(|&a, &b| frame[a].total_cmp(&frame[b]))
-            .unwrap();
+        let peak = (0..N_BINS).max_by(|&a, &b| frame[a].total_cmp(&frame[b])).unwrap();
         assert_eq!(peak, 100);
         // Amplitude 1 sine, Hann window: |X[k]| = sum(w) / 2 = N/4 → power N²/16.
         let expected = (N_FFT * N_FFT) as f32 / 16.0;
-        assert!(
-            (frame[100] / expected - 1.0).abs() < 1e-3,
-            "{} vs {expected}",
-            frame[100]
-        );
+        assert!((frame[100] / expected - 1.0).abs() < 1e-3, "{} vs {expected}", frame[100]);
     }
 
     #[test]

@@ -18,18 +18,12 @@ const SEEDS: [&str; 5] = [
 ];
 
 fn seeds() -> Vec<Vec<u8>> {
-    SEEDS
-        .iter()
-        .map(|p| std::fs::read(common::shared_music().join(p)).unwrap())
-        .collect()
+    SEEDS.iter().map(|p| std::fs::read(common::shared_music().join(p)).unwrap()).collect()
 }
 
 /// Decodes and, when that succeeds, checks the features are well-formed.
 fn check(bytes: &[u8]) {
-    let limits = DecodeLimits {
-        max_duration_s: 30.0,
-        ..DecodeLimits::default()
-    };
+    let limits = DecodeLimits { max_duration_s: 30.0, ..DecodeLimits::default() };
     match decode(bytes, &limits) {
         Ok(audio) => {
             assert!(audio.duration_s >= 1.0 && audio.duration_s <= 30.0 + 1e-3);
@@ -37,10 +31,7 @@ fn check(bytes: &[u8]) {
             let set = FeatureSet::parse("baseline+mel+rhythm").unwrap();
             let features = compute_features(&audio.samples_15360, &set);
             assert_eq!(features.frames, 1 + audio.samples_15360.len() / 512);
-            assert!(
-                features.data.iter().all(|v| v.is_finite()),
-                "non-finite features"
-            );
+            assert!(features.data.iter().all(|v| v.is_finite()), "non-finite features");
         }
         Err(error) => assert!(!error.code().is_empty()),
     }
@@ -98,9 +89,7 @@ proptest! {
 #[test]
 fn known_headers_with_garbage_bodies_fail_cleanly() {
     // Container magic followed by noise: each must be a typed error or a decode, never a panic.
-    let noise: Vec<u8> = (0..2048u32)
-        .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
-        .collect();
+    let noise: Vec<u8> = (0..2048u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8).collect();
     for magic in [
         &b"RIFF\x10\x00\x00\x00WAVEfmt "[..],
         b"fLaC",

@@ -20,25 +20,13 @@ struct Reference {
 impl Reference {
     fn load(stem: &str) -> Self {
         let dir = common::fixtures().join("librosa").join(stem);
-        let text = std::fs::read_to_string(dir.join("reference.json")).unwrap_or_else(|e| {
-            panic!(
-                "{}: {e} (run model-export/tools/librosa_reference.py)",
-                dir.display()
-            )
-        });
-        Self {
-            dir,
-            json: serde_json::from_str(&text).unwrap(),
-        }
+        let text = std::fs::read_to_string(dir.join("reference.json"))
+            .unwrap_or_else(|e| panic!("{}: {e} (run model-export/tools/librosa_reference.py)", dir.display()));
+        Self { dir, json: serde_json::from_str(&text).unwrap() }
     }
 
     fn frames(&self, key: &str) -> Vec<usize> {
-        self.json[key]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_u64().unwrap() as usize)
-            .collect()
+        self.json[key].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as usize).collect()
     }
 
     fn matrix(&self, name: &str) -> (usize, usize, Vec<f32>) {
@@ -51,22 +39,14 @@ impl Reference {
         let name = self.json["source_file"].as_str().unwrap();
         let bytes = std::fs::read(common::shared_music().join("tracks").join(name)).unwrap();
         let audio = decode(&bytes, &DecodeLimits::default()).unwrap();
-        assert_eq!(
-            audio.samples_15360.len() as u64,
-            self.json["n_samples"].as_u64().unwrap(),
-            "{name}"
-        );
+        assert_eq!(audio.samples_15360.len() as u64, self.json["n_samples"].as_u64().unwrap(), "{name}");
         audio.samples_15360
     }
 }
 
 /// Minimum over dims of the Pearson correlation between ours (every `stride`-th frame) and
 /// librosa's; dims where librosa's values are constant are compared by their value instead.
-fn worst_dim_correlation(
-    ours: &Features,
-    stride: usize,
-    reference: &(usize, usize, Vec<f32>),
-) -> (f64, usize) {
+fn worst_dim_correlation(ours: &Features, stride: usize, reference: &(usize, usize, Vec<f32>)) -> (f64, usize) {
     let (rows, dims, values) = reference;
     assert_eq!(ours.dims, *dims);
     assert_eq!(ours.frames.div_ceil(stride), *rows, "frame counts differ");
@@ -97,8 +77,7 @@ fn block_of(analysis: &Analysis, set: &str, range: std::ops::Range<usize>) -> Fe
     let all = analysis.features(&FeatureSet::parse(set).unwrap());
     let mut out = Features::zeros(all.frames, range.len());
     for t in 0..all.frames {
-        out.frame_mut(t)
-            .copy_from_slice(&all.frame(t)[range.clone()]);
+        out.frame_mut(t).copy_from_slice(&all.frame(t)[range.clone()]);
     }
     out
 }
@@ -124,10 +103,7 @@ fn spectral_features_correlate_with_librosa_per_dimension() {
         for (name, ours, target) in checks {
             let (r, dim) = worst_dim_correlation(&ours, stride, &reference.matrix(name));
             eprintln!("{stem}: {name} worst per-dim Pearson {r:.4} (dim {dim})");
-            assert!(
-                r >= target,
-                "{stem}: {name} dim {dim}: Pearson {r:.4} < {target}"
-            );
+            assert!(r >= target, "{stem}: {name} dim {dim}: Pearson {r:.4} < {target}");
         }
         let (_, _, envelope) = reference.matrix("onset_env");
         let r = common::pearson(analysis.onset_envelope(), &envelope);
@@ -155,16 +131,9 @@ fn beats_and_onsets_match_librosa_on_drum_tracks() {
         let theirs = to_s(reference.frames("beat_frames"));
         let f = common::beat_f_measure(&theirs, &beats.beats_s, 0.070);
         let librosa_tempo = reference.json["tempo_bpm"].as_f64().unwrap();
-        eprintln!(
-            "{stem}: tempo {} (librosa {librosa_tempo}), beat F {f:.3}",
-            beats.tempo_bpm
-        );
+        eprintln!("{stem}: tempo {} (librosa {librosa_tempo}), beat F {f:.3}", beats.tempo_bpm);
         assert!(f >= 0.9, "{stem}: beat F-measure {f:.3}");
-        assert!(
-            (beats.tempo_bpm / librosa_tempo - 1.0).abs() < 0.02,
-            "{stem}: tempo {}",
-            beats.tempo_bpm
-        );
+        assert!((beats.tempo_bpm / librosa_tempo - 1.0).abs() < 0.02, "{stem}: tempo {}", beats.tempo_bpm);
     }
 }
 
@@ -175,22 +144,11 @@ fn onset_peaks_match_librosa() {
         let samples = reference.samples();
         let analysis = Analysis::new(&samples);
         let peaks = block_of(&analysis, "baseline", 33..34).data;
-        let ours: Vec<f64> = (0..peaks.len())
-            .filter(|&t| peaks[t] > 0.5)
-            .map(|t| t as f64 / 30.0)
-            .collect();
-        let theirs: Vec<f64> = reference
-            .frames("onset_frames")
-            .iter()
-            .map(|&f| f as f64 / 30.0)
-            .collect();
+        let ours: Vec<f64> = (0..peaks.len()).filter(|&t| peaks[t] > 0.5).map(|t| t as f64 / 30.0).collect();
+        let theirs: Vec<f64> = reference.frames("onset_frames").iter().map(|&f| f as f64 / 30.0).collect();
         // One frame of tolerance: float16 goldens and float rounding can move a tie by a frame.
         let f = common::beat_f_measure(&theirs, &ours, 0.034);
-        eprintln!(
-            "{stem}: onset peak F {f:.3} ({} ours, {} librosa)",
-            ours.len(),
-            theirs.len()
-        );
+        eprintln!("{stem}: onset peak F {f:.3} ({} ours, {} librosa)", ours.len(), theirs.len());
         assert!(f >= 0.9, "{stem}: onset F-measure {f:.3}");
     }
 }

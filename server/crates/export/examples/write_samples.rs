@@ -7,9 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use duodance_export::synthetic::synthetic_duet;
-use duodance_export::{
-    encode, render_preview_png, Dancer, ExportOptions, Format, PreviewOptions, RootMotion,
-};
+use duodance_export::{encode, render_preview_png, Dancer, ExportOptions, Format, PreviewOptions, RootMotion};
 
 fn main() -> ExitCode {
     let mut args = std::env::args().skip(1);
@@ -38,9 +36,7 @@ fn write_all(out_dir: &std::path::Path, seconds: f32) -> Result<(), Box<dyn std:
     std::fs::create_dir_all(out_dir)?;
     let dance = synthetic_duet((seconds * 30.0).round() as usize);
     let world = ExportOptions::default();
-    let in_place = ExportOptions {
-        root_motion: RootMotion::InPlace,
-    };
+    let in_place = ExportOptions { root_motion: RootMotion::InPlace };
     let files = [
         ("duet", Format::Json, world),
         ("duet", Format::Gltf, world),
@@ -56,10 +52,7 @@ fn write_all(out_dir: &std::path::Path, seconds: f32) -> Result<(), Box<dyn std:
         println!("{}", path.display());
     }
     let path = out_dir.join("preview.png");
-    std::fs::write(
-        &path,
-        render_preview_png(&dance, &PreviewOptions::default())?,
-    )?;
+    std::fs::write(&path, render_preview_png(&dance, &PreviewOptions::default())?)?;
     println!("{}", path.display());
     Ok(())
 }

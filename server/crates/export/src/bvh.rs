@@ -43,9 +43,7 @@ pub fn encode_zip(dance: &Dance) -> Result<Vec<u8>, ExportError> {
         .last_modified_time(zip::DateTime::default());
     for dancer in [Dancer::Lead, Dancer::Follow] {
         archive.start_file(format!("{}.bvh", dancer.name()), options)?;
-        archive
-            .write_all(&encode(dance, dancer))
-            .map_err(zip::result::ZipError::Io)?;
+        archive.write_all(&encode(dance, dancer)).map_err(zip::result::ZipError::Io)?;
     }
     Ok(archive.finish()?.into_inner())
 }
@@ -59,48 +57,22 @@ fn write_hierarchy(text: &mut String, motion: &DancerMotion) -> Vec<usize> {
 }
 
 /// Writes `joint` and, depth first in index order, its descendants.
-fn write_joint(
-    text: &mut String,
-    motion: &DancerMotion,
-    joint: usize,
-    depth: usize,
-    channel_order: &mut Vec<usize>,
-) {
+fn write_joint(text: &mut String, motion: &DancerMotion, joint: usize, depth: usize, channel_order: &mut Vec<usize>) {
     let skeleton = &motion.skeleton;
     channel_order.push(joint);
     let indent = "\t".repeat(depth);
     let (keyword, offset, channels) = if joint == 0 {
-        (
-            "ROOT",
-            [0.0; 3],
-            "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
-        )
+        ("ROOT", [0.0; 3], "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation")
     } else {
-        (
-            "JOINT",
-            skeleton.offsets[joint],
-            "3 Zrotation Xrotation Yrotation",
-        )
+        ("JOINT", skeleton.offsets[joint], "3 Zrotation Xrotation Yrotation")
     };
-    let _ = writeln!(
-        text,
-        "{indent}{keyword} {}\n{indent}{{",
-        skeleton.joint_names[joint]
-    );
-    let _ = writeln!(
-        text,
-        "{indent}\tOFFSET {}\n{indent}\tCHANNELS {channels}",
-        vector(offset)
-    );
-    let children: Vec<usize> = (joint + 1..skeleton.joint_count())
-        .filter(|&c| skeleton.parents[c] == Some(joint))
-        .collect();
+    let _ = writeln!(text, "{indent}{keyword} {}\n{indent}{{", skeleton.joint_names[joint]);
+    let _ = writeln!(text, "{indent}\tOFFSET {}\n{indent}\tCHANNELS {channels}", vector(offset));
+    let children: Vec<usize> =
+        (joint + 1..skeleton.joint_count()).filter(|&c| skeleton.parents[c] == Some(joint)).collect();
     if children.is_empty() {
         let end = vector(math::scale(skeleton.offsets[joint], 0.5));
-        let _ = writeln!(
-            text,
-            "{indent}\tEnd Site\n{indent}\t{{\n{indent}\t\tOFFSET {end}\n{indent}\t}}"
-        );
+        let _ = writeln!(text, "{indent}\tEnd Site\n{indent}\t{{\n{indent}\t\tOFFSET {end}\n{indent}\t}}");
     }
     for child in children {
         write_joint(text, motion, child, depth + 1, channel_order);
@@ -109,12 +81,7 @@ fn write_joint(
 }
 
 fn write_motion(text: &mut String, motion: &DancerMotion, fps: f32, channel_order: &[usize]) {
-    let _ = writeln!(
-        text,
-        "MOTION\nFrames: {}\nFrame Time: {:.7}",
-        motion.frame_count(),
-        1.0 / fps
-    );
+    let _ = writeln!(text, "MOTION\nFrames: {}\nFrame Time: {:.7}", motion.frame_count(), 1.0 / fps);
     for frame in 0..motion.frame_count() {
         let rotations = motion.frame_rotations(frame);
         let mut line = vector(motion.root_translation[frame]);
@@ -135,11 +102,5 @@ fn write_motion(text: &mut String, motion: &DancerMotion, fps: f32, channel_orde
 }
 
 fn vector(v: [f32; 3]) -> String {
-    format!(
-        "{:.p$} {:.p$} {:.p$}",
-        v[0],
-        v[1],
-        v[2],
-        p = POSITION_DECIMALS
-    )
+    format!("{:.p$} {:.p$} {:.p$}", v[0], v[1], v[2], p = POSITION_DECIMALS)
 }

@@ -136,11 +136,7 @@ pub struct ExportOptions {
 
 /// Encodes `dance` as `format`. Fails only on a malformed dance (a bug upstream) or an I/O-free
 /// encoder error; never panics on bad input.
-pub fn encode(
-    dance: &Dance,
-    format: Format,
-    options: &ExportOptions,
-) -> Result<Vec<u8>, ExportError> {
+pub fn encode(dance: &Dance, format: Format, options: &ExportOptions) -> Result<Vec<u8>, ExportError> {
     validate::check_dance(dance)?;
     let dance = match options.root_motion {
         RootMotion::World => Cow::Borrowed(dance),

@@ -23,11 +23,7 @@ pub fn dot(a: Vec3, b: Vec3) -> f32 {
 }
 
 pub fn cross(a: Vec3, b: Vec3) -> Vec3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 pub fn length(a: Vec3) -> f32 {
@@ -42,11 +38,7 @@ pub fn normalize(a: Vec3) -> Vec3 {
 /// `q / |q|`, computed in f64 so that the stored f32 result is as close to unit length as f32
 /// allows (glTF-Validator checks animation rotations for unit length).
 pub fn normalize_quat(q: Quat) -> Quat {
-    let n = q
-        .iter()
-        .map(|&c| f64::from(c) * f64::from(c))
-        .sum::<f64>()
-        .sqrt();
+    let n = q.iter().map(|&c| f64::from(c) * f64::from(c)).sum::<f64>().sqrt();
     q.map(|c| (f64::from(c) / n) as f32)
 }
 
@@ -72,21 +64,9 @@ pub fn quat_from_axis_angle(axis: Vec3, angle: f32) -> Quat {
 pub fn quat_to_matrix(q: Quat) -> [[f32; 3]; 3] {
     let [x, y, z, w] = q;
     [
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - z * w),
-            2.0 * (x * z + y * w),
-        ],
-        [
-            2.0 * (x * y + z * w),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - x * w),
-        ],
-        [
-            2.0 * (x * z - y * w),
-            2.0 * (y * z + x * w),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
     ]
 }
 
@@ -113,9 +93,7 @@ pub fn quat_to_euler_zxy(q: Quat) -> Vec3 {
 
 /// Column-major 4×4 matrix of a pure translation, as glTF stores matrices.
 pub fn translation_matrix_column_major(t: Vec3) -> [f32; 16] {
-    [
-        1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, t[0], t[1], t[2], 1.0,
-    ]
+    [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, t[0], t[1], t[2], 1.0]
 }
 
 #[cfg(test)]
@@ -131,10 +109,7 @@ mod tests {
     #[test]
     fn quarter_turn_about_y_takes_z_to_x() {
         // Right-handed: +Z → +X, i.e. column 2 of the matrix is +X.
-        let m = quat_to_matrix(quat_from_axis_angle(
-            [0.0, 1.0, 0.0],
-            std::f32::consts::FRAC_PI_2,
-        ));
+        let m = quat_to_matrix(quat_from_axis_angle([0.0, 1.0, 0.0], std::f32::consts::FRAC_PI_2));
         assert_close(&[m[0][2], m[1][2], m[2][2]], &[1.0, 0.0, 0.0], 1e-6);
     }
 
@@ -153,17 +128,10 @@ mod tests {
         ] {
             let [z, x, y] = quat_to_euler_zxy(q);
             let r = quat_mul(
-                quat_mul(
-                    quat_from_axis_angle(axis(2), z),
-                    quat_from_axis_angle(axis(0), x),
-                ),
+                quat_mul(quat_from_axis_angle(axis(2), z), quat_from_axis_angle(axis(0), x)),
                 quat_from_axis_angle(axis(1), y),
             );
-            assert_close(
-                &quat_to_matrix(r).concat(),
-                &quat_to_matrix(q).concat(),
-                1e-5,
-            );
+            assert_close(&quat_to_matrix(r).concat(), &quat_to_matrix(q).concat(), 1e-5);
         }
     }
 }

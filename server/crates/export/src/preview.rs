@@ -31,10 +31,7 @@ pub struct PreviewOptions {
 
 impl Default for PreviewOptions {
     fn default() -> Self {
-        PreviewOptions {
-            panels: 6,
-            panel_px: 240,
-        }
+        PreviewOptions { panels: 6, panel_px: 240 }
     }
 }
 
@@ -75,11 +72,8 @@ pub fn render_png(dance: &Dance, options: &PreviewOptions) -> Result<Vec<u8>, Ex
     pixmap.fill(rgb(BACKGROUND_RGB));
     let last = dance.frame_count() - 1;
     for panel in 0..options.panels {
-        let frame = if options.panels == 1 {
-            0
-        } else {
-            (panel * last + (options.panels - 1) / 2) / (options.panels - 1)
-        };
+        let frame =
+            if options.panels == 1 { 0 } else { (panel * last + (options.panels - 1) / 2) / (options.panels - 1) };
         let centre = couple_centre(dance, frame);
         for (row, view) in [View::Front, View::Top].into_iter().enumerate() {
             let origin = (panel as f32 * side, row as f32 * side);
@@ -94,33 +88,17 @@ pub fn render_png(dance: &Dance, options: &PreviewOptions) -> Result<Vec<u8>, Ex
             };
             draw_guides(&mut pixmap, origin, side, view);
             for (motion, colour) in [(&dance.lead, LEAD_RGB), (&dance.follow, FOLLOW_RGB)] {
-                draw_stick_figure(
-                    &mut pixmap,
-                    motion,
-                    frame,
-                    &project,
-                    side * BONE_WIDTH,
-                    colour,
-                );
+                draw_stick_figure(&mut pixmap, motion, frame, &project, side * BONE_WIDTH, colour);
             }
         }
     }
-    pixmap
-        .encode_png()
-        .map_err(|e| ExportError::Png(e.to_string()))
+    pixmap.encode_png().map_err(|e| ExportError::Png(e.to_string()))
 }
 
 /// Horizontal midpoint of the two pelvises at `frame` (y = 0).
 fn couple_centre(dance: &Dance, frame: usize) -> Vec3 {
-    let (lead, follow) = (
-        dance.lead.root_translation[frame],
-        dance.follow.root_translation[frame],
-    );
-    [
-        0.5 * (lead[0] + follow[0]),
-        0.0,
-        0.5 * (lead[2] + follow[2]),
-    ]
+    let (lead, follow) = (dance.lead.root_translation[frame], dance.follow.root_translation[frame]);
+    [0.5 * (lead[0] + follow[0]), 0.0, 0.5 * (lead[2] + follow[2])]
 }
 
 /// The panel's border and, in the front view, the floor line.
@@ -136,16 +114,7 @@ fn draw_guides(pixmap: &mut Pixmap, origin: (f32, f32), side: f32, view: View) {
         path.line_to(origin.0 + side, floor_y);
     }
     if let Some(path) = path.finish() {
-        pixmap.stroke_path(
-            &path,
-            &paint,
-            &Stroke {
-                width: 1.0,
-                ..Stroke::default()
-            },
-            Transform::identity(),
-            None,
-        );
+        pixmap.stroke_path(&path, &paint, &Stroke { width: 1.0, ..Stroke::default() }, Transform::identity(), None);
     }
 }
 
@@ -170,24 +139,14 @@ fn draw_stick_figure(
         }
     }
     let paint = paint(colour);
-    let stroke = Stroke {
-        width,
-        line_cap: tiny_skia::LineCap::Round,
-        ..Stroke::default()
-    };
+    let stroke = Stroke { width, line_cap: tiny_skia::LineCap::Round, ..Stroke::default() };
     if let Some(path) = bones.finish() {
         pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
     }
     for joint in (0..parents.len()).filter(|&j| !parents.contains(&Some(j))) {
         let (x, y) = project(positions[joint]);
         if let Some(dot) = PathBuilder::from_circle(x, y, 1.5 * width) {
-            pixmap.fill_path(
-                &dot,
-                &paint,
-                tiny_skia::FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
+            pixmap.fill_path(&dot, &paint, tiny_skia::FillRule::Winding, Transform::identity(), None);
         }
     }
 }

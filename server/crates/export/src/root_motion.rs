@@ -17,13 +17,7 @@ pub fn in_place(dance: &Dance) -> Dance {
         .root_translation
         .iter()
         .zip(&dance.follow.root_translation)
-        .map(|(lead, follow)| {
-            [
-                0.5 * (lead[0] + follow[0]),
-                0.0,
-                0.5 * (lead[2] + follow[2]),
-            ]
-        })
+        .map(|(lead, follow)| [0.5 * (lead[0] + follow[0]), 0.0, 0.5 * (lead[2] + follow[2])])
         .collect();
     let mut result = dance.clone();
     shift(&mut result.lead, &centres);
@@ -52,24 +46,14 @@ mod tests {
         let dance = synthetic_duet(120);
         let still = in_place(&dance);
         for frame in [0, 60, 119] {
-            let (lead, follow) = (
-                still.lead.root_translation[frame],
-                still.follow.root_translation[frame],
-            );
+            let (lead, follow) = (still.lead.root_translation[frame], still.follow.root_translation[frame]);
             assert!((lead[0] + follow[0]).abs() < 1e-5 && (lead[2] + follow[2]).abs() < 1e-5);
-            let before = math::length(math::sub(
-                dance.lead.root_translation[frame],
-                dance.follow.root_translation[frame],
-            ));
+            let before =
+                math::length(math::sub(dance.lead.root_translation[frame], dance.follow.root_translation[frame]));
             assert!((math::length(math::sub(lead, follow)) - before).abs() < 1e-5);
             assert_eq!(lead[1], dance.lead.root_translation[frame][1]);
             // A hand keeps its place relative to the pelvis.
-            let hand = |d: &Dance| {
-                math::sub(
-                    d.lead.frame_positions(frame)[20],
-                    d.lead.root_translation[frame],
-                )
-            };
+            let hand = |d: &Dance| math::sub(d.lead.frame_positions(frame)[20], d.lead.root_translation[frame]);
             assert!(math::length(math::sub(hand(&still), hand(&dance))) < 1e-5);
         }
     }

@@ -53,19 +53,12 @@ pub fn synthetic_duet(frames: usize) -> Dance {
     let fps = 30.0;
     let duration_s = frames as f32 / fps;
     let beat_s = 60.0 / TEMPO_BPM;
-    let beats_s = (0..)
-        .map(|i| i as f32 * beat_s)
-        .take_while(|&b| b < duration_s)
-        .collect();
+    let beats_s = (0..).map(|i| i as f32 * beat_s).take_while(|&b| b < duration_s).collect();
     Dance {
         fps,
         lead: dancer_motion(frames, fps, 1.0, Dancer::Lead),
         follow: dancer_motion(frames, fps, 0.92, Dancer::Follow),
-        music: MusicInfo {
-            tempo_bpm: TEMPO_BPM,
-            beats_s,
-            duration_s,
-        },
+        music: MusicInfo { tempo_bpm: TEMPO_BPM, beats_s, duration_s },
         generation: GenerationInfo {
             model: "synthetic".into(),
             model_version: env!("CARGO_PKG_VERSION").into(),
@@ -81,12 +74,7 @@ pub fn synthetic_duet(frames: usize) -> Dance {
 
 /// The SMPL skeleton of an adult of about 1.7 m, scaled uniformly by `scale`.
 pub fn adult_skeleton(scale: f32) -> Skeleton {
-    smpl_skeleton(
-        ADULT_OFFSETS
-            .iter()
-            .map(|&o| math::scale(o, scale))
-            .collect(),
-    )
+    smpl_skeleton(ADULT_OFFSETS.iter().map(|&o| math::scale(o, scale)).collect())
 }
 
 fn dancer_motion(frames: usize, fps: f32, body_scale: f32, dancer: Dancer) -> DancerMotion {
@@ -105,9 +93,7 @@ fn dancer_motion(frames: usize, fps: f32, body_scale: f32, dancer: Dancer) -> Da
         let local: Vec<Mat3> = rotations.iter().map(|&q| Mat3::from_quat(q)).collect();
         let positions = forward_kinematics(&motion.skeleton, root, &local).position;
         let low = |joint: usize| positions[joint][1] < CONTACT_HEIGHT_M;
-        motion
-            .foot_contacts
-            .push([low(7), low(10), low(8), low(11)]);
+        motion.foot_contacts.push([low(7), low(10), low(8), low(11)]);
         motion.root_translation.push(root);
         motion.positions.extend_from_slice(&positions);
         motion.local_rotations.extend_from_slice(&rotations);
@@ -127,17 +113,11 @@ fn pose(t: f32, dancer: Dancer, pelvis_height: f32) -> (Vec3, Vec<Quat>) {
     // The couple turns (yaw ψ) while its centre travels forward and sways sideways.
     let couple_yaw = 0.6 * t + 0.5 * (0.4 * t).sin();
     let centre = [0.4 * (0.3 * t).sin(), 0.0, 0.25 * t];
-    let facing = if dancer == Dancer::Lead {
-        couple_yaw
-    } else {
-        couple_yaw + PI
-    };
+    let facing = if dancer == Dancer::Lead { couple_yaw } else { couple_yaw + PI };
     let forward = [facing.sin(), 0.0, facing.cos()];
     let bob = 0.03 * beat.cos() - 0.02;
-    let root = math::add(
-        math::add(centre, math::scale(forward, -0.5 * PARTNER_DISTANCE_M)),
-        [0.0, pelvis_height + bob, 0.0],
-    );
+    let root =
+        math::add(math::add(centre, math::scale(forward, -0.5 * PARTNER_DISTANCE_M)), [0.0, pelvis_height + bob, 0.0]);
     let about = math::quat_from_axis_angle;
     let mut rotations = vec![math::IDENTITY; 22];
     rotations[0] = math::quat_mul(about(Y, facing), about(Z, 0.08 * step.sin()));
@@ -170,17 +150,12 @@ mod tests {
     #[test]
     fn the_rest_pose_stands_on_the_floor_facing_plus_z() {
         let skeleton = adult_skeleton(1.0);
-        let positions =
-            forward_kinematics(&skeleton, skeleton.offsets[0], &[Mat3::IDENTITY; 22]).position;
+        let positions = forward_kinematics(&skeleton, skeleton.offsets[0], &[Mat3::IDENTITY; 22]).position;
         let lowest = positions.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
         assert!(lowest.abs() < 0.01, "feet at {lowest} m");
         assert!(positions[1][0] > 0.0, "left hip must be at +X");
         assert!(positions[10][2] > positions[7][2], "toes point to +Z");
-        assert!(
-            positions[15][1] > 1.5 && positions[15][1] < 1.8,
-            "head at {} m",
-            positions[15][1]
-        );
+        assert!(positions[15][1] > 1.5 && positions[15][1] < 1.8, "head at {} m", positions[15][1]);
     }
 
     #[test]
@@ -189,22 +164,12 @@ mod tests {
         let lead = dance.lead.frame_positions(0);
         let follow = dance.follow.frame_positions(0);
         let gap = math::length(math::sub(lead[0], follow[0]));
-        assert!(
-            (gap - PARTNER_DISTANCE_M).abs() < 0.05,
-            "pelvises {gap} m apart"
-        );
+        assert!((gap - PARTNER_DISTANCE_M).abs() < 0.05, "pelvises {gap} m apart");
         // The lead's toes (ankle → foot is +Z at rest) point at the follow.
         let lead_forward = math::sub(lead[10], lead[7]);
         assert!(math::dot(lead_forward, math::sub(follow[0], lead[0])) > 0.0);
-        let travelled = math::length(math::sub(
-            dance.lead.root_translation[89],
-            dance.lead.root_translation[0],
-        ));
+        let travelled = math::length(math::sub(dance.lead.root_translation[89], dance.lead.root_translation[0]));
         assert!(travelled > 0.3, "travelled {travelled} m in 3 s");
-        assert!(dance
-            .lead
-            .foot_contacts
-            .iter()
-            .any(|c| c.iter().any(|&x| x)));
+        assert!(dance.lead.foot_contacts.iter().any(|c| c.iter().any(|&x| x)));
     }
 }

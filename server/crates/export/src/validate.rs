@@ -18,8 +18,7 @@ pub fn check_dance(dance: &Dance) -> Result<(), ExportError> {
         return invalid("the dance has no frames".into());
     }
     for (role, motion) in dance.dancers() {
-        check_dancer(motion, frames)
-            .map_err(|message| ExportError::InvalidDance(format!("{role}: {message}")))?;
+        check_dancer(motion, frames).map_err(|message| ExportError::InvalidDance(format!("{role}: {message}")))?;
     }
     // JSON has no NaN or infinity (serde_json would write `null`, which the schema refuses).
     let music = &dance.music;
@@ -56,30 +55,20 @@ fn check_dancer(motion: &DancerMotion, frames: usize) -> Result<(), String> {
             (0, None) => {}
             (0, Some(_)) => return Err("joint 0 must be the root".into()),
             (_, Some(p)) if *p < joint => {}
-            (_, _) => {
-                return Err(format!(
-                    "joint {joint} must have a parent with a smaller index"
-                ))
-            }
+            (_, _) => return Err(format!("joint {joint} must have a parent with a smaller index")),
         }
     }
     for name in &skeleton.joint_names {
         // BVH separates tokens by whitespace; glTF node names are prefixed with the role.
         if name.is_empty() || name.chars().any(|c| c.is_whitespace() || c.is_control()) {
-            return Err(format!(
-                "joint name {name:?} must be non-empty without whitespace"
-            ));
+            return Err(format!("joint name {name:?} must be non-empty without whitespace"));
         }
     }
     let lengths = [
         ("root_translation", motion.root_translation.len(), frames),
         ("foot_contacts", motion.foot_contacts.len(), frames),
         ("positions", motion.positions.len(), frames * joints),
-        (
-            "local_rotations",
-            motion.local_rotations.len(),
-            frames * joints,
-        ),
+        ("local_rotations", motion.local_rotations.len(), frames * joints),
     ];
     for (field, actual, expected) in lengths {
         if actual != expected {
@@ -94,16 +83,10 @@ fn check_dancer(motion: &DancerMotion, frames: usize) -> Result<(), String> {
     {
         return Err("offsets, positions, translations and rotations must be finite".into());
     }
-    if let Some(index) = motion
-        .local_rotations
-        .iter()
-        .position(|q| q.iter().map(|c| c * c).sum::<f32>().sqrt() < MIN_QUATERNION_NORM)
+    if let Some(index) =
+        motion.local_rotations.iter().position(|q| q.iter().map(|c| c * c).sum::<f32>().sqrt() < MIN_QUATERNION_NORM)
     {
-        return Err(format!(
-            "rotation of frame {} joint {} is not a unit quaternion",
-            index / joints,
-            index % joints
-        ));
+        return Err(format!("rotation of frame {} joint {} is not a unit quaternion", index / joints, index % joints));
     }
     Ok(())
 }

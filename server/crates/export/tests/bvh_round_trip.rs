@@ -36,12 +36,7 @@ fn parse(text: &str) -> Bvh {
         match next() {
             "ROOT" | "JOINT" => {
                 let parent = open.iter().rev().find_map(|b| *b);
-                joints.push(BvhJoint {
-                    name: next().to_string(),
-                    parent,
-                    offset: [0.0; 3],
-                    channels: Vec::new(),
-                });
+                joints.push(BvhJoint { name: next().to_string(), parent, offset: [0.0; 3], channels: Vec::new() });
                 assert_eq!(next(), "{");
                 open.push(Some(joints.len() - 1));
             }
@@ -58,11 +53,7 @@ fn parse(text: &str) -> Bvh {
             }
             "CHANNELS" => {
                 let count: usize = next().parse().expect("channel count");
-                let joint = open
-                    .last()
-                    .copied()
-                    .flatten()
-                    .expect("channels inside a joint");
+                let joint = open.last().copied().flatten().expect("channels inside a joint");
                 joints[joint].channels = (0..count).map(|_| next().to_string()).collect();
             }
             "}" => {
@@ -78,18 +69,8 @@ fn parse(text: &str) -> Bvh {
     assert_eq!((next(), next()), ("Frame", "Time:"));
     let frame_time: f64 = next().parse().expect("frame time");
     let per_frame: usize = joints.iter().map(|j| j.channels.len()).sum();
-    let frames = (0..count)
-        .map(|_| {
-            (0..per_frame)
-                .map(|_| next().parse::<f64>().expect("value"))
-                .collect()
-        })
-        .collect();
-    Bvh {
-        joints,
-        frame_time,
-        frames,
-    }
+    let frames = (0..count).map(|_| (0..per_frame).map(|_| next().parse::<f64>().expect("value")).collect()).collect();
+    Bvh { joints, frame_time, frames }
 }
 
 impl Bvh {
@@ -120,11 +101,7 @@ impl Bvh {
                 joint_names
                     .iter()
                     .map(|name| {
-                        let index = self
-                            .joints
-                            .iter()
-                            .position(|j| &j.name == name)
-                            .expect("joint in BVH");
+                        let index = self.joints.iter().position(|j| &j.name == name).expect("joint in BVH");
                         world[index].translation
                     })
                     .collect()
@@ -136,28 +113,16 @@ impl Bvh {
 fn check_round_trip(root_motion: RootMotion) {
     let dance = synthetic_duet(FRAMES);
     let options = ExportOptions { root_motion };
-    let document: serde_json::Value =
-        serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
+    let document: serde_json::Value = serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
     for dancer in [Dancer::Lead, Dancer::Follow] {
-        let text =
-            String::from_utf8(encode(&dance, Format::Bvh(dancer), &options).unwrap()).unwrap();
+        let text = String::from_utf8(encode(&dance, Format::Bvh(dancer), &options).unwrap()).unwrap();
         let bvh = parse(&text);
         assert_eq!(bvh.frames.len(), FRAMES);
         assert!((bvh.frame_time - 1.0 / 30.0).abs() < 1e-6);
-        assert_eq!(
-            bvh.joints[0].channels.len(),
-            6,
-            "the root has position channels"
-        );
+        assert_eq!(bvh.joints[0].channels.len(), 6, "the root has position channels");
         let joints = json_joint_names(&document, dancer.name());
-        let (error, frame, joint) = max_error(
-            &bvh.positions(&joints),
-            &json_positions(&document, dancer.name()),
-        );
-        assert!(
-            error < ROUND_TRIP_TOLERANCE_M,
-            "{dancer:?}: {error} m at frame {frame} joint {joint}"
-        );
+        let (error, frame, joint) = max_error(&bvh.positions(&joints), &json_positions(&document, dancer.name()));
+        assert!(error < ROUND_TRIP_TOLERANCE_M, "{dancer:?}: {error} m at frame {frame} joint {joint}");
         println!("BVH {root_motion:?} {dancer:?}: largest joint error {error:.2e} m (frame {frame}, joint {joint})");
     }
 }
@@ -180,9 +145,7 @@ fn the_zip_holds_both_dancers_bvh() {
     let mut archive = zip::ZipArchive::new(std::io::Cursor::new(zip)).expect("a zip archive");
     assert_eq!(archive.len(), 2);
     for dancer in [Dancer::Lead, Dancer::Follow] {
-        let mut entry = archive
-            .by_name(&format!("{}.bvh", dancer.name()))
-            .expect("entry");
+        let mut entry = archive.by_name(&format!("{}.bvh", dancer.name())).expect("entry");
         assert_eq!(entry.compression(), zip::CompressionMethod::Deflated);
         let mut text = Vec::new();
         entry.read_to_end(&mut text).unwrap();

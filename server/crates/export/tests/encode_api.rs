@@ -3,27 +3,17 @@
 
 use duodance_export::synthetic::synthetic_duet;
 use duodance_export::{
-    encode, render_preview_png, Dancer, ExportError, ExportOptions, Format, PreviewOptions,
-    RootMotion,
+    encode, render_preview_png, Dancer, ExportError, ExportOptions, Format, PreviewOptions, RootMotion,
 };
 use serde_json::Value;
 
 #[test]
 fn formats_parse_from_request_parameters() {
     assert_eq!(Format::parse("glb", None).unwrap(), Format::Glb);
-    assert_eq!(
-        Format::parse("bvh", Some("follow")).unwrap(),
-        Format::Bvh(Dancer::Follow)
-    );
+    assert_eq!(Format::parse("bvh", Some("follow")).unwrap(), Format::Bvh(Dancer::Follow));
     assert_eq!(Format::parse("bvh", None).unwrap(), Format::BvhZip);
-    assert!(matches!(
-        Format::parse("fbx", None),
-        Err(ExportError::UnknownFormat(_))
-    ));
-    assert!(matches!(
-        Format::parse("bvh", Some("both")),
-        Err(ExportError::UnknownDancer(_))
-    ));
+    assert!(matches!(Format::parse("fbx", None), Err(ExportError::UnknownFormat(_))));
+    assert!(matches!(Format::parse("bvh", Some("both")), Err(ExportError::UnknownDancer(_))));
     let refused = Format::parse("gltf", Some("lead")).unwrap_err();
     assert!(matches!(refused, ExportError::DancerNotApplicable { .. }));
     assert_eq!(refused.code(), "invalid_parameter");
@@ -35,8 +25,7 @@ fn formats_parse_from_request_parameters() {
 fn the_json_document_holds_everything_the_dance_has() {
     let dance = synthetic_duet(64);
     let document: Value =
-        serde_json::from_slice(&encode(&dance, Format::Json, &ExportOptions::default()).unwrap())
-            .unwrap();
+        serde_json::from_slice(&encode(&dance, Format::Json, &ExportOptions::default()).unwrap()).unwrap();
     assert_eq!(document["format_version"], 1);
     assert_eq!(document["frame_count"], 64);
     assert_eq!(document["fps"], 30.0);
@@ -46,16 +35,9 @@ fn the_json_document_holds_everything_the_dance_has() {
     assert_eq!(document["warnings"][0], dance.warnings[0].as_str());
     for (role, motion) in dance.dancers() {
         let dancer = &document["dancers"][role];
-        let parents: Vec<i64> = dancer["skeleton"]["parents"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|p| p.as_i64().unwrap())
-            .collect();
-        assert_eq!(
-            parents,
-            [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19]
-        );
+        let parents: Vec<i64> =
+            dancer["skeleton"]["parents"].as_array().unwrap().iter().map(|p| p.as_i64().unwrap()).collect();
+        assert_eq!(parents, [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19]);
         let rows = |name: &str| dancer[name].as_array().unwrap().clone();
         assert_eq!(rows("positions").len(), 64);
         assert_eq!(rows("positions")[0].as_array().unwrap().len(), 22 * 3);
@@ -66,11 +48,7 @@ fn the_json_document_holds_everything_the_dance_has() {
         assert!((x - f64::from(motion.frame_positions(40)[18][2])).abs() <= 0.5e-5 + 1e-7);
         for row in rows("rotations") {
             for q in row.as_array().unwrap().chunks(4) {
-                let norm: f64 = q
-                    .iter()
-                    .map(|c| c.as_f64().unwrap().powi(2))
-                    .sum::<f64>()
-                    .sqrt();
+                let norm: f64 = q.iter().map(|c| c.as_f64().unwrap().powi(2)).sum::<f64>().sqrt();
                 assert!((norm - 1.0).abs() < 1e-5);
             }
         }
@@ -79,12 +57,7 @@ fn the_json_document_holds_everything_the_dance_has() {
             .flat_map(|r| r.as_array().unwrap().clone())
             .map(|c| c.as_u64().unwrap())
             .collect();
-        let expected: Vec<u64> = motion
-            .foot_contacts
-            .iter()
-            .flatten()
-            .map(|&c| u64::from(c))
-            .collect();
+        let expected: Vec<u64> = motion.foot_contacts.iter().flatten().map(|&c| u64::from(c)).collect();
         assert_eq!(contacts, expected);
     }
 }
@@ -92,44 +65,24 @@ fn the_json_document_holds_everything_the_dance_has() {
 #[test]
 fn in_place_json_says_so() {
     let dance = synthetic_duet(10);
-    let options = ExportOptions {
-        root_motion: RootMotion::InPlace,
-    };
-    let document: Value =
-        serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
+    let options = ExportOptions { root_motion: RootMotion::InPlace };
+    let document: Value = serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
     assert_eq!(document["root_motion"], "in_place");
 }
 
-const ALL_FORMATS: [Format; 5] = [
-    Format::Json,
-    Format::Gltf,
-    Format::Glb,
-    Format::Bvh(Dancer::Lead),
-    Format::BvhZip,
-];
+const ALL_FORMATS: [Format; 5] = [Format::Json, Format::Gltf, Format::Glb, Format::Bvh(Dancer::Lead), Format::BvhZip];
 
 #[test]
 fn encoding_is_deterministic_and_a_single_frame_is_enough() {
     // Results are cached and tagged by content: the same dance must give the same bytes.
     let dance = synthetic_duet(45);
     for format in ALL_FORMATS {
-        let options = ExportOptions {
-            root_motion: RootMotion::InPlace,
-        };
-        assert_eq!(
-            encode(&dance, format, &options).unwrap(),
-            encode(&dance, format, &options).unwrap(),
-            "{format:?}"
-        );
+        let options = ExportOptions { root_motion: RootMotion::InPlace };
+        assert_eq!(encode(&dance, format, &options).unwrap(), encode(&dance, format, &options).unwrap(), "{format:?}");
     }
     let still = synthetic_duet(1);
     for format in ALL_FORMATS {
-        assert!(
-            !encode(&still, format, &ExportOptions::default())
-                .unwrap()
-                .is_empty(),
-            "{format:?}"
-        );
+        assert!(!encode(&still, format, &ExportOptions::default()).unwrap().is_empty(), "{format:?}");
     }
     assert!(render_preview_png(&still, &PreviewOptions::default()).is_ok());
 }
@@ -156,25 +109,16 @@ fn malformed_dances_are_typed_errors_in_every_format() {
     for dance in [short, not_finite, zero_quaternion, empty, cyclic, bad_beat] {
         for format in ALL_FORMATS {
             let error = encode(&dance, format, &ExportOptions::default()).unwrap_err();
-            assert!(
-                matches!(error, ExportError::InvalidDance(_)),
-                "{format:?}: {error}"
-            );
+            assert!(matches!(error, ExportError::InvalidDance(_)), "{format:?}: {error}");
         }
-        assert!(matches!(
-            render_preview_png(&dance, &PreviewOptions::default()),
-            Err(ExportError::InvalidDance(_))
-        ));
+        assert!(matches!(render_preview_png(&dance, &PreviewOptions::default()), Err(ExportError::InvalidDance(_))));
     }
 }
 
 #[test]
 fn the_preview_is_a_png_with_both_dancers_colours() {
     let dance = synthetic_duet(90);
-    let options = PreviewOptions {
-        panels: 4,
-        panel_px: 128,
-    };
+    let options = PreviewOptions { panels: 4, panel_px: 128 };
     let png = render_preview_png(&dance, &options).unwrap();
     let image = tiny_skia::Pixmap::decode_png(&png).expect("a PNG");
     assert_eq!((image.width(), image.height()), (4 * 128, 2 * 128));
@@ -191,19 +135,7 @@ fn the_preview_is_a_png_with_both_dancers_colours() {
     // Every panel (4 instants × 2 views) draws both figures with opaque strokes.
     assert!(count([26, 77, 217]) > 8 * 20, "lead pixels");
     assert!(count([242, 102, 26]) > 8 * 20, "follow pixels");
-    for bad in [
-        PreviewOptions {
-            panels: 0,
-            panel_px: 128,
-        },
-        PreviewOptions {
-            panels: 6,
-            panel_px: 10_000,
-        },
-    ] {
-        assert!(matches!(
-            render_preview_png(&dance, &bad),
-            Err(ExportError::InvalidPreviewOption { .. })
-        ));
+    for bad in [PreviewOptions { panels: 0, panel_px: 128 }, PreviewOptions { panels: 6, panel_px: 10_000 }] {
+        assert!(matches!(render_preview_png(&dance, &bad), Err(ExportError::InvalidPreviewOption { .. })));
     }
 }

@@ -51,41 +51,20 @@ fn read(bytes: &[u8]) -> Asset {
             }
         }
     }
-    Asset {
-        document,
-        parent,
-        translations,
-        rotations,
-        key_times,
-    }
+    Asset { document, parent, translations, rotations, key_times }
 }
 
 impl Asset {
     fn node(&self, name: &str) -> gltf::Node<'_> {
-        self.document
-            .nodes()
-            .find(|n| n.name() == Some(name))
-            .unwrap_or_else(|| panic!("node {name}"))
+        self.document.nodes().find(|n| n.name() == Some(name)).unwrap_or_else(|| panic!("node {name}"))
     }
 
     /// World transform of `node` at keyframe `frame`.
     fn world(&self, node: usize, frame: usize) -> Rigid {
-        let (translation, rotation, scale) = self
-            .document
-            .nodes()
-            .nth(node)
-            .expect("node")
-            .transform()
-            .decomposed();
+        let (translation, rotation, scale) = self.document.nodes().nth(node).expect("node").transform().decomposed();
         assert_eq!(scale, [1.0; 3], "no scaling is expected");
-        let t = self
-            .translations
-            .get(&node)
-            .map_or(translation.map(f64::from), |v| v[frame]);
-        let r = self
-            .rotations
-            .get(&node)
-            .map_or(rotation.map(f64::from), |v| v[frame]);
+        let t = self.translations.get(&node).map_or(translation.map(f64::from), |v| v[frame]);
+        let r = self.rotations.get(&node).map_or(rotation.map(f64::from), |v| v[frame]);
         let local = Rigid::from_translation_quaternion(t, r);
         match self.parent.get(&node) {
             Some(&parent) => self.world(parent, frame).then_local(&local),
@@ -94,39 +73,23 @@ impl Asset {
     }
 
     fn joint_positions(&self, role: &str, joints: &[String], frames: usize) -> Vec<Vec<[f64; 3]>> {
-        let nodes: Vec<usize> = joints
-            .iter()
-            .map(|j| self.node(&format!("{role}_{j}")).index())
-            .collect();
-        (0..frames)
-            .map(|f| {
-                nodes
-                    .iter()
-                    .map(|&n| self.world(n, f).translation)
-                    .collect()
-            })
-            .collect()
+        let nodes: Vec<usize> = joints.iter().map(|j| self.node(&format!("{role}_{j}")).index()).collect();
+        (0..frames).map(|f| nodes.iter().map(|&n| self.world(n, f).translation).collect()).collect()
     }
 }
 
 fn check_round_trip(format: Format, root_motion: RootMotion) {
     let dance = synthetic_duet(FRAMES);
     let options = ExportOptions { root_motion };
-    let document: serde_json::Value =
-        serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
+    let document: serde_json::Value = serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
     let asset = read(&encode(&dance, format, &options).unwrap());
     assert_eq!(asset.key_times.len(), FRAMES);
     assert!((asset.key_times[30] - 1.0).abs() < 1e-6, "30 fps keyframes");
     for role in ["lead", "follow"] {
         let joints = json_joint_names(&document, role);
-        let (error, frame, joint) = max_error(
-            &asset.joint_positions(role, &joints, FRAMES),
-            &json_positions(&document, role),
-        );
-        assert!(
-            error < ROUND_TRIP_TOLERANCE_M,
-            "{format:?} {role}: {error} m at frame {frame} joint {joint}"
-        );
+        let (error, frame, joint) =
+            max_error(&asset.joint_positions(role, &joints, FRAMES), &json_positions(&document, role));
+        assert!(error < ROUND_TRIP_TOLERANCE_M, "{format:?} {role}: {error} m at frame {frame} joint {joint}");
         println!("{format:?} {root_motion:?} {role}: largest joint error {error:.2e} m (frame {frame}, joint {joint})");
     }
 }
@@ -146,20 +109,15 @@ fn glb_forward_kinematics_reproduces_the_json_positions_in_place_too() {
 fn the_skins_bind_the_rest_pose_and_the_scene_carries_the_music() {
     let dance = synthetic_duet(FRAMES);
     let asset = read(&encode(&dance, Format::Glb, &ExportOptions::default()).unwrap());
-    let (_, buffers, _) =
-        gltf::import_slice(encode(&dance, Format::Glb, &ExportOptions::default()).unwrap())
-            .unwrap();
+    let (_, buffers, _) = gltf::import_slice(encode(&dance, Format::Glb, &ExportOptions::default()).unwrap()).unwrap();
     let scene = asset.document.default_scene().expect("a default scene");
     let roots: Vec<&str> = scene.nodes().filter_map(|n| n.name()).collect();
     assert_eq!(roots, ["lead", "lead_body", "follow", "follow_body"]);
     for (role, motion) in dance.dancers() {
         let body = asset.node(&format!("{role}_body"));
         let skin = body.skin().expect("the body is skinned");
-        let inverse_bind: Vec<[[f32; 4]; 4]> = skin
-            .reader(|b| Some(&buffers[b.index()]))
-            .read_inverse_bind_matrices()
-            .expect("IBMs")
-            .collect();
+        let inverse_bind: Vec<[[f32; 4]; 4]> =
+            skin.reader(|b| Some(&buffers[b.index()])).read_inverse_bind_matrices().expect("IBMs").collect();
         // Rest pose: offsets accumulated from the root, rotations identity.
         let mut rest = vec![[0.0f32; 3]; motion.skeleton.joint_count()];
         for (joint, parent) in motion.skeleton.parents.iter().enumerate() {
@@ -167,24 +125,14 @@ fn the_skins_bind_the_rest_pose_and_the_scene_carries_the_music() {
             rest[joint] = [0, 1, 2].map(|i| base[i] + motion.skeleton.offsets[joint][i]);
         }
         for (joint, (node, matrix)) in skin.joints().zip(&inverse_bind).enumerate() {
-            assert_eq!(
-                node.name(),
-                Some(format!("{role}_{}", motion.skeleton.joint_names[joint]).as_str())
-            );
+            assert_eq!(node.name(), Some(format!("{role}_{}", motion.skeleton.joint_names[joint]).as_str()));
             for i in 0..3 {
-                assert!(
-                    (matrix[3][i] + rest[joint][i]).abs() < 1e-6,
-                    "{role} joint {joint} bind translation"
-                );
+                assert!((matrix[3][i] + rest[joint][i]).abs() < 1e-6, "{role} joint {joint} bind translation");
             }
         }
     }
-    let extras: serde_json::Value =
-        serde_json::from_str(scene.extras().as_ref().expect("scene extras").get()).unwrap();
+    let extras: serde_json::Value = serde_json::from_str(scene.extras().as_ref().expect("scene extras").get()).unwrap();
     assert_eq!(extras["tempo_bpm"], 120.0);
     assert_eq!(extras["root_motion"], "world");
-    assert_eq!(
-        extras["beats_s"].as_array().unwrap().len(),
-        dance.music.beats_s.len()
-    );
+    assert_eq!(extras["beats_s"].as_array().unwrap().len(), dance.music.beats_s.len());
 }

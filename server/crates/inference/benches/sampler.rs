@@ -10,8 +10,8 @@ use duodance_inference::denoiser::WINDOW_VALUES;
 use duodance_inference::manifest::WINDOW_FRAMES;
 use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::{
-    sample_song, AudioContext, Constraints, ContextInput, Denoiser, DenoiserInput, FakeDenoiser, Model, Normalizer, SamplerSettings,
-    SeededNoise, StepHooks,
+    sample_song, AudioContext, Constraints, ContextInput, Denoiser, DenoiserInput, FakeDenoiser, Model, Normalizer,
+    SamplerSettings, SeededNoise, StepHooks,
 };
 
 const AUDIO_DIMS: usize = 80;
@@ -32,8 +32,17 @@ fn sampler_overhead(c: &mut Criterion) {
         b.iter(|| {
             let mut denoiser = FakeDenoiser::new(AUDIO_DIMS);
             let mut noise = SeededNoise::new(1);
-            sample_song(&mut denoiser, &audio, &normalizer, &alphas, &settings, &Constraints::default(), &mut noise, &StepHooks::none())
-                .unwrap()
+            sample_song(
+                &mut denoiser,
+                &audio,
+                &normalizer,
+                &alphas,
+                &settings,
+                &Constraints::default(),
+                &mut noise,
+                &StepHooks::none(),
+            )
+            .unwrap()
         })
     });
 }

@@ -26,15 +26,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         *v = model.normalizer.audio_mean[i % dims] + model.normalizer.audio_std[i % dims] * *v;
     }
     let s = &model.manifest.sampler;
-    let settings = SamplerSettings { steps: s.steps, guidance: s.guidance, early_guidance: s.early_guidance, eta: s.eta, max_batch: 16 };
+    let settings = SamplerSettings {
+        steps: s.steps,
+        guidance: s.guidance,
+        early_guidance: s.early_guidance,
+        eta: s.eta,
+        max_batch: 16,
+    };
     let output = sample_song(
-        &mut denoiser, &audio, &model.normalizer, &model.manifest.diffusion.alphas_cumprod, &settings,
-        &Constraints::default(), &mut SeededNoise::new(1), &StepHooks::none(),
+        &mut denoiser,
+        &audio,
+        &model.normalizer,
+        &model.manifest.diffusion.alphas_cumprod,
+        &settings,
+        &Constraints::default(),
+        &mut SeededNoise::new(1),
+        &StepHooks::none(),
     )?;
     println!("model {} ({}), {seconds} s, {frames} frames, {} steps", model.name(), model.manifest.version, s.steps);
     println!("| dancer | rotations from | mean |FK − predicted| mm | max mm |");
     println!("|---|---|---|---|");
-    for (role, offset, skeleton) in [("lead", 0, &model.skeleton.lead), ("follow", DANCER_DIMS, &model.skeleton.follow)] {
+    for (role, offset, skeleton) in [("lead", 0, &model.skeleton.lead), ("follow", DANCER_DIMS, &model.skeleton.follow)]
+    {
         for source in [RotationSource::SixD, RotationSource::FitToPositions] {
             let motion = decode_dancer(&output.motion, PAIR_DIMS, offset, skeleton, source)?;
             let e = position_error(&motion, &output.motion, PAIR_DIMS, offset);

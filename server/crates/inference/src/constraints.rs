@@ -73,7 +73,12 @@ impl Constraints {
 /// Applies the constraints in place to denormalised windows `[K, 150, 524]`, each in its own
 /// frame, in window order: window k's user constraints, then (if `stitch` and k ≥ 1) its first
 /// 75 frames := the already-constrained window k−1's last 75, moved into window k's frame.
-pub fn apply_constraints(windows: &mut [f32], constraints: &Constraints, lead_to_window: &[PlanarTransform], stitch: bool) {
+pub fn apply_constraints(
+    windows: &mut [f32],
+    constraints: &Constraints,
+    lead_to_window: &[PlanarTransform],
+    stitch: bool,
+) {
     let k_windows = windows.len() / WINDOW_VALUES;
     let overlap_values = OVERLAP_FRAMES * PAIR_DIMS;
     for k in 0..k_windows {

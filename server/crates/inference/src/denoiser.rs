@@ -67,10 +67,14 @@ impl AudioContext {
     /// Appends whole rows: one slice per tensor, the same number of rows in each.
     pub fn extend(&mut self, tensors: &[&[f32]]) -> Result<(), DenoiseError> {
         let rows = tensors.first().map_or(0, |t| t.len() / self.values[0]);
-        let fits = tensors.len() == self.values.len() && tensors.iter().zip(&self.values).all(|(t, &v)| t.len() == rows * v);
+        let fits =
+            tensors.len() == self.values.len() && tensors.iter().zip(&self.values).all(|(t, &v)| t.len() == rows * v);
         if !fits {
             let got: Vec<usize> = tensors.iter().map(|t| t.len()).collect();
-            return Err(DenoiseError::Shape(format!("context tensors of {got:?} values are not whole rows of {:?}", self.values)));
+            return Err(DenoiseError::Shape(format!(
+                "context tensors of {got:?} values are not whole rows of {:?}",
+                self.values
+            )));
         }
         for (buffer, values) in self.tensors.iter_mut().zip(tensors) {
             buffer.extend_from_slice(values);
@@ -145,7 +149,10 @@ pub trait Denoiser: Send {
 pub fn check_context_input(input: &ContextInput<'_>, audio_dims: usize) -> Result<(), DenoiseError> {
     let (rows, want) = (input.rows(), input.rows() * WINDOW_FRAMES * audio_dims);
     if input.audio.len() != want {
-        return Err(DenoiseError::Shape(format!("audio has {} values, expected {want} for {rows} rows", input.audio.len())));
+        return Err(DenoiseError::Shape(format!(
+            "audio has {} values, expected {want} for {rows} rows",
+            input.audio.len()
+        )));
     }
     Ok(())
 }
@@ -200,7 +207,9 @@ impl Denoiser for FakeDenoiser {
         check_context_input(input, self.audio_dims)?;
         let a = self.audio_dims;
         let per_frame: Vec<f32> = (0..input.rows() * WINDOW_FRAMES)
-            .map(|i| input.audio_mask[i / WINDOW_FRAMES] * input.audio[i * a..][..a].iter().sum::<f32>() / a.max(1) as f32)
+            .map(|i| {
+                input.audio_mask[i / WINDOW_FRAMES] * input.audio[i * a..][..a].iter().sum::<f32>() / a.max(1) as f32
+            })
             .collect();
         context.extend(&[&per_frame])
     }

@@ -168,7 +168,10 @@ impl Manifest {
         let outputs = &self.graphs.audio_context.outputs;
         outputs
             .iter()
-            .map(|(name, shape)| ContextTensor { name: name.clone(), shape: shape[1..].iter().map(|&d| d as usize).collect() })
+            .map(|(name, shape)| ContextTensor {
+                name: name.clone(),
+                shape: shape[1..].iter().map(|&d| d as usize).collect(),
+            })
             .collect()
     }
 
@@ -219,7 +222,10 @@ impl Manifest {
         }
         if let Some(early) = s.early_guidance {
             if early.min_t < 0 || early.min_t as usize >= d.train_steps {
-                return Err(field("sampler.early_guidance.min_t", format!("{} is not in 0…{}", early.min_t, d.train_steps - 1)));
+                return Err(field(
+                    "sampler.early_guidance.min_t",
+                    format!("{} is not in 0…{}", early.min_t, d.train_steps - 1),
+                ));
             }
             if !early.weight.is_finite() {
                 return Err(field("sampler.early_guidance.weight", "must be finite"));
@@ -242,7 +248,10 @@ impl Manifest {
         }
         for (name, shape) in &context.outputs {
             if shape.len() < 2 || shape[0] != -1 || shape[1..].iter().any(|&d| d < 1) {
-                return Err(field("graphs.audio_context.outputs", format!("`{name}` is {shape:?}, expected [-1, d…] with every d ≥ 1")));
+                return Err(field(
+                    "graphs.audio_context.outputs",
+                    format!("`{name}` is {shape:?}, expected [-1, d…] with every d ≥ 1"),
+                ));
             }
         }
         let mut step_inputs = vec![("x_t", vec![-1, window, PAIR_DIMS as i64]), ("timestep", vec![-1])];
@@ -253,7 +262,11 @@ impl Manifest {
 }
 
 /// `got` has exactly the tensors of `want`, with those shapes.
-fn expect_tensors(name: &'static str, got: &BTreeMap<String, Vec<i64>>, want: &[(&str, Vec<i64>)]) -> Result<(), ManifestError> {
+fn expect_tensors(
+    name: &'static str,
+    got: &BTreeMap<String, Vec<i64>>,
+    want: &[(&str, Vec<i64>)],
+) -> Result<(), ManifestError> {
     for (tensor, shape) in want {
         match got.get(*tensor) {
             Some(found) if found == shape => {}
@@ -319,7 +332,10 @@ pub(crate) mod tests {
         assert_eq!(parse(&value).unwrap().sampler.early_guidance, Some(EarlyGuidance { min_t: 832, weight: 5.75 }));
         assert!(!manifest.default);
         let context = manifest.context_tensors();
-        assert_eq!(context.iter().map(|c| (c.name.as_str(), c.values())).collect::<Vec<_>>(), [("audio_in", 4800), ("audio_kv", 19200)]);
+        assert_eq!(
+            context.iter().map(|c| (c.name.as_str(), c.values())).collect::<Vec<_>>(),
+            [("audio_in", 4800), ("audio_kv", 19200)]
+        );
     }
 
     #[test]
@@ -341,13 +357,25 @@ pub(crate) mod tests {
             ("motion.window_frames", |v| v["motion"]["window_frames"] = 120.into()),
             ("normalizer.motion_std", |v| v["normalizer"]["motion_std"][3] = 0.0.into()),
             ("sampler.steps", |v| v["sampler"]["steps"] = 0.into()),
-            ("sampler.early_guidance.min_t", |v| v["sampler"]["early_guidance"] = serde_json::json!({"min_t": 1000, "weight": 5.0})),
-            ("graphs.audio_context.inputs", |v| v["graphs"]["audio_context"]["inputs"]["audio"] = serde_json::json!([-1, 150, 35])),
-            ("graphs.audio_context.outputs", |v| v["graphs"]["audio_context"]["outputs"]["audio_in"] = serde_json::json!([-1, 150, 0])),
+            ("sampler.early_guidance.min_t", |v| {
+                v["sampler"]["early_guidance"] = serde_json::json!({"min_t": 1000, "weight": 5.0})
+            }),
+            ("graphs.audio_context.inputs", |v| {
+                v["graphs"]["audio_context"]["inputs"]["audio"] = serde_json::json!([-1, 150, 35])
+            }),
+            ("graphs.audio_context.outputs", |v| {
+                v["graphs"]["audio_context"]["outputs"]["audio_in"] = serde_json::json!([-1, 150, 0])
+            }),
             // a context tensor the denoiser does not take, and one whose shape differs
-            ("graphs.denoiser.inputs", |v| v["graphs"]["audio_context"]["outputs"]["extra"] = serde_json::json!([-1, 3])),
-            ("graphs.denoiser.inputs", |v| v["graphs"]["denoiser"]["inputs"]["audio_kv"] = serde_json::json!([-1, 2, 2, 2, 150, 8])),
-            ("graphs.denoiser.outputs", |v| v["graphs"]["denoiser"]["outputs"]["x0"] = serde_json::json!([-1, 150, 262])),
+            ("graphs.denoiser.inputs", |v| {
+                v["graphs"]["audio_context"]["outputs"]["extra"] = serde_json::json!([-1, 3])
+            }),
+            ("graphs.denoiser.inputs", |v| {
+                v["graphs"]["denoiser"]["inputs"]["audio_kv"] = serde_json::json!([-1, 2, 2, 2, 150, 8])
+            }),
+            ("graphs.denoiser.outputs", |v| {
+                v["graphs"]["denoiser"]["outputs"]["x0"] = serde_json::json!([-1, 150, 262])
+            }),
             ("diffusion.alphas_cumprod", |v| v["diffusion"]["alphas_cumprod"][10] = 0.9999.into()),
         ];
         for (name, edit) in cases {

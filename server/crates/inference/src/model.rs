@@ -103,11 +103,18 @@ impl Model {
 
     pub fn graph_files(&self) -> GraphFiles {
         let graphs = &self.manifest.graphs;
-        GraphFiles { audio_context: self.dir.join(&graphs.audio_context.file), denoiser: self.dir.join(&graphs.denoiser.file) }
+        GraphFiles {
+            audio_context: self.dir.join(&graphs.audio_context.file),
+            denoiser: self.dir.join(&graphs.denoiser.file),
+        }
     }
 
     /// New ONNX Runtime sessions for this model's two graphs.
-    pub fn open_denoiser(&self, environment: &ort::environment::Environment, threads: SessionThreads) -> Result<OnnxDenoiser, ModelError> {
+    pub fn open_denoiser(
+        &self,
+        environment: &ort::environment::Environment,
+        threads: SessionThreads,
+    ) -> Result<OnnxDenoiser, ModelError> {
         let (dims, context) = (self.manifest.features.dims, self.manifest.context_tensors());
         Ok(OnnxDenoiser::open(environment, &self.graph_files(), dims, context, threads)?)
     }

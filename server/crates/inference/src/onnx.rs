@@ -10,7 +10,9 @@ use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
 use ort::value::TensorRef;
 
-use crate::denoiser::{check_context_input, check_input, AudioContext, ContextInput, DenoiseError, Denoiser, DenoiserInput};
+use crate::denoiser::{
+    check_context_input, check_input, AudioContext, ContextInput, DenoiseError, Denoiser, DenoiserInput,
+};
 use crate::manifest::{ContextTensor, WINDOW_FRAMES};
 use duodance_motion::representation::PAIR_DIMS;
 
@@ -52,10 +54,8 @@ static RUNTIME: OnceLock<Runtime> = OnceLock::new();
 /// A missing file, a file that is not ONNX Runtime, or a version older than 1.31 is an error,
 /// not a panic.
 pub fn init_runtime(library: &Path) -> Result<&'static ort::environment::Environment, OnnxError> {
-    let runtime = RUNTIME.get_or_init(|| Runtime {
-        library: library.to_path_buf(),
-        environment: open_environment(library),
-    });
+    let runtime =
+        RUNTIME.get_or_init(|| Runtime { library: library.to_path_buf(), environment: open_environment(library) });
     if runtime.library != library {
         return Err(OnnxError::AlreadyInitialised { first: runtime.library.clone(), requested: library.to_path_buf() });
     }
@@ -126,10 +126,13 @@ impl OnnxDenoiser {
         let window = WINDOW_FRAMES as i64;
         let context_outputs: Vec<(&str, Vec<i64>)> = context
             .iter()
-            .map(|tensor| (tensor.name.as_str(), std::iter::once(-1).chain(tensor.shape.iter().map(|&d| d as i64)).collect()))
+            .map(|tensor| {
+                (tensor.name.as_str(), std::iter::once(-1).chain(tensor.shape.iter().map(|&d| d as i64)).collect())
+            })
             .collect();
         let audio_inputs = [("audio", vec![-1, window, audio_dims as i64]), ("audio_mask", vec![-1])];
-        let audio_context = open_session(environment, &graphs.audio_context, threads, false, &audio_inputs, &context_outputs)?;
+        let audio_context =
+            open_session(environment, &graphs.audio_context, threads, false, &audio_inputs, &context_outputs)?;
         let mut step_inputs = vec![("x_t", vec![-1, window, PAIR_DIMS as i64]), ("timestep", vec![-1])];
         step_inputs.extend(context_outputs.iter().cloned());
         let x0 = [("x0", vec![-1, window, PAIR_DIMS as i64])];
@@ -220,7 +223,8 @@ impl Denoiser for OnnxDenoiser {
     fn encode_audio(&mut self, input: &ContextInput<'_>, context: &mut AudioContext) -> Result<(), DenoiseError> {
         check_context_input(input, self.audio_dims)?;
         let rows = input.rows();
-        let audio = TensorRef::from_array_view(([rows, WINDOW_FRAMES, self.audio_dims], input.audio)).map_err(backend)?;
+        let audio =
+            TensorRef::from_array_view(([rows, WINDOW_FRAMES, self.audio_dims], input.audio)).map_err(backend)?;
         let mask = TensorRef::from_array_view(([rows], input.audio_mask)).map_err(backend)?;
         let outputs = self.audio_context.run(ort::inputs!["audio" => audio, "audio_mask" => mask]).map_err(backend)?;
         let mut tensors = Vec::with_capacity(self.context.len());

@@ -109,7 +109,11 @@ pub fn sample_song(
     check_settings(settings, alphas_cumprod.len())?;
     constraints.check()?;
     let dims = denoiser.audio_dims();
-    if dims == 0 || audio_features.is_empty() || !audio_features.len().is_multiple_of(dims) || normalizer.audio_mean.len() != dims {
+    if dims == 0
+        || audio_features.is_empty()
+        || !audio_features.len().is_multiple_of(dims)
+        || normalizer.audio_mean.len() != dims
+    {
         return Err(SampleError::Audio { got: audio_features.len(), dims });
     }
     let frames = audio_features.len() / dims;
@@ -121,7 +125,8 @@ pub fn sample_song(
     let times = step_times(settings.steps, alphas_cumprod.len());
     // x0 = g·x0_c + (1 − g)·x0_u at each step's weight g; a half whose weight is 0 at every step
     // is never built nor run.
-    let weights: Vec<f64> = (1..=settings.steps as usize).rev().map(|j| f64::from(settings.guidance_at(times[j]))).collect();
+    let weights: Vec<f64> =
+        (1..=settings.steps as usize).rev().map(|j| f64::from(settings.guidance_at(times[j]))).collect();
     let conditional = if weights.iter().any(|&g| g != 0.0) {
         Some(Contexts::conditional(denoiser, &audio, k_windows, settings.max_batch)?)
     } else {
@@ -160,7 +165,8 @@ pub fn sample_song(
         if settings.eta > 0.0 {
             noise.fill(&mut z)?;
         }
-        let step = DdimStep::new(alpha_at(alphas_cumprod, t), alpha_at(alphas_cumprod, t_next), f64::from(settings.eta));
+        let step =
+            DdimStep::new(alpha_at(alphas_cumprod, t), alpha_at(alphas_cumprod, t_next), f64::from(settings.eta));
         step.apply(&mut x_t, &x0, (settings.eta > 0.0).then_some(z.as_slice()));
         (hooks.on_step)(done as u32 + 1, settings.steps);
     }
@@ -201,7 +207,12 @@ enum Contexts {
 
 impl Contexts {
     /// Every window's context, in chunks of at most `max_batch` windows. audio: `[K, 150, A]`.
-    fn conditional(denoiser: &mut dyn Denoiser, audio: &[f32], k_windows: usize, max_batch: usize) -> Result<Self, DenoiseError> {
+    fn conditional(
+        denoiser: &mut dyn Denoiser,
+        audio: &[f32],
+        k_windows: usize,
+        max_batch: usize,
+    ) -> Result<Self, DenoiseError> {
         let mut context = AudioContext::with_capacity(denoiser.context_values(), k_windows);
         let audio_values = audio.len() / k_windows;
         let ones = vec![1.0f32; max_batch.min(k_windows)];
@@ -260,7 +271,11 @@ impl RowBatch {
             self.timesteps.clear();
             self.timesteps.resize(rows, t);
             self.x0.resize(rows * WINDOW_VALUES, 0.0);
-            let input = DenoiserInput { x_t: &x_t[values.clone()], timesteps: &self.timesteps, context: contexts.rows(windows) };
+            let input = DenoiserInput {
+                x_t: &x_t[values.clone()],
+                timesteps: &self.timesteps,
+                context: contexts.rows(windows),
+            };
             denoiser.denoise(&input, &mut self.x0)?;
             for (g, &p) in guided[values].iter_mut().zip(&self.x0) {
                 *g = (f64::from(*g) + weight * f64::from(p)) as f32;

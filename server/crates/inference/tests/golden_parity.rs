@@ -17,7 +17,8 @@ const TOLERANCE: f64 = 1e-3;
 #[test]
 fn rust_sampler_matches_the_python_reference_on_every_golden_case() {
     let golden = repo_root().join("tests/fixtures/golden");
-    let index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(golden.join("index.json")).unwrap()).unwrap();
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(golden.join("index.json")).unwrap()).unwrap();
     let model = Model::open(&golden.join(index["model"].as_str().unwrap())).unwrap();
     assert_eq!(index["model_version"], model.manifest.version.as_str(), "goldens were made with another model version");
     let library = resolve_library(None);

@@ -8,15 +8,20 @@ use std::cell::{Cell, RefCell};
 use duodance_inference::denoiser::{DenoiseError, WINDOW_VALUES};
 use duodance_inference::manifest::{OVERLAP_FRAMES, WINDOW_FRAMES};
 use duodance_inference::{
-    sample_song, AudioContext, Constraints, ContextInput, Denoiser, DenoiserInput, EarlyGuidance, FakeDenoiser, Normalizer,
-    SampleError, SamplerSettings, SeededNoise, StepHooks,
+    sample_song, AudioContext, Constraints, ContextInput, Denoiser, DenoiserInput, EarlyGuidance, FakeDenoiser,
+    Normalizer, SampleError, SamplerSettings, SeededNoise, StepHooks,
 };
 use duodance_motion::representation::{DANCER_DIMS, PAIR_DIMS};
 
 const DIMS: usize = 4;
 
 fn identity_normalizer() -> Normalizer {
-    Normalizer { motion_mean: vec![0.0; PAIR_DIMS], motion_std: vec![1.0; PAIR_DIMS], audio_mean: vec![0.0; DIMS], audio_std: vec![1.0; DIMS] }
+    Normalizer {
+        motion_mean: vec![0.0; PAIR_DIMS],
+        motion_std: vec![1.0; PAIR_DIMS],
+        audio_mean: vec![0.0; DIMS],
+        audio_std: vec![1.0; DIMS],
+    }
 }
 
 fn alphas() -> Vec<f64> {
@@ -31,10 +36,25 @@ fn settings(steps: u32, guidance: f32) -> SamplerSettings {
     SamplerSettings { steps, guidance, early_guidance: None, eta: 0.0, max_batch: 3 }
 }
 
-fn run(denoiser: &mut dyn Denoiser, frames: usize, settings: &SamplerSettings, constraints: &Constraints, seed: u64) -> Vec<f32> {
-    sample_song(denoiser, &audio(frames), &identity_normalizer(), &alphas(), settings, constraints, &mut SeededNoise::new(seed), &StepHooks::none())
-        .unwrap()
-        .motion
+fn run(
+    denoiser: &mut dyn Denoiser,
+    frames: usize,
+    settings: &SamplerSettings,
+    constraints: &Constraints,
+    seed: u64,
+) -> Vec<f32> {
+    sample_song(
+        denoiser,
+        &audio(frames),
+        &identity_normalizer(),
+        &alphas(),
+        settings,
+        constraints,
+        &mut SeededNoise::new(seed),
+        &StepHooks::none(),
+    )
+    .unwrap()
+    .motion
 }
 
 /// Predicts a fixed motion per window: `value(frame, dim, audio_mask)`; its context is the mask.
@@ -89,7 +109,9 @@ impl Denoiser for Counting {
 #[test]
 fn the_audio_context_is_computed_once_per_request_and_only_for_rows_that_run() {
     // 700 frames = 9 windows, max_batch 3, 6 steps.
-    for (guidance, masks, rows_per_step) in [(2.0f32, [vec![1.0; 9], vec![0.0]].concat(), 18), (1.0, vec![1.0; 9], 9), (0.0, vec![0.0], 9)] {
+    for (guidance, masks, rows_per_step) in
+        [(2.0f32, [vec![1.0; 9], vec![0.0]].concat(), 18), (1.0, vec![1.0; 9], 9), (0.0, vec![0.0], 9)]
+    {
         let mut counting = Counting { fake: FakeDenoiser::new(DIMS), encoded_masks: vec![], denoised_rows: 0 };
         let cached = run(&mut counting, 700, &settings(6, guidance), &Constraints::default(), 3);
         assert_eq!(counting.encoded_masks, masks, "g = {guidance}");
@@ -112,7 +134,8 @@ fn a_fixed_prediction_is_the_result_and_guidance_extrapolates() {
 fn early_guidance_weights_only_the_steps_at_or_above_its_min_t() {
     // 4 steps from t = 999, 749, 499, 249; the result is the last step's guided x0 (from t = 249).
     let mut oracle = Oracle { value: |_, _, mask| if mask == 1.0 { 3.0 } else { 1.0 } };
-    let early = |min_t, weight| SamplerSettings { early_guidance: Some(EarlyGuidance { min_t, weight }), ..settings(4, 2.0) };
+    let early =
+        |min_t, weight| SamplerSettings { early_guidance: Some(EarlyGuidance { min_t, weight }), ..settings(4, 2.0) };
     for (min_t, want) in [(250, 5.0f32), (249, 9.0)] {
         let motion = run(&mut oracle, 100, &early(min_t, 4.0), &Constraints::default(), 1);
         assert!(motion.iter().all(|v| (v - want).abs() < 1e-4), "min_t {min_t}: {:?}", &motion[..4]);
@@ -120,7 +143,8 @@ fn early_guidance_weights_only_the_steps_at_or_above_its_min_t() {
     // Conditional rows only (g = 1) except the two steps from t ≥ 500 at g = 2: the null context
     // is encoded once, and its rows run at those two steps only (one window: 2 + 2 + 1 + 1 rows).
     let mut counting = Counting { fake: FakeDenoiser::new(DIMS), encoded_masks: vec![], denoised_rows: 0 };
-    let schedule = SamplerSettings { early_guidance: Some(EarlyGuidance { min_t: 500, weight: 2.0 }), ..settings(4, 1.0) };
+    let schedule =
+        SamplerSettings { early_guidance: Some(EarlyGuidance { min_t: 500, weight: 2.0 }), ..settings(4, 1.0) };
     run(&mut counting, 100, &schedule, &Constraints::default(), 1);
     assert_eq!((counting.encoded_masks, counting.denoised_rows), (vec![1.0, 0.0], 6));
 }
@@ -158,8 +182,14 @@ fn progress_is_reported_per_step_and_cancellation_stops_between_steps() {
     let is_canceled = || cancel_after.get();
     let hooks = StepHooks { on_step: &on_step, is_canceled: &is_canceled };
     let result = sample_song(
-        &mut FakeDenoiser::new(DIMS), &audio(200), &identity_normalizer(), &alphas(), &settings(10, 2.0),
-        &Constraints::default(), &mut SeededNoise::new(1), &hooks,
+        &mut FakeDenoiser::new(DIMS),
+        &audio(200),
+        &identity_normalizer(),
+        &alphas(),
+        &settings(10, 2.0),
+        &Constraints::default(),
+        &mut SeededNoise::new(1),
+        &hooks,
     );
     assert!(matches!(result, Err(SampleError::Canceled)));
     assert_eq!(*reported.borrow(), vec![(1, 10), (2, 10), (3, 10)]);
@@ -177,10 +207,28 @@ fn bad_settings_and_inputs_are_errors() {
         SamplerSettings { max_batch: 0, ..settings(1, 2.0) },
     ];
     for s in bad {
-        let result = sample_song(&mut fake, &audio(10), &identity_normalizer(), &alphas(), &s, &Constraints::default(), &mut SeededNoise::new(1), &StepHooks::none());
+        let result = sample_song(
+            &mut fake,
+            &audio(10),
+            &identity_normalizer(),
+            &alphas(),
+            &s,
+            &Constraints::default(),
+            &mut SeededNoise::new(1),
+            &StepHooks::none(),
+        );
         assert!(matches!(result, Err(SampleError::Settings(_))), "{s:?}");
     }
-    let ragged = sample_song(&mut fake, &[0.0; 7], &identity_normalizer(), &alphas(), &settings(1, 2.0), &Constraints::default(), &mut SeededNoise::new(1), &StepHooks::none());
+    let ragged = sample_song(
+        &mut fake,
+        &[0.0; 7],
+        &identity_normalizer(),
+        &alphas(),
+        &settings(1, 2.0),
+        &Constraints::default(),
+        &mut SeededNoise::new(1),
+        &StepHooks::none(),
+    );
     assert!(matches!(ragged, Err(SampleError::Audio { .. })));
 }
 
@@ -258,7 +306,8 @@ fn prefix_continuation_keeps_the_given_frames() {
     let lead = turning_lead(prefix_frames);
     let mut prefix = vec![0.0f32; prefix_frames * PAIR_DIMS];
     for f in 0..prefix_frames {
-        prefix[f * PAIR_DIMS..f * PAIR_DIMS + DANCER_DIMS].copy_from_slice(&lead[f * DANCER_DIMS..(f + 1) * DANCER_DIMS]);
+        prefix[f * PAIR_DIMS..f * PAIR_DIMS + DANCER_DIMS]
+            .copy_from_slice(&lead[f * DANCER_DIMS..(f + 1) * DANCER_DIMS]);
         prefix[f * PAIR_DIMS + DANCER_DIMS..(f + 1) * PAIR_DIMS].fill(0.25);
     }
     let constraints = Constraints { prefix: Some(prefix.clone()), lead: None };

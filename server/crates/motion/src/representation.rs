@@ -230,12 +230,28 @@ mod tests {
     /// A plausible skeleton: legs down, spine up, arms out to the sides (left at +X).
     pub(crate) fn test_skeleton() -> Skeleton {
         let offsets = vec![
-            [0.0, 0.95, 0.0], [0.09, -0.08, 0.0], [-0.09, -0.08, 0.0], [0.0, 0.12, -0.01],
-            [0.0, -0.4, 0.0], [0.0, -0.4, 0.0], [0.0, 0.13, 0.0], [0.0, -0.42, -0.03],
-            [0.0, -0.42, -0.03], [0.0, 0.05, 0.02], [0.0, -0.05, 0.12], [0.0, -0.05, 0.12],
-            [0.0, 0.2, -0.02], [0.08, 0.12, 0.0], [-0.08, 0.12, 0.0], [0.0, 0.1, 0.04],
-            [0.11, 0.03, 0.0], [-0.11, 0.03, 0.0], [0.26, 0.0, 0.0], [-0.26, 0.0, 0.0],
-            [0.25, 0.0, 0.0], [-0.25, 0.0, 0.0],
+            [0.0, 0.95, 0.0],
+            [0.09, -0.08, 0.0],
+            [-0.09, -0.08, 0.0],
+            [0.0, 0.12, -0.01],
+            [0.0, -0.4, 0.0],
+            [0.0, -0.4, 0.0],
+            [0.0, 0.13, 0.0],
+            [0.0, -0.42, -0.03],
+            [0.0, -0.42, -0.03],
+            [0.0, 0.05, 0.02],
+            [0.0, -0.05, 0.12],
+            [0.0, -0.05, 0.12],
+            [0.0, 0.2, -0.02],
+            [0.08, 0.12, 0.0],
+            [-0.08, 0.12, 0.0],
+            [0.0, 0.1, 0.04],
+            [0.11, 0.03, 0.0],
+            [-0.11, 0.03, 0.0],
+            [0.26, 0.0, 0.0],
+            [-0.26, 0.0, 0.0],
+            [0.25, 0.0, 0.0],
+            [-0.25, 0.0, 0.0],
         ];
         smpl_skeleton(offsets)
     }
@@ -243,7 +259,12 @@ mod tests {
     fn axis_rotation(seed: f32, max_angle: f32) -> Mat3 {
         let axis = normalized([(seed * 1.7).sin(), (seed * 0.9).cos(), (seed * 2.3).sin()]).unwrap();
         let angle = max_angle * (seed * 3.1).sin();
-        let q = [axis[0] * (angle / 2.0).sin(), axis[1] * (angle / 2.0).sin(), axis[2] * (angle / 2.0).sin(), (angle / 2.0).cos()];
+        let q = [
+            axis[0] * (angle / 2.0).sin(),
+            axis[1] * (angle / 2.0).sin(),
+            axis[2] * (angle / 2.0).sin(),
+            (angle / 2.0).cos(),
+        ];
         Mat3::from_quat(q)
     }
 
@@ -316,7 +337,8 @@ mod tests {
         let skeleton = &motion.skeleton;
         let six_d = decode_dancer(&frames, DANCER_DIMS, 0, skeleton, RotationSource::SixD).unwrap();
         let fitted = decode_dancer(&frames, DANCER_DIMS, 0, skeleton, RotationSource::FitToPositions).unwrap();
-        let (a, b) = (position_error(&six_d, &frames, DANCER_DIMS, 0), position_error(&fitted, &frames, DANCER_DIMS, 0));
+        let (a, b) =
+            (position_error(&six_d, &frames, DANCER_DIMS, 0), position_error(&fitted, &frames, DANCER_DIMS, 0));
         assert!(b.mean_m < a.mean_m, "fit {b:?} vs 6D {a:?}");
     }
 

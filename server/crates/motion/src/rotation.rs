@@ -41,11 +41,7 @@ impl Mat3 {
     /// The inverse of a rotation.
     pub fn transpose(&self) -> Mat3 {
         let m = &self.0;
-        Mat3([
-            [m[0][0], m[1][0], m[2][0]],
-            [m[0][1], m[1][1], m[2][1]],
-            [m[0][2], m[1][2], m[2][2]],
-        ])
+        Mat3([[m[0][0], m[1][0], m[2][0]], [m[0][1], m[1][1], m[2][1]], [m[0][2], m[1][2], m[2][2]]])
     }
 
     /// Decodes 6D (`R[0,0] R[0,1] R[0,2] R[1,0] R[1,1] R[1,2]`) by Gram–Schmidt: row 0 normalised,

@@ -8,15 +8,32 @@ use crate::dance::Skeleton;
 
 /// Joint names in SMPL order; `skeleton.json` must list exactly these.
 pub const JOINT_NAMES: [&str; JOINT_COUNT] = [
-    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
-    "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot", "neck", "left_collar",
-    "right_collar", "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
-    "left_wrist", "right_wrist",
+    "pelvis",
+    "left_hip",
+    "right_hip",
+    "spine1",
+    "left_knee",
+    "right_knee",
+    "spine2",
+    "left_ankle",
+    "right_ankle",
+    "spine3",
+    "left_foot",
+    "right_foot",
+    "neck",
+    "left_collar",
+    "right_collar",
+    "head",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
 ];
 pub const JOINT_COUNT: usize = 22;
 /// SMPL parents; `-1` marks the root. Every parent precedes its children.
-pub const PARENTS: [i32; JOINT_COUNT] =
-    [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19];
+pub const PARENTS: [i32; JOINT_COUNT] = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19];
 /// Joints whose contacts the representation stores: left ankle, left foot, right ankle, right foot.
 pub const CONTACT_JOINTS: [usize; 4] = [7, 10, 8, 11];
 pub const LEFT_HIP: usize = 1;

@@ -6,7 +6,9 @@
 #[path = "../../inference/tests/support/mod.rs"]
 mod support;
 
-use duodance_motion::representation::{decode_dancer, encode_dancer, position_error, RotationSource, CONTACTS, DANCER_DIMS, PAIR_DIMS, POSITIONS};
+use duodance_motion::representation::{
+    decode_dancer, encode_dancer, position_error, RotationSource, CONTACTS, DANCER_DIMS, PAIR_DIMS, POSITIONS,
+};
 use duodance_motion::{DuetSkeleton, PlanarTransform};
 use support::{read_npy, relative_error, repo_root};
 
@@ -49,10 +51,13 @@ fn bone_lengths_are_the_skeleton_offsets_on_every_frame() {
 fn contacts_and_root_come_from_their_channels_and_re_encode() {
     let (frames, duet) = fixture();
     let lead = decode_dancer(&frames, PAIR_DIMS, 0, &duet.lead, RotationSource::SixD).unwrap();
-    let stored_contacts = |f: usize| -> [bool; 4] { std::array::from_fn(|k| frames[f * PAIR_DIMS + CONTACTS.start + k] > 0.5) };
+    let stored_contacts =
+        |f: usize| -> [bool; 4] { std::array::from_fn(|k| frames[f * PAIR_DIMS + CONTACTS.start + k] > 0.5) };
     assert!((0..300).all(|f| lead.foot_contacts[f] == stored_contacts(f)));
     assert!(lead.foot_contacts.iter().flatten().any(|&c| c) && lead.foot_contacts.iter().flatten().any(|&c| !c));
-    assert!((0..300).all(|f| lead.root_translation[f] == [frames[f * PAIR_DIMS], frames[f * PAIR_DIMS + 1], frames[f * PAIR_DIMS + 2]]));
+    assert!((0..300)
+        .all(|f| lead.root_translation[f]
+            == [frames[f * PAIR_DIMS], frames[f * PAIR_DIMS + 1], frames[f * PAIR_DIMS + 2]]));
     let encoded = encode_dancer(&lead);
     let decoded_again = decode_dancer(&encoded, DANCER_DIMS, 0, &duet.lead, RotationSource::SixD).unwrap();
     let error = position_error(&decoded_again, &encoded, DANCER_DIMS, 0);

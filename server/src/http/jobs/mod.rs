@@ -230,7 +230,10 @@ fn job_key(id: &str) -> Result<StoreKey, StoreError> {
 
 /// The error of a pending job whose owner stopped without recording its end.
 fn interrupted_error() -> JobError {
-    JobError::new("interrupted", "the server running the job stopped or restarted while it was pending; submit it again")
+    JobError::new(
+        "interrupted",
+        "the server running the job stopped or restarted while it was pending; submit it again",
+    )
 }
 
 /// Job ids are UUIDv4 in simple form (32 lowercase hex digits).
@@ -318,9 +321,7 @@ impl JobRegistry {
     }
 
     fn writer(&self, id: &str) -> Option<LiveWriter> {
-        self.live()
-            .get(id)
-            .map(|job| LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() })
+        self.live().get(id).map(|job| LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() })
     }
 
     /// Writes a live job's current record (`when` decides whether it is due), after every
@@ -464,7 +465,11 @@ impl JobRegistry {
         if job.status.borrow().state != JobState::Queued {
             return None;
         }
-        Some(live.values().filter(|other| other.seq < job.seq && other.status.borrow().state == JobState::Queued).count())
+        Some(
+            live.values()
+                .filter(|other| other.seq < job.seq && other.status.borrow().state == JobState::Queued)
+                .count(),
+        )
     }
 
     /// At start: records as failed (`interrupted`, retryable) every stored pending job without
@@ -478,7 +483,9 @@ impl JobRegistry {
                 tracing::warn!(%key, "skipping an unreadable job record");
                 continue;
             };
-            if !stored.record.state.is_terminal() && !has_live_owner(&stored, &self.instance, &self.incarnation, now_ms()) {
+            if !stored.record.state.is_terminal()
+                && !has_live_owner(&stored, &self.instance, &self.incarnation, now_ms())
+            {
                 stored.record.end(JobState::Failed, Some(interrupted_error()));
                 self.persist(&stored.record).await?;
                 recovered += 1;

@@ -196,7 +196,10 @@ pub async fn get_job(State(state): State<AppState>, ApiPath(id): ApiPath<String>
 }
 
 /// `DELETE /v1/jobs/{id}`: cancels a queued or running job; a finished job is left as it is.
-pub async fn cancel_job(State(state): State<AppState>, ApiPath(id): ApiPath<String>) -> Result<Json<JobView>, ApiError> {
+pub async fn cancel_job(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+) -> Result<Json<JobView>, ApiError> {
     let record = state.jobs.cancel(&id).await?.ok_or_else(|| ApiError::NotFound(format!("job `{id}`")))?;
     Ok(Json(view(&state.jobs, record)))
 }

@@ -7,11 +7,7 @@ use std::path::PathBuf;
 /// `../shared/music` seen from the repository root (tests may read it; the product never does).
 pub fn shared_music() -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../../shared/music");
-    assert!(
-        dir.is_dir(),
-        "the shared music set is missing at {}",
-        dir.display()
-    );
+    assert!(dir.is_dir(), "the shared music set is missing at {}", dir.display());
     dir
 }
 
@@ -45,12 +41,8 @@ pub fn wav_bytes(format: WavFormat, rate: u32, channels: u16, interleaved: &[f32
         match format {
             WavFormat::U8 => data.push(((s * 127.0) + 128.0).round() as u8),
             WavFormat::S16 => data.extend_from_slice(&((s * 32767.0).round() as i16).to_le_bytes()),
-            WavFormat::S24 => {
-                data.extend_from_slice(&((s * 8_388_607.0).round() as i32).to_le_bytes()[..3])
-            }
-            WavFormat::S32 => {
-                data.extend_from_slice(&((s as f64 * 2_147_483_647.0).round() as i32).to_le_bytes())
-            }
+            WavFormat::S24 => data.extend_from_slice(&((s * 8_388_607.0).round() as i32).to_le_bytes()[..3]),
+            WavFormat::S32 => data.extend_from_slice(&((s as f64 * 2_147_483_647.0).round() as i32).to_le_bytes()),
             WavFormat::F32 => data.extend_from_slice(&s.to_le_bytes()),
         }
     }
@@ -78,31 +70,14 @@ pub fn read_npy(path: &std::path::Path) -> (Vec<usize>, Vec<f32>) {
     assert_eq!(&bytes[..6], b"\x93NUMPY", "{} is not .npy", path.display());
     let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
     let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
-    assert!(
-        header.contains("'fortran_order': False"),
-        "{}: not C order",
-        path.display()
-    );
-    let shape_text = header
-        .split("'shape': (")
-        .nth(1)
-        .unwrap()
-        .split(')')
-        .next()
-        .unwrap();
-    let shape: Vec<usize> = shape_text
-        .split(',')
-        .filter_map(|s| s.trim().parse().ok())
-        .collect();
+    assert!(header.contains("'fortran_order': False"), "{}: not C order", path.display());
+    let shape_text = header.split("'shape': (").nth(1).unwrap().split(')').next().unwrap();
+    let shape: Vec<usize> = shape_text.split(',').filter_map(|s| s.trim().parse().ok()).collect();
     let body = &bytes[10 + header_len..];
     let values = if header.contains("'<f2'") {
-        body.chunks_exact(2)
-            .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
-            .collect()
+        body.chunks_exact(2).map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()).collect()
     } else if header.contains("'<f4'") {
-        body.chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect()
+        body.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
     } else {
         panic!("{}: unsupported dtype in {header}", path.display())
     };
@@ -128,18 +103,12 @@ pub fn pearson(a: &[f32], b: &[f32]) -> f64 {
 /// Beat F-measure: a reference beat is hit by at most one estimate within `tolerance_s`.
 pub fn beat_f_measure(reference: &[f64], estimate: &[f64], tolerance_s: f64) -> f64 {
     if reference.is_empty() || estimate.is_empty() {
-        return if reference.is_empty() && estimate.is_empty() {
-            1.0
-        } else {
-            0.0
-        };
+        return if reference.is_empty() && estimate.is_empty() { 1.0 } else { 0.0 };
     }
     let mut used = vec![false; estimate.len()];
     let mut hits = 0usize;
     for &r in reference {
-        if let Some(j) =
-            (0..estimate.len()).find(|&j| !used[j] && (estimate[j] - r).abs() <= tolerance_s)
-        {
+        if let Some(j) = (0..estimate.len()).find(|&j| !used[j] && (estimate[j] - r).abs() <= tolerance_s) {
             used[j] = true;
             hits += 1;
         }

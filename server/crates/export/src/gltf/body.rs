@@ -53,10 +53,7 @@ pub fn build(skeleton: &Skeleton) -> Option<BodyMesh> {
         let is_leaf = !skeleton.parents.contains(&Some(joint));
         let bone = skeleton.offsets[joint];
         if is_leaf && math::length(bone) > MIN_BONE_LENGTH_M {
-            let tip = math::add(
-                rest[joint],
-                math::scale(math::normalize(bone), LEAF_LENGTH_M),
-            );
+            let tip = math::add(rest[joint], math::scale(math::normalize(bone), LEAF_LENGTH_M));
             mesh.add_box(rest[joint], tip, joint as u8);
         }
     }
@@ -73,11 +70,7 @@ impl BodyMesh {
         }
         // A right-handed frame (axis, u, v): axis × u = v, u × v = axis, v × axis = u.
         let axis = math::scale(along, 1.0 / length);
-        let helper = if axis[1].abs() < 0.9 {
-            [0.0, 1.0, 0.0]
-        } else {
-            [1.0, 0.0, 0.0]
-        };
+        let helper = if axis[1].abs() < 0.9 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
         let u = math::normalize(math::cross(axis, helper));
         let v = math::cross(axis, u);
         let centre = math::scale(math::add(from, to), 0.5);
@@ -103,8 +96,7 @@ impl BodyMesh {
                 self.joints.push([joint, 0, 0, 0]);
                 self.weights.push([1.0, 0.0, 0.0, 0.0]);
             }
-            self.indices
-                .extend([first, first + 1, first + 2, first, first + 2, first + 3]);
+            self.indices.extend([first, first + 1, first + 2, first, first + 2, first + 3]);
         }
     }
 }
@@ -133,15 +125,8 @@ mod tests {
         let mesh = build(&skeleton).expect("22 joints fit");
         // 21 bones + 5 leaves (head, 2 toes, 2 wrists), 24 vertices per box.
         assert_eq!(mesh.positions.len(), (21 + 5) * 24);
-        let head_top = mesh
-            .positions
-            .iter()
-            .map(|p| p[1])
-            .fold(f32::NEG_INFINITY, f32::max);
+        let head_top = mesh.positions.iter().map(|p| p[1]).fold(f32::NEG_INFINITY, f32::max);
         let head = rest_positions(&skeleton)[15][1];
-        assert!(
-            head_top > head + 0.1,
-            "head box reaches {head_top} m, head joint at {head} m"
-        );
+        assert!(head_top > head + 0.1, "head box reaches {head_top} m, head joint at {head} m");
     }
 }

@@ -38,43 +38,19 @@ impl BufferBuilder {
     ) -> Index<Accessor> {
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
         let bounds = with_bounds.then(|| bounds(values, kind.multiplicity()));
-        self.push(
-            root,
-            &bytes,
-            values.len() / kind.multiplicity(),
-            ComponentType::F32,
-            kind,
-            usage,
-            bounds,
-        )
+        self.push(root, &bytes, values.len() / kind.multiplicity(), ComponentType::F32, kind, usage, bounds)
     }
 
     /// `u16` triangle indices.
     pub fn push_indices(&mut self, root: &mut Root, indices: &[u16]) -> Index<Accessor> {
         let bytes: Vec<u8> = indices.iter().flat_map(|v| v.to_le_bytes()).collect();
-        self.push(
-            root,
-            &bytes,
-            indices.len(),
-            ComponentType::U16,
-            Type::Scalar,
-            Usage::Index,
-            None,
-        )
+        self.push(root, &bytes, indices.len(), ComponentType::U16, Type::Scalar, Usage::Index, None)
     }
 
     /// `u8` joint indices, four per vertex (`JOINTS_0`).
     pub fn push_joints(&mut self, root: &mut Root, joints: &[[u8; 4]]) -> Index<Accessor> {
         let bytes: Vec<u8> = joints.iter().flatten().copied().collect();
-        self.push(
-            root,
-            &bytes,
-            joints.len(),
-            ComponentType::U8,
-            Type::Vec4,
-            Usage::Vertex,
-            None,
-        )
+        self.push(root, &bytes, joints.len(), ComponentType::U8, Type::Vec4, Usage::Vertex, None)
     }
 
     #[allow(clippy::too_many_arguments)]

@@ -72,14 +72,7 @@ fn build(dance: &Dance, root_motion: RootMotion) -> Result<(Root, Vec<u8>), Expo
     let mut scene_nodes = Vec::new();
     for ((role, motion), colour) in dance.dancers().into_iter().zip(COLOURS) {
         let character = add_character(&mut root, &mut buffer, role, motion, colour)?;
-        animate(
-            &mut root,
-            &mut buffer,
-            &mut animation,
-            time_input,
-            motion,
-            &character.joints,
-        );
+        animate(&mut root, &mut buffer, &mut animation, time_input, motion, &character.joints);
         scene_nodes.extend([character.node, character.body]);
     }
     root.push(animation);
@@ -106,9 +99,7 @@ fn build(dance: &Dance, root_motion: RootMotion) -> Result<(Root, Vec<u8>), Expo
 
     buffer.pad_to(4);
     if u32::try_from(buffer.bytes.len()).is_err() {
-        return Err(ExportError::TooLarge {
-            bytes: buffer.bytes.len(),
-        });
+        return Err(ExportError::TooLarge { bytes: buffer.bytes.len() });
     }
     root.push(gltf_json::Buffer {
         byte_length: USize64::from(buffer.bytes.len()),
@@ -141,42 +132,27 @@ fn add_character(
     let joint_count = skeleton.joint_count();
     // Nodes are pushed in skeleton order; children are filled in once every index is known.
     let first = root.nodes.len();
-    let joints: Vec<Index<Node>> = (0..joint_count)
-        .map(|j| Index::new((first + j) as u32))
-        .collect();
+    let joints: Vec<Index<Node>> = (0..joint_count).map(|j| Index::new((first + j) as u32)).collect();
     for joint in 0..joint_count {
-        let children: Vec<Index<Node>> = (joint + 1..joint_count)
-            .filter(|&c| skeleton.parents[c] == Some(joint))
-            .map(|c| joints[c])
-            .collect();
-        let translation = if joint == 0 {
-            motion.root_translation[0]
-        } else {
-            skeleton.offsets[joint]
-        };
+        let children: Vec<Index<Node>> =
+            (joint + 1..joint_count).filter(|&c| skeleton.parents[c] == Some(joint)).map(|c| joints[c]).collect();
+        let translation = if joint == 0 { motion.root_translation[0] } else { skeleton.offsets[joint] };
         root.push(Node {
             name: Some(format!("{role}_{}", skeleton.joint_names[joint])),
             translation: Some(translation),
-            rotation: Some(UnitQuaternion(math::normalize_quat(
-                motion.frame_rotations(0)[joint],
-            ))),
+            rotation: Some(UnitQuaternion(math::normalize_quat(motion.frame_rotations(0)[joint]))),
             children: (!children.is_empty()).then_some(children),
             ..Default::default()
         });
     }
-    let node = root.push(Node {
-        name: Some(role.to_string()),
-        children: Some(vec![joints[0]]),
-        ..Default::default()
-    });
+    let node = root.push(Node { name: Some(role.to_string()), children: Some(vec![joints[0]]), ..Default::default() });
 
     // Bind pose = rest pose: joint j sits at its rest position with identity rotation.
     let inverse_bind: Vec<f32> = body::rest_positions(skeleton)
         .into_iter()
         .flat_map(|p| math::translation_matrix_column_major(math::scale(p, -1.0)))
         .collect();
-    let inverse_bind_matrices =
-        buffer.push_f32(root, &inverse_bind, Type::Mat4, Usage::Other, false);
+    let inverse_bind_matrices = buffer.push_f32(root, &inverse_bind, Type::Mat4, Usage::Other, false);
     let skin = root.push(Skin {
         name: Some(format!("{role}_skin")),
         inverse_bind_matrices: Some(inverse_bind_matrices),
@@ -187,32 +163,15 @@ fn add_character(
     });
 
     let mesh = body::build(skeleton).ok_or_else(|| {
-        ExportError::InvalidDance(format!(
-            "{role}: {joint_count} joints are too many for the body mesh"
-        ))
+        ExportError::InvalidDance(format!("{role}: {joint_count} joints are too many for the body mesh"))
     })?;
     let flat = |v: &[[f32; 3]]| v.iter().flatten().copied().collect::<Vec<f32>>();
     let weights: Vec<f32> = mesh.weights.iter().flatten().copied().collect();
     let attributes = [
-        (
-            Semantic::Positions,
-            buffer.push_f32(
-                root,
-                &flat(&mesh.positions),
-                Type::Vec3,
-                Usage::Vertex,
-                true,
-            ),
-        ),
-        (
-            Semantic::Normals,
-            buffer.push_f32(root, &flat(&mesh.normals), Type::Vec3, Usage::Vertex, false),
-        ),
+        (Semantic::Positions, buffer.push_f32(root, &flat(&mesh.positions), Type::Vec3, Usage::Vertex, true)),
+        (Semantic::Normals, buffer.push_f32(root, &flat(&mesh.normals), Type::Vec3, Usage::Vertex, false)),
         (Semantic::Joints(0), buffer.push_joints(root, &mesh.joints)),
-        (
-            Semantic::Weights(0),
-            buffer.push_f32(root, &weights, Type::Vec4, Usage::Vertex, false),
-        ),
+        (Semantic::Weights(0), buffer.push_f32(root, &weights, Type::Vec4, Usage::Vertex, false)),
     ];
     let indices = buffer.push_indices(root, &mesh.indices);
     let material = root.push(Material {
@@ -228,10 +187,7 @@ fn add_character(
     let mesh = root.push(Mesh {
         name: Some(format!("{role}_body")),
         primitives: vec![Primitive {
-            attributes: attributes
-                .into_iter()
-                .map(|(s, a)| (Checked::Valid(s), a))
-                .collect(),
+            attributes: attributes.into_iter().map(|(s, a)| (Checked::Valid(s), a)).collect(),
             indices: Some(indices),
             material: Some(material),
             mode: Checked::Valid(Mode::Triangles),
@@ -276,20 +232,13 @@ fn animate(
         );
         animation.channels.push(Channel {
             sampler,
-            target: Target {
-                node,
-                path: Checked::Valid(path),
-                extensions: None,
-                extras: Default::default(),
-            },
+            target: Target { node, path: Checked::Valid(path), extensions: None, extras: Default::default() },
             extensions: None,
             extras: Default::default(),
         });
     };
     for (joint, &node) in joints.iter().enumerate() {
-        let rotations = hemisphere_continuous(
-            (0..frames).map(|f| motion.local_rotations[f * joint_count + joint]),
-        );
+        let rotations = hemisphere_continuous((0..frames).map(|f| motion.local_rotations[f * joint_count + joint]));
         let output = buffer.push_f32(root, &rotations, Type::Vec4, Usage::Other, false);
         add_channel(node, Property::Rotation, output);
     }

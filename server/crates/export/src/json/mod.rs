@@ -59,10 +59,7 @@ pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportE
             },
         },
         warnings: Cow::Borrowed(&dance.warnings),
-        dancers: Dancers {
-            lead: written_dancer(&dance.lead),
-            follow: written_dancer(&dance.follow),
-        },
+        dancers: Dancers { lead: written_dancer(&dance.lead), follow: written_dancer(&dance.follow) },
     };
     Ok(serde_json::to_vec(&document)?)
 }
@@ -145,33 +142,12 @@ fn written_dancer(motion: &DancerMotion) -> Dancer<'_, Rows<'_, 3>, Rows<'_, 4>,
     Dancer {
         skeleton: SkeletonJson {
             joint_names: Cow::Borrowed(&motion.skeleton.joint_names),
-            parents: motion
-                .skeleton
-                .parents
-                .iter()
-                .map(|p| p.map_or(-1, |p| p as i64))
-                .collect(),
-            offsets: Rows {
-                values: &motion.skeleton.offsets,
-                per_row: 1,
-                decimals: POSITION_DECIMALS,
-            },
+            parents: motion.skeleton.parents.iter().map(|p| p.map_or(-1, |p| p as i64)).collect(),
+            offsets: Rows { values: &motion.skeleton.offsets, per_row: 1, decimals: POSITION_DECIMALS },
         },
-        positions: Rows {
-            values: &motion.positions,
-            per_row: joints,
-            decimals: POSITION_DECIMALS,
-        },
-        rotations: Rows {
-            values: &motion.local_rotations,
-            per_row: joints,
-            decimals: ROTATION_DECIMALS,
-        },
-        root_translation: Rows {
-            values: &motion.root_translation,
-            per_row: 1,
-            decimals: POSITION_DECIMALS,
-        },
+        positions: Rows { values: &motion.positions, per_row: joints, decimals: POSITION_DECIMALS },
+        rotations: Rows { values: &motion.local_rotations, per_row: joints, decimals: ROTATION_DECIMALS },
+        root_translation: Rows { values: &motion.root_translation, per_row: 1, decimals: POSITION_DECIMALS },
         foot_contacts: Contacts(&motion.foot_contacts),
     }
 }
@@ -189,11 +165,7 @@ impl<const N: usize> Serialize for Rows<'_, N> {
         let mut rows = serializer.serialize_seq(Some(self.values.len() / self.per_row))?;
         for chunk in self.values.chunks(self.per_row) {
             // `+ 0.0` turns −0.0 into 0.0 so rounding does not print "-0.0".
-            let row: Vec<f64> = chunk
-                .iter()
-                .flatten()
-                .map(|&v| (f64::from(v) * scale).round() / scale + 0.0)
-                .collect();
+            let row: Vec<f64> = chunk.iter().flatten().map(|&v| (f64::from(v) * scale).round() / scale + 0.0).collect();
             rows.serialize_element(&row)?;
         }
         rows.end()

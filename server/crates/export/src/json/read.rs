@@ -134,7 +134,10 @@ fn dancer(role: &'static str, dancer: ParsedDancer, frames: usize) -> Result<Dan
         )));
     }
     if !dancer.skeleton.parents.iter().copied().eq(PARENTS.iter().map(|&p| i64::from(p))) {
-        return Err(skeleton_error(format!("parents {:?} are not the SMPL parents {PARENTS:?}", dancer.skeleton.parents)));
+        return Err(skeleton_error(format!(
+            "parents {:?} are not the SMPL parents {PARENTS:?}",
+            dancer.skeleton.parents
+        )));
     }
     let vectors = Vectors { dancer: role };
     let offsets = vectors.flatten::<3>("skeleton.offsets", dancer.skeleton.offsets, JOINT_COUNT, 1)?;
@@ -268,19 +271,28 @@ mod tests {
     #[test]
     fn rows_must_match_the_frames_and_joints() {
         let short = read_with(|d| drop(d["dancers"]["lead"]["positions"].as_array_mut().unwrap().pop()));
-        assert!(matches!(short, ReadError::RowCount { dancer: "lead", field: "positions", rows: 11, expected: 12 }), "{short}");
+        assert!(
+            matches!(short, ReadError::RowCount { dancer: "lead", field: "positions", rows: 11, expected: 12 }),
+            "{short}"
+        );
         let declared = read_with(|d| d["frame_count"] = json!(13));
         assert!(matches!(declared, ReadError::RowCount { rows: 12, expected: 13, .. }), "{declared}");
         let ragged = read_with(|d| drop(d["dancers"]["follow"]["rotations"][5].as_array_mut().unwrap().pop()));
         assert!(
-            matches!(ragged, ReadError::RaggedRow { dancer: "follow", field: "rotations", row: 5, len: 87, expected: 88 }),
+            matches!(
+                ragged,
+                ReadError::RaggedRow { dancer: "follow", field: "rotations", row: 5, len: 87, expected: 88 }
+            ),
             "{ragged}"
         );
         let offsets = read_with(|d| d["dancers"]["lead"]["skeleton"]["offsets"][2] = json!([0.0, 1.0]));
         assert!(matches!(offsets, ReadError::RaggedRow { field: "skeleton.offsets", row: 2, .. }), "{offsets}");
         let contacts = read_with(|d| d["dancers"]["lead"]["foot_contacts"][0] = json!([0, 1, 0]));
         assert!(matches!(contacts, ReadError::RaggedRow { field: "foot_contacts", row: 0, .. }), "{contacts}");
-        assert!(matches!(read_with(|d| d["dancers"]["lead"]["foot_contacts"][3][1] = json!(2)), ReadError::Contact { row: 3, .. }));
+        assert!(matches!(
+            read_with(|d| d["dancers"]["lead"]["foot_contacts"][3][1] = json!(2)),
+            ReadError::Contact { row: 3, .. }
+        ));
     }
 
     #[test]

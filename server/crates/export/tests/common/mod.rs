@@ -16,36 +16,19 @@ pub struct Rigid {
 }
 
 impl Rigid {
-    pub const IDENTITY: Rigid = Rigid {
-        rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        translation: [0.0; 3],
-    };
+    pub const IDENTITY: Rigid =
+        Rigid { rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], translation: [0.0; 3] };
 
     /// `T(t) · R(q)` with `q = [x, y, z, w]` (normalised here).
     pub fn from_translation_quaternion(t: [f64; 3], q: [f64; 4]) -> Rigid {
         let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
         let [x, y, z, w] = q.map(|c| c / n);
         let rotation = [
-            [
-                1.0 - 2.0 * (y * y + z * z),
-                2.0 * (x * y - z * w),
-                2.0 * (x * z + y * w),
-            ],
-            [
-                2.0 * (x * y + z * w),
-                1.0 - 2.0 * (x * x + z * z),
-                2.0 * (y * z - x * w),
-            ],
-            [
-                2.0 * (x * z - y * w),
-                2.0 * (y * z + x * w),
-                1.0 - 2.0 * (x * x + y * y),
-            ],
+            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+            [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+            [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
         ];
-        Rigid {
-            rotation,
-            translation: t,
-        }
+        Rigid { rotation, translation: t }
     }
 
     /// Rotation by `degrees` about the coordinate axis `axis` (0 = X, 1 = Y, 2 = Z).
@@ -57,38 +40,23 @@ impl Rigid {
         rotation[i][j] = -s;
         rotation[j][i] = s;
         rotation[j][j] = c;
-        Rigid {
-            rotation,
-            translation: [0.0; 3],
-        }
+        Rigid { rotation, translation: [0.0; 3] }
     }
 
     pub fn translation(t: [f64; 3]) -> Rigid {
-        Rigid {
-            translation: t,
-            ..Rigid::IDENTITY
-        }
+        Rigid { translation: t, ..Rigid::IDENTITY }
     }
 
     /// `self ∘ other` (apply `other` first).
     pub fn then_local(&self, other: &Rigid) -> Rigid {
         let rotation = std::array::from_fn(|r| {
-            std::array::from_fn(|c| {
-                (0..3)
-                    .map(|k| self.rotation[r][k] * other.rotation[k][c])
-                    .sum()
-            })
+            std::array::from_fn(|c| (0..3).map(|k| self.rotation[r][k] * other.rotation[k][c]).sum())
         });
-        Rigid {
-            rotation,
-            translation: self.apply(other.translation),
-        }
+        Rigid { rotation, translation: self.apply(other.translation) }
     }
 
     pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
-        std::array::from_fn(|r| {
-            self.translation[r] + (0..3).map(|k| self.rotation[r][k] * p[k]).sum::<f64>()
-        })
+        std::array::from_fn(|r| self.translation[r] + (0..3).map(|k| self.rotation[r][k] * p[k]).sum::<f64>())
     }
 }
 
@@ -98,17 +66,10 @@ pub fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 /// The JSON document's `dancers.<role>.positions` as `[frames][joints]`.
 pub fn json_positions(document: &Value, role: &str) -> Vec<Vec<[f64; 3]>> {
-    let rows = document["dancers"][role]["positions"]
-        .as_array()
-        .expect("positions array");
+    let rows = document["dancers"][role]["positions"].as_array().expect("positions array");
     rows.iter()
         .map(|row| {
-            let row: Vec<f64> = row
-                .as_array()
-                .expect("row")
-                .iter()
-                .map(|v| v.as_f64().expect("number"))
-                .collect();
+            let row: Vec<f64> = row.as_array().expect("row").iter().map(|v| v.as_f64().expect("number")).collect();
             row.chunks(3).map(|p| [p[0], p[1], p[2]]).collect()
         })
         .collect()
