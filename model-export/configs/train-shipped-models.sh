@@ -7,11 +7,11 @@
 # Usage (from the repository root): model-export/configs/train-shipped-models.sh [MINUTES] [SETS...]
 # Checkpoints are model-export/checkpoints/<name>.pt (committed: sessions here end after 3 hours,
 # and a run must be resumable in the next one); models go to server/models/<name>/.
-# The guidance written into the default's manifest (3.5, and 5.75 at the steps with t ≥ 832) was
-# measured after training: benchmarks/inference.md, "steps and guidance" and "Guidance in the
-# first steps". Export ships the EMA of the weights; the shipped
-# salsa-mel-rhythm-16888 holds its last step's weights instead (`--raw-weights`), a choice made on
-# the evaluation (benchmarks/inference.md, "the EMA").
+# The guidance written into the default's manifest (8, and 12 at the steps with t ≥ 700) was
+# measured after training: benchmarks/inference.md, "The joint-affinity weight sets the hold".
+# Export ships the EMA of the weights. The shipped salsa-mel-rhythm-20218-avg is an average of two
+# branches of one run (tools/average_checkpoints.py; its commands are in checkpoints/README.md),
+# which this script resumes like any other checkpoint.
 set -euo pipefail
 minutes="${1:-120}"
 shift || true
@@ -28,7 +28,7 @@ for set in "${sets[@]}"; do
       --checkpoint "$checkpoint"
   fi
   marks=()
-  [[ "$set" == mel+rhythm ]] && marks=(--default --guidance 3.5 --early-guidance 832:5.75)
+  [[ "$set" == mel+rhythm ]] && marks=(--default --guidance 8 --early-guidance 700:12)
   "$py" -m duodance_train.cli export "$checkpoint" --out "../../server/models/${name}" --name "$name" "${marks[@]}"
   rm -f "../checkpoints/${name}.loss.png"  # the exported model carries loss.png
 done

@@ -9,7 +9,8 @@ from duodance_train.metrics import L_WRIST, R_WRIST
 from duodance_train.losses import diffusion_losses
 from duodance_train.presets import LossWeights, Preset, get_preset
 from duodance_train.representation import canonicalize
-from duodance_train.train import TrainState, fit_normalizer, new_state, random_windows, synthetic_pairs, train
+from duodance_train.train import (TrainState, average_states, fit_normalizer, new_state, random_windows,
+                                  synthetic_pairs, train)
 
 torch.set_num_threads(1)
 
@@ -197,3 +198,35 @@ def test_a_preset_with_unknown_fields_is_refused_by_name():
     older = dict(saved)
     del older["ema_decay"]  # a field added after the checkpoint: its default
     assert Preset.from_dict(older).ema_decay == get_preset("tiny").ema_decay
+
+
+def test_two_branched_runs_average_tensor_by_tensor_and_the_export_names_the_average(pairs, tmp_path):
+    start = train(new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=3, normalizer_windows=100), pairs,
+                  minutes=1, max_steps=2, threads=1, log=lambda _: None)
+    start.save(tmp_path / "start.pt")
+    a = train(TrainState.load(tmp_path / "start.pt"), pairs, minutes=1, max_steps=4, threads=1, log=lambda _: None)
+    b_start = TrainState.load(tmp_path / "start.pt")
+    b_start.preset = b_start.preset.with_loss_weights({"simple": 2.0})
+    b = train(b_start, pairs, minutes=1, max_steps=4, threads=1, log=lambda _: None)
+    a_ema, b_ema = ([t.clone() for t in s.ema.state_dict().values()] for s in (a, b))
+    assert any(not torch.equal(x, y) for x, y in zip(a_ema, b_ema))
+    minutes_a, minutes_b = a.minutes, b.minutes
+
+    averaged = average_states(a, b, 0.25, "0.25·A + 0.75·B")
+    for mixed, x, y in zip(averaged.ema.state_dict().values(), a_ema, b_ema):
+        torch.testing.assert_close(mixed, 0.25 * x + 0.75 * y)
+    assert minutes_a < averaged.minutes < minutes_a + minutes_b  # the shared start counted once
+    averaged.save(tmp_path / "averaged.pt")
+    weights, name = TrainState.load(tmp_path / "averaged.pt").exported_weights()
+    assert name == "0.25·A + 0.75·B"
+    for x, y in zip(weights.state_dict().values(), averaged.ema.state_dict().values()):
+        torch.testing.assert_close(x, y)
+    averaged.update_ema()  # training on: the EMA is this run's again
+    assert averaged.exported_weights()[1].startswith("EMA ")
+
+    other_features = TrainState.load(tmp_path / "start.pt")
+    other_features.feature_set = "baseline"
+    with pytest.raises(ValueError, match="features or data"):
+        average_states(b, other_features, 0.5, "")
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        average_states(b, b, 1.5, "")

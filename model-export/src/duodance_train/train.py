@@ -13,7 +13,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -173,6 +173,10 @@ class TrainState:
     # before EMA existed starts one from its weights when resumed (ema_steps 0, ema None).
     ema: DuetDenoiser | None = None
     ema_steps: int = 0
+    # How `ema` came to be when it is not one run's moving average (an average of two runs' EMAs,
+    # tools/average_checkpoints.py): what the manifest calls the exported weights. Cleared by the
+    # next averaged step, after which the EMA is again this run's.
+    weights_note: str = ""
 
     def __post_init__(self):
         if self.ema is None:
@@ -188,13 +192,14 @@ class TrainState:
             for averaged, current in zip(self.ema.buffers(), self.model.buffers()):
                 averaged.copy_(current)
         self.ema_steps += 1
+        self.weights_note = ""
 
     def exported_weights(self, raw: bool = False) -> tuple[DuetDenoiser, str]:
         """What export ships, and how the manifest names it: the moving average once it has
         averaged a step, else (or with raw) the weights of the last step."""
-        if raw or not self.ema_steps:
+        if raw or not (self.ema_steps or self.weights_note):
             return self.model, "last step"
-        return self.ema, f"EMA {self.preset.ema_decay:g} over the last {self.ema_steps} steps"
+        return self.ema, self.weights_note or f"EMA {self.preset.ema_decay:g} over the last {self.ema_steps} steps"
 
     def save(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -205,7 +210,7 @@ class TrainState:
             "normalizer": {k: getattr(self.normalizer, k).tolist() for k in ("motion_mean", "motion_std", "audio_mean", "audio_std")},
             "dataset": self.dataset, "dataset_sha256": self.dataset_sha256,
             "step": self.step, "minutes": self.minutes, "history": self.history, "seed": self.seed,
-            "ema": self.ema.state_dict(), "ema_steps": self.ema_steps,
+            "ema": self.ema.state_dict(), "ema_steps": self.ema_steps, "weights_note": self.weights_note,
         }, tmp)
         tmp.replace(path)  # a crash mid-write never leaves a truncated checkpoint
 
@@ -228,8 +233,44 @@ class TrainState:
             model, optimizer, preset, ckpt["feature_set"],
             Normalizer(*(np.asarray(n[k]) for k in ("motion_mean", "motion_std", "audio_mean", "audio_std"))),
             ckpt["dataset"], ckpt["dataset_sha256"], ckpt["step"], ckpt["minutes"], ckpt["history"], ckpt["seed"],
-            ema, ckpt.get("ema_steps", 0),
+            ema, ckpt.get("ema_steps", 0), ckpt.get("weights_note", ""),
         )
+
+
+def _shared_minutes(a: TrainState, b: TrainState) -> float:
+    """Minutes at the last loss-history point the two runs have in common (their branch point)."""
+    common = [x["minutes"] for x, y in zip(a.history or [], b.history or []) if x == y]
+    return common[-1] if common else 0.0
+
+
+def average_states(a: TrainState, b: TrainState, weight_of_a: float, note: str) -> TrainState:
+    """Two runs branched from one checkpoint and trained with different loss weights, averaged
+    tensor by tensor (tools/average_checkpoints.py): a with its weights and EMA set to
+    `weight_of_a·a + (1 − weight_of_a)·b`, its minutes the compute of both runs and `note` as its
+    weights_note. Refuses runs that cannot have branched from one checkpoint (architecture,
+    features, normaliser or data differ)."""
+    if not 0.0 <= weight_of_a <= 1.0:
+        raise ValueError(f"the weight of A must be in [0, 1], not {weight_of_a}")
+    if (a.feature_set, a.dataset_sha256) != (b.feature_set, b.dataset_sha256):
+        raise ValueError("the two checkpoints were trained on different features or data")
+    if a.preset.with_loss_weights(asdict(b.preset.losses)) != b.preset:
+        raise ValueError("the two presets differ in more than their loss weights")
+    if not all(np.array_equal(getattr(a.normalizer, k), getattr(b.normalizer, k))
+               for k in ("motion_mean", "motion_std", "audio_mean", "audio_std")):
+        raise ValueError("the two checkpoints have different normalisers")
+
+    def mix(into: torch.nn.Module, other: torch.nn.Module) -> None:
+        other_state = other.state_dict()
+        with torch.no_grad():
+            for name, tensor in into.state_dict().items():
+                if tensor.is_floating_point():
+                    tensor.copy_(weight_of_a * tensor + (1 - weight_of_a) * other_state[name])
+
+    mix(a.model, b.model)
+    mix(a.ema, b.ema)
+    a.minutes = a.minutes + b.minutes - _shared_minutes(a, b)
+    a.weights_note = note
+    return a
 
 
 def make_optimizer(model: DuetDenoiser, preset: Preset) -> torch.optim.Optimizer:
