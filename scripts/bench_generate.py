@@ -37,7 +37,7 @@ PYTHON_REFERENCE = r"""
 import sys, time, json
 import numpy as np, torch
 from pathlib import Path
-from duodance_train.sampler import ModelDir, sample_song, seeded_noise, window_count, torch_denoiser
+from duodance_train.sampler import EarlyGuidance, ModelDir, sample_song, seeded_noise, window_count, torch_denoiser
 model_dir, features_path, engine, threads, seed = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
 torch.set_num_threads(threads)
 model = ModelDir.open(Path(model_dir), threads=threads)
@@ -46,27 +46,29 @@ if engine == "torch":
     manifest = model.manifest
     if len(sys.argv) > 6:
         from duodance_train.train import TrainState
-        net = TrainState.load(Path(sys.argv[6])).model
+        state = TrainState.load(Path(sys.argv[6]))
+        nets = [state.exported_weights()[0], state.model]  # the model shipped the EMA or (--raw-weights) the last step
     else:
         from duodance_train.model import DuetDenoiser
         from duodance_train.presets import get_preset
         from duodance_train.constants import feature_dims
         from duodance_train.goldens import SEED
         torch.manual_seed(SEED)
-        net = DuetDenoiser(get_preset(manifest["training"]["preset"]), feature_dims(manifest["features"]["set"]))
-    denoiser = torch_denoiser(net)
+        nets = [DuetDenoiser(get_preset(manifest["training"]["preset"]), feature_dims(manifest["features"]["set"]))]
     x_t, timestep = np.random.default_rng(0).standard_normal((2, 150, 524)).astype(np.float32), np.array([500, 10])
     audio, mask = np.zeros((2, 150, manifest["features"]["dims"]), np.float32), np.array([1.0, 0.0], np.float32)
     through = lambda d: d.denoise(x_t, timestep, d.encode_audio(audio, mask))
-    mismatch = float(np.abs(through(denoiser) - through(model.denoiser)).max())
-    if mismatch > 1e-3:
-        raise SystemExit(f"the torch weights differ from the ONNX graph (max |diff| {mismatch})")
+    mismatches = [float(np.abs(through(torch_denoiser(net)) - through(model.denoiser)).max()) for net in nets]
+    if min(mismatches) > 1e-3:
+        raise SystemExit(f"the torch weights differ from the ONNX graph (max |diff| {min(mismatches)})")
+    denoiser = torch_denoiser(nets[mismatches.index(min(mismatches))])
 features = np.load(features_path)
 s = manifest_sampler = model.manifest["sampler"]
 start = time.perf_counter()
 noise, step_noise = seeded_noise(seed, window_count(len(features)), s["steps"], s["eta"])
 result = sample_song(denoiser, features, model.normalizer, model.alphas_cumprod, steps=s["steps"], guidance=s["guidance"],
-                     eta=s["eta"], noise=noise, step_noise=step_noise, max_batch=16)
+                     eta=s["eta"], noise=noise, step_noise=step_noise, max_batch=16,
+                     early_guidance=EarlyGuidance(**s["early_guidance"]) if s.get("early_guidance") else None)
 print(json.dumps({"sample_s": time.perf_counter() - start, "frames": len(result.motion)}))
 """
 
