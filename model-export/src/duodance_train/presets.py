@@ -27,9 +27,10 @@ class LossWeights:
     # added at step 10520 of the shipped default, whose hand contact was 6% against the data's 18%)
     joint_affinity: float = 3.0
     # a joint of one dancer no nearer a bone of the other than the data has it, within 5 cm (ours).
-    # Not in the shipped step-16,888 model: continuations past step 21,094 penetrated on 2.3–3.8% of
-    # frames (data 0.4%); 1,000 steps at weight 10 brought that to 0.6%, weight 3 did not
-    # (benchmarks/inference.md, "Checkpoint to checkpoint")
+    # Added after step 16,888 of the default's run (the default since the tenth session trained with it
+    # from step 16,889): continuations past step 21,094 penetrated on 2.3–3.8% of frames (data 0.4%);
+    # 1,000 steps at weight 10 brought that to 0.6%, weight 3 did not (benchmarks/inference.md,
+    # "Checkpoint to checkpoint")
     separation: float = 10.0
     relative_orientation: float = 0.01  # lead–follow relative heading (InterGen RO)
     acceleration: float = 0.01  # (m/s²)² of joint acceleration error: against jitter (tempo prototype)
