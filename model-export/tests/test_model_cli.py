@@ -40,8 +40,12 @@ def test_train_resume_export_sample(tmp_path, capsys):
     assert "default" not in manifest  # only --default marks the model a server falls back to
     assert {p.name for p in model_dir.iterdir()} >= {"manifest.json", "audio_context.onnx", "denoiser.onnx", "skeleton.json", "MODEL_CARD.md", "loss.png"}
 
-    main(["export", str(checkpoint), "--out", str(tmp_path / "marked"), "--name", "tiny-cli", "--default"])
-    assert json.loads((tmp_path / "marked" / "manifest.json").read_text())["default"] is True
+    main(["export", str(checkpoint), "--out", str(tmp_path / "marked"), "--name", "tiny-cli", "--default",
+          "--steps", "7", "--guidance", "4", "--early-guidance", "700:9"])
+    marked = json.loads((tmp_path / "marked" / "manifest.json").read_text())
+    assert marked["default"] is True and manifest["sampler"]["steps"] != 7
+    assert marked["sampler"] == {**manifest["sampler"], "steps": 7, "guidance": 4.0,
+                                 "early_guidance": {"min_t": 700, "weight": 9.0}}
 
     features = REPO / "tests" / "fixtures" / "golden" / "song_20s" / "audio_features.npy"
     out = tmp_path / "motion.npy"

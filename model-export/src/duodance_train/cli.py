@@ -84,6 +84,8 @@ def _export(args) -> None:
     state = TrainState.load(Path(args.checkpoint))
     if args.guidance is not None:  # a default measured after training (EVALUATION.md), not a training choice
         state.preset = dataclasses.replace(state.preset, sampler_guidance=args.guidance)
+    if args.steps is not None:  # likewise
+        state.preset = dataclasses.replace(state.preset, sampler_steps=args.steps)
     if args.early_guidance is not None:
         min_t, weight = args.early_guidance
         state.preset = dataclasses.replace(state.preset, sampler_early_guidance_min_t=min_t, sampler_early_guidance=weight)
@@ -273,6 +275,8 @@ def main(argv: list[str] | None = None) -> None:
                    help="the manifest's default guidance weight (default: the preset's sampler_guidance)")
     p.add_argument("--early-guidance", type=_early_guidance, default=None, metavar="MIN_T:WEIGHT",
                    help="the manifest's weight for the steps with t ≥ MIN_T (sampler.early_guidance)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="the manifest's default DDIM steps (default: the preset's sampler_steps)")
     p.set_defaults(run=_export)
 
     p = sub.add_parser("sample", help="reference sampler: features .npy → world motion .npy [F, 524]")
