@@ -13,7 +13,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -255,8 +255,8 @@ def average_states(a: TrainState, b: TrainState, weight_of_a: float, note: str) 
         raise ValueError("the two checkpoints were trained on different features or data")
     if a.preset.with_loss_weights(asdict(b.preset.losses)) != b.preset:
         raise ValueError("the two presets differ in more than their loss weights")
-    if not all(np.array_equal(getattr(a.normalizer, k), getattr(b.normalizer, k))
-               for k in ("motion_mean", "motion_std", "audio_mean", "audio_std")):
+    if not all(np.array_equal(getattr(a.normalizer, f.name), getattr(b.normalizer, f.name))
+               for f in fields(a.normalizer)):
         raise ValueError("the two checkpoints have different normalisers")
 
     def mix(into: torch.nn.Module, other: torch.nn.Module) -> None:
