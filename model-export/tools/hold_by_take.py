@@ -21,17 +21,15 @@ def main() -> None:
     dataset = load_dataset(path)
     print("| split | take | clips | hand contact % |")
     print("|---|---|---|---|")
-    for split in ("train", "test"):
+    splits = {"train": ev.training_clips(dataset, max_clips=sys.maxsize), "test": ev.real_test_clips(dataset)}
+    for split, clips in splits.items():
         per_take: dict[str, list[float]] = {}
-        for pair in dataset.split(split):
-            performance = ev.Performance(pair.take, pair.motion, pair.dance_beats_s, split)
-            per_take.setdefault(pair.take, []).extend(
-                metrics.hand_contact_percent(clip.couple) for clip in ev.cut_clips(performance))
+        for clip in clips:
+            per_take.setdefault(clip.performance, []).append(metrics.hand_contact_percent(clip.couple))
         for take, values in sorted(per_take.items()):
             print(f"| {split} | {take} | {len(values)} | {np.mean(values):.1f} |")
         every_clip = [v for values in per_take.values() for v in values]
         print(f"| **{split}** | all | {len(every_clip)} | **{np.mean(every_clip):.1f}** |")
-
 
 if __name__ == "__main__":
     main()
