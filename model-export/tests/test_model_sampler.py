@@ -131,6 +131,21 @@ def test_guidance_combines_conditional_and_unconditional_rows():
     assert rows == 2 and list(mask) == [1.0, 0.0] and list(timestep) == [999, 999]
 
 
+def test_a_half_whose_weight_is_zero_is_not_run():
+    """Guidance 1 (a guidance-distilled model) runs the conditional rows alone, guidance 0 the
+    unconditional ones; the early steps of a schedule that starts above 1 still run both."""
+    base = world_motion(150)[None]
+    cond, uncond = (base + 0.5).astype(np.float32), base.astype(np.float32)
+    for guidance, early, want_masks, want in ((1.0, None, [[1.0]] * 2, 0.5), (0.0, None, [[0.0]] * 2, 0.0),
+                                              (1.0, EarlyGuidance(500, 3.0), [[1.0, 0.0], [1.0]], 0.5)):
+        calls = []
+        result = sample_song(constant_denoiser(cond, uncond, calls), np.zeros((100, 2), np.float32), identity_normalizer(),
+                             ALPHAS, steps=2, guidance=guidance, eta=0.0, noise=np.zeros((1, 150, 524), np.float32),
+                             early_guidance=early)
+        assert [list(mask) for _, mask, _ in calls] == want_masks
+        np.testing.assert_allclose(result.motion, (base + want)[0, :100], atol=1e-5)
+
+
 def test_early_guidance_weights_only_the_steps_at_or_above_its_min_t():
     """4 steps from t = 999, 749, 499, 249: the result is the last step's guided x0 (from t = 249),
     so the early weight shows in it only when min_t ≤ 249."""

@@ -21,7 +21,8 @@ VARIANT:
   A manifest's own `sampler.early_guidance` is switched off for it (`guidance-above` is that
   schedule, measured before it was a product setting).
   It rescales the conditional rows of `sampler._denoise_chunked`'s output so that the sampler's
-  `x0_u + w·(x0_c − x0_u)` becomes `x0_u + G·(x0_c − x0_u)` there.
+  `w·x0_c + (1 − w)·x0_u` becomes `x0_u + G·(x0_c − x0_u)` there (at w = 1 the sampler runs no
+  unconditional rows, so nothing changes).
 The remaining arguments go to `duodance_train.evaluate`.
 """
 
@@ -87,11 +88,11 @@ def install_guidance_interval(variant: str) -> None:
         kwargs["early_guidance"] = None  # this variant replaces a manifest's own schedule
         return sample_song(*args, guidance=guidance, **kwargs)
 
-    def denoise_with_interval(denoiser, x, timestep, conditional, null, max_batch):
-        pred = denoise_chunked(denoiser, x, timestep, conditional, null, max_batch)
+    def denoise_with_interval(denoiser, x, timestep, halves, max_batch):
+        pred = denoise_chunked(denoiser, x, timestep, halves, max_batch)
         t, w = int(timestep[0]), row_guidance["w"]
         inside = t >= threshold if side == "guidance-above" else t < threshold
-        if inside and w != 0:
+        if inside and len(halves) == 2:
             k = len(x) // 2
             pred = pred.copy()
             pred[:k] = pred[k:] + (weight / w) * (pred[:k] - pred[k:])

@@ -2,6 +2,7 @@
 
     duodance-train train --preset default --features mel+rhythm --minutes 120 --checkpoint runs/mel-rhythm.pt
     duodance-train train --resume runs/mel-rhythm.pt --minutes 60
+    duodance-train distill --teacher runs/mel-rhythm.pt --guidance 8 --early-guidance 700:12 --steps 50 --checkpoint runs/distilled.pt --minutes 60
     duodance-train export runs/mel-rhythm.pt --out ../server/models/salsa-mel --name salsa-mel
     duodance-train sample ../server/models/salsa-mel FEATURES.npy --out motion.npy --seed 1
     duodance-train goldens
@@ -76,6 +77,31 @@ def _train(args) -> None:
                       "last": state.history[-1] if state.history else None}))
 
 
+def _distill(args) -> None:
+    from .distill import GuidanceSchedule, distill, new_student
+    from .sampler import EarlyGuidance
+    from .train import TrainState, load_pairs, plot_loss
+
+    if args.resume:
+        state = TrainState.load(Path(args.resume))
+        if state.distillation is None:
+            sys.exit(f"--resume: {args.resume} is not a distillation student (train --resume continues a model)")
+    elif args.teacher is None or args.guidance is None or args.steps is None:
+        sys.exit("a new student needs --teacher, --guidance and --steps (the schedule it learns)")
+    else:
+        early = args.early_guidance and EarlyGuidance(*args.early_guidance)
+        state = new_student(Path(args.teacher), GuidanceSchedule(args.guidance, early, args.steps), args.lr, args.seed)
+    pairs, held_out, sha256 = load_pairs(Path(args.dataset), state.feature_set)
+    if sha256 != state.dataset_sha256:
+        sys.exit(f"the dataset differs from the teacher's (content sha256 {sha256[:12]} ≠ {state.dataset_sha256[:12]})")
+    checkpoint = Path(args.resume or args.checkpoint)
+    state = distill(state, pairs, held_out, minutes=args.minutes, max_steps=args.max_steps, checkpoint=checkpoint,
+                    threads=args.threads)
+    plot_loss(state.history, checkpoint.with_suffix(".loss.png"))
+    print(json.dumps({"checkpoint": str(checkpoint), "step": state.step, "minutes": round(state.minutes, 2),
+                      "last": state.history[-1] if state.history else None}))
+
+
 def _export(args) -> None:
     from .diffusion import cosine_alphas_cumprod
     from .export import TrainingCard, export_model_dir
@@ -98,7 +124,9 @@ def _export(args) -> None:
         description=args.description or f"DuoDance duet model, {state.feature_set} features, preset {state.preset.name}.",
         preset=state.preset, feature_set=state.feature_set, normalizer=state.normalizer,
         alphas_cumprod=cosine_alphas_cumprod(state.preset.train_steps),
-        card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256, args.notes, weights_name), skeleton=json.loads(SKELETON_JSON.read_text()),
+        card=TrainingCard(state.step, state.minutes, state.dataset, state.dataset_sha256, args.notes, weights_name,
+                          state.distillation),
+        skeleton=json.loads(SKELETON_JSON.read_text()),
         default=args.default,
     )
     if state.history:
@@ -259,6 +287,22 @@ def main(argv: list[str] | None = None) -> None:
                    help="set a loss term's weight (presets.LossWeights), e.g. joint_affinity=2; repeatable. "
                         "Kept in the checkpoint, so it also retunes a --resume for good")
     p.set_defaults(run=_train)
+
+    p = sub.add_parser("distill", help="guidance-distil a trained model (one row per step instead of two)")
+    p.add_argument("--teacher", default=None, help="the trained model's checkpoint (a new student starts as its exported weights)")
+    p.add_argument("--guidance", type=float, default=None, help="the teacher's guidance weight the student learns")
+    p.add_argument("--early-guidance", type=_early_guidance, default=None, metavar="MIN_T:WEIGHT",
+                   help="the teacher's weight for the steps with t ≥ MIN_T")
+    p.add_argument("--steps", type=int, default=None, help="the DDIM steps whose states the on-policy rows sit on")
+    p.add_argument("--lr", type=float, default=1e-4, help="AdamW learning rate of a new student")
+    p.add_argument("--checkpoint", default=None, help="where a new student is written")
+    p.add_argument("--resume", default=None, help="continue this student (writes back to it)")
+    p.add_argument("--minutes", type=float, required=True)
+    p.add_argument("--max-steps", type=int, default=None)
+    p.add_argument("--dataset", default=str(DEFAULT_DATASET))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=1)
+    p.set_defaults(run=_distill)
 
     p = sub.add_parser("export", help="checkpoint → model directory (ONNX + manifest)")
     p.add_argument("checkpoint")

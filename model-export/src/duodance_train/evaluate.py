@@ -580,11 +580,11 @@ def detector_ceiling(clips: list[Clip], take_bpm: dict[str, float], seed: int = 
 QUICK = dict(steps=2, held_out_songs=2, unseen_tempos=(), seeds=2, song_seconds=10.0,
              reference_clips=100)
 # Full: the 18 held-out pairs of 20 s or more (72 clips) + 6 unseen songs (24 clips), guidances
-# manifest/1/0 and a second seed: 17 min at 30 steps, 1 thread, beside a training run
-# (benchmarks/evaluation.md). It was 6 pairs and 6 songs of 10 s (12 + 12 clips) until two noise
+# manifest/1/0 and a second seed, at the manifest's DDIM steps (what the server samples): 17 min at
+# 30 steps, 1 thread, beside a training run (benchmarks/evaluation.md). It was 6 pairs and 6 songs of 10 s (12 + 12 clips) until two noise
 # draws of one model differed by more than the criteria's margins (FID_k 59 vs 79, tempo 0.46 vs 0.58, hand contact 11.5% vs 16.8%;
 # benchmarks/inference.md, "How much one draw moves the numbers").
-FULL = dict(steps=20, held_out_songs=18, unseen_tempos=UNSEEN_TEMPOS_BPM, seeds=2,
+FULL = dict(steps=None, held_out_songs=18, unseen_tempos=UNSEEN_TEMPOS_BPM, seeds=2,
             song_seconds=20.0, reference_clips=400)
 
 
@@ -625,7 +625,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="no model: the rhythm detectors on the raw CMU takes (the ceiling), as JSON")
     parser.add_argument("--dataset", type=Path, default=DEFAULT_OUT / "duodance-salsa-v1.npz")
     parser.add_argument("--steps", type=int,
-                        help="DDIM steps (default: 20 or the manifest's if fewer; --quick 2)")
+                        help="DDIM steps (default: the manifest's; --quick 2)")
     parser.add_argument("--guidance", type=float, action="append",
                         help="guidance weights, repeatable; default: the manifest's, 1 and 0 (no music)")
     parser.add_argument("--seeds", type=int, help="noises per song at the headline guidance (≥ 2 for multimodality)")
@@ -661,8 +661,9 @@ def main(argv: list[str] | None = None) -> int:
     manifest_guidance = float(model.manifest["sampler"]["guidance"])
     default_guidances = (manifest_guidance, NO_MUSIC_GUIDANCE) if args.quick else (manifest_guidance, 1.0, NO_MUSIC_GUIDANCE)
     guidances = tuple(dict.fromkeys(args.guidance or default_guidances))
-    # The budget's steps, but never more than the model's own default.
-    steps = args.steps or min(plan["steps"], int(model.manifest["sampler"]["steps"]))
+    # --quick's two steps (never more than the model's own default), else the model's default.
+    model_steps = int(model.manifest["sampler"]["steps"])
+    steps = args.steps or (min(plan["steps"], model_steps) if plan["steps"] else model_steps)
     settings = Settings(steps=steps, guidances=guidances,
                         seeds=args.seeds or plan["seeds"], song_seconds=plan["song_seconds"],
                         noise_offset=args.noise_offset)

@@ -41,6 +41,8 @@ class TrainingCard:
     dataset_sha256: str
     notes: str = ""
     weights: str = "last step"  # which weights: "last step", or "EMA <decay> over <n> steps" (train.TrainState)
+    # A guidance-distilled student's teacher and schedule (train.TrainState.distillation), else None.
+    distillation: dict | None = None
 
 
 # File names of the two graphs in a model directory (docs/contracts.md §4).
@@ -179,6 +181,8 @@ def build_manifest(
             "train_minutes": round(card.train_minutes, 2), "weights": card.weights, "acknowledgment": CMU_ACKNOWLEDGMENT,
         },
     }
+    if card.distillation is not None:
+        manifest["training"]["distillation"] = card.distillation
     if default:
         manifest["default"] = True
     return manifest
@@ -200,7 +204,7 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
 - Default sampler: DDIM {s['steps']} steps, eta {s['eta']}, guidance {s['guidance']}{early}; 5 s windows
   stitched with 2.5 s overlap (docs/contracts.md §5).
 - Training: {t['steps']} optimiser steps, {t['train_minutes']} minutes, weights: {t['weights']}; dataset `{t['dataset']}`
-  (content sha256 `{t['dataset_sha256']}`, train.array_checksum).
+  (content sha256 `{t['dataset_sha256']}`, train.array_checksum).{_distillation_line(t.get('distillation'))}
 - Export check: max |ONNX Runtime − torch| = {parity_error:.2e} on a random batch (x0 through
   both graphs: `audio_context.onnx` once per window, then `denoiser.onnx` per DDIM step).
 
@@ -209,6 +213,19 @@ def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> 
 ## Data acknowledgment
 {t['acknowledgment']}
 """
+
+
+def _distillation_line(distillation: dict | None) -> str:
+    if distillation is None:
+        return ""
+    e = distillation.get("early_guidance")
+    early = f" ({e['weight']} at t ≥ {e['min_t']})" if e else ""
+    return f"""
+- Guidance-distilled (model-export `distill`) from `{distillation['teacher']}` (step {distillation['teacher_step']},
+  sha256 `{distillation['teacher_sha256'][:12]}…`): the conditional row alone gives the teacher's
+  guidance {distillation['guidance']}{early} over {distillation['steps']} steps, so the sampler runs one row per window
+  and step. A guidance weight g on this model is g × that schedule (its null-audio row is the
+  teacher's unconditional one); 1 is the distilled default."""
 
 
 def sampler_defaults(preset: Preset) -> dict:

@@ -1,6 +1,6 @@
 """Reference sampler: exactly docs/contracts.md §5, the definition the Rust sampler is tested against.
 
-DDIM with classifier-free guidance by batching, all K windows of a song denoised together, the
+DDIM with classifier-free guidance by batching (a half of weight 0 is not run), all K windows of a song denoised together, the
 music's context (the model's audio-context graph) computed once per request, not per step; the first
 half of every window k ≥ 1 is replaced at every step by the previous window's second half expressed
 in window k's canonical frame (EDGE-style stitching); the final windows are assembled into one world
@@ -254,12 +254,14 @@ def sample_song(
     x_t = noise.astype(np.float64)
     for i, j in enumerate(range(steps, 0, -1)):
         t, t_next = times[j], times[j - 1]
-        timestep = np.full(2 * k_windows, t, dtype=np.int64)
-        x_rows = np.concatenate((x_t, x_t)).astype(np.float32)
-        pred = _denoise_chunked(denoiser, x_rows, timestep, conditional, null, max_batch)
-        x0_c, x0_u = pred[:k_windows].astype(np.float64), pred[k_windows:].astype(np.float64)
         weight = early_guidance.weight if early_guidance is not None and t >= early_guidance.min_t else guidance
-        x0 = x0_u + weight * (x0_c - x0_u)
+        # x0 = g·x0_c + (1 − g)·x0_u; a half whose weight is 0 is not run (g = 1: a guidance-
+        # distilled model's conditional rows alone; docs/contracts.md §5).
+        halves = [(context, w) for context, w in ((conditional, weight), (null, 1.0 - weight)) if w != 0.0]
+        x_rows = np.concatenate([x_t] * len(halves)).astype(np.float32)
+        timestep = np.full(len(x_rows), t, dtype=np.int64)
+        pred = _denoise_chunked(denoiser, x_rows, timestep, [context for context, _ in halves], max_batch)
+        x0 = sum(w * pred[h * k_windows : (h + 1) * k_windows].astype(np.float64) for h, (_, w) in enumerate(halves))
 
         world = x0 * normalizer.motion_std + normalizer.motion_mean  # denormalised, window frames
         apply_constraints(world, constraints, lead_to_window, stitch=t_next >= 0)
@@ -279,14 +281,19 @@ def _encode_chunked(denoiser: Denoiser, audio: np.ndarray, mask: np.ndarray, max
     return tuple(np.concatenate(parts) for parts in zip(*chunks))
 
 
-def _denoise_chunked(denoiser: Denoiser, x, timestep, conditional: Context, null: Context, max_batch: int) -> np.ndarray:
-    """Runs the denoiser over the 2K rows (K conditional, then K unconditional) in chunks of at
-    most max_batch (memory bound). Row r < K takes window r's context, every row ≥ K the null one."""
-    k_windows = len(x) // 2
+def _denoise_chunked(denoiser: Denoiser, x, timestep, halves: list[Context], max_batch: int) -> np.ndarray:
+    """Runs the denoiser over len(halves) · K rows (half h's K windows are rows hK…hK + K − 1) in
+    chunks of at most max_batch rows (memory bound). A half's context has either one row per
+    window (the music's) or a single row that every window shares (the null audio's)."""
+    k_windows = len(x) // len(halves)
 
     def context(start: int, stop: int) -> Context:
-        n_null = stop - max(start, k_windows)
-        return tuple(np.concatenate((c[start:stop], np.repeat(z, max(n_null, 0), axis=0))) for c, z in zip(conditional, null))
+        parts = []
+        for h, half in enumerate(halves):
+            lo, hi = max(start, h * k_windows) - h * k_windows, min(stop, (h + 1) * k_windows) - h * k_windows
+            if lo < hi:
+                parts.append(tuple(c[lo:hi] if len(c) == k_windows else np.repeat(c[:1], hi - lo, axis=0) for c in half))
+        return tuple(np.concatenate(tensors) for tensors in zip(*parts))
 
     return np.concatenate(
         [denoiser.denoise(x[s : s + max_batch], timestep[s : s + max_batch], context(s, min(s + max_batch, len(x))))

@@ -177,6 +177,9 @@ class TrainState:
     # tools/average_checkpoints.py): what the manifest calls the exported weights. Cleared by the
     # next averaged step, after which the EMA is again this run's.
     weights_note: str = ""
+    # A guidance-distilled student (distill.py): its teacher (path, content sha256, step) and the
+    # guidance schedule it learns to reproduce; None for a model trained on data alone.
+    distillation: dict | None = None
 
     def __post_init__(self):
         if self.ema is None:
@@ -211,6 +214,7 @@ class TrainState:
             "dataset": self.dataset, "dataset_sha256": self.dataset_sha256,
             "step": self.step, "minutes": self.minutes, "history": self.history, "seed": self.seed,
             "ema": self.ema.state_dict(), "ema_steps": self.ema_steps, "weights_note": self.weights_note,
+            "distillation": self.distillation,
         }, tmp)
         tmp.replace(path)  # a crash mid-write never leaves a truncated checkpoint
 
@@ -233,7 +237,7 @@ class TrainState:
             model, optimizer, preset, ckpt["feature_set"],
             Normalizer(*(np.asarray(n[k]) for k in ("motion_mean", "motion_std", "audio_mean", "audio_std"))),
             ckpt["dataset"], ckpt["dataset_sha256"], ckpt["step"], ckpt["minutes"], ckpt["history"], ckpt["seed"],
-            ema, ckpt.get("ema_steps", 0), ckpt.get("weights_note", ""),
+            ema, ckpt.get("ema_steps", 0), ckpt.get("weights_note", ""), ckpt.get("distillation"),
         )
 
 
