@@ -539,6 +539,28 @@ components:
           oneOf:
             - $ref: "#/components/schemas/EarlyGuidance"
             - type: "null"
+        distillation:
+          description: >-
+            Present on a guidance-distilled model (its `guidance` is 1 and it runs one row per
+            window and step): the teacher's schedule its guidance 1 reproduces. Null otherwise.
+          oneOf:
+            - $ref: "#/components/schemas/Distillation"
+            - type: "null"
+
+    Distillation:
+      type: object
+      description: >-
+        The teacher's guidance schedule a guidance-distilled model learned (manifest
+        `training.distillation`, docs/contracts.md §4). A guidance weight g on the model acts as g
+        times this schedule.
+      required: [guidance, early_guidance, steps]
+      properties:
+        guidance: { type: number }
+        early_guidance:
+          oneOf:
+            - $ref: "#/components/schemas/EarlyGuidance"
+            - type: "null"
+        steps: { type: integer, minimum: 1, description: The DDIM steps the student was trained on. }
 
     EarlyGuidance:
       type: object

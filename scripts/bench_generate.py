@@ -5,6 +5,7 @@ Prints a Markdown table (wall time, real-time factor, peak RSS) for benchmarks/i
 
     cargo build --release -p duodance
     OMP_NUM_THREADS=1 model-export/.venv/bin/python scripts/bench_generate.py [--model-dir DIR] [--seconds 30,180] [--threads 1]
+        [--reference-model-dir DIR --checkpoint CKPT]
 
 Songs are synthetic (a 120 bpm click track over a chord, 44.1 kHz stereo WAV), so decoding and
 resampling are part of the Rust figure. The Python side is timed from the same audio features
@@ -12,7 +13,10 @@ resampling are part of the Rust figure. The Python side is timed from the same a
 ONNX graph through onnxruntime and (b) PyTorch eager: the weights come from `--checkpoint` (the
 training checkpoint the model was exported from, e.g. model-export/checkpoints/salsa-mel-rhythm.pt)
 or, for the tiny-test fixture, are rebuilt from its seed; either way the torch network is checked
-against the ONNX graph before it is timed. Peak RSS: `/usr/bin/time -f %M` per process.
+against the ONNX graph before it is timed. `--reference-model-dir` gives the Python rows another
+model than the Rust row (a guidance-distilled model against its guided teacher: the same dance
+settings, half the network rows); `--checkpoint` is then the reference's. Peak RSS:
+`/usr/bin/time -f %M` per process.
 """
 
 from __future__ import annotations
@@ -101,14 +105,22 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--no-torch", action="store_true", help="skip the PyTorch eager reference")
+    parser.add_argument("--reference-model-dir", type=Path, default=None,
+                        help="the model of the Python rows (default: --model-dir)")
     parser.add_argument("--checkpoint", type=Path, default=None,
-                        help="training checkpoint of --model-dir, for the PyTorch eager row (default: rebuild the tiny fixture from its seed)")
+                        help="training checkpoint of the Python rows' model, for the PyTorch eager row (default: rebuild the tiny fixture from its seed)")
     args = parser.parse_args()
-    manifest = json.loads((args.model_dir / "manifest.json").read_text())
-    feature_set = manifest["features"]["set"]
-    print(f"model {manifest['name']} ({manifest['version']}), steps {manifest['sampler']['steps']}, "
-          f"guidance {manifest['sampler']['guidance']}, eta {manifest['sampler']['eta']}, {args.threads} thread(s), "
-          f"load average before: {os.getloadavg()[0]:.1f}")
+    reference_dir = args.reference_model_dir or args.model_dir
+    feature_set = None
+    for role, model_dir in (("Rust", args.model_dir), ("Python", reference_dir)):
+        manifest = json.loads((model_dir / "manifest.json").read_text())
+        if feature_set not in (None, manifest["features"]["set"]):
+            raise SystemExit("--reference-model-dir must take the same feature set as --model-dir")
+        feature_set = manifest["features"]["set"]
+        print(f"{role} rows: model {manifest['name']} ({manifest['version']}), steps {manifest['sampler']['steps']}, "
+              f"guidance {manifest['sampler']['guidance']}, early guidance {manifest['sampler'].get('early_guidance')}, "
+              f"eta {manifest['sampler']['eta']}")
+    print(f"{args.threads} thread(s), load average before: {os.getloadavg()[0]:.1f}")
     print()
     print("| song | implementation | wall s | RTF (song s / wall s) | peak RSS MiB |")
     print("|---|---|---|---|---|")
@@ -126,7 +138,7 @@ def main() -> None:
             engines = ["onnxruntime"] + ([] if args.no_torch else ["torch"])
             for engine in engines:
                 checkpoint = [str(args.checkpoint)] if engine == "torch" and args.checkpoint else []
-                wall, rss, out = timed([str(PYTHON), "-c", PYTHON_REFERENCE, str(args.model_dir), str(features), engine,
+                wall, rss, out = timed([str(PYTHON), "-c", PYTHON_REFERENCE, str(reference_dir), str(features), engine,
                                         str(args.threads), str(args.seed), *checkpoint], env)
                 sample_s = json.loads(out.strip().splitlines()[-1])["sample_s"]
                 print(f"| {seconds:.0f} s | Python reference sampler, {engine} (sampling only: {sample_s:.2f} s) | {wall:.2f} | {seconds / sample_s:.2f} (sampling) | {rss} |", flush=True)

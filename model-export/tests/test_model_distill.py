@@ -8,7 +8,8 @@ import pytest
 import torch
 
 from duodance_train.diffusion import cosine_alphas_cumprod
-from duodance_train.distill import Chains, GuidanceSchedule, HeldOutTrajectories, Teacher, distill, new_student
+from duodance_train.distill import (Chains, GuidanceSchedule, HeldOutTrajectories, Teacher, adopt_dataset, distill,
+                                    new_student)
 from duodance_train.export import TrainingCard, build_manifest, model_card
 from duodance_train.presets import get_preset
 from duodance_train.sampler import EarlyGuidance
@@ -97,6 +98,18 @@ def test_a_changed_teacher_is_refused(pairs, teacher_path, tmp_path):
     student.distillation = {**student.distillation, "teacher_sha256": "0" * 64}
     with pytest.raises(ValueError, match="changed"):
         distill(student, pairs, None, minutes=1, max_steps=1, threads=1, log=lambda _: None)
+
+
+def test_a_new_student_adopts_todays_dataset_and_keeps_its_teachers_on_record(teacher_path, tmp_path):
+    student = new_student(teacher_path, SCHEDULE, lr=1e-3)
+    teachers = student.dataset_sha256
+    adopt_dataset(student, "f" * 64)
+    assert (student.dataset_sha256, student.distillation["teacher_dataset_sha256"]) == ("f" * 64, teachers)
+    student.save(tmp_path / "student.pt")
+    assert TrainState.load(tmp_path / "student.pt").distillation["teacher_dataset_sha256"] == teachers
+    student.step = 1
+    with pytest.raises(ValueError, match="new student"):
+        adopt_dataset(student, "e" * 64)
 
 
 def test_held_out_trajectories_score_the_teacher_itself_as_zero_at_guidance_one(pairs, teacher_path):

@@ -15,6 +15,7 @@ use anyhow::Context as _;
 use duodance_audio::{constants::SAMPLE_RATE, Analysis, DecodeLimits};
 use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::pool::{PoolError, Ticket, WorkerPool};
+use duodance_inference::manifest::Distillation;
 use duodance_inference::{
     sample_song, Constraints, Denoiser, Model, SampleError, SamplerSettings, SeededNoise, StepHooks,
 };
@@ -225,6 +226,9 @@ pub struct ModelInfo {
     pub guidance: f32,
     /// The default schedule's weight for the first steps (manifest `sampler.early_guidance`).
     pub early_guidance: Option<EarlyGuidance>,
+    /// A guidance-distilled model's teacher schedule (manifest `training.distillation`): what its
+    /// guidance 1 reproduces, in one row per window and step instead of two.
+    pub distillation: Option<Distillation>,
 }
 
 /// Why a generation did not produce a dance. Every variant has a stable [`code`](Self::code)
@@ -448,6 +452,7 @@ fn model_info(name: &str, model: &Model, default: bool) -> ModelInfo {
         eta: m.sampler.eta,
         guidance: m.sampler.guidance,
         early_guidance: m.sampler.early_guidance,
+        distillation: m.training.distillation,
     }
 }
 

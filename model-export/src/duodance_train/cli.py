@@ -78,7 +78,7 @@ def _train(args) -> None:
 
 
 def _distill(args) -> None:
-    from .distill import GuidanceSchedule, distill, new_student
+    from .distill import GuidanceSchedule, adopt_dataset, distill, new_student
     from .sampler import EarlyGuidance
     from .train import TrainState, load_pairs, plot_loss
 
@@ -93,7 +93,10 @@ def _distill(args) -> None:
         state = new_student(Path(args.teacher), GuidanceSchedule(args.guidance, early, args.steps), args.lr, args.seed)
     pairs, held_out, sha256 = load_pairs(Path(args.dataset), state.feature_set)
     if sha256 != state.dataset_sha256:
-        sys.exit(f"the dataset differs from the teacher's (content sha256 {sha256[:12]} ≠ {state.dataset_sha256[:12]})")
+        if args.resume:
+            sys.exit(f"the dataset differs from the student's (content sha256 {sha256[:12]} ≠ {state.dataset_sha256[:12]})")
+        print(json.dumps({"dataset_sha256": sha256, "teacher_dataset_sha256": state.dataset_sha256}))
+        adopt_dataset(state, sha256)
     checkpoint = Path(args.resume or args.checkpoint)
     state = distill(state, pairs, held_out, minutes=args.minutes, max_steps=args.max_steps, checkpoint=checkpoint,
                     threads=args.threads)

@@ -97,6 +97,17 @@ def new_student(teacher_path: Path, schedule: GuidanceSchedule, lr: float, seed:
     )
 
 
+def adopt_dataset(student: TrainState, dataset_sha256: str) -> None:
+    """Lets a new student learn its teacher on today's dataset: the same takes and split, with the
+    features of the current front end (e.g. after an audio decoder fix changed a few pieces). The
+    teacher's own dataset stays on record in `distillation`; a resumed student must then see the
+    adopted one again (train.array_checksum)."""
+    if student.step != 0:
+        raise ValueError("only a new student can change its dataset")
+    student.distillation["teacher_dataset_sha256"] = student.dataset_sha256
+    student.dataset_sha256 = dataset_sha256
+
+
 def load_teacher(state: TrainState) -> DuetDenoiser:
     """The frozen teacher a student names, refusing a checkpoint that changed since."""
     path = REPO / state.distillation["teacher"]  # an absolute path stays itself

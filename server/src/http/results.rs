@@ -161,6 +161,7 @@ mod tests {
             eta: 0.0,
             guidance: 2.0,
             early_guidance: None,
+            distillation: None,
         }
     }
 

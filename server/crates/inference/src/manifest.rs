@@ -34,6 +34,28 @@ pub struct Manifest {
     pub diffusion: DiffusionSpec,
     pub sampler: SamplerDefaults,
     pub graphs: Graphs,
+    /// How the weights came to be; the server reads only `training.distillation`.
+    #[serde(default)]
+    pub training: TrainingSpec,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+pub struct TrainingSpec {
+    /// Present on a guidance-distilled model.
+    #[serde(default)]
+    pub distillation: Option<Distillation>,
+}
+
+/// The teacher's guidance schedule a guidance-distilled model learned to reproduce in its
+/// conditional row (docs/contracts.md §4): its `sampler.guidance` is 1, and a weight g on it acts
+/// as g times this schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
+pub struct Distillation {
+    pub guidance: f32,
+    #[serde(default)]
+    pub early_guidance: Option<EarlyGuidance>,
+    /// The DDIM steps the student was trained on.
+    pub steps: u32,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -331,6 +353,13 @@ pub(crate) mod tests {
         value["sampler"]["early_guidance"] = serde_json::json!({"min_t": 832, "weight": 5.75});
         assert_eq!(parse(&value).unwrap().sampler.early_guidance, Some(EarlyGuidance { min_t: 832, weight: 5.75 }));
         assert!(!manifest.default);
+        assert_eq!(manifest.training.distillation, None);
+        value["training"]["distillation"] = serde_json::json!({"teacher": "x.pt", "guidance": 8.0,
+            "early_guidance": {"min_t": 700, "weight": 12.0}, "steps": 50, "teacher_step": 20218});
+        assert_eq!(
+            parse(&value).unwrap().training.distillation,
+            Some(Distillation { guidance: 8.0, early_guidance: Some(EarlyGuidance { min_t: 700, weight: 12.0 }), steps: 50 })
+        );
         let context = manifest.context_tensors();
         assert_eq!(
             context.iter().map(|c| (c.name.as_str(), c.values())).collect::<Vec<_>>(),
