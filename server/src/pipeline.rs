@@ -13,9 +13,9 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use duodance_audio::{constants::SAMPLE_RATE, Analysis, DecodeLimits};
+use duodance_inference::manifest::Distillation;
 use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::pool::{PoolError, Ticket, WorkerPool};
-use duodance_inference::manifest::Distillation;
 use duodance_inference::{
     sample_song, Constraints, Denoiser, Model, SampleError, SamplerSettings, SeededNoise, StepHooks,
 };

@@ -358,7 +358,11 @@ pub(crate) mod tests {
             "early_guidance": {"min_t": 700, "weight": 12.0}, "steps": 50, "teacher_step": 20218});
         assert_eq!(
             parse(&value).unwrap().training.distillation,
-            Some(Distillation { guidance: 8.0, early_guidance: Some(EarlyGuidance { min_t: 700, weight: 12.0 }), steps: 50 })
+            Some(Distillation {
+                guidance: 8.0,
+                early_guidance: Some(EarlyGuidance { min_t: 700, weight: 12.0 }),
+                steps: 50
+            })
         );
         let context = manifest.context_tensors();
         assert_eq!(
