@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Trains and exports the shipped models (issue 7 item 2): the default preset on `mel+rhythm` (the
-# default model), `baseline` (the thesis' comparison, shipped beside it) and `mel` (the other one), each
-# for MINUTES of wall time, resuming where a checkpoint exists. Needs the dataset built *with*
+# Trains and exports the shipped models (issue 7 item 2): the default preset on `mel+rhythm`,
+# `baseline` (the thesis' comparison, shipped beside it) and `mel` (the other one), each for MINUTES
+# of wall time, resuming where a checkpoint exists; then guidance-distils `mel+rhythm` into the
+# default model, salsa-mel-rhythm-distilled (a new student of the trained model, DISTILL_MINUTES of
+# wall time, default 58; one network row per step instead of two). Needs the dataset built *with*
 # audio features:
 #   (cd model-export && .venv/bin/python -m duodance_train.dataset build)
 # Usage (from the repository root): model-export/configs/train-shipped-models.sh [MINUTES] [SETS...]
@@ -28,7 +30,17 @@ for set in "${sets[@]}"; do
       --checkpoint "$checkpoint"
   fi
   marks=()
-  [[ "$set" == mel+rhythm ]] && marks=(--default --guidance 8 --early-guidance 700:12)
+  [[ "$set" == mel+rhythm ]] && marks=(--guidance 8 --early-guidance 700:12)
   "$py" -m duodance_train.cli export "$checkpoint" --out "../../server/models/${name}" --name "$name" "${marks[@]}"
   rm -f "../checkpoints/${name}.loss.png"  # the exported model carries loss.png
+  if [[ "$set" == mel+rhythm ]]; then
+    # The student learns the schedule just written into the teacher's manifest (a student refuses a
+    # teacher that changed since, so each retrained teacher gets a new one).
+    student=../checkpoints/salsa-mel-rhythm-distilled.pt
+    OMP_NUM_THREADS=2 "$py" -m duodance_train.cli distill --teacher "$checkpoint" --guidance 8 --early-guidance 700:12 \
+      --steps 50 --lr 1e-4 --checkpoint "$student" --minutes "${DISTILL_MINUTES:-58}" --threads 2
+    "$py" -m duodance_train.cli export "$student" --out ../../server/models/salsa-mel-rhythm-distilled \
+      --name salsa-mel-rhythm-distilled --default
+    rm -f ../checkpoints/salsa-mel-rhythm-distilled.loss.png
+  fi
 done

@@ -132,6 +132,7 @@ impl ServeConfig {
             queue_capacity: self.queue_capacity,
             intra_op_threads: self.intra_op_threads,
             max_audio_s: self.max_audio_s,
+            single_model: false,
         }
     }
 

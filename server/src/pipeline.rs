@@ -211,6 +211,10 @@ pub struct EngineConfig {
     pub intra_op_threads: usize,
     /// Longest audio accepted after decoding, seconds.
     pub max_audio_s: f32,
+    /// Serve only the default model (`default_model`, else the one its manifest marks): a one-shot
+    /// `duodance generate` then opens one model's sessions instead of every model's (each ONNX
+    /// Runtime session costs a fixed start-up time).
+    pub single_model: bool,
 }
 
 /// A model the engine serves, for `GET /v1/models` and cache keys.
@@ -302,8 +306,11 @@ impl Engine {
     /// [`Engine::start`] with an explicit ONNX Runtime library path.
     pub fn start_with_onnxruntime(config: EngineConfig, onnxruntime: Option<&Path>) -> anyhow::Result<Engine> {
         anyhow::ensure!(config.workers >= 1, "at least one worker is needed (got {})", config.workers);
-        let loaded = load_models(&config.models_dir)?;
+        let mut loaded = load_models(&config.models_dir)?;
         let default_model = choose_default(&loaded, config.default_model.as_deref())?;
+        if config.single_model {
+            loaded.retain(|name, _| *name == default_model);
+        }
         let environment = init_runtime(&resolve_library(onnxruntime))?;
         let mut states = Vec::with_capacity(config.workers);
         for _ in 0..config.workers {
@@ -651,6 +658,7 @@ mod tests {
             queue_capacity,
             intra_op_threads: 1,
             max_audio_s: 60.0,
+            single_model: false,
         }
     }
 
@@ -968,5 +976,24 @@ mod tests {
         assert!(message.contains("/nonexistent/models"), "{message}");
         let wrong_default = EngineConfig { default_model: Some("salsa".into()), ..config(1, 1) };
         assert!(Engine::start(wrong_default).err().unwrap().to_string().contains("salsa"));
+    }
+
+    #[test]
+    fn a_single_model_engine_serves_only_the_default_or_the_named_model() {
+        // The shipped models: several, one marked default.
+        let shipped = EngineConfig { models_dir: Path::new(env!("CARGO_MANIFEST_DIR")).join("models"), ..config(1, 1) };
+        let all = Engine::start(shipped.clone()).unwrap();
+        assert!(all.models().len() > 1);
+        let default = all.models().iter().find(|m| m.default).unwrap().name.clone();
+        let single = Engine::start(EngineConfig { single_model: true, ..shipped.clone() }).unwrap();
+        assert_eq!(
+            single.models().iter().map(|m| (m.name.as_str(), m.default)).collect::<Vec<_>>(),
+            [(default.as_str(), true)]
+        );
+        let other = all.models().iter().find(|m| !m.default).unwrap().name.clone();
+        let named =
+            Engine::start(EngineConfig { single_model: true, default_model: Some(other.clone()), ..shipped }).unwrap();
+        assert_eq!(named.models().iter().map(|m| m.name.as_str()).collect::<Vec<_>>(), [other.as_str()]);
+        assert!(named.model(Some(&default)).is_err());
     }
 }

@@ -41,6 +41,7 @@ pub fn tiny_model_engine(workers: usize, queue_capacity: usize) -> Arc<dyn Dance
         queue_capacity,
         intra_op_threads: 1,
         max_audio_s: 600.0,
+        single_model: false,
     };
     Arc::new(Engine::start(config).expect("the tiny test model loads (run scripts/fetch-onnxruntime.sh)"))
 }

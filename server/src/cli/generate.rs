@@ -70,11 +70,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let audio = std::fs::read(&args.audio).with_context(|| format!("cannot read {}", args.audio.display()))?;
     let config = EngineConfig {
         models_dir: args.models_dir.clone(),
-        default_model: None,
+        default_model: args.model.clone(),
         workers: 1,
         queue_capacity: 1,
         intra_op_threads: args.threads,
         max_audio_s: args.max_audio_s,
+        single_model: true,
     };
     let read = |part: MotionPart, path: &PathBuf| -> anyhow::Result<GivenDance> {
         let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
