@@ -87,6 +87,7 @@ impl FakeEngine {
             eta: 0.0,
             guidance: 2.0,
             early_guidance: None,
+            distillation: None,
         }
     }
 }
