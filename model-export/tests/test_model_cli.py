@@ -36,7 +36,7 @@ def test_train_resume_export_sample(tmp_path, capsys):
     model_dir = tmp_path / "model"
     main(["export", str(checkpoint), "--out", str(model_dir), "--name", "tiny-cli"])
     manifest = json.loads((model_dir / "manifest.json").read_text())
-    assert manifest["version"] == "tiny-cli-6" and manifest["training"]["steps"] == 6
+    assert manifest["version"] == "tiny-cli-6-g2" and manifest["training"]["steps"] == 6
     assert "default" not in manifest  # only --default marks the model a server falls back to
     assert {p.name for p in model_dir.iterdir()} >= {"manifest.json", "audio_context.onnx", "denoiser.onnx", "skeleton.json", "MODEL_CARD.md", "loss.png"}
 

@@ -94,6 +94,17 @@ def test_rotary_scores_depend_only_on_frame_difference():
     torch.testing.assert_close(scores[7, 2], scores[17, 12])
 
 
+def test_rotary_turns_each_channel_pair_by_its_frame_angle():
+    """The table-and-matrix form is RoFormer's pairwise rotation: channels (2i, 2i+1) of frame p
+    turned by p·base^(−2i/hd), times the scale."""
+    head_dim, frames = 8, 20
+    x = torch.randn(2, 3, frames, head_dim)
+    even, odd = x[..., 0::2], x[..., 1::2]
+    angle = torch.arange(frames)[:, None] * 10_000.0 ** (-torch.arange(0, head_dim, 2) / head_dim)
+    expected = torch.stack((even * angle.cos() - odd * angle.sin(), even * angle.sin() + odd * angle.cos()), dim=-1)
+    torch.testing.assert_close(Rotary(head_dim, frames=frames)(x, scale=0.5), 0.5 * expected.flatten(-2))
+
+
 def test_presets_are_sized_as_documented():
     tiny_params = sum(p.numel() for p in DuetDenoiser(PRESETS["tiny"], AUDIO_DIMS).parameters())
     assert tiny_params * 4 < 1_000_000  # fp32 weights under 1 MB

@@ -107,7 +107,7 @@ def _distill(args) -> None:
 
 def _export(args) -> None:
     from .diffusion import cosine_alphas_cumprod
-    from .export import TrainingCard, export_model_dir
+    from .export import TrainingCard, default_version, export_model_dir
     from .train import TrainState, plot_loss
 
     state = TrainState.load(Path(args.checkpoint))
@@ -123,7 +123,7 @@ def _export(args) -> None:
     out = Path(args.out)
     weights, weights_name = state.exported_weights(raw=args.raw_weights)
     manifest = export_model_dir(
-        weights, out, name=args.name, version=args.version or f"{args.name}-{state.step}",
+        weights, out, name=args.name, version=args.version or default_version(args.name, state.step),
         description=args.description or f"DuoDance duet model, {state.feature_set} features, preset {state.preset.name}.",
         preset=state.preset, feature_set=state.feature_set, normalizer=state.normalizer,
         alphas_cumprod=cosine_alphas_cumprod(state.preset.train_steps),

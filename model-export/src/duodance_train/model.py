@@ -51,6 +51,11 @@ class Rotary(nn.Module):
     Rotates each (even, odd) pair of a head's channels by an angle proportional to the frame index,
     so attention scores depend on the frame *difference*: a beat two frames away looks the same
     wherever it falls in the window.
+
+    Written as `x·cos + (x @ turn)·sin`, with per-channel tables (each pair's angle twice) and a
+    fixed ±1 matrix that turns every pair by 90°, rather than with even/odd strided slices: the same
+    products and sums, but the exported graph has no strided Slice/Stack per call, which took 9% of
+    the shipped denoiser's step on ONNX Runtime (benchmarks/inference.md, "The exported graph").
     """
 
     def __init__(self, head_dim: int, frames: int = WINDOW_FRAMES, base: float = 10_000.0):
@@ -58,15 +63,19 @@ class Rotary(nn.Module):
         assert head_dim % 2 == 0, "rotary needs an even head width"
         inv_freq = base ** (-torch.arange(0, head_dim, 2, dtype=torch.float32) / head_dim)
         angles = torch.arange(frames, dtype=torch.float32)[:, None] * inv_freq[None, :]  # (T, hd/2)
-        self.register_buffer("cos", angles.cos(), persistent=False)
-        self.register_buffer("sin", angles.sin(), persistent=False)
+        pair_angles = angles.repeat_interleave(2, dim=-1)  # (T, hd): θ0, θ0, θ1, θ1, …
+        self.register_buffer("cos", pair_angles.cos(), persistent=False)
+        self.register_buffer("sin", pair_angles.sin(), persistent=False)
+        turn = torch.zeros(head_dim, head_dim)  # (x @ turn)[2i] = −x[2i+1], (x @ turn)[2i+1] = x[2i]
+        pairs = torch.arange(0, head_dim, 2)
+        turn[pairs + 1, pairs] = -1.0
+        turn[pairs, pairs + 1] = 1.0
+        self.register_buffer("turn", turn, persistent=False)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """x: (B, nh, T, hd) → same shape, rotated."""
-        even, odd = x[..., 0::2], x[..., 1::2]  # (B, nh, T, hd/2) each
-        cos, sin = self.cos[: x.shape[-2]], self.sin[: x.shape[-2]]
-        rotated = torch.stack((even * cos - odd * sin, even * sin + odd * cos), dim=-1)
-        return rotated.flatten(-2)
+    def forward(self, x: torch.Tensor, scale: float = 1.0) -> torch.Tensor:
+        """x: (B, nh, 150, hd) → same shape, rotated and multiplied by `scale` (folded into the
+        tables: the attention's 1/√hd costs no pass of its own over the queries)."""
+        return x * (self.cos * scale) + (x @ self.turn) * (self.sin * scale)
 
 
 class Attention(nn.Module):
@@ -102,8 +111,12 @@ class Attention(nn.Module):
     def attend(self, x: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         """x: (B, T, C); k, v: (B, nh, T, hd) from `keys_values` → (B, T, C)."""
         B, T, C = x.shape
-        q = self.query(x).view(B, T, self.heads, C // self.heads).transpose(1, 2)  # (B, nh, T, hd)
-        y = F.scaled_dot_product_attention(self.rotary(q), k, v)
+        head_dim = C // self.heads
+        q = self.query(x).view(B, T, self.heads, head_dim).transpose(1, 2)  # (B, nh, T, hd)
+        # The softmax scale 1/√hd rides on the queries' rotation; scale=1.0 then exports as a
+        # constant that ONNX Runtime folds away (the default scale exports as a Shape → Sqrt chain
+        # and a multiplication of both q and k at every call).
+        y = F.scaled_dot_product_attention(self.rotary(q, scale=head_dim**-0.5), k, v, scale=1.0)
         return self.out(y.transpose(1, 2).reshape(B, T, C))
 
 
