@@ -54,8 +54,9 @@ class Rotary(nn.Module):
 
     Written as `x·cos + (x @ turn)·sin`, with per-channel tables (each pair's angle twice) and a
     fixed ±1 matrix that turns every pair by 90°, rather than with even/odd strided slices: the same
-    products and sums, but the exported graph has no strided Slice/Stack per call, which took 9% of
-    the shipped denoiser's step on ONNX Runtime (benchmarks/inference.md, "The exported graph").
+    products and sums, but the exported graph has no strided Slice/Stack per call, which took 9–13%
+    of the shipped denoiser's step on ONNX Runtime (benchmarks/inference.md, "The exported graph:
+    revision 2").
     """
 
     def __init__(self, head_dim: int, frames: int = WINDOW_FRAMES, base: float = 10_000.0):
@@ -73,7 +74,7 @@ class Rotary(nn.Module):
         self.register_buffer("turn", turn, persistent=False)
 
     def forward(self, x: torch.Tensor, scale: float = 1.0) -> torch.Tensor:
-        """x: (B, nh, 150, hd) → same shape, rotated and multiplied by `scale` (folded into the
+        """x: (B, nh, frames, hd) → same shape, rotated and multiplied by `scale` (folded into the
         tables: the attention's 1/√hd costs no pass of its own over the queries)."""
         return x * (self.cos * scale) + (x @ self.turn) * (self.sin * scale)
 
