@@ -622,11 +622,15 @@ fn sample_dance(
 /// The samples of `[start_s, start_s + duration_s)`; at least one second must remain.
 fn crop<'a>(samples: &'a [f32], request: &Request) -> Result<&'a [f32], GenerateError> {
     let rate = SAMPLE_RATE as f64;
-    let start = (f64::from(request.start_s) * rate).round() as usize;
-    let end =
-        request.duration_s.map_or(samples.len(), |d| start.saturating_add((f64::from(d) * rate).round() as usize));
-    let end = end.min(samples.len());
-    if end < start + SAMPLE_RATE as usize {
+    // In f64 and compared before converting, so any finite time (1e15 s included) is a clean
+    // error rather than an index past the song.
+    let start_sample = (f64::from(request.start_s) * rate).round();
+    let start = if start_sample < samples.len() as f64 { start_sample as usize } else { samples.len() };
+    let end = request
+        .duration_s
+        .map_or(samples.len() as f64, |d| start as f64 + (f64::from(d) * rate).round())
+        .min(samples.len() as f64) as usize;
+    if end.saturating_sub(start) < SAMPLE_RATE as usize {
         return Err(GenerateError::InvalidParameter {
             name: if start >= samples.len() { "start_s" } else { "duration_s" },
             message: format!(
@@ -747,12 +751,21 @@ mod tests {
         ] {
             assert_eq!(submit(bad, CancelToken::new()).err().map(|e| e.code()), Some("invalid_parameter"));
         }
-        let late_start = GenerateOptions { start_s: Some(1.5), ..Default::default() };
-        let result = submit(late_start, CancelToken::new()).unwrap().wait_blocking();
-        assert!(
-            matches!(result, Err(GenerateError::InvalidParameter { name: "start_s" | "duration_s", .. })),
-            "{result:?}"
-        );
+        // Finite times far past the song (1.3e15 s once indexed past the samples and panicked).
+        for (start_s, duration_s) in
+            [(1.5, None), (1.3e15, None), (f32::MAX, None), (0.0, Some(0.5)), (0.5, Some(f32::MAX))]
+        {
+            let options = GenerateOptions { start_s: Some(start_s), duration_s, ..Default::default() };
+            let result = submit(options, CancelToken::new()).unwrap().wait_blocking();
+            if duration_s == Some(f32::MAX) {
+                assert!(result.is_ok(), "start {start_s}, duration {duration_s:?}: {result:?}");
+            } else {
+                assert!(
+                    matches!(result, Err(GenerateError::InvalidParameter { name: "start_s" | "duration_s", .. })),
+                    "start {start_s}, duration {duration_s:?}: {result:?}"
+                );
+            }
+        }
         let canceled = CancelToken::new();
         canceled.cancel();
         assert!(matches!(

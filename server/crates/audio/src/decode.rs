@@ -10,20 +10,20 @@ use std::io::Cursor;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
-use symphonia::core::audio::{AudioBuffer, AudioBufferRef, Signal};
-use symphonia::core::codecs::{self, CodecType, DecoderOptions, CODEC_TYPE_NULL};
-use symphonia::core::conv::IntoSample;
+use symphonia::core::audio::GenericAudioBufferRef;
+use symphonia::core::codecs::audio::well_known as codec_ids;
+use symphonia::core::codecs::audio::{AudioCodecId, AudioDecoderOptions};
 use symphonia::core::errors::Error as SymphoniaError;
-use symphonia::core::formats::FormatOptions;
+use symphonia::core::formats::probe::Hint;
+use symphonia::core::formats::{FormatOptions, TrackType};
 use symphonia::core::io::{MediaSource, MediaSourceStream};
 use symphonia::core::meta::MetadataOptions;
-use symphonia::core::probe::Hint;
-use symphonia::core::sample::Sample;
 
 use crate::constants::{
     DEFAULT_MAX_DURATION_S, MAX_CONSECUTIVE_DECODE_ERRORS, MIN_DURATION_S, SAMPLE_RATE, SILENCE_PEAK,
     TRUNCATION_TOLERANCE_S,
 };
+use crate::container_bounds;
 use crate::mp4_edit::{self, Edit};
 use crate::resample::StreamResampler;
 use crate::AudioError;
@@ -105,6 +105,9 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<DecodedAudio, Audio
 
 /// [`decode`] of a non-empty source.
 fn decode_source(mut source: Box<dyn MediaSource>, limits: &DecodeLimits) -> Result<DecodedAudio, AudioError> {
+    // A header count that no allocation may follow is refused before the demuxer sizes a table
+    // from it (an allocation failure aborts; it cannot be caught).
+    container_bounds::check(&mut source)?;
     // Symphonia is the only code here that could panic on hostile input; real checks come first,
     // this is the last line of defence.
     let edit = mp4_edit::edit(&mut source);
@@ -114,33 +117,30 @@ fn decode_source(mut source: Box<dyn MediaSource>, limits: &DecodeLimits) -> Res
 
 /// `edit`: the span an MP4's edit list presents. Its start (the encoder priming) and its end (the
 /// last packet's padding) are trimmed here unless the demuxer already reports a delay (symphonia
-/// 0.5 does for MP3's LAME tag, not for MP4).
+/// does for MP3's LAME tag, not for MP4).
 fn decode_checked(
     source: Box<dyn MediaSource>,
     edit: Option<Edit>,
     limits: &DecodeLimits,
 ) -> Result<DecodedAudio, AudioError> {
     let stream = MediaSourceStream::new(source, Default::default());
-    let format_options = FormatOptions { enable_gapless: true, ..Default::default() };
-    let probed = symphonia::default::get_probe()
-        .format(&Hint::new(), stream, &format_options, &MetadataOptions::default())
+    let mut reader = symphonia::default::get_probe()
+        .probe(&Hint::new(), stream, FormatOptions::default(), MetadataOptions::default())
         .map_err(|_| AudioError::NotAudio)?;
-    let mut reader = probed.format;
 
-    let track =
-        reader.tracks().iter().find(|track| track.codec_params.codec != CODEC_TYPE_NULL).ok_or(AudioError::NotAudio)?;
-    let track_id = track.id;
-    let params = track.codec_params.clone();
+    let track = reader.first_track_known_codec(TrackType::Audio).ok_or(AudioError::NotAudio)?;
+    let params = track.codec_params.as_ref().and_then(|params| params.audio()).ok_or(AudioError::NotAudio)?.clone();
+    let (track_id, num_frames, delay) = (track.id, track.num_frames, track.delay);
     let codec = codec_name(params.codec);
     let mut decoder = symphonia::default::get_codecs()
-        .make(&params, &DecoderOptions::default())
+        .make_audio_decoder(&params, &AudioDecoderOptions::default())
         .map_err(|_| AudioError::UnsupportedCodec { codec: codec.clone() })?;
 
-    let declared_duration_s = match (params.n_frames, params.sample_rate) {
+    let declared_duration_s = match (num_frames, params.sample_rate) {
         (Some(frames), Some(rate)) if rate > 0 => Some(frames as f64 / rate as f64),
         _ => None,
     };
-    let edit = match (params.delay, edit, params.sample_rate) {
+    let edit = match (delay, edit, params.sample_rate) {
         (None, Some(edit), Some(rate)) => Some((edit, rate)),
         _ => None,
     };
@@ -152,8 +152,8 @@ fn decode_checked(
     let mut warnings = Vec::new();
     loop {
         let packet = match reader.next_packet() {
-            Ok(packet) => packet,
-            Err(SymphoniaError::IoError(_)) | Err(SymphoniaError::ResetRequired) => break,
+            Ok(Some(packet)) => packet,
+            Ok(None) | Err(SymphoniaError::IoError(_)) | Err(SymphoniaError::ResetRequired) => break,
             Err(SymphoniaError::DecodeError(_)) => {
                 if stream.count_error() {
                     break;
@@ -162,7 +162,7 @@ fn decode_checked(
             }
             Err(error) => return Err(AudioError::Corrupt { detail: error.to_string() }),
         };
-        if packet.track_id() != track_id {
+        if packet.track_id != track_id {
             continue;
         }
         match decoder.decode(&packet) {
@@ -219,6 +219,11 @@ fn decode_checked(
     })
 }
 
+/// The largest decoded sample magnitude accepted (full scale is 1). Float PCM may exceed full
+/// scale a little; a thousand times over is a broken or hostile stream, and squared in the
+/// spectra it would still stay far inside f32.
+pub const MAX_SAMPLE_MAGNITUDE: f32 = 1_000.0;
+
 /// Decoding progress across packets.
 #[derive(Default)]
 struct StreamState {
@@ -226,6 +231,8 @@ struct StreamState {
     resampler: Option<StreamResampler>,
     sample_rate: u32,
     channels: usize,
+    /// Reused per-channel f32 copy of one packet.
+    planes: Vec<Vec<f32>>,
     /// Reused downmix buffer of one packet.
     mono: Vec<f32>,
     consecutive_errors: usize,
@@ -245,42 +252,37 @@ impl StreamState {
         self.consecutive_errors > MAX_CONSECUTIVE_DECODE_ERRORS
     }
 
-    fn push(
-        &mut self,
-        buffer: symphonia::core::audio::AudioBufferRef<'_>,
-        limits: &DecodeLimits,
-    ) -> Result<(), AudioError> {
-        let spec = *buffer.spec();
-        let channels = spec.channels.count();
+    fn push(&mut self, buffer: GenericAudioBufferRef<'_>, limits: &DecodeLimits) -> Result<(), AudioError> {
+        let rate = buffer.spec().rate();
+        let channels = buffer.spec().channels().count();
         if channels == 0 {
             return Err(AudioError::Corrupt { detail: "a packet has no channels".to_string() });
         }
         let resampler = match self.resampler.as_mut() {
             Some(resampler) => {
-                if spec.rate != self.sample_rate {
+                if rate != self.sample_rate {
                     return Err(AudioError::Corrupt {
-                        detail: format!("sample rate changed mid-stream from {} to {} Hz", self.sample_rate, spec.rate),
+                        detail: format!("sample rate changed mid-stream from {} to {rate} Hz", self.sample_rate),
                     });
                 }
                 resampler
             }
             None => {
-                self.sample_rate = spec.rate;
+                self.sample_rate = rate;
                 self.channels = channels;
-                self.resampler.insert(StreamResampler::new(spec.rate)?)
+                self.resampler.insert(StreamResampler::new(rate)?)
             }
         };
-        match &buffer {
-            AudioBufferRef::U8(b) => downmix(b, &mut self.mono),
-            AudioBufferRef::U16(b) => downmix(b, &mut self.mono),
-            AudioBufferRef::U24(b) => downmix(b, &mut self.mono),
-            AudioBufferRef::U32(b) => downmix(b, &mut self.mono),
-            AudioBufferRef::S8(b) => downmix(b, &mut self.mono),
-            AudioBufferRef::S16(b) => downmix(b, &mut self.mono),
-            AudioBufferRef::S24(b) => downmix(b, &mut self.mono),
-            AudioBufferRef::S32(b) => downmix(b, &mut self.mono),
-            AudioBufferRef::F32(b) => downmix(b, &mut self.mono),
-            AudioBufferRef::F64(b) => downmix(b, &mut self.mono),
+        buffer.copy_to_vecs_planar::<f32>(&mut self.planes);
+        downmix(&self.planes, &mut self.mono);
+        // Checked here, at the native rate, so the rule holds whether or not the stream is
+        // resampled: features of NaN, infinite or absurdly loud samples are meaningless.
+        if let Some(bad) = self.mono.iter().find(|sample| !(sample.abs() <= MAX_SAMPLE_MAGNITUDE)) {
+            return Err(AudioError::Corrupt {
+                detail: format!(
+                    "a sample is {bad}; samples must be finite and within ±{MAX_SAMPLE_MAGNITUDE} of full scale"
+                ),
+            });
         }
         let priming = self.priming_left.min(self.mono.len() as u64);
         self.priming_left -= priming;
@@ -299,17 +301,15 @@ impl StreamState {
     }
 }
 
-/// `mono` = the mean of the channels of `buffer`, each sample converted to f32 as symphonia's
-/// `SampleBuffer` converts it. Channels are added in order onto −0.0 (the neutral element of f32
-/// `Sum`), exactly the per-frame `Σ channels / count`.
-fn downmix<S: Sample + IntoSample<f32>>(buffer: &AudioBuffer<S>, mono: &mut Vec<f32>) {
-    let planes = buffer.planes();
-    let planes = planes.planes();
+/// `mono` = the mean of the channel `planes` (already converted to f32 by symphonia). Channels are
+/// added in order onto −0.0 (the neutral element of f32 `Sum`), exactly the per-frame
+/// `Σ channels / count`.
+fn downmix(planes: &[Vec<f32>], mono: &mut Vec<f32>) {
     mono.clear();
-    mono.resize(buffer.frames(), -0.0);
+    mono.resize(planes.first().map_or(0, Vec::len), -0.0);
     for plane in planes {
         for (sum, &sample) in mono.iter_mut().zip(plane.iter()) {
-            *sum += sample.into_sample();
+            *sum += sample;
         }
     }
     let count = planes.len() as f32;
@@ -320,25 +320,25 @@ fn downmix<S: Sample + IntoSample<f32>>(buffer: &AudioBuffer<S>, mono: &mut Vec<
 
 /// A short, stable name for a codec, also for codecs symphonia knows but cannot decode (so that
 /// an Opus upload is refused as `unsupported_codec: opus`).
-fn codec_name(codec: CodecType) -> String {
-    if let Some(descriptor) = symphonia::default::get_codecs().get_codec(codec) {
-        return descriptor.short_name.to_string();
+fn codec_name(codec: AudioCodecId) -> String {
+    if let Some(registered) = symphonia::default::get_codecs().get_audio_decoder(codec) {
+        return registered.codec.info.short_name.to_string();
     }
     let known_undecodable = [
-        (codecs::CODEC_TYPE_OPUS, "opus"),
-        (codecs::CODEC_TYPE_SPEEX, "speex"),
-        (codecs::CODEC_TYPE_MUSEPACK, "musepack"),
-        (codecs::CODEC_TYPE_AC4, "ac4"),
-        (codecs::CODEC_TYPE_EAC3, "eac3"),
-        (codecs::CODEC_TYPE_DCA, "dts"),
-        (codecs::CODEC_TYPE_WMA, "wma"),
-        (codecs::CODEC_TYPE_WAVPACK, "wavpack"),
-        (codecs::CODEC_TYPE_MONKEYS_AUDIO, "monkeys_audio"),
-        (codecs::CODEC_TYPE_TTA, "tta"),
-        (codecs::CODEC_TYPE_ATRAC1, "atrac1"),
-        (codecs::CODEC_TYPE_ATRAC3, "atrac3"),
-        (codecs::CODEC_TYPE_ATRAC3PLUS, "atrac3plus"),
-        (codecs::CODEC_TYPE_ATRAC9, "atrac9"),
+        (codec_ids::CODEC_ID_OPUS, "opus"),
+        (codec_ids::CODEC_ID_SPEEX, "speex"),
+        (codec_ids::CODEC_ID_MUSEPACK, "musepack"),
+        (codec_ids::CODEC_ID_AC4, "ac4"),
+        (codec_ids::CODEC_ID_EAC3, "eac3"),
+        (codec_ids::CODEC_ID_DCA, "dts"),
+        (codec_ids::CODEC_ID_WMA, "wma"),
+        (codec_ids::CODEC_ID_WAVPACK, "wavpack"),
+        (codec_ids::CODEC_ID_MONKEYS_AUDIO, "monkeys_audio"),
+        (codec_ids::CODEC_ID_TTA, "tta"),
+        (codec_ids::CODEC_ID_ATRAC1, "atrac1"),
+        (codec_ids::CODEC_ID_ATRAC3, "atrac3"),
+        (codec_ids::CODEC_ID_ATRAC3PLUS, "atrac3plus"),
+        (codec_ids::CODEC_ID_ATRAC9, "atrac9"),
     ];
     known_undecodable
         .iter()

@@ -6,6 +6,7 @@
 //!
 //! # Layout
 //! - [`constants`]: every number of the contract and of the librosa definitions.
+//! - [`container_bounds`]: MP4/CAF header counts checked against their boxes before decoding.
 //! - [`decode`]: bytes → mono 15,360 Hz samples (symphonia, streaming, capped), typed errors.
 //! - [`mp4_edit`]: the span an MP4's edit list presents (its encoder priming and padding are trimmed by [`decode`]).
 //! - [`resample`]: streaming, delay-compensated rubato resampling to 15,360 Hz.
@@ -28,6 +29,7 @@
 pub mod beats;
 pub mod chroma;
 pub mod constants;
+pub mod container_bounds;
 pub mod decode;
 pub mod error;
 pub mod features;

@@ -3,7 +3,7 @@
 //! An AAC encoder emits `media_time` samples of priming before the first sample of the song
 //! (1,024 for the shared M4A; iTunes writes 2,112) and pads the last packet past its end; the MP4
 //! edit list (`moov/trak/edts/elst`) says where presentation starts and how long it lasts.
-//! symphonia 0.5 does not read the edit list, so without this the decoded audio — and every beat
+//! symphonia (0.5 and 0.6) does not read the edit list, so without this the decoded audio — and every beat
 //! the model is conditioned on — is 21–44 ms late, and the song a packet's padding too long.
 //!
 //! This is a bounded box walker, not an MP4 parser: it reads box headers, skips payloads with
@@ -81,14 +81,14 @@ fn find_edit<R: Read + Seek>(source: &mut R) -> Option<Edit> {
 
 /// A box found in the stream: its type, where its payload starts and where it ends.
 #[derive(Clone, Copy)]
-struct StreamBox {
-    kind: [u8; 4],
-    payload: u64,
-    end: u64,
+pub(crate) struct StreamBox {
+    pub(crate) kind: [u8; 4],
+    pub(crate) payload: u64,
+    pub(crate) end: u64,
 }
 
 /// The header of the box at the current position, if it fits in `[position, limit)`.
-fn read_header<R: Read + Seek>(source: &mut R, limit: u64) -> Option<StreamBox> {
+pub(crate) fn read_header<R: Read + Seek>(source: &mut R, limit: u64) -> Option<StreamBox> {
     let start = source.stream_position().ok()?;
     let mut header = [0u8; 8];
     source.read_exact(&mut header).ok()?;
@@ -125,7 +125,7 @@ fn find_child<R: Read + Seek>(
 }
 
 /// The child boxes of a payload held in memory: (type, payload). Stops at the first malformed one.
-fn children(mut bytes: &[u8]) -> impl Iterator<Item = ([u8; 4], &[u8])> {
+pub(crate) fn children(mut bytes: &[u8]) -> impl Iterator<Item = ([u8; 4], &[u8])> {
     std::iter::from_fn(move || {
         let size = u32::from_be_bytes(bytes.get(..4)?.try_into().ok()?) as usize;
         let kind: [u8; 4] = bytes.get(4..8)?.try_into().ok()?;

@@ -50,9 +50,10 @@ pub enum ReadError {
     RowCount { dancer: &'static str, field: &'static str, rows: usize, expected: usize },
     #[error("{dancer}.{field} row {row} has {len} numbers, expected {expected}")]
     RaggedRow { dancer: &'static str, field: &'static str, row: usize, len: usize, expected: usize },
-    /// A number too large for f32 (JSON itself has no NaN or infinity).
-    #[error("{dancer}.{field} row {row} has a number out of range")]
-    NonFinite { dancer: &'static str, field: &'static str, row: usize },
+    /// A number beyond what the field can mean ([`MAX_COORDINATE_M`], [`MAX_QUATERNION_COMPONENT`])
+    /// or too large for f32 (JSON itself has no NaN or infinity).
+    #[error("{dancer}.{field} row {row} has a number out of range (|value| ≤ {limit})")]
+    OutOfRange { dancer: &'static str, field: &'static str, row: usize, limit: f32 },
     #[error("{dancer}.foot_contacts row {row} has a value other than 0 or 1")]
     Contact { dancer: &'static str, row: usize },
     /// Anything else the encoders would refuse (a zero quaternion, non-finite music times, …).
@@ -140,13 +141,25 @@ fn dancer(role: &'static str, dancer: ParsedDancer, frames: usize) -> Result<Dan
         )));
     }
     let vectors = Vectors { dancer: role };
-    let offsets = vectors.flatten::<3>("skeleton.offsets", dancer.skeleton.offsets, JOINT_COUNT, 1)?;
-    let positions = vectors.flatten::<3>("positions", dancer.positions, frames, JOINT_COUNT)?;
-    let local_rotations = vectors.flatten::<4>("rotations", dancer.rotations, frames, JOINT_COUNT)?;
-    let root_translation = vectors.flatten::<3>("root_translation", dancer.root_translation, frames, 1)?;
+    let offsets =
+        vectors.flatten::<3>("skeleton.offsets", dancer.skeleton.offsets, JOINT_COUNT, 1, MAX_COORDINATE_M)?;
+    let positions = vectors.flatten::<3>("positions", dancer.positions, frames, JOINT_COUNT, MAX_COORDINATE_M)?;
+    let local_rotations =
+        vectors.flatten::<4>("rotations", dancer.rotations, frames, JOINT_COUNT, MAX_QUATERNION_COMPONENT)?;
+    let root_translation =
+        vectors.flatten::<3>("root_translation", dancer.root_translation, frames, 1, MAX_COORDINATE_M)?;
     let foot_contacts = contacts(role, dancer.foot_contacts, frames)?;
     Ok(DancerMotion { skeleton: smpl_skeleton(offsets), positions, local_rotations, root_translation, foot_contacts })
 }
+
+/// The largest |coordinate| accepted in positions, offsets and root translations, metres: far
+/// beyond any dance floor, and small enough that every distance, square and product the cleanup,
+/// kinematics and encoders form stays finite in f32.
+pub const MAX_COORDINATE_M: f32 = 1.0e4;
+
+/// The largest |component| of a rotation quaternion accepted (unit quaternions have ≤ 1; an
+/// unnormalised one is normalised, and its squared norm must stay finite).
+pub const MAX_QUATERNION_COMPONENT: f32 = 1.0e3;
 
 /// Turns one dancer's rows into flat `[f32; N]` values, naming the dancer in errors.
 struct Vectors {
@@ -154,13 +167,14 @@ struct Vectors {
 }
 
 impl Vectors {
-    /// `rows` must be `count` rows of `per_row × N` finite numbers.
+    /// `rows` must be `count` rows of `per_row × N` numbers within ±`limit`.
     fn flatten<const N: usize>(
         &self,
         field: &'static str,
         rows: Vec<Vec<f32>>,
         count: usize,
         per_row: usize,
+        limit: f32,
     ) -> Result<Vec<[f32; N]>, ReadError> {
         let dancer = self.dancer;
         if rows.len() != count {
@@ -171,8 +185,8 @@ impl Vectors {
             if numbers.len() != per_row * N {
                 return Err(ReadError::RaggedRow { dancer, field, row, len: numbers.len(), expected: per_row * N });
             }
-            if numbers.iter().any(|v| !v.is_finite()) {
-                return Err(ReadError::NonFinite { dancer, field, row });
+            if numbers.iter().any(|v| !(v.abs() <= limit)) {
+                return Err(ReadError::OutOfRange { dancer, field, row, limit });
             }
             values.extend(numbers.chunks_exact(N).map(|c| <[f32; N]>::try_from(c).expect("chunks of N")));
         }
@@ -298,7 +312,18 @@ mod tests {
     #[test]
     fn numbers_beyond_f32_and_degenerate_rotations_are_refused() {
         let huge = read_with(|d| d["dancers"]["follow"]["root_translation"][7][0] = json!(1e39));
-        assert!(matches!(huge, ReadError::NonFinite { dancer: "follow", field: "root_translation", row: 7 }), "{huge}");
+        assert!(
+            matches!(huge, ReadError::OutOfRange { dancer: "follow", field: "root_translation", row: 7, .. }),
+            "{huge}"
+        );
+        // Finite in f32 but beyond what a coordinate or a rotation can mean (a 1e38 position once
+        // overflowed to a non-finite value deep in the pipeline, a 500).
+        for (field, row) in [("positions", 3), ("rotations", 4), ("root_translation", 0)] {
+            let error = read_with(|d| d["dancers"]["lead"][field][row][1] = json!(1e38));
+            assert!(matches!(error, ReadError::OutOfRange { dancer: "lead", field: f, .. } if f == field), "{error}");
+        }
+        let offset = read_with(|d| d["dancers"]["lead"]["skeleton"]["offsets"][5][2] = json!(-2e4));
+        assert!(matches!(offset, ReadError::OutOfRange { field: "skeleton.offsets", .. }), "{offset}");
         let zero = read_with(|d| {
             let row = d["dancers"]["lead"]["rotations"][2].as_array_mut().unwrap();
             row[..4].iter_mut().for_each(|c| *c = json!(0.0));

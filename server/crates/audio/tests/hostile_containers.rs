@@ -1,0 +1,266 @@
+//! Crafted containers whose header counts ask a demuxer for huge tables, and a structure-aware
+//! mutator over the box tree of a real M4A and the chunks of a CAF: every case must come back as
+//! audio or a typed error. An allocation failure aborts the process (it cannot be caught), so the
+//! address space of this test binary is capped ([`ADDRESS_SPACE_LIMIT`]): a preallocation driven
+//! by a header count then aborts here even on a host that overcommits memory, and the run fails.
+//! Bounded: 96 mutated cases per container (`PROPTEST_CASES` overrides), well under a minute.
+
+mod common;
+
+use std::sync::Once;
+
+use duodance_audio::{decode, DecodeLimits};
+use proptest::prelude::*;
+
+/// 4 GiB of address space: decoding a 30 s song needs well under 1 GiB; the crafted counts ask
+/// for 32 GiB and more.
+const ADDRESS_SPACE_LIMIT: u64 = 4 << 30;
+
+fn cap_address_space() {
+    static CAP: Once = Once::new();
+    CAP.call_once(|| {
+        let limit = libc::rlimit { rlim_cur: ADDRESS_SPACE_LIMIT, rlim_max: ADDRESS_SPACE_LIMIT };
+        // SAFETY: setrlimit reads the struct it is given and changes only this process's limit.
+        let status = unsafe { libc::setrlimit(libc::RLIMIT_AS, &limit) };
+        assert_eq!(status, 0, "setrlimit(RLIMIT_AS) failed");
+    });
+}
+
+fn aac_fixture() -> Vec<u8> {
+    std::fs::read(common::shared_music().join("tracks/swing_openmsx_moo-moo-boogie_aac_30s.m4a")).unwrap()
+}
+
+/// Where the entry count of each table box of `kind` sits (the byte offset of the u32), found by
+/// walking the real box tree, so mutations hit fields the demuxer reads rather than random bytes.
+fn count_fields(file: &[u8]) -> Vec<(String, usize)> {
+    const CONTAINERS: [&[u8]; 8] = [b"moov", b"trak", b"mdia", b"minf", b"stbl", b"edts", b"moof", b"traf"];
+    fn walk(file: &[u8], mut at: usize, end: usize, found: &mut Vec<(String, usize)>) {
+        while at + 8 <= end {
+            let size = u32::from_be_bytes(file[at..at + 4].try_into().unwrap()) as usize;
+            let kind = &file[at + 4..at + 8];
+            if size < 8 || at + size > end {
+                return;
+            }
+            if CONTAINERS.contains(&kind) {
+                walk(file, at + 8, at + size, found);
+            } else {
+                // Count after version/flags; stsz has its fixed sample size first.
+                let offset = match kind {
+                    b"stts" | b"stsc" | b"stco" | b"co64" | b"ctts" | b"stss" | b"elst" | b"stsd" => Some(at + 12),
+                    b"stsz" => Some(at + 16),
+                    _ => None,
+                };
+                if let Some(offset) = offset {
+                    found.push((String::from_utf8_lossy(kind).into_owned(), offset));
+                }
+            }
+            at += size;
+        }
+    }
+    let mut found = Vec::new();
+    walk(file, 0, file.len(), &mut found);
+    found
+}
+
+fn with_u32(file: &[u8], offset: usize, value: u32) -> Vec<u8> {
+    let mut out = file.to_vec();
+    out[offset..offset + 4].copy_from_slice(&value.to_be_bytes());
+    out
+}
+
+/// A small CAF of 16-bit PCM (1 s of a 440 Hz tone at 8 kHz), with a packet table and a magic
+/// cookie whose claimed sizes are the mutator's targets.
+fn caf(pakt_packets: i64, kuki_size: i64) -> Vec<u8> {
+    let chunk = |kind: &[u8; 4], size: i64, body: &[u8]| [kind.as_slice(), &size.to_be_bytes(), body].concat();
+    let mut desc = 8_000f64.to_be_bytes().to_vec();
+    desc.extend_from_slice(b"lpcm");
+    desc.extend_from_slice(&2u32.to_be_bytes()); // flags: little-endian integers
+    for value in [2u32, 1, 1, 16] {
+        // bytes per packet, frames per packet, channels, bits per channel
+        desc.extend_from_slice(&value.to_be_bytes());
+    }
+    let samples: Vec<u8> = (0..8_000)
+        .flat_map(|i| (((i as f32 * 440.0 / 8_000.0 * std::f32::consts::TAU).sin() * 12_000.0) as i16).to_le_bytes())
+        .collect();
+    let mut pakt = pakt_packets.to_be_bytes().to_vec();
+    pakt.extend_from_slice(&8_000i64.to_be_bytes());
+    pakt.extend_from_slice(&[0; 8]);
+    // Variable-length sizes of (at most 16 of) the packets it claims.
+    pakt.extend(std::iter::repeat_n(2u8, pakt_packets.clamp(0, 16) as usize));
+    let mut data = vec![0; 4]; // edit count
+    data.extend_from_slice(&samples);
+    [
+        b"caff\x00\x01\x00\x00".to_vec(),
+        chunk(b"desc", desc.len() as i64, &desc),
+        chunk(b"kuki", kuki_size, &[0; 8]),
+        chunk(b"pakt", pakt.len() as i64, &pakt),
+        chunk(b"data", data.len() as i64, &data),
+    ]
+    .concat()
+}
+
+fn limits() -> DecodeLimits {
+    DecodeLimits { max_duration_s: 40.0, ..DecodeLimits::default() }
+}
+
+/// Decodes: audio with finite samples, or a typed error.
+fn check(bytes: &[u8]) -> Result<(), &'static str> {
+    cap_address_space();
+    match decode(bytes, &limits()) {
+        Ok(audio) => {
+            assert!(audio.samples_15360.iter().all(|s| s.is_finite()));
+            Ok(())
+        }
+        Err(error) => Err(error.code()),
+    }
+}
+
+#[test]
+fn the_real_m4a_and_the_crafted_caf_decode() {
+    assert_eq!(check(&aac_fixture()), Ok(()));
+    // PCM is constant-rate: its packet table, when present, lists no packets.
+    assert_eq!(check(&caf(0, 8)), Ok(()));
+    let fields: Vec<String> = count_fields(&aac_fixture()).into_iter().map(|(kind, _)| kind).collect();
+    for kind in ["stts", "stsc", "stsz", "stco", "stsd"] {
+        assert!(fields.iter().any(|k| k == kind), "no `{kind}` found in the fixture: {fields:?}");
+    }
+}
+
+#[test]
+fn huge_table_counts_are_refused_not_allocated() {
+    let file = aac_fixture();
+    for (kind, offset) in count_fields(&file) {
+        assert_eq!(check(&with_u32(&file, offset, u32::MAX)), Err("corrupt"), "{kind} count 2^32-1");
+    }
+    assert_eq!(check(&caf(1 << 36, 8)), Err("corrupt"), "pakt 2^36 packets");
+    assert_eq!(check(&caf(0, 1 << 40)), Err("corrupt"), "kuki of 1 TiB");
+}
+
+/// The demuxer alone (without the crate's header check) survives the same counts: the library's
+/// own caps are the first line of defence and must stay in place across upgrades.
+#[test]
+fn the_demuxer_itself_caps_table_preallocations() {
+    use symphonia::core::formats::probe::Hint;
+    use symphonia::core::formats::{FormatOptions, TrackType};
+    use symphonia::core::io::MediaSourceStream;
+    use symphonia::core::meta::MetadataOptions;
+    cap_address_space();
+    let file = aac_fixture();
+    let mut crafted: Vec<Vec<u8>> = count_fields(&file)
+        .into_iter()
+        .filter(|(kind, _)| kind == "stts" || kind == "stsc")
+        .map(|(_, offset)| with_u32(&file, offset, u32::MAX))
+        .collect();
+    crafted.push(caf(1 << 36, 8));
+    for bytes in crafted {
+        let stream = MediaSourceStream::new(Box::new(std::io::Cursor::new(bytes)), Default::default());
+        if let Ok(mut reader) = symphonia::default::get_probe().probe(
+            &Hint::new(),
+            stream,
+            FormatOptions::default(),
+            MetadataOptions::default(),
+        ) {
+            let _ = reader.first_track(TrackType::Audio);
+            while let Ok(Some(_)) = reader.next_packet() {}
+        }
+    }
+}
+
+/// One structural change to a container.
+#[derive(Debug, Clone)]
+enum Mutation {
+    /// Set the count field of the `index`-th table (modulo the number of tables) to `value`.
+    Count {
+        index: usize,
+        value: u32,
+    },
+    /// Set the size field of the box or chunk header at a random table's start.
+    BoxSize {
+        index: usize,
+        value: u32,
+    },
+    Truncate {
+        keep: usize,
+    },
+}
+
+fn extreme_u32() -> impl Strategy<Value = u32> {
+    prop_oneof![Just(u32::MAX), Just(u32::MAX / 2), Just(1 << 28), Just(0), Just(1), any::<u32>()]
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    prop_oneof![
+        4 => (any::<usize>(), extreme_u32()).prop_map(|(index, value)| Mutation::Count { index, value }),
+        2 => (any::<usize>(), extreme_u32()).prop_map(|(index, value)| Mutation::BoxSize { index, value }),
+        1 => any::<usize>().prop_map(|keep| Mutation::Truncate { keep }),
+    ]
+}
+
+fn apply(mut file: Vec<u8>, fields: &[(String, usize)], mutations: &[Mutation]) -> Vec<u8> {
+    for mutation in mutations {
+        match *mutation {
+            Mutation::Count { index, value } => {
+                let offset = fields[index % fields.len()].1;
+                if offset + 4 <= file.len() {
+                    file = with_u32(&file, offset, value);
+                }
+            }
+            Mutation::BoxSize { index, value } => {
+                // The box header sits 12 bytes (size, type, version/flags) before a table's count.
+                let offset = fields[index % fields.len()].1.saturating_sub(12);
+                if offset + 4 <= file.len() {
+                    file = with_u32(&file, offset, value);
+                }
+            }
+            Mutation::Truncate { keep } => file.truncate(keep % (file.len() + 1)),
+        }
+    }
+    file
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+
+    #[test]
+    fn mutated_m4a_box_trees_never_abort(mutations in prop::collection::vec(mutation(), 1..6)) {
+        let file = aac_fixture();
+        let fields = count_fields(&file);
+        let _ = check(&apply(file, &fields, &mutations));
+    }
+
+    #[test]
+    fn mutated_caf_chunks_never_abort(
+        packets in prop_oneof![Just(i64::MAX), Just(-1i64), Just(1i64 << 36), 0i64..100_000],
+        cookie in prop_oneof![Just(i64::MAX), Just(-1i64), Just(1i64 << 40), 0i64..64],
+        keep in any::<usize>(),
+    ) {
+        let mut file = caf(packets, cookie);
+        file.truncate(keep % (file.len() + 1) + file.len() / 2);
+        let _ = check(&file);
+    }
+}
+
+/// NaN, infinite and absurdly loud float samples are refused at every rate, including the feature
+/// rate itself, where no resampler stands between the decoder and the features.
+#[test]
+fn non_finite_or_absurd_samples_are_refused_at_any_rate() {
+    use common::{wav_bytes, WavFormat};
+    for rate in [15_360, 48_000, 22_050] {
+        let tone: Vec<f32> =
+            (0..rate * 3).map(|i| (i as f32 * 440.0 / rate as f32 * std::f32::consts::TAU).sin() * 0.5).collect();
+        assert_eq!(check(&wav_bytes(WavFormat::F32, rate, 1, &tone)), Ok(()), "{rate} Hz tone");
+        let nan = vec![f32::NAN; tone.len()];
+        let mut one_infinite = tone.clone();
+        one_infinite[rate as usize] = f32::INFINITY;
+        let loud: Vec<f32> = tone.iter().map(|s| s * 1e38).collect();
+        for (name, samples) in [("all NaN", nan), ("one infinite", one_infinite), ("× 1e38", loud)] {
+            // The writer clamps to full scale: the raw floats go into its data chunk (after the
+            // 44-byte header) unclamped.
+            let mut file = wav_bytes(WavFormat::F32, rate, 1, &tone);
+            for (slot, sample) in file[44..].chunks_exact_mut(4).zip(&samples) {
+                slot.copy_from_slice(&sample.to_le_bytes());
+            }
+            assert_eq!(check(&file), Err("corrupt"), "{rate} Hz, {name}");
+        }
+    }
+}
