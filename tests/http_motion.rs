@@ -178,6 +178,11 @@ async fn every_unusable_dance_is_a_422_that_names_the_problem() {
             document(10, |d| d["dancers"]["lead"]["rotations"][1][0] = json!(1e39)),
             "out of range",
         ),
+        (
+            "a finite number no position can be",
+            document(10, |d| d["dancers"]["lead"]["positions"][2][1] = json!(1e38)),
+            "lead.positions row 2 has a number out of range",
+        ),
         ("too many frames", document(62, |_| {}), "at most 61"),
     ];
     let mut failures = Vec::new();
