@@ -9,7 +9,8 @@
 //!
 //! The layout is defined once, by [`Document`]: generic over how rows are held, so the writer
 //! fills it with borrowed, rounded rows of a [`Dance`] and the reader deserialises the very same
-//! field names and nesting into plain rows that it then checks. The two cannot drift apart.
+//! field names and nesting into flat rows (no allocation per row, lists capped while parsing)
+//! that it then checks. The two cannot drift apart.
 
 pub mod read;
 
@@ -80,6 +81,7 @@ struct Document<'a, R3, R4, C> {
     contact_joints: [Cow<'a, str>; 4],
     music: Music<'a>,
     generation: Generation<'a>,
+    #[serde(deserialize_with = "read::at_most::<_, _, { read::MAX_WARNINGS }>")]
     warnings: Cow<'a, [String]>,
     dancers: Dancers<'a, R3, R4, C>,
 }
@@ -87,6 +89,7 @@ struct Document<'a, R3, R4, C> {
 #[derive(Serialize, Deserialize)]
 struct Music<'a> {
     tempo_bpm: f32,
+    #[serde(deserialize_with = "read::at_most::<_, _, { read::MAX_BEATS }>")]
     beats_s: Cow<'a, [f32]>,
     duration_s: f32,
 }
@@ -130,9 +133,11 @@ struct Dancer<'a, R3, R4, C> {
 
 #[derive(Serialize, Deserialize)]
 struct SkeletonJson<'a, R3> {
+    #[serde(deserialize_with = "read::at_most::<_, _, { read::MAX_JOINTS }>")]
     joint_names: Cow<'a, [String]>,
     /// `-1` for the root.
-    parents: Vec<i64>,
+    #[serde(deserialize_with = "read::at_most::<_, _, { read::MAX_JOINTS }>")]
+    parents: Cow<'a, [i64]>,
     /// `[joints][3]`, metres, in the parent's frame.
     offsets: R3,
 }
@@ -142,7 +147,7 @@ fn written_dancer(motion: &DancerMotion) -> Dancer<'_, Rows<'_, 3>, Rows<'_, 4>,
     Dancer {
         skeleton: SkeletonJson {
             joint_names: Cow::Borrowed(&motion.skeleton.joint_names),
-            parents: motion.skeleton.parents.iter().map(|p| p.map_or(-1, |p| p as i64)).collect(),
+            parents: motion.skeleton.parents.iter().map(|p| p.map_or(-1, |p| p as i64)).collect::<Vec<_>>().into(),
             offsets: Rows { values: &motion.skeleton.offsets, per_row: 1, decimals: POSITION_DECIMALS },
         },
         positions: Rows { values: &motion.positions, per_row: joints, decimals: POSITION_DECIMALS },

@@ -8,17 +8,164 @@
 //! dancer's motion. Each dancer keeps its own skeleton offsets (a dance of another model, with
 //! other body sizes, still reads).
 
+use std::borrow::Cow;
+use std::fmt;
+use std::marker::PhantomData;
+
 use duodance_motion::skeleton::{smpl_skeleton, FPS, JOINT_COUNT, JOINT_NAMES, PARENTS};
 use duodance_motion::{Dance, DancerMotion, GenerationInfo, MusicInfo};
+use serde::de::{DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
+use serde::Deserialize;
 
 use super::{Document, CONTACT_JOINTS, FORMAT, FORMAT_VERSION};
 use crate::validate::check_dance;
 use crate::RootMotion;
 
-/// The document as read: rows as they are in the file, checked against the skeleton after
+/// The document as read: rows flattened while parsing, checked against the skeleton after
 /// parsing so that a bad row is reported by name and index.
-type Parsed = Document<'static, Vec<Vec<f32>>, Vec<Vec<f32>>, Vec<Vec<u8>>>;
-type ParsedDancer = super::Dancer<'static, Vec<Vec<f32>>, Vec<Vec<f32>>, Vec<Vec<u8>>>;
+type Parsed = Document<'static, FlatRows<3>, FlatRows<4>, FlatRows<4>>;
+type ParsedDancer = super::Dancer<'static, FlatRows<3>, FlatRows<4>, FlatRows<4>>;
+
+/// Most entries accepted in `warnings` (a dance carries a handful).
+pub const MAX_WARNINGS: usize = 256;
+/// Most entries accepted in `music.beats_s`: 300 bpm for the longest song any server accepts
+/// (an hour) is 18,000.
+pub const MAX_BEATS: usize = 100_000;
+/// Most entries accepted in a skeleton's `joint_names` and `parents` (the model has 22; a longer
+/// list is refused by name after parsing, as long as it is not absurdly long).
+pub const MAX_JOINTS: usize = 1_024;
+
+/// Deserialises a JSON array of at most `MAX` elements, refusing it at element `MAX + 1`, so a
+/// list cannot make the reader allocate more than `MAX` elements whatever the document's size.
+pub(super) fn at_most<'de, D, T, const MAX: usize>(deserializer: D) -> Result<Cow<'static, [T]>, D::Error>
+where
+    D: Deserializer<'de>,
+    T: Deserialize<'de> + Clone,
+{
+    struct Capped<T, const MAX: usize>(PhantomData<T>);
+    impl<'de, T: Deserialize<'de>, const MAX: usize> Visitor<'de> for Capped<T, MAX> {
+        type Value = Vec<T>;
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            write!(f, "an array of at most {MAX} elements")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<T>, A::Error> {
+            let mut items = Vec::new();
+            while let Some(item) = seq.next_element()? {
+                if items.len() == MAX {
+                    return Err(serde::de::Error::invalid_length(MAX + 1, &self));
+                }
+                items.push(item);
+            }
+            Ok(items)
+        }
+    }
+    deserializer.deserialize_seq(Capped::<T, MAX>(PhantomData)).map(Cow::Owned)
+}
+
+/// Most numbers stored of one row (the widest the contract has is 22 joints × 4 = 88); a longer
+/// row is counted to its end, not stored, and refused as ragged.
+const MAX_ROW_NUMBERS: usize = 4 * MAX_JOINTS;
+
+/// A `[rows][numbers]` array read without a `Vec` per row: the numbers of each row go straight
+/// into one flat buffer of `N`-vectors as they are parsed. Rows of `Vec`s cost 24 bytes each even
+/// when empty (a document of `[]` rows cost 15× its size); here the buffer holds at most 4 bytes
+/// per number written (≥ 2 bytes of JSON each, `0,`), ×2 for the buffer's growth and ×1.5 while
+/// it moves: at most 6 bytes per byte of document, 0.8 for a real one (tests/document_memory.rs). The first row sets the width; the first row
+/// of another width is remembered and every later row is only counted, never stored.
+pub(super) struct FlatRows<const N: usize> {
+    values: Vec<[f32; N]>,
+    rows: usize,
+    /// Numbers in the first row (0 without rows).
+    width: usize,
+    /// `(row, numbers)` of the first row whose width differs from the first row's.
+    ragged: Option<(usize, usize)>,
+}
+
+impl<'de, const N: usize> Deserialize<'de> for FlatRows<N> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_seq(RowsVisitor::<N>)
+    }
+}
+
+struct RowsVisitor<const N: usize>;
+
+impl<'de, const N: usize> Visitor<'de> for RowsVisitor<N> {
+    type Value = FlatRows<N>;
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("an array of rows of numbers")
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<FlatRows<N>, A::Error> {
+        let mut rows = FlatRows { values: Vec::new(), rows: 0, width: 0, ragged: None };
+        loop {
+            let keep = match (rows.rows, rows.ragged) {
+                (0, _) => Some(None),
+                (_, None) => Some(Some(rows.width)),
+                (_, Some(_)) => None,
+            };
+            let Some(expected) = keep else {
+                if seq.next_element::<IgnoredAny>()?.is_none() {
+                    break;
+                }
+                rows.rows += 1;
+                continue;
+            };
+            let Some(len) = seq.next_element_seed(RowSeed { out: &mut rows.values, expected })? else { break };
+            match expected {
+                None => rows.width = len,
+                Some(width) if len != width => rows.ragged = Some((rows.rows, len)),
+                Some(_) => {}
+            }
+            rows.rows += 1;
+        }
+        Ok(rows)
+    }
+}
+
+/// One row, appended to `out` when it has `expected` numbers (any multiple of `N` for the first
+/// row, `expected = None`); its length is returned either way.
+struct RowSeed<'v, const N: usize> {
+    out: &'v mut Vec<[f32; N]>,
+    expected: Option<usize>,
+}
+
+impl<'de, const N: usize> DeserializeSeed<'de> for RowSeed<'_, N> {
+    type Value = usize;
+    fn deserialize<D: Deserializer<'de>>(self, deserializer: D) -> Result<usize, D::Error> {
+        deserializer.deserialize_seq(self)
+    }
+}
+
+impl<'de, const N: usize> Visitor<'de> for RowSeed<'_, N> {
+    type Value = usize;
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("a row of numbers")
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<usize, A::Error> {
+        let start = self.out.len();
+        let limit = self.expected.unwrap_or(MAX_ROW_NUMBERS).min(MAX_ROW_NUMBERS);
+        let mut vector = [0.0f32; N];
+        let mut len = 0;
+        // f64 first: a number beyond f32 becomes infinite here and is refused by range later.
+        while let Some(value) = seq.next_element::<f64>()? {
+            if len < limit {
+                vector[len % N] = value as f32;
+                if len % N == N - 1 {
+                    self.out.push(vector);
+                }
+            }
+            len += 1;
+        }
+        let complete = len <= limit
+            && match self.expected {
+                None => len % N == 0,
+                Some(expected) => len == expected,
+            };
+        if !complete {
+            self.out.truncate(start);
+        }
+        Ok(len)
+    }
+}
 
 /// Why bytes are not a usable dance document. Every variant is the client's mistake: code
 /// `invalid_motion` (docs/contracts.md §6).
@@ -171,40 +318,46 @@ impl Vectors {
     fn flatten<const N: usize>(
         &self,
         field: &'static str,
-        rows: Vec<Vec<f32>>,
+        rows: FlatRows<N>,
         count: usize,
         per_row: usize,
         limit: f32,
     ) -> Result<Vec<[f32; N]>, ReadError> {
         let dancer = self.dancer;
-        if rows.len() != count {
-            return Err(ReadError::RowCount { dancer, field, rows: rows.len(), expected: count });
+        let expected = per_row * N;
+        if rows.rows != count {
+            return Err(ReadError::RowCount { dancer, field, rows: rows.rows, expected: count });
         }
-        let mut values = Vec::with_capacity(count * per_row);
-        for (row, numbers) in rows.iter().enumerate() {
-            if numbers.len() != per_row * N {
-                return Err(ReadError::RaggedRow { dancer, field, row, len: numbers.len(), expected: per_row * N });
-            }
-            if numbers.iter().any(|v| !(v.abs() <= limit)) {
-                return Err(ReadError::OutOfRange { dancer, field, row, limit });
-            }
-            values.extend(numbers.chunks_exact(N).map(|c| <[f32; N]>::try_from(c).expect("chunks of N")));
+        if count > 0 && rows.width != expected {
+            return Err(ReadError::RaggedRow { dancer, field, row: 0, len: rows.width, expected });
         }
-        Ok(values)
+        if let Some((row, len)) = rows.ragged {
+            return Err(ReadError::RaggedRow { dancer, field, row, len, expected });
+        }
+        if let Some(at) = rows.values.iter().flatten().position(|v| !(v.abs() <= limit)) {
+            return Err(ReadError::OutOfRange { dancer, field, row: at / expected, limit });
+        }
+        Ok(rows.values)
     }
 }
 
-fn contacts(dancer: &'static str, rows: Vec<Vec<u8>>, frames: usize) -> Result<Vec<[bool; 4]>, ReadError> {
+fn contacts(dancer: &'static str, rows: FlatRows<4>, frames: usize) -> Result<Vec<[bool; 4]>, ReadError> {
     let field = "foot_contacts";
-    if rows.len() != frames {
-        return Err(ReadError::RowCount { dancer, field, rows: rows.len(), expected: frames });
+    if rows.rows != frames {
+        return Err(ReadError::RowCount { dancer, field, rows: rows.rows, expected: frames });
     }
-    rows.iter()
+    if frames > 0 && rows.width != 4 {
+        return Err(ReadError::RaggedRow { dancer, field, row: 0, len: rows.width, expected: 4 });
+    }
+    if let Some((row, len)) = rows.ragged {
+        return Err(ReadError::RaggedRow { dancer, field, row, len, expected: 4 });
+    }
+    rows.values
+        .iter()
         .enumerate()
-        .map(|(row, values)| match values.as_slice() {
-            &[a, b, c, d] if values.iter().all(|&v| v <= 1) => Ok([a, b, c, d].map(|v| v == 1)),
-            [_, _, _, _] => Err(ReadError::Contact { dancer, row }),
-            _ => Err(ReadError::RaggedRow { dancer, field, row, len: values.len(), expected: 4 }),
+        .map(|(row, values)| match values.iter().all(|&v| v == 0.0 || v == 1.0) {
+            true => Ok(values.map(|v| v == 1.0)),
+            false => Err(ReadError::Contact { dancer, row }),
         })
         .collect()
 }
