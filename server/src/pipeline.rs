@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::Context as _;
-use duodance_audio::{constants::SAMPLE_RATE, Analysis, DecodeLimits};
+use duodance_audio::{constants::SAMPLE_RATE, Analysis, DecodeLimits, Decoder};
 use duodance_inference::manifest::Distillation;
 use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::pool::{PoolError, Ticket, WorkerPool};
@@ -215,6 +215,9 @@ pub struct EngineConfig {
     /// `duodance generate` then opens one model's sessions instead of every model's (each ONNX
     /// Runtime session costs a fixed start-up time).
     pub single_model: bool,
+    /// Where uploads are decoded: in a bounded child process for the service (a hostile file can
+    /// then cost only its own request), in process for tests and the command line.
+    pub decoder: Decoder,
 }
 
 /// A model the engine serves, for `GET /v1/models` and cache keys.
@@ -291,9 +294,10 @@ pub struct Engine {
     max_audio_s: f32,
 }
 
-/// What one worker thread owns: a denoiser per model name.
+/// What one worker thread owns: a denoiser per model name, and how it decodes uploads.
 struct WorkerState {
     denoisers: BTreeMap<String, Box<dyn Denoiser>>,
+    decoder: Decoder,
 }
 
 impl Engine {
@@ -320,7 +324,7 @@ impl Engine {
                     .open_denoiser(environment, SessionThreads::for_pool(config.workers, config.intra_op_threads))?;
                 denoisers.insert(name.clone(), Box::new(denoiser));
             }
-            states.push(WorkerState { denoisers });
+            states.push(WorkerState { denoisers, decoder: config.decoder.clone() });
         }
         let pool = WorkerPool::start(states, config.queue_capacity, "generate").context("starting worker threads")?;
         let models = loaded.iter().map(|(name, model)| model_info(name, model, *name == default_model)).collect();
@@ -542,7 +546,7 @@ fn generate(
     cancel: &CancelToken,
 ) -> Result<Dance, GenerateError> {
     let limits = DecodeLimits { max_duration_s: request.max_audio_s, ..DecodeLimits::default() };
-    let decoded = duodance_audio::decode(audio, &limits)?;
+    let decoded = state.decoder.decode(audio, &limits)?;
     let samples = crop(&decoded.samples_15360, request)?;
     let analysis = Analysis::new(samples);
     let features = analysis.features(&model.feature_set);
@@ -663,6 +667,7 @@ mod tests {
             intra_op_threads: 1,
             max_audio_s: 60.0,
             single_model: false,
+            decoder: Decoder::InProcess,
         }
     }
 

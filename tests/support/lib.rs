@@ -13,7 +13,7 @@ use duodance::pipeline::{
     CancelToken, Engine, EngineConfig, GenerateError, GenerateOptions, GivenMotion, ModelInfo, Progress, ProgressFn,
 };
 use duodance::store::{LocalDirStore, Store};
-use duodance_audio::AudioError;
+use duodance_audio::{AudioError, Decoder};
 use duodance_motion::GenerationInfo;
 use tokio::sync::{oneshot, Semaphore};
 
@@ -42,6 +42,7 @@ pub fn tiny_model_engine(workers: usize, queue_capacity: usize) -> Arc<dyn Dance
         intra_op_threads: 1,
         max_audio_s: 600.0,
         single_model: false,
+        decoder: Decoder::InProcess,
     };
     Arc::new(Engine::start(config).expect("the tiny test model loads (run scripts/fetch-onnxruntime.sh)"))
 }

@@ -8,6 +8,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::Context as _;
+use duodance_audio::Decoder;
 use duodance_export::{ExportOptions, Format};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -76,6 +77,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         intra_op_threads: args.threads,
         max_audio_s: args.max_audio_s,
         single_model: true,
+        // One file of the user's own: a decoder crash ends only this command.
+        decoder: Decoder::InProcess,
     };
     let read = |part: MotionPart, path: &PathBuf| -> anyhow::Result<GivenDance> {
         let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;

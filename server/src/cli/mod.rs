@@ -1,6 +1,7 @@
 //! The `duodance` command line: one binary, one subcommand per job.
 
 pub mod beats;
+pub mod decode_worker;
 pub mod features;
 pub mod generate;
 pub mod serve;
@@ -25,6 +26,9 @@ pub enum Command {
     Generate(generate::Args),
     /// Run the HTTP service.
     Serve(serve::Args),
+    /// Decode one upload from stdin in a memory-bounded process (the service runs this itself).
+    #[command(hide = true)]
+    DecodeWorker(decode_worker::Args),
 }
 
 impl Cli {
@@ -34,6 +38,7 @@ impl Cli {
             Command::Beats(args) => beats::run(args),
             Command::Generate(args) => generate::run(args),
             Command::Serve(args) => serve::run(args),
+            Command::DecodeWorker(args) => decode_worker::run(args),
         }
     }
 }

@@ -57,7 +57,7 @@ pub struct DecodedAudio {
 }
 
 /// The upload's own stream parameters (before downmix and resampling).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SourceInfo {
     /// Codec short name, e.g. `mp3`, `flac`, `vorbis`, `aac`, `pcm_s16le`.
     pub codec: String,

@@ -1,7 +1,7 @@
 //! Why an upload could not be turned into features. Codes are stable: clients match on them.
 
 /// A user-facing audio failure (never a panic).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error, serde::Serialize, serde::Deserialize)]
 pub enum AudioError {
     #[error("the file is empty")]
     Empty,

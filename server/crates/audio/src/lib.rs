@@ -8,6 +8,7 @@
 //! - [`constants`]: every number of the contract and of the librosa definitions.
 //! - [`container_bounds`]: MP4/CAF header counts checked against their boxes before decoding.
 //! - [`decode`]: bytes → mono 15,360 Hz samples (symphonia, streaming, capped), typed errors.
+//! - [`isolated`]: decoding in a child process bounded by the upload's size (the service's decoder).
 //! - [`mp4_edit`]: the span an MP4's edit list presents (its encoder priming and padding are trimmed by [`decode`]).
 //! - [`resample`]: streaming, delay-compensated rubato resampling to 15,360 Hz.
 //! - [`spectrum`], [`mel`], [`mfcc`], [`chroma`], [`onset`]: librosa 0.11's definitions.
@@ -33,6 +34,7 @@ pub mod container_bounds;
 pub mod decode;
 pub mod error;
 pub mod features;
+pub mod isolated;
 pub mod mel;
 pub mod mfcc;
 pub mod mp4_edit;
@@ -46,4 +48,5 @@ pub mod spectrum;
 pub use beats::{BeatInfo, WindowTempo};
 pub use decode::{decode, decode_file, DecodeFileError, DecodeLimits, DecodedAudio, SourceInfo};
 pub use error::AudioError;
+pub use isolated::{ChildDecoder, Decoder};
 pub use features::{compute_features, track_beats, Analysis, FeatureBlock, FeatureSet, FeatureSetError, Features};
