@@ -65,6 +65,7 @@ paths:
         "404": { $ref: "#/components/responses/Problem" }
         "408": { $ref: "#/components/responses/Problem" }
         "413": { $ref: "#/components/responses/Problem" }
+        "414": { $ref: "#/components/responses/Problem" }
         "415": { $ref: "#/components/responses/Problem" }
         "422": { $ref: "#/components/responses/Problem" }
         "500": { $ref: "#/components/responses/Problem" }
@@ -78,7 +79,11 @@ paths:
       description: |
         202 with the new job and its `Location`. An `Idempotency-Key` makes retries safe: the
         same key with the same request (the given dance documents included) returns the first
-        job (200); with a different request, 409. When the result exists already the job is
+        job (200), unless that job failed retryably (`error.retryable`: `interrupted`,
+        `result_damaged`, …; then the request is a new attempt, 202); with a different request,
+        409. With `--api-keys`, keys and jobs belong to the API key that made them: the same
+        `Idempotency-Key` text from another API key is another request, and every job route
+        answers 404 for another key's job. When the result exists already the job is
         created `succeeded`. The audio and any given dance travel with the job in memory and are
         not stored: a job interrupted by a restart must be submitted again. Audio problems end
         the job `failed`; an unusable `lead` or `prefix` is refused at once (422).
@@ -120,6 +125,7 @@ paths:
         "408": { $ref: "#/components/responses/Problem" }
         "409": { $ref: "#/components/responses/Problem" }
         "413": { $ref: "#/components/responses/Problem" }
+        "414": { $ref: "#/components/responses/Problem" }
         "415": { $ref: "#/components/responses/Problem" }
         "422": { $ref: "#/components/responses/Problem" }
         "500": { $ref: "#/components/responses/Problem" }
@@ -143,7 +149,9 @@ paths:
         "400": { $ref: "#/components/responses/Problem" }
         "401": { $ref: "#/components/responses/Problem" }
         "404": { $ref: "#/components/responses/Problem" }
+        "410": { $ref: "#/components/responses/Problem" }
         "500": { $ref: "#/components/responses/Problem" }
+        "503": { $ref: "#/components/responses/Overloaded" }
     delete:
       operationId: cancelJob
       summary: Cancel a job
@@ -157,7 +165,9 @@ paths:
         "400": { $ref: "#/components/responses/Problem" }
         "401": { $ref: "#/components/responses/Problem" }
         "404": { $ref: "#/components/responses/Problem" }
+        "410": { $ref: "#/components/responses/Problem" }
         "500": { $ref: "#/components/responses/Problem" }
+        "503": { $ref: "#/components/responses/Overloaded" }
 
   /v1/jobs/{id}/events:
     parameters:
@@ -188,7 +198,9 @@ paths:
         "400": { $ref: "#/components/responses/Problem" }
         "401": { $ref: "#/components/responses/Problem" }
         "404": { $ref: "#/components/responses/Problem" }
+        "410": { $ref: "#/components/responses/Problem" }
         "500": { $ref: "#/components/responses/Problem" }
+        "503": { $ref: "#/components/responses/Overloaded" }
 
   /v1/jobs/{id}/result:
     parameters:
@@ -196,7 +208,11 @@ paths:
     get:
       operationId: getJobResult
       summary: A succeeded job's dance
-      description: In the job's format unless the query names another.
+      description: >-
+        In the job's format unless the query names another. A stored result that is missing or
+        does not match the length and sha256 its job recorded is never served: the job becomes
+        `failed` with the retryable `error.code` `result_damaged`, and this answers 409
+        `job_failed`.
       parameters:
         - $ref: "#/components/parameters/format"
         - $ref: "#/components/parameters/dancer"
@@ -213,7 +229,9 @@ paths:
         "401": { $ref: "#/components/responses/Problem" }
         "404": { $ref: "#/components/responses/Problem" }
         "409": { $ref: "#/components/responses/Problem" }
+        "410": { $ref: "#/components/responses/Problem" }
         "500": { $ref: "#/components/responses/Problem" }
+        "503": { $ref: "#/components/responses/Overloaded" }
 
   /v1/models:
     get:
@@ -321,8 +339,8 @@ components:
     steps:
       name: steps
       in: query
-      description: DDIM steps (default the model's).
-      schema: { type: integer, minimum: 1, maximum: 1000 }
+      description: DDIM steps (default the model's). A generation's cost grows linearly with them.
+      schema: { type: integer, minimum: 1, maximum: 200 }
     guidance:
       name: guidance
       in: query
@@ -437,7 +455,9 @@ components:
         application/problem+json:
           schema: { $ref: "#/components/schemas/Problem" }
     Overloaded:
-      description: Busy (`overloaded`) or not ready (`not_ready`); retry after `Retry-After` seconds.
+      description: >-
+        Busy (`overloaded`), not ready (`not_ready`) or the result store takes no writes now
+        (`storage_unavailable`); retry after `Retry-After` seconds.
       headers:
         Retry-After: { $ref: "#/components/headers/RetryAfter" }
       content:
@@ -458,7 +478,8 @@ components:
                  invalid_parameter, model_not_found, overloaded, canceled, internal,
                  payload_too_large, unsupported_media_type, not_found, unauthorized, timeout,
                  method_not_allowed, job_not_ready, job_failed, idempotency_conflict, not_ready,
-                 upload_timeout, invalid_motion]
+                 upload_timeout, invalid_motion, storage_unavailable, job_record_damaged,
+                 uri_too_long, headers_too_large]
         detail: { type: string }
 
     Job:
@@ -503,7 +524,9 @@ components:
       properties:
         code:
           type: string
-          description: A code of `Problem`, or `interrupted` (the server restarted or shut down).
+          description: >-
+            A code of `Problem`, or `interrupted` (the server restarted or shut down) or
+            `result_damaged` (the stored result is missing or damaged; resubmit to make it again).
         detail: { type: string }
         retryable: { type: boolean }
 

@@ -218,8 +218,9 @@ fn every_problem_code_of_the_contract_is_in_the_schema() {
     for code in
         section.split('`').skip(1).step_by(2).filter(|c| c.chars().all(|ch| ch.is_ascii_lowercase() || ch == '_'))
     {
-        // `code` is the field's own name; `interrupted` appears in job errors only.
-        if code != "interrupted" && code != "code" {
+        // `code` is the field's own name; `interrupted` and `result_damaged` appear in job
+        // errors only.
+        if !["interrupted", "result_damaged", "code"].contains(&code) {
             assert!(codes.contains(&code), "contract code `{code}` missing from openapi.yaml Problem.code");
         }
     }

@@ -7,6 +7,8 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use duodance_audio::{ChildDecoder, Decoder};
+
 use crate::pipeline::EngineConfig;
 
 /// Configuration of `duodance serve`.
@@ -63,7 +65,8 @@ pub struct ServeConfig {
     pub max_motion_bytes: usize,
 
     /// Uploads received at the same time (bodies being read or waiting to enter the queue).
-    /// More are refused with 503 before their body is read, which bounds memory under load.
+    /// More are refused with 503 once their body passes 64 KiB, before the rest is read, which
+    /// bounds memory under load (smaller bodies take a slot once they have arrived).
     #[arg(long, env = "DUODANCE_MAX_CONCURRENT_UPLOADS", default_value_t = 16)]
     pub max_concurrent_uploads: usize,
 
@@ -99,6 +102,35 @@ pub struct ServeConfig {
     #[arg(long, env = "DUODANCE_UPLOAD_TIMEOUT_S", default_value_t = 120)]
     pub upload_timeout_s: u64,
 
+    /// Slowest average rate an upload's body may arrive at, bytes/s, once --upload-rate-grace-s
+    /// have passed; a slower upload gets 408 `upload_timeout` and frees its slot. While every slot
+    /// is taken, an upload already below this rate for over a second gives its slot to a new one.
+    /// The default (8 KiB/s, 64 kbit/s) refuses only links slower than early mobile data; 0 = off.
+    #[arg(long, env = "DUODANCE_MIN_UPLOAD_BYTES_PER_S", default_value_t = 8 * 1024)]
+    pub min_upload_bytes_per_s: u64,
+
+    /// How long an upload may arrive below --min-upload-bytes-per-s before it is cut off, seconds:
+    /// room for a slow start, and the longest a trickling client holds a slot.
+    #[arg(long, env = "DUODANCE_UPLOAD_RATE_GRACE_S", default_value_t = 5)]
+    pub upload_rate_grace_s: u64,
+
+    /// Upload slots (of --max-concurrent-uploads) one client address may hold at once; more from
+    /// it get 503 `overloaded`, so one host cannot take every slot. Behind a reverse proxy every
+    /// client has the proxy's address: raise it there, or 0 = no per-address cap.
+    #[arg(long, env = "DUODANCE_MAX_UPLOADS_PER_IP", default_value_t = 8)]
+    pub max_uploads_per_ip: usize,
+
+    /// Open connections one client address may hold; further ones are closed as soon as they are
+    /// accepted. Each costs a socket and a task; behind a reverse proxy raise it, or 0 = no cap.
+    #[arg(long, env = "DUODANCE_MAX_CONNECTIONS_PER_IP", default_value_t = 128)]
+    pub max_connections_per_ip: usize,
+
+    /// Longest a client may take to send a request's headers, and an idle keep-alive connection
+    /// may wait for its next request, seconds; then the connection is closed. Bounds how long
+    /// connections that never send a request hold sockets.
+    #[arg(long, env = "DUODANCE_HEADER_READ_TIMEOUT_S", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    pub header_read_timeout_s: u64,
+
     /// Bearer tokens accepted on `/v1/*` (comma-separated). Empty = no authentication.
     /// `/healthz`, `/readyz` and `/metrics` stay open so probes and scrapers need no secret.
     #[arg(long, env = "DUODANCE_API_KEYS", value_delimiter = ',', hide_env_values = true)]
@@ -122,10 +154,16 @@ pub enum LogFormat {
     Json,
 }
 
+/// Longest one upload may take to decode before its child is killed and the upload refused (a
+/// 10-minute MP3 decodes in about 3 s on one core).
+pub const DECODE_TIMEOUT: Duration = Duration::from_secs(60);
+
 impl ServeConfig {
-    /// The engine's part of the configuration.
-    pub fn engine_config(&self) -> EngineConfig {
-        EngineConfig {
+    /// The engine's part of the configuration. Uploads are decoded in child processes of this
+    /// very binary (`duodance decode-worker`), each bounded in memory by its upload's size.
+    pub fn engine_config(&self) -> std::io::Result<EngineConfig> {
+        let decoder = ChildDecoder::current_exe(&[crate::cli::decode_worker::COMMAND], DECODE_TIMEOUT)?;
+        Ok(EngineConfig {
             models_dir: self.models_dir.clone(),
             default_model: self.default_model.clone(),
             workers: self.workers,
@@ -133,7 +171,8 @@ impl ServeConfig {
             intra_op_threads: self.intra_op_threads,
             max_audio_s: self.max_audio_s,
             single_model: false,
-        }
+            decoder: Decoder::Child(decoder),
+        })
     }
 
     pub fn request_timeout(&self) -> Duration {
@@ -142,6 +181,14 @@ impl ServeConfig {
 
     pub fn upload_timeout(&self) -> Duration {
         Duration::from_secs(self.upload_timeout_s)
+    }
+
+    pub fn upload_rate_grace(&self) -> Duration {
+        Duration::from_secs(self.upload_rate_grace_s)
+    }
+
+    pub fn header_read_timeout(&self) -> Duration {
+        Duration::from_secs(self.header_read_timeout_s)
     }
 
     /// `--instance-id`, or `HOSTNAME:PORT` of this machine and the listen port.

@@ -3,33 +3,50 @@
 use std::sync::Arc;
 
 use axum::extract::State;
-use axum::http::HeaderMap;
+use axum::http::{header, HeaderMap};
 use axum::response::Response;
 
 use super::extract::{ApiQuery, GenerationQuery, Upload};
 use super::generation;
+use super::metrics::Metrics;
 use super::output::OutputSpec;
 use super::problem::ApiError;
 use super::results;
 use super::state::AppState;
 use crate::pipeline::{CancelToken, GenerateError};
 
-/// Cancels the generation when dropped while armed. The handler's future is dropped when the
-/// client disconnects, so a vanished client frees its worker at the next denoising step.
-struct CancelOnDrop(Option<CancelToken>);
+/// Cancels the generation when dropped while armed: the handler's future is dropped only when
+/// the client disconnects, so a vanished client frees its worker at the next denoising step.
+/// Every way the handler itself returns disarms it first.
+struct CancelOnDisconnect {
+    armed: Option<(CancelToken, Arc<Metrics>)>,
+    result: String,
+}
 
-impl CancelOnDrop {
-    fn disarm(mut self) {
-        self.0 = None;
+impl CancelOnDisconnect {
+    fn disarm(&mut self) {
+        self.armed = None;
     }
 }
 
-impl Drop for CancelOnDrop {
+impl Drop for CancelOnDisconnect {
     fn drop(&mut self) {
-        if let Some(token) = &self.0 {
+        if let Some((token, metrics)) = self.armed.take() {
             token.cancel();
+            metrics.count_client_disconnect();
+            tracing::info!(result = %self.result, "the client disconnected before its dance was ready; generation canceled");
         }
     }
+}
+
+/// `If-None-Match: *`: "answer 304 if you have any representation". Only a stored result has
+/// one, so the 304 waits until the store says it does.
+fn asks_for_any(headers: &HeaderMap) -> bool {
+    headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .any(|value| value.split(',').any(|tag| tag.trim() == "*"))
 }
 
 pub async fn create_dance(
@@ -54,24 +71,36 @@ pub async fn create_dance(
     }
     let motion = generation::read_motion(&state, upload.lead.take(), upload.prefix.take()).await?;
     let prepared = generation::prepare(&state, &upload.audio, options, &motion)?;
-    if results::client_has(&headers, &prepared.key, &spec) {
+    let any = asks_for_any(&headers);
+    // A named entity tag is our content address: the client can only have it from us.
+    if !any && results::client_has(&headers, &prepared.key, &spec) {
         return Ok(results::not_modified(&prepared.key, &spec));
     }
     if let Some(dance) = results::load(&state, &prepared.key).await? {
+        if any {
+            return Ok(results::not_modified(&prepared.key, &spec));
+        }
         state.metrics.count_cache_hit();
         return results::dance_response(&state, &dance, &prepared.key, &spec, true);
     }
     let cancel = CancelToken::new();
-    let cancel_on_disconnect = CancelOnDrop(Some(cancel.clone()));
     let audio = Vec::from(std::mem::take(&mut upload.audio));
     let submitted = generation::submit(&state, audio, motion, &prepared, Arc::new(|_| {}), cancel.clone())?;
+    let mut on_disconnect = CancelOnDisconnect {
+        armed: Some((cancel.clone(), state.metrics.clone())),
+        result: prepared.key.as_str().to_owned(),
+    };
     // The engine's queue now bounds this upload; its slot can take the next one.
     drop(upload);
     let timeout = state.limits.request_timeout;
-    let dance = match tokio::time::timeout(timeout, generation::finish(&state, &prepared, submitted)).await {
+    let outcome = tokio::time::timeout(timeout, generation::finish(&state, &prepared, submitted)).await;
+    on_disconnect.disarm();
+    let dance = match outcome {
         Ok(outcome) => outcome?,
-        Err(_elapsed) => return Err(ApiError::Timeout { limit_s: timeout.as_secs() }),
+        Err(_elapsed) => {
+            cancel.cancel();
+            return Err(ApiError::Timeout { limit_s: timeout.as_secs() });
+        }
     };
-    cancel_on_disconnect.disarm();
     results::dance_response(&state, &dance, &prepared.key, &spec, false)
 }

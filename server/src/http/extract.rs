@@ -1,14 +1,17 @@
 //! Request extractors whose every rejection is an [`ApiError`], so malformed input gets the same
 //! problem+json answer as everything else: the upload (audio, dance documents) and the query.
 
+use std::net::SocketAddr;
+
+use axum::body::Body;
 use axum::extract::rejection::{PathRejection, QueryRejection};
-use axum::extract::{FromRequest, FromRequestParts, Multipart, Path, Query, Request};
+use axum::extract::{ConnectInfo, FromRequest, FromRequestParts, Multipart, Path, Query, Request};
 use axum::http::header;
 use bytes::{Bytes, BytesMut};
 use futures_util::StreamExt;
 use serde::Deserialize;
-use tokio::sync::OwnedSemaphorePermit;
 
+use super::admission::UploadSlot;
 use super::problem::ApiError;
 use super::state::{AppState, Limits};
 use crate::pipeline::{GenerateError, GenerateOptions};
@@ -20,8 +23,21 @@ pub struct ApiQuery<T>(pub T);
 
 impl From<QueryRejection> for ApiError {
     fn from(rejection: QueryRejection) -> Self {
-        ApiError::invalid("query", rejection.body_text())
+        ApiError::invalid("query", shown(&rejection.body_text()))
     }
+}
+
+/// Longest piece of client input quoted in an error message, bytes: enough to recognise a
+/// misspelt name, while a huge one cannot turn the error into a large response.
+const MAX_QUOTED_BYTES: usize = 80;
+
+/// `text` as quoted in an error message: cut to [`MAX_QUOTED_BYTES`] (at a character boundary).
+fn shown(text: &str) -> String {
+    if text.len() <= MAX_QUOTED_BYTES {
+        return text.to_owned();
+    }
+    let cut = (0..=MAX_QUOTED_BYTES).rev().find(|&i| text.is_char_boundary(i)).unwrap_or(0);
+    format!("{}… ({} bytes)", &text[..cut], text.len())
 }
 
 /// `Path<T>` answering a malformed path segment with `invalid_parameter`.
@@ -55,6 +71,11 @@ pub struct GenerationQuery {
 /// Longest model name accepted; names are directory names under the models dir.
 const MAX_MODEL_NAME_LEN: usize = 64;
 
+/// Most DDIM steps a request may ask for. A generation's cost grows linearly with its steps:
+/// 200 is 4× the largest model default (50) and 1/5 of the diffusion's 1,000 training steps,
+/// so one request costs a worker at most 4× a default one.
+const MAX_STEPS: u32 = 200;
+
 impl GenerationQuery {
     /// The generation options, range-checked here so a bad request never takes a queue slot.
     /// An absent seed is 0: the same upload then maps to the same stored result.
@@ -74,7 +95,7 @@ impl GenerationQuery {
                 && !model.starts_with('.');
             check(well_formed, "model", "a model name is 1–64 characters of A–Z a–z 0–9 . _ -")?;
         }
-        check(self.steps.is_none_or(|s| (1..=1000).contains(&s)), "steps", "must be 1…1000")?;
+        check(self.steps.is_none_or(|s| (1..=MAX_STEPS).contains(&s)), "steps", &format!("must be 1…{MAX_STEPS}"))?;
         check(in_range(self.guidance, 0.0, 20.0), "guidance", "must be a number in 0…20")?;
         check(in_range(self.eta, 0.0, 1.0), "eta", "must be a number in 0…1")?;
         check(in_range(self.start_s, 0.0, f32::MAX), "start_s", "must be a number ≥ 0 (seconds)")?;
@@ -108,12 +129,13 @@ pub struct ResultQuery {
 /// documents whose motion the new dance keeps (read by `generation::read_motion`).
 ///
 /// Holds one of the service's upload slots while it lives, so the memory taken by uploads is
-/// bounded: with every slot taken the request is refused (503) before its body is read.
+/// bounded: with every slot taken the request is refused (503) once its body passes 64 KiB,
+/// before the rest is read.
 pub struct Upload {
     pub audio: Bytes,
     pub lead: Option<Bytes>,
     pub prefix: Option<Bytes>,
-    _slot: OwnedSemaphorePermit,
+    _slot: UploadSlot,
 }
 
 /// Extra bytes a multipart body may carry beyond its parts (boundaries, part headers).
@@ -142,7 +164,7 @@ impl FromRequest<AppState> for Upload {
             || essence.starts_with("audio/")
             || matches!(essence.as_str(), "application/octet-stream" | "application/ogg" | "video/mp4");
         if !is_raw_audio && essence != "multipart/form-data" {
-            return Err(ApiError::UnsupportedMediaType(essence));
+            return Err(ApiError::UnsupportedMediaType(shown(&essence)));
         }
         let declared = request
             .headers()
@@ -153,11 +175,20 @@ impl FromRequest<AppState> for Upload {
         if declared.is_some_and(|n| n > (body_limit + MULTIPART_OVERHEAD_BYTES) as u64) {
             return Err(ApiError::PayloadTooLarge { limit_bytes: body_limit });
         }
-        let slot = state
-            .upload_slots
-            .clone()
-            .try_acquire_owned()
-            .map_err(|_| ApiError::Generate(GenerateError::Overloaded))?;
+        let client =
+            request.extensions().get::<ConnectInfo<SocketAddr>>().map(|ConnectInfo(peer)| peer.ip().to_canonical());
+        let slot = state.upload_slots.admit(client);
+        let counted = slot.clone();
+        let request = request.map(|body| {
+            Body::from_stream(body.into_data_stream().map(move |chunk| match chunk {
+                Ok(chunk) if !counted.receive(chunk.len()) => Err(axum::Error::new("no upload slot is free")),
+                other => other,
+            }))
+        });
+        let overloaded = || {
+            state.metrics.count_generation(GenerateError::Overloaded.code());
+            ApiError::from(GenerateError::Overloaded)
+        };
         let read = async {
             if is_raw_audio {
                 let audio = read_limited(request.into_body().into_data_stream(), limits.max_body_bytes).await?;
@@ -169,11 +200,26 @@ impl FromRequest<AppState> for Upload {
                 read_multipart(multipart, limits).await
             }
         };
-        // A stalled client would otherwise hold its slot for as long as it keeps the connection.
+        // A stalled or trickling client would otherwise hold its slot for as long as it keeps
+        // the connection.
         let timeout = limits.upload_timeout;
-        let parts = tokio::time::timeout(timeout, read)
-            .await
-            .map_err(|_| ApiError::UploadTimeout { limit_s: timeout.as_secs() })??;
+        let parts = tokio::select! {
+            read = tokio::time::timeout(timeout, read) => {
+                match read.map_err(|_| ApiError::UploadTimeout { limit_s: timeout.as_secs() })? {
+                    // The body stream failed because the upload got no slot.
+                    Err(_) if slot.refused() => return Err(overloaded()),
+                    read => read?,
+                }
+            }
+            () = slot.cut_off() => {
+                state.metrics.count_slow_upload();
+                tracing::info!(client = ?client, "upload cut off: it arrived below the minimum rate");
+                return Err(ApiError::UploadTooSlow { min_bytes_per_s: slot.min_bytes_per_s() });
+            }
+        };
+        if !slot.finish_reading() {
+            return Err(overloaded());
+        }
         let audio = parts
             .audio
             .ok_or_else(|| ApiError::invalid("audio", "multipart/form-data without a part named `audio`"))?;
@@ -211,7 +257,10 @@ async fn read_multipart(mut multipart: Multipart, limits: &Limits) -> Result<Par
             "lead" => (&mut parts.lead, limits.max_motion_bytes),
             "prefix" => (&mut parts.prefix, limits.max_motion_bytes),
             _ => {
-                return Err(ApiError::invalid("body", format!("unknown part `{name}` (expected audio, lead, prefix)")))
+                return Err(ApiError::invalid(
+                    "body",
+                    format!("unknown part `{}` (expected audio, lead, prefix)", shown(&name)),
+                ))
             }
         };
         if slot.is_some() {
@@ -260,7 +309,7 @@ mod tests {
     fn out_of_range_values_name_the_parameter() {
         for (q, name) in [
             ("steps=0", "steps"),
-            ("steps=1001", "steps"),
+            ("steps=201", "steps"),
             ("guidance=NaN", "guidance"),
             ("guidance=-1", "guidance"),
             ("eta=2", "eta"),
@@ -279,5 +328,17 @@ mod tests {
     #[test]
     fn unknown_parameters_are_rejected() {
         assert!(query("stpes=4").is_err());
+    }
+
+    #[test]
+    fn client_input_quoted_in_errors_is_cut_short() {
+        // As long as a URI may be (hyper refuses longer ones before the router).
+        let long_name = "x".repeat(60 * 1024);
+        let error = ApiError::from(query(&format!("{long_name}=1")).unwrap_err());
+        assert!(error.to_string().len() < 1024, "{} bytes", error.to_string().len());
+        assert_eq!(shown("lead"), "lead");
+        // Never splits a character: 79 ASCII bytes then a 2-byte one straddling the cut.
+        let text = format!("{}é{}", "a".repeat(79), "b".repeat(100));
+        assert!(shown(&text).starts_with(&"a".repeat(79)));
     }
 }

@@ -79,6 +79,9 @@ pub struct Metrics {
     stage_seconds: HistogramFamily<StageLabels>,
     generations: Family<OutcomeLabels, Counter>,
     cache_hits: Counter,
+    slow_uploads: Counter,
+    client_disconnects: Counter,
+    refused_connections: Counter,
     queue_depth: Gauge,
     in_flight: Gauge,
     active_jobs: Gauge,
@@ -97,6 +100,9 @@ impl Metrics {
         let stage_seconds = HistogramFamily::<StageLabels>::new_with_constructor(latency_histogram);
         let generations = Family::<OutcomeLabels, Counter>::default();
         let cache_hits = Counter::default();
+        let slow_uploads = Counter::default();
+        let client_disconnects = Counter::default();
+        let refused_connections = Counter::default();
         let queue_depth = Gauge::default();
         let in_flight = Gauge::default();
         let active_jobs = Gauge::default();
@@ -105,6 +111,21 @@ impl Metrics {
         registry.register("stage_duration_seconds", "Duration of each pipeline stage", stage_seconds.clone());
         registry.register("generations", "Generations finished, by outcome (ok or error code)", generations.clone());
         registry.register("result_cache_hits", "Requests answered from the result store", cache_hits.clone());
+        registry.register(
+            "slow_uploads_cut",
+            "Uploads cut off with 408 for arriving below the minimum rate",
+            slow_uploads.clone(),
+        );
+        registry.register(
+            "client_disconnects",
+            "Synchronous requests whose client left before the dance was ready (generation canceled)",
+            client_disconnects.clone(),
+        );
+        registry.register(
+            "connections_refused",
+            "Connections closed at accept: their address already held the most allowed",
+            refused_connections.clone(),
+        );
         registry.register("queue_depth", "Generations waiting for a worker", queue_depth.clone());
         registry.register("in_flight", "Generations running on workers", in_flight.clone());
         registry.register("active_jobs", "Jobs queued or running on this replica", active_jobs.clone());
@@ -115,6 +136,9 @@ impl Metrics {
             stage_seconds,
             generations,
             cache_hits,
+            slow_uploads,
+            client_disconnects,
+            refused_connections,
             queue_depth,
             in_flight,
             active_jobs,
@@ -132,6 +156,18 @@ impl Metrics {
 
     pub fn count_cache_hit(&self) {
         self.cache_hits.inc();
+    }
+
+    pub fn count_slow_upload(&self) {
+        self.slow_uploads.inc();
+    }
+
+    pub fn count_client_disconnect(&self) {
+        self.client_disconnects.inc();
+    }
+
+    pub fn count_refused_connection(&self) {
+        self.refused_connections.inc();
     }
 
     /// The text exposition, with the engine gauges sampled now.

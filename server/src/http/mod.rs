@@ -7,9 +7,13 @@
 //! - `extract` (upload and query parsing), `output` (formats), `results` (content addressing,
 //!   ETags), `generation` (the flow both endpoints share).
 //! - `problem`: errors as problem+json, the one code → status mapping.
+//! - `connections` (the accept loop: header timeout, connections per address), `admission`
+//!   (upload slots, per address and by data rate).
 //! - `auth`, `metrics`; `service`: the [`DanceService`] seam the engine implements.
 
+mod admission;
 mod auth;
+mod connections;
 mod dances;
 mod extract;
 mod generation;
@@ -121,11 +125,14 @@ pub async fn serve(
         }
     });
     tracing::info!(address = %listener.local_addr()?, "listening");
-    let server =
-        axum::serve(listener, router(state.clone())).with_graceful_shutdown(stopping.clone().cancelled_owned());
+    let limits = connections::ConnectionLimits {
+        header_read_timeout: state.limits.header_read_timeout,
+        max_per_ip: state.limits.max_connections_per_ip,
+    };
+    let server = connections::serve(listener, router(state.clone()), limits, state.metrics.clone(), stopping.clone());
     let open_requests = async {
         tokio::select! {
-            outcome = server => outcome.context("serving HTTP"),
+            () = server => Ok(()),
             () = async { stopping.cancelled().await; tokio::time::sleep(grace).await } => {
                 tracing::warn!(grace_s = grace.as_secs(), "requests still open after the grace period are dropped");
                 Ok(())

@@ -41,6 +41,14 @@ pub enum ApiError {
     Unauthorized,
     #[error("the upload did not arrive within {limit_s} s")]
     UploadTimeout { limit_s: u64 },
+    #[error("the upload arrived slower than the minimum of {min_bytes_per_s} bytes/s and was cut off")]
+    UploadTooSlow { min_bytes_per_s: u64 },
+    /// Answered by the connection layer for a request line hyper refuses to parse.
+    #[error("the request target is longer than {limit_bytes} bytes")]
+    UriTooLong { limit_bytes: usize },
+    /// Answered by the connection layer for a request head hyper refuses to parse.
+    #[error("the request headers are too large or too many")]
+    HeadersTooLarge,
     #[error("the request took longer than {limit_s} s and was canceled")]
     Timeout { limit_s: u64 },
     #[error("the job is {state}; its result is not available yet")]
@@ -51,7 +59,13 @@ pub enum ApiError {
     IdempotencyConflict,
     #[error("not ready: {0}")]
     NotReady(String),
-    /// Storage trouble is the service's fault, never the client's: logged, sent as `internal`.
+    /// A job whose stored record cannot be read (not JSON, not a job, over the size limit):
+    /// its state and result are lost, the request can be submitted again.
+    #[error("the stored record of job `{0}` is damaged; submit the request again")]
+    JobRecordDamaged(String),
+    /// Storage trouble is the service's fault, never the client's: logged, sent as
+    /// `storage_unavailable` when it passes by itself or by an operator's hand (a full disk, a
+    /// read-only mount, an unreachable bucket), else as `internal`.
     #[error(transparent)]
     Store(#[from] StoreError),
     #[error("internal error: {0}")]
@@ -74,12 +88,16 @@ impl ApiError {
             ApiError::NotFound(_) => "not_found",
             ApiError::MethodNotAllowed => "method_not_allowed",
             ApiError::Unauthorized => "unauthorized",
-            ApiError::UploadTimeout { .. } => "upload_timeout",
+            ApiError::UploadTimeout { .. } | ApiError::UploadTooSlow { .. } => "upload_timeout",
+            ApiError::UriTooLong { .. } => "uri_too_long",
+            ApiError::HeadersTooLarge => "headers_too_large",
             ApiError::Timeout { .. } => "timeout",
             ApiError::JobNotReady { .. } => "job_not_ready",
             ApiError::JobFailed { .. } => "job_failed",
             ApiError::IdempotencyConflict => "idempotency_conflict",
             ApiError::NotReady(_) => "not_ready",
+            ApiError::JobRecordDamaged(_) => "job_record_damaged",
+            ApiError::Store(e) if e.is_unavailable() => "storage_unavailable",
             ApiError::Store(_) | ApiError::Internal(_) => "internal",
         }
     }
@@ -89,6 +107,9 @@ impl ApiError {
         match self {
             other if other.code() == "internal" => {
                 "internal error; the server log has the details under this request's x-request-id".into()
+            }
+            other if other.code() == "storage_unavailable" => {
+                "the result store takes no writes now (full, read-only or unreachable); try again later".into()
             }
             other => other.to_string(),
         }
@@ -105,12 +126,15 @@ pub fn status_of(code: &str) -> StatusCode {
         "upload_timeout" => StatusCode::REQUEST_TIMEOUT,
         "job_not_ready" | "job_failed" | "idempotency_conflict" | "canceled" => StatusCode::CONFLICT,
         "payload_too_large" => StatusCode::PAYLOAD_TOO_LARGE,
+        "uri_too_long" => StatusCode::URI_TOO_LONG,
+        "headers_too_large" => StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE,
         "unsupported_media_type" => StatusCode::UNSUPPORTED_MEDIA_TYPE,
         // The upload arrived intact but is not audio we can dance to, or a given dance document
         // we cannot keep.
         "empty_file" | "not_audio" | "unsupported_codec" | "too_short" | "too_long" | "silent" | "corrupt"
         | "invalid_motion" => StatusCode::UNPROCESSABLE_ENTITY,
-        "overloaded" | "not_ready" => StatusCode::SERVICE_UNAVAILABLE,
+        "overloaded" | "not_ready" | "storage_unavailable" => StatusCode::SERVICE_UNAVAILABLE,
+        "job_record_damaged" => StatusCode::GONE,
         "timeout" => StatusCode::GATEWAY_TIMEOUT,
         _ => StatusCode::INTERNAL_SERVER_ERROR,
     }
@@ -118,7 +142,7 @@ pub fn status_of(code: &str) -> StatusCode {
 
 /// Codes after which the same request may succeed later: a failed job's `retryable` flag.
 pub fn is_retryable(code: &str) -> bool {
-    matches!(code, "overloaded" | "not_ready" | "timeout" | "interrupted")
+    matches!(code, "overloaded" | "not_ready" | "timeout" | "interrupted" | "storage_unavailable" | "result_damaged")
 }
 
 /// The `application/problem+json` body.
@@ -151,7 +175,7 @@ impl IntoResponse for ApiError {
         let mut response = (status, body).into_response();
         let headers = response.headers_mut();
         headers.insert(header::CONTENT_TYPE, HeaderValue::from_static("application/problem+json"));
-        if code == "overloaded" || code == "not_ready" {
+        if matches!(code, "overloaded" | "not_ready" | "storage_unavailable") {
             headers.insert(header::RETRY_AFTER, HeaderValue::from(RETRY_AFTER_S));
         }
         if code == "unauthorized" {
@@ -188,6 +212,10 @@ mod tests {
             "timeout",
             "upload_timeout",
             "invalid_motion",
+            "storage_unavailable",
+            "job_record_damaged",
+            "uri_too_long",
+            "headers_too_large",
         ] {
             assert_ne!(status_of(code), StatusCode::INTERNAL_SERVER_ERROR, "{code}");
         }
@@ -201,6 +229,24 @@ mod tests {
         let error = ApiError::Generate(GenerateError::Audio(AudioError::Silent));
         assert_eq!(error.code(), "silent");
         assert_eq!(status_of(error.code()), StatusCode::UNPROCESSABLE_ENTITY);
+    }
+
+    #[test]
+    fn a_full_or_read_only_store_is_a_503_to_retry_not_an_internal_error() {
+        for errno in [28, 30, 122] {
+            let error = ApiError::from(StoreError::Io {
+                key: "results/x".into(),
+                source: std::io::Error::from_raw_os_error(errno),
+            });
+            assert_eq!(error.code(), "storage_unavailable", "errno {errno}");
+            assert!(!error.public_detail().contains("results/x"));
+            let response = error.into_response();
+            assert_eq!(response.status(), StatusCode::SERVICE_UNAVAILABLE);
+            assert_eq!(response.headers()[header::RETRY_AFTER], RETRY_AFTER_S.to_string());
+        }
+        assert!(is_retryable("storage_unavailable"));
+        let broken = ApiError::from(StoreError::InvalidKey("..".into()));
+        assert_eq!(broken.code(), "internal");
     }
 
     #[test]

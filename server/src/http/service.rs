@@ -70,7 +70,7 @@ impl DanceService for Engine {
 /// Starts the ONNX-backed engine `duodance serve` runs (loads and validates every model; off
 /// the async threads, since loading reads and checks files).
 pub async fn start_engine(config: &crate::config::ServeConfig) -> anyhow::Result<std::sync::Arc<dyn DanceService>> {
-    let engine_config = config.engine_config();
+    let engine_config = config.engine_config()?;
     let engine = tokio::task::spawn_blocking(move || Engine::start(engine_config)).await??;
     Ok(std::sync::Arc::new(engine))
 }

@@ -1,14 +1,16 @@
 //! What every handler shares. Cloned per request: every field is an `Arc` or a handle.
 
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
+use axum::http::{header, HeaderMap};
 use sha2::{Digest, Sha256};
-use tokio::sync::Semaphore;
 use tokio_util::sync::CancellationToken;
 
+use super::admission::UploadGate;
 use super::jobs::JobRegistry;
 use super::metrics::Metrics;
+use super::problem::ApiError;
 use super::service::DanceService;
 use crate::config::ServeConfig;
 use crate::store::Store;
@@ -26,6 +28,10 @@ pub struct Limits {
     pub request_timeout: Duration,
     /// Longest the body of one upload may take to arrive.
     pub upload_timeout: Duration,
+    /// Longest a request's headers may take to arrive (and a keep-alive connection may idle).
+    pub header_read_timeout: Duration,
+    /// Open connections per client address; 0 = no cap.
+    pub max_connections_per_ip: usize,
     /// sha256 of each accepted API key; empty = no authentication. Comparing digests keeps the
     /// comparison's timing independent of how much of a guessed key is right.
     pub api_key_digests: Vec<[u8; 32]>,
@@ -48,9 +54,11 @@ pub struct AppState {
     pub limits: Arc<Limits>,
     /// Uploads being received or held before they reach the engine's queue. Bounds the memory
     /// that uploads take to about (slots + queue capacity + workers) × max body size.
-    pub upload_slots: Arc<Semaphore>,
+    pub upload_slots: Arc<UploadGate>,
     /// Cancelled when shutdown begins: `/readyz` turns 503 and SSE streams end.
     pub shutdown: CancellationToken,
+    /// Whether the store takes writes, as `/readyz` last probed it.
+    pub store_health: Arc<StoreHealth>,
 }
 
 impl AppState {
@@ -62,6 +70,8 @@ impl AppState {
             max_sync_audio_s: config.max_sync_audio_s,
             request_timeout: config.request_timeout(),
             upload_timeout: config.upload_timeout(),
+            header_read_timeout: config.header_read_timeout(),
+            max_connections_per_ip: config.max_connections_per_ip,
             api_key_digests: config.api_keys.iter().filter(|k| !k.is_empty()).map(|k| digest(k)).collect(),
         };
         Self {
@@ -70,9 +80,68 @@ impl AppState {
             store,
             metrics: Arc::new(Metrics::new()),
             limits: Arc::new(limits),
-            upload_slots: Arc::new(Semaphore::new(config.max_concurrent_uploads.max(1))),
+            upload_slots: Arc::new(UploadGate::new(
+                config.max_concurrent_uploads,
+                config.max_uploads_per_ip,
+                config.min_upload_bytes_per_s,
+                config.upload_rate_grace(),
+            )),
             shutdown: CancellationToken::new(),
+            store_health: Arc::new(StoreHealth::default()),
         }
+    }
+}
+
+impl AppState {
+    /// The tenant of a request: an opaque id of the API key it authenticated with (a digest
+    /// of the key's digest, so records never hold what the key check compares); `None` when
+    /// the service runs without keys, as one tenant. Routes run after the bearer check, so a
+    /// missing token here is a routing mistake, refused rather than seeing every job.
+    pub fn tenant(&self, headers: &HeaderMap) -> Result<Option<String>, ApiError> {
+        if self.limits.api_key_digests.is_empty() {
+            return Ok(None);
+        }
+        let token = bearer_token(headers).ok_or(ApiError::Unauthorized)?;
+        let id = Sha256::new().chain_update(b"duodance-tenant\n").chain_update(digest(token)).finalize();
+        Ok(Some(hex::encode(&id[..16])))
+    }
+}
+
+/// The token of an `Authorization: Bearer …` header.
+pub fn bearer_token(headers: &HeaderMap) -> Option<&str> {
+    headers
+        .get(header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split_once(' '))
+        .filter(|(scheme, _)| scheme.eq_ignore_ascii_case("bearer"))
+        .map(|(_, token)| token.trim())
+}
+
+/// Shortest time between two store probes of `/readyz`: bounds the probe writes to one per
+/// second per replica however often it is asked, and a freed disk is seen within a second.
+pub const STORE_PROBE_INTERVAL: Duration = Duration::from_secs(1);
+
+/// The outcome of the last store probe, so `/readyz` reports a store that takes no writes.
+#[derive(Debug, Default)]
+pub struct StoreHealth {
+    /// When the store was last probed and what that said; an async mutex, so concurrent
+    /// readiness checks wait for one probe instead of each making their own.
+    last: tokio::sync::Mutex<Option<(Instant, Result<(), String>)>>,
+}
+
+impl StoreHealth {
+    /// `Ok` when `store` took a probe write within [`STORE_PROBE_INTERVAL`], probing again once
+    /// that has passed; else why not, for the logs.
+    pub async fn check(&self, store: &dyn Store) -> Result<(), String> {
+        let mut last = self.last.lock().await;
+        if let Some((at, outcome)) = &*last {
+            if at.elapsed() < STORE_PROBE_INTERVAL {
+                return outcome.clone();
+            }
+        }
+        let outcome = store.probe().await.map_err(|e| e.to_string());
+        *last = Some((Instant::now(), outcome.clone()));
+        outcome
     }
 }
 

@@ -125,12 +125,16 @@ impl S3Store {
 
 #[async_trait]
 impl Store for S3Store {
-    async fn get(&self, key: &StoreKey) -> Result<Option<Bytes>, StoreError> {
+    async fn get_capped(&self, key: &StoreKey, limit_bytes: u64) -> Result<Option<Bytes>, StoreError> {
         let found = match self.objects.get(&self.object_path(key)).await {
             Ok(found) => found,
             Err(object_store::Error::NotFound { .. }) => return Ok(None),
             Err(e) => return Err(self.backend_error(key, e)),
         };
+        // The size comes with the response headers: a large object's body is never read.
+        if found.meta.size > limit_bytes {
+            return Err(StoreError::TooLarge { key: key.to_string(), limit_bytes });
+        }
         found.bytes().await.map(Some).map_err(|e| self.backend_error(key, e))
     }
 
@@ -151,6 +155,12 @@ impl Store for S3Store {
             .map_err(|e| self.backend_error(prefix, e))?;
         let objects = listing.objects.iter().map(|meta| &meta.location);
         Ok(objects.chain(&listing.common_prefixes).filter_map(|path| self.key_of(path)).collect())
+    }
+
+    /// One small PUT of an object outside every folder the service lists (replicas share it).
+    async fn probe(&self) -> Result<(), StoreError> {
+        let key = StoreKey::new(".write-probe")?;
+        self.put(&key, Bytes::from_static(b"ok")).await
     }
 }
 
@@ -204,6 +214,10 @@ mod tests {
         // The object really is under the prefix, where another replica with the same URL looks.
         let raw = objects.get(&Path::from("deploy/a/jobs/1.json")).await.unwrap().bytes().await.unwrap();
         assert_eq!(raw, "two");
+        let error = store.get_capped(&key("jobs/1.json"), 2).await.unwrap_err();
+        assert!(matches!(error, StoreError::TooLarge { limit_bytes: 2, .. }), "{error}");
+        store.probe().await.unwrap();
+        assert_eq!(sorted_list(&store, "jobs").await, ["jobs/1.json"]);
     }
 
     #[tokio::test]

@@ -8,10 +8,15 @@
 //!
 //! Each stored record names its owner (replica instance id + a per-process incarnation id) and
 //! the owner's last heartbeat. A pending record whose heartbeat is older than [`STALE_AFTER`], or
-//! that was written by an earlier incarnation of this very replica, has no live owner: it is
-//! answered, and at start recorded, as failed with the retryable code `interrupted`, never left
-//! "running" forever. Jobs other replicas are running keep fresh heartbeats and are left alone.
-//! Replica clocks must agree to well within [`STALE_AFTER`].
+//! that this very replica wrote but is not running (an earlier incarnation's, or one whose end
+//! could not be written), has no live owner: it is answered, and at start recorded, as failed
+//! with the retryable code `interrupted`, never left "running" forever. Jobs other replicas are
+//! running keep fresh heartbeats and are left alone. Replica clocks must agree to well within
+//! [`STALE_AFTER`].
+//!
+//! Access: a job belongs to the API key that created it ([`JobMeta::tenant`]); with `--api-keys`
+//! set, another key finds no such job. Records are read at most [`MAX_RECORD_BYTES`]; one that
+//! cannot be read is answered `job_record_damaged` and skipped at start.
 
 pub mod routes;
 
@@ -24,8 +29,8 @@ use bytes::Bytes;
 use serde::{Deserialize, Serialize};
 use tokio::sync::watch;
 
-use super::problem::is_retryable;
-use super::results::ResultKey;
+use super::problem::{is_retryable, ApiError};
+use super::results::{ResultKey, ResultSum};
 use crate::pipeline::{CancelToken, GenerateOptions, Progress};
 use crate::store::{Store, StoreError, StoreKey};
 
@@ -122,14 +127,48 @@ struct JobOwner {
     heartbeat_at_ms: u64,
 }
 
-/// A job record as stored: the record plus its owner. Records written before owners were
-/// stored have none; their `updated_at_ms` then serves as the heartbeat.
+/// What the store keeps of a job beside its public record.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JobMeta {
+    /// Opaque id of the API key that created the job (`AppState::tenant`); `None` when it was
+    /// created without authentication, and then every caller may see it.
+    #[serde(default)]
+    pub tenant: Option<String>,
+    /// Length and digest of the stored result, from the moment the job succeeded.
+    #[serde(default)]
+    pub result: Option<ResultSum>,
+}
+
+/// A job as found: the record answered and what the store keeps beside it.
+#[derive(Debug, Clone)]
+pub struct Job {
+    pub record: JobRecord,
+    pub meta: JobMeta,
+}
+
+/// A job record as stored: the record plus its owner and [`JobMeta`]. Records written before
+/// owners were stored have none; their `updated_at_ms` then serves as the heartbeat.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct StoredJob {
     #[serde(flatten)]
     record: JobRecord,
     #[serde(default)]
     owner: Option<JobOwner>,
+    #[serde(flatten)]
+    meta: JobMeta,
+}
+
+/// Largest job or idempotency record read, bytes. A record is about 1 KB (its options are a
+/// handful of numbers); anything near this limit was not written by the service.
+pub const MAX_RECORD_BYTES: u64 = 64 * 1024;
+
+/// Whether a job of `owner` (its tenant) is visible to `caller`: always without authentication
+/// on either side, else only to the key that created it.
+fn visible(owner: Option<&str>, caller: Option<&str>) -> bool {
+    match (owner, caller) {
+        (Some(owner), Some(caller)) => owner == caller,
+        _ => true,
+    }
 }
 
 /// The last store write of a live job; its mutex serialises that job's writes, so a periodic
@@ -193,12 +232,20 @@ struct LiveJob {
     /// Submission order, for queue positions.
     seq: u64,
     last_write: Arc<tokio::sync::Mutex<LastWrite>>,
+    tenant: Option<String>,
+}
+
+impl LiveJob {
+    fn writer(&self) -> LiveWriter {
+        LiveWriter { status: self.status.subscribe(), last_write: self.last_write.clone(), tenant: self.tenant.clone() }
+    }
 }
 
 /// What a store write of a live job needs, taken out of the live map (which no `.await` holds).
 struct LiveWriter {
     status: watch::Receiver<JobRecord>,
     last_write: Arc<tokio::sync::Mutex<LastWrite>>,
+    tenant: Option<String>,
 }
 
 /// Which writes of a live job [`JobRegistry::write_live`] makes.
@@ -232,7 +279,8 @@ fn job_key(id: &str) -> Result<StoreKey, StoreError> {
 fn interrupted_error() -> JobError {
     JobError::new(
         "interrupted",
-        "the server running the job stopped or restarted while it was pending; submit it again",
+        "the server running the job stopped, restarted or could not record its end while it was pending; submit it \
+         again",
     )
 }
 
@@ -241,13 +289,14 @@ pub fn is_job_id(id: &str) -> bool {
     id.len() == 32 && id.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
 }
 
-/// Whether a pending record read from the store still has a live owner other than this process.
-fn has_live_owner(stored: &StoredJob, instance: &str, incarnation: &str, now_ms: u64) -> bool {
+/// Whether a pending record read from the store, of a job not live in this process, has a live
+/// owner: another replica with a fresh heartbeat. A record of this replica (this run's, whose end
+/// could not be written, or an earlier run's) has none.
+fn has_live_owner(stored: &StoredJob, instance: &str, now_ms: u64) -> bool {
     let heartbeat = stored.owner.as_ref().map_or(stored.record.updated_at_ms, |o| o.heartbeat_at_ms);
     let fresh = now_ms.saturating_sub(heartbeat) <= STALE_AFTER.as_millis() as u64;
-    let earlier_run_of_this_replica =
-        stored.owner.as_ref().is_some_and(|o| o.instance == instance && o.incarnation != incarnation);
-    fresh && !earlier_run_of_this_replica
+    let this_replica = stored.owner.as_ref().is_some_and(|o| o.instance == instance);
+    fresh && !this_replica
 }
 
 impl JobRegistry {
@@ -297,7 +346,7 @@ impl JobRegistry {
 
     /// Writes a record to the store, owned by this process, heartbeat now. A live job's
     /// record is written by [`Self::write_live`] instead, which orders its writes.
-    pub async fn persist(&self, record: &JobRecord) -> Result<(), StoreError> {
+    pub async fn persist(&self, record: &JobRecord, meta: &JobMeta) -> Result<(), StoreError> {
         let stored = StoredJob {
             record: record.clone(),
             owner: Some(JobOwner {
@@ -305,35 +354,42 @@ impl JobRegistry {
                 incarnation: self.incarnation.clone(),
                 heartbeat_at_ms: now_ms(),
             }),
+            meta: meta.clone(),
         };
         let bytes = serde_json::to_vec(&stored).expect("a job record always serialises");
         self.store.put(&job_key(&record.id)?, Bytes::from(bytes)).await
     }
 
-    /// Registers a job that is now running here; `cancel` stops its generation. Its record
-    /// reaches the store with the first [`Self::write_created`].
-    pub fn track(&self, record: JobRecord, cancel: CancelToken) {
+    /// Registers a job of `tenant` that is now running here; `cancel` stops its generation.
+    /// Its record reaches the store with the first [`Self::write_created`].
+    pub fn track(&self, record: JobRecord, tenant: Option<String>, cancel: CancelToken) {
         let seq = self.next_seq.fetch_add(1, Ordering::Relaxed);
         let last_write = LastWrite { state: record.state, progress: record.progress, at: None };
         let (status, _) = watch::channel(record.clone());
         let last_write = Arc::new(tokio::sync::Mutex::new(last_write));
-        self.live().insert(record.id.clone(), LiveJob { status, cancel, seq, last_write });
+        self.live().insert(record.id.clone(), LiveJob { status, cancel, seq, last_write, tenant });
     }
 
     fn writer(&self, id: &str) -> Option<LiveWriter> {
-        self.live().get(id).map(|job| LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() })
+        self.live().get(id).map(LiveJob::writer)
     }
 
     /// Writes a live job's current record (`when` decides whether it is due), after every
-    /// earlier write of the job has finished. Returns whether it wrote.
-    async fn write_live(&self, writer: &LiveWriter, when: WriteWhen) -> Result<bool, StoreError> {
+    /// earlier write of the job has finished; `result` is the sum of a job that succeeded.
+    /// Returns whether it wrote.
+    async fn write_live(
+        &self,
+        writer: &LiveWriter,
+        when: WriteWhen,
+        result: Option<ResultSum>,
+    ) -> Result<bool, StoreError> {
         let mut last = writer.last_write.lock().await;
         // Read under the lock: a record that ended meanwhile is written by its own `end`.
         let record = writer.status.borrow().clone();
         if when == WriteWhen::SyncDue && !last.sync_due(&record, tokio::time::Instant::now()) {
             return Ok(false);
         }
-        self.persist(&record).await?;
+        self.persist(&record, &JobMeta { tenant: writer.tenant.clone(), result }).await?;
         *last = LastWrite { state: record.state, progress: record.progress, at: Some(tokio::time::Instant::now()) };
         Ok(true)
     }
@@ -341,7 +397,7 @@ impl JobRegistry {
     /// Writes the first record of a job just [`Self::track`]ed (from then on it is synced).
     pub async fn write_created(&self, id: &str) -> Result<(), StoreError> {
         match self.writer(id) {
-            Some(writer) => self.write_live(&writer, WriteWhen::Always).await.map(|_| ()),
+            Some(writer) => self.write_live(&writer, WriteWhen::Always, None).await.map(|_| ()),
             None => Ok(()),
         }
     }
@@ -359,16 +415,12 @@ impl JobRegistry {
                 if shutdown.is_cancelled() && live.is_empty() {
                     return;
                 }
-                live.iter()
-                    .map(|(id, job)| {
-                        (id.clone(), LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() })
-                    })
-                    .collect()
+                live.iter().map(|(id, job)| (id.clone(), job.writer())).collect()
             };
             // Concurrently: one slow write must not delay the other jobs' heartbeats.
             let registry = &self;
             let writes = writers.iter().map(|(id, writer)| async move {
-                if let Err(e) = registry.write_live(writer, WriteWhen::SyncDue).await {
+                if let Err(e) = registry.write_live(writer, WriteWhen::SyncDue, None).await {
                     tracing::warn!(job = %id, error = %e, "could not write a job's progress to the store");
                 }
             });
@@ -388,8 +440,15 @@ impl JobRegistry {
         }
     }
 
-    /// Ends a live job (unless it was already canceled), persists and forgets it.
-    pub async fn end(&self, id: &str, state: JobState, error: Option<JobError>) -> Result<(), StoreError> {
+    /// Ends a live job (unless it was already canceled), persists and forgets it; `result` is
+    /// the sum of the stored result of a job that succeeded.
+    pub async fn end(
+        &self,
+        id: &str,
+        state: JobState,
+        error: Option<JobError>,
+        result: Option<ResultSum>,
+    ) -> Result<(), StoreError> {
         let writer = {
             let live = self.live();
             let Some(job) = live.get(id) else { return Ok(()) };
@@ -400,19 +459,20 @@ impl JobRegistry {
                 record.end(state, error);
                 true
             });
-            LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() }
+            job.writer()
         };
-        let persisted = self.write_live(&writer, WriteWhen::Always).await;
+        let result = result.filter(|_| writer.status.borrow().state == JobState::Succeeded);
+        let persisted = self.write_live(&writer, WriteWhen::Always, result).await;
         self.live().remove(id);
         persisted.map(|_| ())
     }
 
-    /// Cancels a live job: it is `canceled` at once, its worker stops at the next step.
-    /// Returns the record, live or stored; `None` for an unknown id.
-    pub async fn cancel(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
+    /// Cancels a live job of `caller`: it is `canceled` at once, its worker stops at the next
+    /// step. Returns the record, live or stored; `None` for an id unknown to `caller`.
+    pub async fn cancel(&self, id: &str, caller: Option<&str>) -> Result<Option<JobRecord>, ApiError> {
         let canceled = {
             let live = self.live();
-            live.get(id).map(|job| {
+            live.get(id).filter(|job| visible(job.tenant.as_deref(), caller)).map(|job| {
                 job.cancel.cancel();
                 job.status.send_if_modified(|record| {
                     if record.state.is_terminal() {
@@ -421,40 +481,75 @@ impl JobRegistry {
                     record.end(JobState::Canceled, Some(JobError::new("canceled", "canceled by the client")));
                     true
                 });
-                LiveWriter { status: job.status.subscribe(), last_write: job.last_write.clone() }
+                job.writer()
             })
         };
         match canceled {
             Some(writer) => {
-                self.write_live(&writer, WriteWhen::Always).await?;
+                self.write_live(&writer, WriteWhen::Always, None).await?;
                 let record = writer.status.borrow().clone();
                 Ok(Some(record))
             }
-            None => self.get(id).await,
+            None => Ok(self.get(id, caller).await?.map(|job| job.record)),
         }
     }
 
-    /// The job's current record, from memory if live here, else from the store (where a
-    /// pending record without a live owner reads as failed, `interrupted`).
-    pub async fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
+    /// The stored record at `key`; `Err(why)` when it cannot be read as one.
+    async fn read_stored(&self, key: &StoreKey) -> Result<Option<Result<StoredJob, String>>, StoreError> {
+        let bytes = match self.store.get_capped(key, MAX_RECORD_BYTES).await {
+            Ok(Some(bytes)) => bytes,
+            Ok(None) => return Ok(None),
+            Err(StoreError::TooLarge { .. }) => return Ok(Some(Err(format!("over {MAX_RECORD_BYTES} bytes")))),
+            Err(e) => return Err(e),
+        };
+        Ok(Some(serde_json::from_slice(&bytes).map_err(|e| e.to_string())))
+    }
+
+    /// The job as `caller` may see it, from memory if live here, else from the store (where a
+    /// pending record without a live owner reads as failed, `interrupted`); `None` for an id
+    /// unknown to `caller`.
+    pub async fn get(&self, id: &str, caller: Option<&str>) -> Result<Option<Job>, ApiError> {
         if let Some(job) = self.live().get(id) {
-            return Ok(Some(job.status.borrow().clone()));
+            if !visible(job.tenant.as_deref(), caller) {
+                return Ok(None);
+            }
+            let meta = JobMeta { tenant: job.tenant.clone(), result: None };
+            return Ok(Some(Job { record: job.status.borrow().clone(), meta }));
         }
         if !is_job_id(id) {
             return Ok(None);
         }
-        let Some(bytes) = self.store.get(&job_key(id)?).await? else { return Ok(None) };
-        let mut stored: StoredJob = serde_json::from_slice(&bytes)
-            .map_err(|e| StoreError::Backend(format!("job record {id} is unreadable: {e}")))?;
-        if !stored.record.state.is_terminal() && !has_live_owner(&stored, &self.instance, &self.incarnation, now_ms()) {
+        let mut stored = match self.read_stored(&job_key(id)?).await? {
+            None => return Ok(None),
+            Some(Ok(stored)) => stored,
+            Some(Err(why)) => {
+                tracing::warn!(job = id, damage = %why, "a job record cannot be read");
+                return Err(ApiError::JobRecordDamaged(id.to_owned()));
+            }
+        };
+        if !visible(stored.meta.tenant.as_deref(), caller) {
+            return Ok(None);
+        }
+        if !stored.record.state.is_terminal() && !has_live_owner(&stored, &self.instance, now_ms()) {
             stored.record.end(JobState::Failed, Some(interrupted_error()));
         }
-        Ok(Some(stored.record))
+        Ok(Some(Job { record: stored.record, meta: stored.meta }))
     }
 
-    /// A receiver of every change of a live job; `None` if it is not live here.
-    pub fn subscribe(&self, id: &str) -> Option<watch::Receiver<JobRecord>> {
-        self.live().get(id).map(|job| job.status.subscribe())
+    /// Records a succeeded job whose stored result is `damage` (missing, truncated, altered)
+    /// as failed with the retryable code `result_damaged`: the service keeps no inputs to make it
+    /// again, but resubmitting the request does (its `Idempotency-Key` included).
+    pub async fn fail_lost_result(&self, job: &Job, damage: &str) -> Result<JobRecord, StoreError> {
+        let mut record = job.record.clone();
+        let detail = format!("the stored result is {damage}; submit the request again");
+        record.end(JobState::Failed, Some(JobError::new("result_damaged", detail)));
+        self.persist(&record, &JobMeta { tenant: job.meta.tenant.clone(), result: None }).await?;
+        Ok(record)
+    }
+
+    /// A receiver of every change of a live job of `caller`; `None` if it is not live here.
+    pub fn subscribe(&self, id: &str, caller: Option<&str>) -> Option<watch::Receiver<JobRecord>> {
+        self.live().get(id).filter(|job| visible(job.tenant.as_deref(), caller)).map(|job| job.status.subscribe())
     }
 
     /// Jobs of this replica queued before `id` and not yet started (0 = next; `None` = not
@@ -474,21 +569,30 @@ impl JobRegistry {
 
     /// At start: records as failed (`interrupted`, retryable) every stored pending job without
     /// a live owner — stale heartbeat, or left by this replica's previous run. Jobs that other
-    /// replicas are running are left to them. Returns how many were marked failed.
+    /// replicas are running are left to them. A record that cannot be read or rewritten (a full
+    /// store) is logged and skipped: reads answer it as it is ([`Self::get`]), so the server
+    /// starts anyway. Returns how many were marked failed; fails only if `jobs` cannot be listed.
     pub async fn recover_interrupted(&self) -> Result<usize, StoreError> {
         let mut recovered = 0;
         for key in self.store.list(&StoreKey::new("jobs")?).await? {
-            let Some(bytes) = self.store.get(&key).await? else { continue };
-            let Ok(mut stored) = serde_json::from_slice::<StoredJob>(&bytes) else {
-                tracing::warn!(%key, "skipping an unreadable job record");
-                continue;
+            let mut stored = match self.read_stored(&key).await {
+                Ok(Some(Ok(stored))) => stored,
+                Ok(None) => continue,
+                Ok(Some(Err(why))) => {
+                    tracing::warn!(%key, damage = %why, "skipping an unreadable job record");
+                    continue;
+                }
+                Err(e) => {
+                    tracing::warn!(%key, error = %e, "skipping a job record the store cannot read now");
+                    continue;
+                }
             };
-            if !stored.record.state.is_terminal()
-                && !has_live_owner(&stored, &self.instance, &self.incarnation, now_ms())
-            {
+            if !stored.record.state.is_terminal() && !has_live_owner(&stored, &self.instance, now_ms()) {
                 stored.record.end(JobState::Failed, Some(interrupted_error()));
-                self.persist(&stored.record).await?;
-                recovered += 1;
+                match self.persist(&stored.record, &stored.meta).await {
+                    Ok(()) => recovered += 1,
+                    Err(e) => tracing::warn!(%key, error = %e, "cannot record an interrupted job now; it reads as one"),
+                }
             }
         }
         Ok(recovered)
@@ -507,7 +611,7 @@ impl JobRegistry {
                 job.cancel.cancel();
             }
             let error = JobError::new("interrupted", "the server shut down before the job finished; submit it again");
-            if let Err(e) = self.end(&id, JobState::Failed, Some(error)).await {
+            if let Err(e) = self.end(&id, JobState::Failed, Some(error), None).await {
                 tracing::error!(job = %id, error = %e, "could not record an interrupted job");
             }
         }
@@ -549,7 +653,7 @@ mod tests {
             incarnation: incarnation.into(),
             heartbeat_at_ms,
         });
-        let bytes = serde_json::to_vec(&StoredJob { record, owner }).unwrap();
+        let bytes = serde_json::to_vec(&StoredJob { record, owner, meta: JobMeta::default() }).unwrap();
         store.put(&job_key(&record_id(&bytes)).unwrap(), Bytes::from(bytes)).await.unwrap();
     }
 
@@ -581,7 +685,7 @@ mod tests {
         assert_eq!(stored_state(&store, &other_replica_running.id).await, JobState::Queued);
         for id in [&other_replica_dead.id, &my_previous_run.id, &legacy_without_owner.id] {
             assert_eq!(stored_state(&store, id).await, JobState::Failed);
-            let error = replica_a.get(id).await.unwrap().unwrap().error.unwrap();
+            let error = replica_a.get(id, None).await.unwrap().unwrap().record.error.unwrap();
             assert_eq!((error.code.as_str(), error.retryable), ("interrupted", true));
         }
     }
@@ -592,7 +696,7 @@ mod tests {
         let record = queued_record();
         store_pending(&store, &record, Some(("b:8080", "run-1")), STALE_AFTER + Duration::from_secs(1)).await;
         let reader = JobRegistry::new(store.clone(), "a:8080".into());
-        let seen = reader.get(&record.id).await.unwrap().unwrap();
+        let seen = reader.get(&record.id, None).await.unwrap().unwrap().record;
         assert_eq!(seen.state, JobState::Failed);
         assert_eq!(seen.error.unwrap().code, "interrupted");
     }
@@ -623,21 +727,136 @@ mod tests {
         let owner = JobRegistry::new(store.clone(), "a:8080".into());
         let other = JobRegistry::new(store.clone(), "b:8080".into());
         let record = queued_record();
-        owner.track(record.clone(), CancelToken::new());
+        owner.track(record.clone(), None, CancelToken::new());
         owner.write_created(&record.id).await.unwrap();
-        assert_eq!(other.get(&record.id).await.unwrap().unwrap().state, JobState::Queued);
+        assert_eq!(other.get(&record.id, None).await.unwrap().unwrap().record.state, JobState::Queued);
         let writer = owner.writer(&record.id).unwrap();
         owner.advance(&record.id, Progress::Denoising { step: 1, of: 2 });
         // Written just now: the periodic write waits for SYNC_INTERVAL.
-        assert!(!owner.write_live(&writer, WriteWhen::SyncDue).await.unwrap());
+        assert!(!owner.write_live(&writer, WriteWhen::SyncDue, None).await.unwrap());
         tokio::time::sleep(SYNC_INTERVAL).await;
-        assert!(owner.write_live(&writer, WriteWhen::SyncDue).await.unwrap());
-        let seen = other.get(&record.id).await.unwrap().unwrap();
+        assert!(owner.write_live(&writer, WriteWhen::SyncDue, None).await.unwrap());
+        let seen = other.get(&record.id, None).await.unwrap().unwrap().record;
         assert_eq!(seen.state, JobState::Running);
         assert!((seen.progress - 0.525).abs() < 1e-6, "{}", seen.progress);
-        owner.end(&record.id, JobState::Succeeded, None).await.unwrap();
+        let sum = ResultSum { bytes: 3, sha256: "0".repeat(64) };
+        owner.end(&record.id, JobState::Succeeded, None, Some(sum.clone())).await.unwrap();
         // A periodic write racing the end never puts the job back to running.
-        assert!(!owner.write_live(&writer, WriteWhen::SyncDue).await.unwrap());
-        assert_eq!(other.get(&record.id).await.unwrap().unwrap().state, JobState::Succeeded);
+        assert!(!owner.write_live(&writer, WriteWhen::SyncDue, None).await.unwrap());
+        let seen = other.get(&record.id, None).await.unwrap().unwrap();
+        assert_eq!(seen.record.state, JobState::Succeeded);
+        assert_eq!(seen.meta.result, Some(sum));
+    }
+
+    /// A store over a directory whose writes can be made to fail as a full disk's do.
+    struct FillableStore {
+        inner: LocalDirStore,
+        full: std::sync::atomic::AtomicBool,
+    }
+
+    #[async_trait::async_trait]
+    impl Store for FillableStore {
+        async fn get_capped(&self, key: &StoreKey, limit_bytes: u64) -> Result<Option<Bytes>, StoreError> {
+            self.inner.get_capped(key, limit_bytes).await
+        }
+
+        async fn put(&self, key: &StoreKey, value: Bytes) -> Result<(), StoreError> {
+            if self.full.load(Ordering::SeqCst) {
+                return Err(StoreError::Io { key: key.to_string(), source: std::io::ErrorKind::StorageFull.into() });
+            }
+            self.inner.put(key, value).await
+        }
+
+        async fn list(&self, prefix: &StoreKey) -> Result<Vec<StoreKey>, StoreError> {
+            self.inner.list(prefix).await
+        }
+
+        async fn probe(&self) -> Result<(), StoreError> {
+            self.put(&StoreKey::new("probe").unwrap(), Bytes::new()).await
+        }
+    }
+
+    async fn fillable_store() -> (Arc<FillableStore>, TempDir) {
+        let dir = std::env::temp_dir().join(format!("duodance-jobs-test-{}", uuid::Uuid::new_v4().simple()));
+        let inner = LocalDirStore::open(&dir).await.unwrap();
+        (Arc::new(FillableStore { inner, full: false.into() }), TempDir(dir))
+    }
+
+    #[tokio::test]
+    async fn damaged_records_are_reported_as_such_and_do_not_stop_the_start() {
+        let (store, dir) = shared_store().await;
+        let id = |n: u8| format!("{n:032x}");
+        let put = |n: u8, bytes: Vec<u8>| {
+            let store = store.clone();
+            async move { store.put(&job_key(&id(n)).unwrap(), Bytes::from(bytes)).await.unwrap() }
+        };
+        put(1, b"{ not json".to_vec()).await;
+        put(2, vec![b' '; MAX_RECORD_BYTES as usize + 1]).await;
+        let mut escaping = serde_json::to_value(queued_record()).unwrap();
+        escaping["result_key"] = "../../etc/passwd".into();
+        put(3, serde_json::to_vec(&escaping).unwrap()).await;
+        std::fs::create_dir_all(dir.0.join(format!("jobs/{}.json", id(4)))).unwrap();
+        let pending = queued_record();
+        store_pending(&store, &pending, Some(("old:1", "run-0")), STALE_AFTER * 2).await;
+
+        let registry = JobRegistry::new(store.clone(), "a:8080".into());
+        assert_eq!(registry.recover_interrupted().await.unwrap(), 1);
+        for n in [1, 2, 3] {
+            let error = registry.get(&id(n), None).await.unwrap_err();
+            assert_eq!(error.code(), "job_record_damaged", "record {n}");
+            assert!(registry.cancel(&id(n), None).await.is_err());
+        }
+        assert!(registry.get(&id(4), None).await.unwrap().is_none());
+        assert_eq!(stored_state(&store, &pending.id).await, JobState::Failed);
+    }
+
+    #[tokio::test]
+    async fn a_full_store_neither_stops_the_start_nor_leaves_a_job_running_forever() {
+        let (store, _dir) = fillable_store().await;
+        let shared: Arc<dyn Store> = store.clone();
+        let pending = queued_record();
+        store_pending(&shared, &pending, Some(("a:8080", "run-0")), Duration::from_secs(1)).await;
+        store.full.store(true, Ordering::SeqCst);
+        let registry = JobRegistry::new(shared.clone(), "a:8080".into());
+        // Cannot be rewritten now, but reads as what it is.
+        assert_eq!(registry.recover_interrupted().await.unwrap(), 0);
+        let seen = registry.get(&pending.id, None).await.unwrap().unwrap().record;
+        assert_eq!(seen.error.unwrap().code, "interrupted");
+
+        // A job of this run whose end cannot be written.
+        store.full.store(false, Ordering::SeqCst);
+        let record = queued_record();
+        registry.track(record.clone(), None, CancelToken::new());
+        registry.write_created(&record.id).await.unwrap();
+        store.full.store(true, Ordering::SeqCst);
+        assert!(registry.end(&record.id, JobState::Succeeded, None, None).await.is_err());
+        let seen = registry.get(&record.id, None).await.unwrap().unwrap().record;
+        assert_eq!((seen.state, seen.error.unwrap().code.as_str()), (JobState::Failed, "interrupted"));
+    }
+
+    #[tokio::test]
+    async fn with_api_keys_a_job_is_seen_and_canceled_only_by_the_key_that_created_it() {
+        let (store, _dir) = shared_store().await;
+        let registry = JobRegistry::new(store.clone(), "a:8080".into());
+        let (alice, bob) = (Some("alice"), Some("bob"));
+        let live = queued_record();
+        registry.track(live.clone(), alice.map(Into::into), CancelToken::new());
+        registry.write_created(&live.id).await.unwrap();
+        assert!(registry.get(&live.id, bob).await.unwrap().is_none());
+        assert!(registry.subscribe(&live.id, bob).is_none());
+        assert!(registry.cancel(&live.id, bob).await.unwrap().is_none());
+        assert_eq!(registry.get(&live.id, alice).await.unwrap().unwrap().record.state, JobState::Queued);
+        // Stored: the same from another replica.
+        let other = JobRegistry::new(store.clone(), "b:8080".into());
+        assert!(other.get(&live.id, bob).await.unwrap().is_none());
+        assert!(other.get(&live.id, alice).await.unwrap().is_some());
+        // Without authentication on the server every job is visible; a job made without it is
+        // visible to every key.
+        assert!(other.get(&live.id, None).await.unwrap().is_some());
+        let open = queued_record();
+        registry.persist(&open, &JobMeta::default()).await.unwrap();
+        assert!(other.get(&open.id, bob).await.unwrap().is_some());
+        let canceled = registry.cancel(&live.id, alice).await.unwrap().unwrap();
+        assert_eq!(canceled.state, JobState::Canceled);
     }
 }

@@ -1,4 +1,7 @@
 //! `/v1/jobs…`: submit (with `Idempotency-Key`), poll, stream progress (SSE), cancel, fetch.
+//!
+//! Every route sees only the caller's jobs (`AppState::tenant`, one tenant per API key), and an
+//! `Idempotency-Key` is the caller's own: the same text from two keys names two requests.
 
 use std::convert::Infallible;
 use std::sync::Arc;
@@ -13,15 +16,15 @@ use futures_util::stream::{self, BoxStream, StreamExt};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use super::{JobError, JobRecord, JobRegistry, JobState};
+use super::{Job, JobError, JobMeta, JobRecord, JobRegistry, JobState, MAX_RECORD_BYTES};
 use crate::http::extract::{ApiPath, ApiQuery, GenerationQuery, ResultQuery, Upload};
 use crate::http::generation::{self, Prepared};
 use crate::http::output::OutputSpec;
 use crate::http::problem::ApiError;
-use crate::http::results;
+use crate::http::results::{self, StoredResult};
 use crate::http::state::AppState;
 use crate::pipeline::{CancelToken, GivenMotion};
-use crate::store::StoreKey;
+use crate::store::{StoreError, StoreKey};
 
 /// Links of a job, relative to the service root.
 #[derive(Debug, Serialize)]
@@ -63,16 +66,59 @@ struct IdempotencyRecord {
     result_key: results::ResultKey,
 }
 
-/// The header's value, checked: 1–255 visible ASCII characters.
-fn idempotency_key(headers: &HeaderMap) -> Result<Option<StoreKey>, ApiError> {
+/// The store key of the header's value for `tenant`, checked: 1–255 visible ASCII characters.
+fn idempotency_key(headers: &HeaderMap, tenant: Option<&str>) -> Result<Option<StoreKey>, ApiError> {
     let Some(value) = headers.get("idempotency-key") else { return Ok(None) };
     let text = value.to_str().unwrap_or("");
     if text.is_empty() || text.len() > 255 || !text.bytes().all(|b| b.is_ascii_graphic()) {
         return Err(ApiError::invalid("Idempotency-Key", "must be 1–255 visible ASCII characters"));
     }
-    // Hashed: the client's text never becomes a path.
-    let digest = hex::encode(Sha256::digest(text.as_bytes()));
-    Ok(Some(StoreKey::new(format!("idempotency/{digest}.json"))?))
+    // Hashed: the client's text never becomes a path. Without authentication the text alone,
+    // as before tenants existed; with it, the tenant too (a newline cannot be in either).
+    let hashed = match tenant {
+        None => Sha256::digest(text.as_bytes()),
+        Some(tenant) => Sha256::digest(format!("{tenant}\n{text}").as_bytes()),
+    };
+    Ok(Some(StoreKey::new(format!("idempotency/{}.json", hex::encode(hashed)))?))
+}
+
+/// The job an earlier request with this `Idempotency-Key` created, when it still answers for
+/// the key: not when it is gone, its record is damaged, or it failed retryably (then the
+/// resubmission is a new attempt, as the IETF Idempotency-Key draft has it).
+async fn earlier_job(
+    state: &AppState,
+    key: &StoreKey,
+    prepared: &Prepared,
+    tenant: Option<&str>,
+) -> Result<Option<JobRecord>, ApiError> {
+    let bytes = match state.store.get_capped(key, MAX_RECORD_BYTES).await {
+        Ok(Some(bytes)) => bytes,
+        Ok(None) => return Ok(None),
+        Err(StoreError::TooLarge { .. }) => {
+            tracing::warn!(%key, "an idempotency record is over the size limit; the key starts a new job");
+            return Ok(None);
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let earlier: IdempotencyRecord = match serde_json::from_slice(&bytes) {
+        Ok(earlier) => earlier,
+        Err(e) => {
+            tracing::warn!(%key, error = %e, "an idempotency record is damaged; the key starts a new job");
+            return Ok(None);
+        }
+    };
+    if earlier.result_key != prepared.key {
+        return Err(ApiError::IdempotencyConflict);
+    }
+    match state.jobs.get(&earlier.job_id, tenant).await {
+        Ok(Some(job)) => {
+            let retryable =
+                job.record.state == JobState::Failed && job.record.error.as_ref().is_some_and(|e| e.retryable);
+            Ok((!retryable).then_some(job.record))
+        }
+        Ok(None) | Err(ApiError::JobRecordDamaged(_)) => Ok(None),
+        Err(e) => Err(e),
+    }
 }
 
 /// `POST /v1/jobs`.
@@ -93,25 +139,19 @@ pub async fn create_job(
     // The given dances are hashed into the key like the audio, so an `Idempotency-Key` reused
     // with another lead or prefix is a conflict.
     let prepared = generation::prepare(&state, &upload.audio, options, &motion)?;
-    let idempotency = idempotency_key(&headers)?;
+    let tenant = state.tenant(&headers)?;
+    let idempotency = idempotency_key(&headers, tenant.as_deref())?;
     let _serialised = match &idempotency {
         Some(_) => Some(state.jobs.idempotency_lock.lock().await),
         None => None,
     };
     if let Some(key) = &idempotency {
-        if let Some(bytes) = state.store.get(key).await? {
-            let earlier: IdempotencyRecord = serde_json::from_slice(&bytes)
-                .map_err(|e| ApiError::Internal(format!("idempotency record unreadable: {e}")))?;
-            if earlier.result_key != prepared.key {
-                return Err(ApiError::IdempotencyConflict);
-            }
-            if let Some(record) = state.jobs.get(&earlier.job_id).await? {
-                return Ok(job_response(StatusCode::OK, view(&state.jobs, record)));
-            }
+        if let Some(record) = earlier_job(&state, key, &prepared, tenant.as_deref()).await? {
+            return Ok(job_response(StatusCode::OK, view(&state.jobs, record)));
         }
     }
     let audio = Vec::from(std::mem::take(&mut upload.audio));
-    let record = start_job(&state, audio, motion, &prepared, format).await?;
+    let record = start_job(&state, audio, motion, &prepared, format, tenant).await?;
     drop(upload);
     if let Some(key) = &idempotency {
         let earlier = IdempotencyRecord { job_id: record.id.clone(), result_key: prepared.key.clone() };
@@ -121,14 +161,15 @@ pub async fn create_job(
     Ok(job_response(StatusCode::ACCEPTED, view(&state.jobs, record)))
 }
 
-/// Creates the job: done at once when the result is stored, else queued on the engine (refused
-/// with `overloaded` when the queue is full, and then no job exists).
+/// Creates the job of `tenant`: done at once when the result is stored intact, else queued on
+/// the engine (refused with `overloaded` when the queue is full, and then no job exists).
 async fn start_job(
     state: &AppState,
     audio: Vec<u8>,
     motion: GivenMotion,
     prepared: &Prepared,
     format: super::ResultFormat,
+    tenant: Option<String>,
 ) -> Result<JobRecord, ApiError> {
     let mut record = JobRegistry::new_record(
         prepared.key.clone(),
@@ -137,14 +178,15 @@ async fn start_job(
         prepared.model.version.clone(),
         prepared.options.clone(),
     );
-    if results::load(state, &prepared.key).await?.is_some() {
+    // A damaged result is generated again, like a missing one; the new one replaces it.
+    if let StoredResult::Found { sum, .. } = results::load_checked(state, &prepared.key, None).await? {
         state.metrics.count_cache_hit();
         record.end(JobState::Succeeded, None);
-        state.jobs.persist(&record).await?;
+        state.jobs.persist(&record, &JobMeta { tenant, result: Some(sum) }).await?;
         return Ok(record);
     }
     let cancel = CancelToken::new();
-    state.jobs.track(record.clone(), cancel.clone());
+    state.jobs.track(record.clone(), tenant, cancel.clone());
     let jobs = state.jobs.clone();
     let id = record.id.clone();
     let progress = Arc::new(move |event| jobs.advance(&id, event));
@@ -163,12 +205,15 @@ async fn start_job(
     }
     let (task_state, prepared, id) = (state.clone(), prepared.clone(), record.id.clone());
     tokio::spawn(async move {
-        let (end_state, error) = match generation::finish(&task_state, &prepared, submitted).await {
-            Ok(_) => (JobState::Succeeded, None),
-            Err(e) if e.code() == "canceled" => (JobState::Canceled, Some(JobError::new("canceled", e.to_string()))),
-            Err(e) => (JobState::Failed, Some(JobError::new(e.code(), public_detail(&e)))),
+        let (end_state, error, result) = match generation::finish(&task_state, &prepared, submitted).await {
+            // Without a sum the result is still checked against its own header when read.
+            Ok(dance) => (JobState::Succeeded, None, results::sum_of(&dance).ok()),
+            Err(e) if e.code() == "canceled" => {
+                (JobState::Canceled, Some(JobError::new("canceled", e.to_string())), None)
+            }
+            Err(e) => (JobState::Failed, Some(JobError::new(e.code(), public_detail(&e))), None),
         };
-        if let Err(e) = task_state.jobs.end(&id, end_state, error).await {
+        if let Err(e) = task_state.jobs.end(&id, end_state, error, result).await {
             tracing::error!(job = %id, error = %e, "could not record the end of a job");
         }
     });
@@ -185,22 +230,30 @@ fn public_detail(error: &ApiError) -> String {
     }
 }
 
-async fn find(state: &AppState, id: &str) -> Result<JobRecord, ApiError> {
-    state.jobs.get(id).await?.ok_or_else(|| ApiError::NotFound(format!("job `{id}`")))
+/// The job `id` of `tenant` (404 for another tenant's, as for none).
+async fn find(state: &AppState, id: &str, tenant: Option<&str>) -> Result<Job, ApiError> {
+    state.jobs.get(id, tenant).await?.ok_or_else(|| ApiError::NotFound(format!("job `{id}`")))
 }
 
 /// `GET /v1/jobs/{id}`.
-pub async fn get_job(State(state): State<AppState>, ApiPath(id): ApiPath<String>) -> Result<Json<JobView>, ApiError> {
-    let record = find(&state, &id).await?;
-    Ok(Json(view(&state.jobs, record)))
+pub async fn get_job(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+    headers: HeaderMap,
+) -> Result<Json<JobView>, ApiError> {
+    let job = find(&state, &id, state.tenant(&headers)?.as_deref()).await?;
+    Ok(Json(view(&state.jobs, job.record)))
 }
 
 /// `DELETE /v1/jobs/{id}`: cancels a queued or running job; a finished job is left as it is.
 pub async fn cancel_job(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
+    headers: HeaderMap,
 ) -> Result<Json<JobView>, ApiError> {
-    let record = state.jobs.cancel(&id).await?.ok_or_else(|| ApiError::NotFound(format!("job `{id}`")))?;
+    let tenant = state.tenant(&headers)?;
+    let record =
+        state.jobs.cancel(&id, tenant.as_deref()).await?.ok_or_else(|| ApiError::NotFound(format!("job `{id}`")))?;
     Ok(Json(view(&state.jobs, record)))
 }
 
@@ -210,7 +263,9 @@ pub async fn cancel_job(
 pub async fn job_events(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
+    headers: HeaderMap,
 ) -> Result<Sse<KeepAliveStream<BoxStream<'static, Result<Event, Infallible>>>>, ApiError> {
+    let tenant = state.tenant(&headers)?;
     let jobs = state.jobs.clone();
     let event = {
         let jobs = jobs.clone();
@@ -219,7 +274,7 @@ pub async fn job_events(
             Ok(Event::default().event("status").data(data))
         }
     };
-    let events: BoxStream<'static, Result<Event, Infallible>> = match jobs.subscribe(&id) {
+    let events: BoxStream<'static, Result<Event, Infallible>> = match jobs.subscribe(&id, tenant.as_deref()) {
         Some(receiver) => stream::unfold(Some((receiver, true)), move |next| {
             let event = event.clone();
             async move {
@@ -236,17 +291,17 @@ pub async fn job_events(
         // Running on another replica (or finished): follow its record in the store, which the
         // owner updates at most once per `SYNC_INTERVAL`.
         None => {
-            let first = find(&state, &id).await?;
+            let first = find(&state, &id, tenant.as_deref()).await?.record;
             stream::unfold(Some((first, true)), move |next| {
-                let (event, jobs, id) = (event.clone(), jobs.clone(), id.clone());
+                let (event, jobs, id, tenant) = (event.clone(), jobs.clone(), id.clone(), tenant.clone());
                 async move {
                     let (mut record, first) = next?;
                     if !first {
                         loop {
                             tokio::time::sleep(super::SYNC_INTERVAL).await;
-                            match jobs.get(&id).await {
-                                Ok(Some(latest)) if latest != record => {
-                                    record = latest;
+                            match jobs.get(&id, tenant.as_deref()).await {
+                                Ok(Some(latest)) if latest.record != record => {
+                                    record = latest.record;
                                     break;
                                 }
                                 Ok(Some(_)) => {}
@@ -266,14 +321,17 @@ pub async fn job_events(
     Ok(Sse::new(until_shutdown).keep_alive(KeepAlive::default()))
 }
 
-/// `GET /v1/jobs/{id}/result`: the dance of a succeeded job, in the requested encoding.
+/// `GET /v1/jobs/{id}/result`: the dance of a succeeded job, in the requested encoding. A
+/// result that is missing or damaged is never served: the job is recorded failed
+/// (`result_damaged`, retryable) and answered as such.
 pub async fn job_result(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
     ApiQuery(query): ApiQuery<ResultQuery>,
     headers: HeaderMap,
 ) -> Result<Response, ApiError> {
-    let record = find(&state, &id).await?;
+    let job = find(&state, &id, state.tenant(&headers)?.as_deref()).await?;
+    let record = &job.record;
     match record.state {
         JobState::Queued | JobState::Running => return Err(ApiError::JobNotReady { state: record.state.name() }),
         JobState::Failed | JobState::Canceled => return Err(ApiError::JobFailed { state: record.state.name() }),
@@ -288,8 +346,15 @@ pub async fn job_result(
     if results::client_has(&headers, &record.result_key, &spec) {
         return Ok(results::not_modified(&record.result_key, &spec));
     }
-    let dance = results::load(&state, &record.result_key)
-        .await?
-        .ok_or_else(|| ApiError::Internal(format!("job {id} succeeded but its result is missing from the store")))?;
-    results::dance_response(&state, &dance, &record.result_key, &spec, true)
+    let damage = match results::load_checked(&state, &record.result_key, job.meta.result.as_ref()).await? {
+        StoredResult::Found { dance, .. } => {
+            return results::dance_response(&state, &dance, &record.result_key, &spec, true)
+        }
+        StoredResult::Missing => "missing".to_owned(),
+        StoredResult::Damaged(why) => format!("damaged ({why})"),
+    };
+    if let Err(e) = state.jobs.fail_lost_result(&job, &damage).await {
+        tracing::error!(job = %id, error = %e, "could not record a job whose result is lost");
+    }
+    Err(ApiError::JobFailed { state: JobState::Failed.name() })
 }
