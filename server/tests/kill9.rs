@@ -1,0 +1,143 @@
+//! `kill -9` of the real service at random points while it writes jobs and results: after each
+//! restart on the same data directory, everything it had acknowledged is still there. A job
+//! answered 202 exists (finished, or honestly marked `interrupted`), a job seen `succeeded`
+//! serves its result intact, and a synchronous dance answered 200 is answered again with the
+//! same bytes. Loopback only; a bounded number of rounds.
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+const ROUNDS: usize = 5;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn clip() -> Vec<u8> {
+    std::fs::read(repo().join("../shared/music/tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
+}
+
+/// `duodance serve` on a free loopback port over `data_dir`; its address from the JSON log.
+fn start(data_dir: &Path) -> (Child, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_duodance"))
+        .args(["serve", "--listen", "127.0.0.1:0", "--workers", "1", "--models-dir"])
+        .arg(repo().join("tests/fixtures/models"))
+        .arg("--data-dir")
+        .arg(data_dir)
+        .current_dir(repo())
+        .env("DUODANCE_LOG_FORMAT", "json")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the release binary starts");
+    let stderr = BufReader::new(child.stderr.take().unwrap());
+    let (sender, receiver) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in stderr.lines().map_while(Result::ok) {
+            let entry: Value = serde_json::from_str(&line).unwrap_or(Value::Null);
+            if entry["fields"]["message"] == "listening" {
+                let _ = sender.send(entry["fields"]["address"].as_str().unwrap().to_owned());
+            }
+        }
+    });
+    let address = receiver.recv_timeout(Duration::from_secs(60)).expect("the server listens within 60 s");
+    (child, format!("http://{address}"))
+}
+
+/// What the service acknowledged before a crash.
+#[derive(Default)]
+struct Acknowledged {
+    /// Job id → whether it was seen `succeeded`.
+    jobs: BTreeMap<String, bool>,
+    /// The body of a synchronous dance answered 200.
+    dance: Option<Vec<u8>>,
+}
+
+async fn check_survivors(client: &reqwest::Client, url: &str, seen: &Acknowledged, failures: &mut Vec<String>) {
+    for (id, succeeded) in &seen.jobs {
+        let job = client.get(format!("{url}/v1/jobs/{id}")).send().await.unwrap();
+        if job.status() != 200 {
+            failures.push(format!("job {id}: {} after the crash", job.status()));
+            continue;
+        }
+        let job: Value = job.json().await.unwrap();
+        let state = job["state"].as_str().unwrap_or("?").to_owned();
+        let honest = state == "succeeded" || (state == "failed" && job["error"]["retryable"] == true);
+        if !honest && !matches!(state.as_str(), "queued" | "running") {
+            failures.push(format!("job {id}: {job}"));
+        }
+        if *succeeded {
+            let result = client.get(format!("{url}/v1/jobs/{id}/result?format=json")).send().await.unwrap();
+            let ok = result.status() == 200
+                && serde_json::from_slice::<Value>(&result.bytes().await.unwrap())
+                    .is_ok_and(|dance| dance["frame_count"].as_u64().unwrap_or(0) > 0);
+            if !ok {
+                failures.push(format!("job {id}: its result is lost or damaged after the crash"));
+            }
+        }
+    }
+    if let Some(before) = &seen.dance {
+        let again = client.post(format!("{url}/v1/dances?steps=2&seed=5")).body(clip()).send().await.unwrap();
+        if again.status() != 200 || again.bytes().await.unwrap() != before[..] {
+            failures.push("the synchronous dance is not answered with the same bytes after the crash".into());
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn nothing_acknowledged_is_lost_to_kill_9() {
+    let data = std::env::temp_dir().join(format!("duodance-kill9-{}", std::process::id()));
+    let client = reqwest::Client::builder().timeout(Duration::from_secs(30)).build().unwrap();
+    let mut seen = Acknowledged::default();
+    let mut failures = Vec::new();
+    for round in 0..ROUNDS {
+        let (mut server, url) = start(&data);
+        check_survivors(&client, &url, &seen, &mut failures).await;
+        let sync = client.post(format!("{url}/v1/dances?steps=2&seed=5")).body(clip()).send().await.unwrap();
+        if sync.status() == 200 {
+            let body = sync.bytes().await.unwrap().to_vec();
+            if seen.dance.as_ref().is_some_and(|before| *before != body) {
+                failures.push(format!("round {round}: the same request answered other bytes"));
+            }
+            seen.dance = Some(body);
+        }
+        // Jobs keep being created and finished (records and results written) until the kill,
+        // which falls at a different point of that work each round.
+        let kill_at = Instant::now() + Duration::from_millis(150 + 170 * round as u64);
+        let mut seed = 0;
+        while Instant::now() < kill_at {
+            seed += 1;
+            let created = client.post(format!("{url}/v1/jobs?steps=2&seed={seed}")).body(clip()).send().await;
+            if let Ok(created) = created {
+                if created.status() == 202 {
+                    let job: Value = created.json().await.unwrap();
+                    seen.jobs.insert(job["id"].as_str().unwrap().to_owned(), false);
+                }
+            }
+            for (id, succeeded) in seen.jobs.iter_mut().filter(|(_, done)| !**done) {
+                let job = client.get(format!("{url}/v1/jobs/{id}")).send().await;
+                if let Ok(job) = job {
+                    if let Ok(job) = job.json::<Value>().await {
+                        *succeeded = job["state"] == "succeeded";
+                    }
+                }
+            }
+        }
+        server.kill().unwrap(); // SIGKILL
+        server.wait().unwrap();
+    }
+    let (mut server, url) = start(&data);
+    check_survivors(&client, &url, &seen, &mut failures).await;
+    server.kill().unwrap();
+    server.wait().unwrap();
+    let _ = std::fs::remove_dir_all(&data);
+    let succeeded = seen.jobs.values().filter(|done| **done).count();
+    println!("{} jobs acknowledged over {ROUNDS} crashes, {succeeded} seen succeeded", seen.jobs.len());
+    assert!(succeeded >= ROUNDS, "too few finished jobs to test anything: {succeeded}");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
