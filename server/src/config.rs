@@ -59,8 +59,10 @@ pub struct ServeConfig {
     pub max_body_bytes: usize,
 
     /// Largest dance document in each multipart part `lead` and `prefix`, bytes (413 beyond).
-    /// The JSON export takes about 2.3 KB per frame, so the default holds a 10-minute dance
-    /// (18,000 frames, about 42 MB). A multipart body may be as large as both limits together.
+    /// The JSON export takes about 2.3–2.8 KB per frame, so the default holds a 10-minute dance
+    /// (18,000 frames, 42–50 MB). A multipart body may be as large as both limits together.
+    /// While uploads are read, memory stays within idle + max-concurrent-uploads × (3 ×
+    /// max-body-bytes + 7 × this), whatever the documents hold.
     #[arg(long, env = "DUODANCE_MAX_MOTION_BYTES", default_value_t = 48 * 1024 * 1024)]
     pub max_motion_bytes: usize,
 

@@ -4,50 +4,15 @@
 //! serves its result intact, and a synchronous dance answered 200 is answered again with the
 //! same bytes. Loopback only; a bounded number of rounds.
 
+mod common;
+
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::{clip, start};
 use serde_json::Value;
 
 const ROUNDS: usize = 5;
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn clip() -> Vec<u8> {
-    std::fs::read(repo().join("../shared/music/tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
-}
-
-/// `duodance serve` on a free loopback port over `data_dir`; its address from the JSON log.
-fn start(data_dir: &Path) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_duodance"))
-        .args(["serve", "--listen", "127.0.0.1:0", "--workers", "1", "--models-dir"])
-        .arg(repo().join("tests/fixtures/models"))
-        .arg("--data-dir")
-        .arg(data_dir)
-        .current_dir(repo())
-        .env("DUODANCE_LOG_FORMAT", "json")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("the release binary starts");
-    let stderr = BufReader::new(child.stderr.take().unwrap());
-    let (sender, receiver) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        for line in stderr.lines().map_while(Result::ok) {
-            let entry: Value = serde_json::from_str(&line).unwrap_or(Value::Null);
-            if entry["fields"]["message"] == "listening" {
-                let _ = sender.send(entry["fields"]["address"].as_str().unwrap().to_owned());
-            }
-        }
-    });
-    let address = receiver.recv_timeout(Duration::from_secs(60)).expect("the server listens within 60 s");
-    (child, format!("http://{address}"))
-}
 
 /// What the service acknowledged before a crash.
 #[derive(Default)]
@@ -96,7 +61,7 @@ async fn nothing_acknowledged_is_lost_to_kill_9() {
     let mut seen = Acknowledged::default();
     let mut failures = Vec::new();
     for round in 0..ROUNDS {
-        let (mut server, url) = start(&data);
+        let (mut server, url) = start(&data, &[]);
         check_survivors(&client, &url, &seen, &mut failures).await;
         let sync = client.post(format!("{url}/v1/dances?steps=2&seed=5")).body(clip()).send().await.unwrap();
         if sync.status() == 200 {
@@ -131,7 +96,7 @@ async fn nothing_acknowledged_is_lost_to_kill_9() {
         server.kill().unwrap(); // SIGKILL
         server.wait().unwrap();
     }
-    let (mut server, url) = start(&data);
+    let (mut server, url) = start(&data, &[]);
     check_survivors(&client, &url, &seen, &mut failures).await;
     server.kill().unwrap();
     server.wait().unwrap();
