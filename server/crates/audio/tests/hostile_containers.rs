@@ -264,3 +264,155 @@ fn non_finite_or_absurd_samples_are_refused_at_any_rate() {
         }
     }
 }
+
+/// A header field a demuxer sizes or counts something by: `bytes` wide at `offset`.
+#[derive(Debug, Clone, Copy)]
+struct Field {
+    offset: usize,
+    bytes: usize,
+    big_endian: bool,
+}
+
+impl Field {
+    fn be(offset: usize, bytes: usize) -> Self {
+        Field { offset, bytes, big_endian: true }
+    }
+    fn le(offset: usize, bytes: usize) -> Self {
+        Field { offset, bytes, big_endian: false }
+    }
+}
+
+/// Writes the low `field.bytes` bytes of `value` into the field.
+fn set_field(file: &mut [u8], field: Field, value: u64) {
+    let Some(slot) = file.get_mut(field.offset..field.offset + field.bytes) else { return };
+    for (i, byte) in slot.iter_mut().enumerate() {
+        let shift = if field.big_endian { 8 * (field.bytes - 1 - i) } else { 8 * i };
+        *byte = (value >> shift) as u8;
+    }
+}
+
+/// RIFF/WAVE: every chunk's size, and the `fmt ` fields the decoder sizes buffers by.
+fn riff_fields(file: &[u8]) -> Vec<Field> {
+    let mut fields = vec![Field::le(4, 4)];
+    let mut at = 12;
+    while at + 8 <= file.len() {
+        let size = u32::from_le_bytes(file[at + 4..at + 8].try_into().unwrap()) as usize;
+        fields.push(Field::le(at + 4, 4));
+        if &file[at..at + 4] == b"fmt " {
+            // channels, sample rate, byte rate, block align, bits per sample
+            fields.extend([(10, 2), (12, 4), (16, 4), (20, 2), (22, 2)].map(|(o, b)| Field::le(at + o, b)));
+        }
+        at = at.saturating_add(8 + size + (size & 1));
+    }
+    fields
+}
+
+/// FLAC: each metadata block's 24-bit length, and STREAMINFO's block and frame sizes.
+fn flac_fields(file: &[u8]) -> Vec<Field> {
+    let mut fields = Vec::new();
+    let mut at = 4;
+    while at + 4 <= file.len() {
+        let last = file[at] & 0x80 != 0;
+        let kind = file[at] & 0x7f;
+        let len = u32::from_be_bytes([0, file[at + 1], file[at + 2], file[at + 3]]) as usize;
+        fields.push(Field::be(at + 1, 3));
+        if kind == 0 {
+            fields.extend([(4, 2), (6, 2), (8, 3), (11, 3)].map(|(o, b)| Field::be(at + o, b)));
+        }
+        at += 4 + len;
+        if last {
+            break;
+        }
+    }
+    fields
+}
+
+/// Ogg: the segment count and the first lacing values of the first pages (they size packets).
+fn ogg_fields(file: &[u8]) -> Vec<Field> {
+    let pages = file.windows(4).enumerate().filter(|(_, w)| *w == b"OggS").map(|(at, _)| at).take(8);
+    pages
+        .flat_map(|page| {
+            let segments = file.get(page + 26).copied().unwrap_or(0) as usize;
+            std::iter::once(Field::le(page + 26, 1))
+                .chain((0..segments.min(4)).map(move |i| Field::le(page + 27 + i, 1)))
+        })
+        .collect()
+}
+
+/// MP3: the ID3v2 tag's size and the first frame headers.
+fn mp3_fields(file: &[u8]) -> Vec<Field> {
+    let mut fields = Vec::new();
+    if file.starts_with(b"ID3") {
+        fields.push(Field::be(6, 4));
+    }
+    let frames = (0..file.len().saturating_sub(4)).filter(|&at| file[at] == 0xff && file[at + 1] & 0xe0 == 0xe0);
+    fields.extend(frames.take(8).map(|at| Field::be(at, 4)));
+    fields
+}
+
+/// A seed file of the shared music, cut to `keep` bytes (a cut file still decodes, as far as it
+/// goes, and keeps each case fast).
+fn seed(relative: &str, keep: usize) -> Vec<u8> {
+    let mut bytes = std::fs::read(common::shared_music().join(relative)).unwrap();
+    bytes.truncate(keep);
+    bytes
+}
+
+fn field_mutations() -> impl Strategy<Value = Vec<(usize, u32)>> {
+    prop::collection::vec((any::<usize>(), extreme_u32()), 1..6)
+}
+
+fn mutate_fields(mut file: Vec<u8>, fields: &[Field], mutations: &[(usize, u32)]) -> Vec<u8> {
+    assert!(!fields.is_empty(), "the seed has no fields to mutate");
+    for &(index, value) in mutations {
+        set_field(&mut file, fields[index % fields.len()], u64::from(value));
+    }
+    file
+}
+
+#[test]
+fn every_seed_has_header_fields_to_mutate() {
+    let seeds = [
+        ("wav", riff_fields(&seed("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav", 1 << 20)), 7),
+        ("flac", flac_fields(&seed("tracks/slow_frozen-bubble_introzik_44k_s24_45s.flac", 256 << 10)), 5),
+        ("ogg", ogg_fields(&seed("tracks/short_8s_latin_lmms_latin-guitar03.ogg", 1 << 20)), 8),
+        ("mp3", mp3_fields(&seed("tracks/medium_pangzero_UPiPang.mp3", 128 << 10)), 8),
+    ];
+    for (container, fields, at_least) in seeds {
+        assert!(fields.len() >= at_least, "{container}: {fields:?}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn mutated_wav_headers_never_abort(mutations in field_mutations()) {
+        let file = seed("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav", 1 << 20);
+        let fields = riff_fields(&file);
+        let _ = check(&mutate_fields(file, &fields, &mutations));
+    }
+
+    #[test]
+    fn mutated_flac_headers_never_abort(mutations in field_mutations()) {
+        let file = seed("tracks/slow_frozen-bubble_introzik_44k_s24_45s.flac", 256 << 10);
+        let fields = flac_fields(&file);
+        let _ = check(&mutate_fields(file, &fields, &mutations));
+    }
+
+    #[test]
+    fn mutated_ogg_pages_never_abort(mutations in field_mutations()) {
+        let file = seed("tracks/short_8s_latin_lmms_latin-guitar03.ogg", 1 << 20);
+        let fields = ogg_fields(&file);
+        let _ = check(&mutate_fields(file, &fields, &mutations));
+    }
+
+    #[test]
+    fn mutated_mp3_headers_never_abort(mutations in field_mutations()) {
+        for (name, keep) in [("edge/edge_short_0.3s.mp3", 1 << 20), ("tracks/medium_pangzero_UPiPang.mp3", 128 << 10)] {
+            let file = seed(name, keep);
+            let fields = mp3_fields(&file);
+            let _ = check(&mutate_fields(file, &fields, &mutations));
+        }
+    }
+}
