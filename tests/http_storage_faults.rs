@@ -129,12 +129,15 @@ async fn a_full_disk_answers_503_fails_readiness_and_recovers_once_freed_without
     wait_for_readiness(&server, 200).await;
 
     let filler = fill(data);
+    assert_eq!(problem_code(post(&server, "/v1/jobs?seed=3").send().await.unwrap()).await.1, "storage_unavailable");
+    assert_eq!(temp_files(data), Vec::<PathBuf>::new(), "a failed write left its temporary file");
+    wait_for_readiness(&server, 503).await;
+    // Once the store is known to take no writes, a sync request is refused before it generates.
+    let generated = engine.generated.load(Ordering::SeqCst);
     let refused = post(&server, "/v1/dances?seed=2").send().await.unwrap();
     assert_eq!(refused.headers().get("retry-after").map(|v| v.to_str().unwrap()), Some("2"));
     assert_eq!(problem_code(refused).await, (503, "storage_unavailable".into()));
-    assert_eq!(temp_files(data), Vec::<PathBuf>::new(), "a failed write left its temporary file");
-    assert_eq!(problem_code(post(&server, "/v1/jobs?seed=3").send().await.unwrap()).await.1, "storage_unavailable");
-    wait_for_readiness(&server, 503).await;
+    assert_eq!(engine.generated.load(Ordering::SeqCst), generated, "generated a dance it could not store");
     // What is stored is still served.
     assert_eq!(post(&server, "/v1/dances?seed=1").send().await.unwrap().headers()["x-duodance-cache"], "hit");
 

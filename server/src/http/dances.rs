@@ -83,6 +83,9 @@ pub async fn create_dance(
         state.metrics.count_cache_hit();
         return results::dance_response(&state, &dance, &prepared.key, &spec, true);
     }
+    // A result that could not be stored would be generated for nothing (and a sync dance is
+    // always stored): refused before the generation while the store takes no writes.
+    state.store_health.check(&*state.store).await.map_err(ApiError::StoreUnwritable)?;
     let cancel = CancelToken::new();
     let audio = Vec::from(std::mem::take(&mut upload.audio));
     let submitted = generation::submit(&state, audio, motion, &prepared, Arc::new(|_| {}), cancel.clone())?;

@@ -68,6 +68,10 @@ pub enum ApiError {
     /// read-only mount, an unreachable bucket), else as `internal`.
     #[error(transparent)]
     Store(#[from] StoreError),
+    /// The store's last probe write failed (`StoreHealth`), so work whose result could not be
+    /// stored is refused before it starts.
+    #[error("the result store takes no writes: {0}")]
+    StoreUnwritable(String),
     #[error("internal error: {0}")]
     Internal(String),
 }
@@ -98,6 +102,7 @@ impl ApiError {
             ApiError::NotReady(_) => "not_ready",
             ApiError::JobRecordDamaged(_) => "job_record_damaged",
             ApiError::Store(e) if e.is_unavailable() => "storage_unavailable",
+            ApiError::StoreUnwritable(_) => "storage_unavailable",
             ApiError::Store(_) | ApiError::Internal(_) => "internal",
         }
     }
