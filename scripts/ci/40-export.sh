@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# CI step: real clients of the export formats (issue 8).
+# CI step: real clients of the export formats.
 #   1. sample files of a procedural duet (every format) from the export crate's example;
 #   2. the Khronos glTF-Validator: 0 errors and 0 warnings on the .gltf and both .glb files;
 #   3. the JSON document against openapi.yaml's `Dance` schema (ajv, JSON Schema 2020-12);

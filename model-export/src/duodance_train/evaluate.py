@@ -1,4 +1,4 @@
-"""One command that measures a model honestly and writes ``EVALUATION.md`` (issue 7, item 5).
+"""One command that measures a model honestly and writes ``EVALUATION.md``.
 
     python -m duodance_train.evaluate ../server/models/salsa-mel            # full (~10 min)
     python -m duodance_train.evaluate ../server/models/salsa-mel --quick    # seconds, for tests
@@ -36,7 +36,7 @@ from .sampler import EarlyGuidance, ModelDir, sample_song, seeded_noise, window_
 if TYPE_CHECKING:
     from .dataset import Dataset
 
-CLIP_FRAMES = WINDOW_FRAMES  # 5 s: the judged unit of tempo following (issue 7)
+CLIP_FRAMES = WINDOW_FRAMES  # 5 s: the judged unit of tempo following (one sampler window)
 BOOTSTRAP_RESAMPLES = 2000
 
 

@@ -2,9 +2,9 @@
 report comes from the result object, nothing is typed in by hand.
 
 Layout of the report: header (command, commit, model and training card, sampling settings,
-machine), issue 7's judged criteria with met / not met, where the model falls short, the
-conditioning test, then per music set a rhythm table and a quality table with the real-motion row
-first, the plots (``tempo.png``: per-clip step tempo against music tempo; ``frames.png``: stick
+machine), the judged criteria (the bar a shipped model meets) with met / not met, where the model
+falls short, the conditioning test, then per music set a rhythm table and a quality table with the
+real-motion row first, the plots (``tempo.png``: per-clip step tempo against music tempo; ``frames.png``: stick
 figures of generated frames beside real ones) and the definitions.
 """
 
@@ -26,7 +26,7 @@ from .representation import canonicalize
 
 @dataclass(frozen=True)
 class Criterion:
-    """One line of issue 7's "How it is judged", checked against the numbers."""
+    """One judged criterion of a shipped model, checked against the numbers."""
 
     name: str
     target: str

@@ -27,8 +27,9 @@ ONNX_OPSET = 17
 # The operator layout of the exported graphs (model.py decides it). The same weights exported in
 # another layout compute the same network with other roundings (|Δx0| ~ 1e-6, which 50 DDIM steps
 # carry into the dance), so the default version names it: a result cache keyed on the version never
-# serves one layout's bytes for the other's. 1: until the thirteenth session; 2: the rotary as table
-# products and a ±1 matrix, the softmax scale folded into the queries (model.Rotary).
+# serves one layout's bytes for the other's. 1: the rotary as strided slices, the softmax scale
+# computed in the graph; 2: the rotary as table products and a ±1 matrix, the softmax scale folded
+# into the queries (model.Rotary).
 GRAPH_REVISION = 2
 PARITY_TOLERANCE = 1e-4  # max |ORT − torch| on the check batch
 

@@ -1,4 +1,4 @@
-"""Golden fixtures for the Rust sampler's parity tests (issue 2), in one command:
+"""Golden fixtures for the Rust sampler's parity tests, in one command:
 
     python -m duodance_train.cli goldens            # → tests/fixtures/models/tiny-test, tests/fixtures/golden
 

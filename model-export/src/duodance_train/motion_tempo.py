@@ -1,6 +1,6 @@
 """Does the couple dance *to* the music? Step tempo and beat locking of joint positions.
 
-The judged numbers of issue 7 ("How it is judged"), measured the same way on real and generated
+The judged rhythm numbers of a shipped model, measured the same way on real and generated
 motion so the real motion is the ceiling:
 
 - **step tempo per clip** (:func:`dominant_step_tempo`): the summed 3-D foot speed of both dancers

@@ -24,12 +24,11 @@ class LossWeights:
     bone_length: float = 10.0  # bone lengths from positions match the target's (InterGen BL)
     distance_map: float = 3.0  # lead–follow joint distances below 1 m (InterGen DM)
     # lead–follow joint pairs the data has within 15 cm keep that distance (InterGen JA's weight;
-    # added at step 10520 of the shipped default, whose hand contact was 6% against the data's 18%)
+    # without it the default's hand contact was 6% against the data's 18%)
     joint_affinity: float = 3.0
     # a joint of one dancer no nearer a bone of the other than the data has it, within 5 cm (ours).
-    # Added after step 16,888 of the default's run (the default since the tenth session trained with it
-    # from step 16,889): continuations past step 21,094 penetrated on 2.3–3.8% of frames (data 0.4%);
-    # 1,000 steps at weight 10 brought that to 0.6%, weight 3 did not (benchmarks/inference.md,
+    # Weight 10 because without it the default's training penetrated on 2.3–3.8% of frames (data
+    # 0.4%); 1,000 steps at weight 10 brought that to 0.6%, weight 3 did not (benchmarks/inference.md,
     # "Checkpoint to checkpoint")
     separation: float = 10.0
     relative_orientation: float = 0.01  # lead–follow relative heading (InterGen RO)
@@ -76,7 +75,7 @@ class Preset:
     geometric_max_t: int = 700  # geometric loss terms only for t ≤ this (InterGen's T_BAR)
     # the joint affinity (the hold) for t ≤ this, i.e. at every level: at 30 DDIM steps the hold
     # and the tempo are both settled by the steps above t = 850 (benchmarks/inference.md, "when
-    # guidance acts"). The default model has it from step 13,662; before, it was geometric_max_t.
+    # guidance acts").
     joint_affinity_max_t: int = 1000
     # A learned, timestep-gated skip from x_t to the output: x0 = F + g(t) ⊙ (x_t − F), with
     # g = a linear map of the timestep embedding to one gate per channel (zero-initialised, so a

@@ -2,8 +2,8 @@
 //!
 //! The goldens in `tests/fixtures/audio/librosa/` are written by
 //! `model-export/tools/librosa_reference.py`, which feeds librosa the samples *our* decoder produced
-//! (so this compares features, not decoders). Targets (issue 5): per-dimension Pearson ≥ 0.99 for
-//! mel and MFCC, ≥ 0.95 for chroma and the onset envelope; beat F-measure (±70 ms) ≥ 0.9 against
+//! (so this compares features, not decoders). Targets: per-dimension Pearson ≥ 0.99 for mel and
+//! MFCC, ≥ 0.95 for chroma and the onset envelope; beat F-measure (±70 ms) ≥ 0.9 against
 //! librosa on the tracks with clear drums.
 
 mod common;

@@ -5,7 +5,7 @@
 
 use serde_json::Value;
 
-/// Tolerance of the round trips: 1 mm, as issue 8 asks.
+/// Tolerance of the round trips: 1 mm, far below what a viewer shows.
 pub const ROUND_TRIP_TOLERANCE_M: f64 = 1e-3;
 
 /// A rigid transform `p ↦ R p + t` in f64.
