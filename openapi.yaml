@@ -49,6 +49,7 @@ paths:
         - $ref: "#/components/parameters/start_s"
         - $ref: "#/components/parameters/duration_s"
         - $ref: "#/components/parameters/prefix_s"
+        - $ref: "#/components/parameters/cleanup"
         - name: If-None-Match
           in: header
           description: An `ETag` of an earlier answer; 304 when this request would give it again.
@@ -99,6 +100,7 @@ paths:
         - $ref: "#/components/parameters/start_s"
         - $ref: "#/components/parameters/duration_s"
         - $ref: "#/components/parameters/prefix_s"
+        - $ref: "#/components/parameters/cleanup"
         - name: Idempotency-Key
           in: header
           schema: { type: string, minLength: 1, maxLength: 255 }
@@ -372,6 +374,15 @@ components:
         dance's first frames (default 1; the whole prefix dance when it is shorter). 400
         `invalid_parameter` without a `prefix`.
       schema: { type: number, exclusiveMinimum: 0, maximum: 5 }
+    cleanup:
+      name: cleanup
+      in: query
+      description: >-
+        Contact clean-up of the generated dancers (default true): feet raised to the floor where
+        they sink and held still while planted, the legs solved by two-bone IK so the pelvis and
+        the upper body keep their motion (a given `lead` is never changed). `false` returns the
+        sampler's raw motion. What it changed is recorded in the dance's `generation.cleanup`.
+      schema: { type: boolean }
 
   requestBodies:
     Audio:
@@ -544,6 +555,9 @@ components:
         prefix_s:
           type: [number, "null"]
           description: Seconds of the `prefix` dance kept; null without one.
+        cleanup:
+          type: [boolean, "null"]
+          description: The contact clean-up as asked; null = on (the default).
 
     Model:
       type: object
@@ -664,6 +678,24 @@ components:
             early_guidance:
               $ref: "#/components/schemas/EarlyGuidance"
               description: Present when the first steps used a stronger weight.
+        cleanup:
+          type: object
+          description: Present when the contact clean-up ran; what it changed per dancer.
+          required: [lead, follow]
+          properties:
+            lead:
+              oneOf:
+                - $ref: "#/components/schemas/CleanupReport"
+                - { type: "null", description: "The lead was given with the request and kept exactly." }
+            follow: { $ref: "#/components/schemas/CleanupReport" }
+
+    CleanupReport:
+      type: object
+      required: [locked_leg_frames, plants, floor_lifts]
+      properties:
+        locked_leg_frames: { type: integer, minimum: 0, description: Leg-frames held by a footplant (both legs). }
+        plants: { type: integer, minimum: 0, description: Footplants found (both legs). }
+        floor_lifts: { type: integer, minimum: 0, description: Leg-frames whose raw ankle or toe joint was under the floor. }
 
     DanceSkeleton:
       type: object

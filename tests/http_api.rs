@@ -5,7 +5,7 @@
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{problem_code, shared_music_dir, FakeEngine, TestServer};
+use duodance_e2e::{job, problem_code, shared_music_dir, wait_for_end, FakeEngine, TestServer};
 use futures_util::StreamExt;
 use serde_json::Value;
 
@@ -15,22 +15,6 @@ fn clip() -> Vec<u8> {
 
 async fn post(server: &TestServer, path: impl AsRef<str>, body: Vec<u8>) -> reqwest::Response {
     server.client.post(server.url(path.as_ref())).header("content-type", "audio/wav").body(body).send().await.unwrap()
-}
-
-async fn job(server: &TestServer, id: &str) -> Value {
-    server.client.get(server.url(&format!("/v1/jobs/{id}"))).send().await.unwrap().json().await.unwrap()
-}
-
-/// Polls a job until it leaves queued/running (or 20 s pass: a test failure).
-async fn wait_for_end(server: &TestServer, id: &str) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let job = job(server, id).await;
-        if !matches!(job["state"].as_str(), Some("queued" | "running")) || Instant::now() > deadline {
-            return job;
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -1,23 +1,8 @@
 //! Uploads and parameters crafted to crash the service, sent to a live server running the real
 //! engine (tiny test model, one worker): each is a typed 4xx, and the service keeps serving.
 
-use duodance_e2e::{problem_code, shared_music_dir, tiny_model_engine, TestServer};
-use std::time::{Duration, Instant};
-
+use duodance_e2e::{problem_code, shared_music_dir, tiny_model_engine, wait_for_end, TestServer};
 use serde_json::{json, Value};
-
-/// Polls a job until it leaves queued/running (20 s at most).
-async fn job_end(server: &TestServer, id: &str) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let job: Value =
-            server.client.get(server.url(&format!("/v1/jobs/{id}"))).send().await.unwrap().json().await.unwrap();
-        if !matches!(job["state"].as_str(), Some("queued" | "running")) || Instant::now() > deadline {
-            return job;
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-}
 
 fn aac_fixture() -> Vec<u8> {
     std::fs::read(shared_music_dir().join("tracks/swing_openmsx_moo-moo-boogie_aac_30s.m4a")).unwrap()
@@ -83,7 +68,7 @@ async fn crafted_uploads_are_typed_errors_and_the_service_survives_them() {
         // A job decodes on the worker: accepted, then failed with the same code, not retryable.
         let created = post(&server, "/v1/jobs?steps=2", body.clone()).await;
         let ended = match created.status().as_u16() {
-            202 => job_end(&server, created.json::<Value>().await.unwrap()["id"].as_str().unwrap()).await,
+            202 => wait_for_end(&server, created.json::<Value>().await.unwrap()["id"].as_str().unwrap()).await,
             status => json!({"state": format!("HTTP {status}")}),
         };
         if ended["state"] != "failed" || ended["error"]["code"] != *code || ended["error"]["retryable"] != false {

@@ -8,7 +8,7 @@ use std::process::Command;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{problem_code, shared_music_dir, FakeEngine, TestServer};
+use duodance_e2e::{problem_code, shared_music_dir, wait_for_end, FakeEngine, TestServer};
 use serde_json::Value;
 
 fn clip() -> Vec<u8> {
@@ -21,19 +21,6 @@ fn post(server: &TestServer, path: &str) -> reqwest::RequestBuilder {
 
 async fn get(server: &TestServer, path: &str) -> reqwest::Response {
     server.client.get(server.url(path)).send().await.unwrap()
-}
-
-/// Polls a job until it leaves queued/running (or 20 s pass: a test failure).
-async fn wait_for_end(server: &TestServer, id: &str) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let job: Value = get(server, &format!("/v1/jobs/{id}")).await.json().await.unwrap();
-        if !matches!(job["state"].as_str(), Some("queued" | "running")) {
-            return job;
-        }
-        assert!(Instant::now() < deadline, "the job never ended: {job}");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
 }
 
 /// Polls `/readyz` until it answers `status` (or 10 s pass: a test failure).

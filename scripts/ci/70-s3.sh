@@ -16,9 +16,11 @@ SONG=../shared/music/tracks/short_6s_22k_mono_chromium-bsu_music-game.wav
 BUCKET=duodance-ci
 # Few diffusion steps: this is about where results live, not about the model.
 STEPS=4
-# Enough steps that the job of check 4 runs for a while (about 40 ms a step here) after the
-# third replica is ready; the check fails, rather than passing vacuously, if it ends sooner.
-LONG_STEPS=400
+# A job of check 4 that runs for a while (about 40 ms a step for each 5-s window here) after the
+# third replica is ready: the most steps a request may ask for on a 30-s song. The check fails,
+# rather than passing vacuously, if it ends sooner.
+LONG_SONG=../shared/music/tracks/swing_openmsx_moo-moo-boogie_48k_30s.wav
+LONG_STEPS=200
 
 if ! s3s-fs --version 2>/dev/null | grep -q " $S3S_VERSION$"; then
   timeout 1800 cargo install --locked s3s-fs --version "$S3S_VERSION" --features binary
@@ -105,7 +107,7 @@ check "a job submitted to B is answered by A" cross_replica "$URL_B" "$URL_A" 2
 # the job to its end on C.
 job_survives_a_new_replica() {
   local job id state deadline
-  job=$(curl -fsS -X POST -H 'Content-Type: audio/wav' --data-binary "@$SONG" "$URL_A/v1/jobs?steps=$LONG_STEPS&seed=3") || return 1
+  job=$(curl -fsS -X POST -H 'Content-Type: audio/wav' --data-binary "@$LONG_SONG" "$URL_A/v1/jobs?steps=$LONG_STEPS&seed=3") || return 1
   id=$(jq -er .id <<<"$job") || return 1
   deadline=$((SECONDS + 60))
   until [ "$(curl -fsS "$URL_B/v1/jobs/$id" | jq -r '.state == "running" and .progress > 0.05')" = true ]; do

@@ -46,6 +46,10 @@ pub struct GenerateOptions {
     /// Seconds at the end of the given prefix dance that become the new dance's first frames
     /// (default [`DEFAULT_PREFIX_S`], at most [`MAX_PREFIX_S`]); only with a prefix.
     pub prefix_s: Option<f32>,
+    /// Contact clean-up of the generated dancers (`duodance_motion::cleanup`): feet on the floor
+    /// and locked while planted. `None` = on; `Some(false)` gives the sampler's raw motion.
+    #[serde(default)]
+    pub cleanup: Option<bool>,
 }
 
 /// Seconds of a prefix dance kept when the request names none.
@@ -478,6 +482,7 @@ struct Request {
     /// Frames of the prefix dance kept (0 without one): `round(30 · prefix_s)`, at least 1, at
     /// most the prefix dance's length.
     prefix_frames: usize,
+    cleanup: bool,
 }
 
 impl Request {
@@ -530,6 +535,7 @@ impl Request {
             duration_s: options.duration_s,
             max_audio_s,
             prefix_frames,
+            cleanup: options.cleanup.unwrap_or(true),
         })
     }
 }
@@ -562,10 +568,13 @@ fn generate(
         .denoisers
         .get_mut(&request.model_name)
         .ok_or_else(|| GenerateError::Internal(format!("worker has no session for `{}`", request.model_name)))?;
-    let dance = Dance {
+    let mut dance = Dance {
         warnings: decoded.warnings,
         ..sample_dance(denoiser.as_mut(), model, &features.data, music, request, motion, progress, cancel)?
     };
+    if request.cleanup {
+        duodance_motion::cleanup::clean(&mut dance, motion.lead.is_some());
+    }
     progress(Progress::Done);
     Ok(dance)
 }
@@ -618,6 +627,7 @@ fn sample_dance(
             eta: request.settings.eta,
             guidance: request.settings.guidance,
             early_guidance: request.settings.early_guidance,
+            cleanup: None,
         },
         warnings: Vec::new(),
     })

@@ -165,6 +165,7 @@ impl DanceService for FakeEngine {
                     eta: options.eta.unwrap_or(0.0),
                     guidance: options.guidance.unwrap_or(2.0),
                     early_guidance: None,
+                    cleanup: None,
                 };
                 Ok(dance)
             }
@@ -233,6 +234,24 @@ impl TestServer {
     pub async fn stop(self) -> anyhow::Result<()> {
         let _ = self.shutdown.send(());
         self.task.await?
+    }
+}
+
+/// The job `id` as `GET /v1/jobs/{id}` answers it.
+pub async fn job(server: &TestServer, id: &str) -> serde_json::Value {
+    server.client.get(server.url(&format!("/v1/jobs/{id}"))).send().await.unwrap().json().await.unwrap()
+}
+
+/// Polls a job until it leaves queued/running; 20 s without is a test failure.
+pub async fn wait_for_end(server: &TestServer, id: &str) -> serde_json::Value {
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    loop {
+        let job = job(server, id).await;
+        if !matches!(job["state"].as_str(), Some("queued" | "running")) {
+            return job;
+        }
+        assert!(std::time::Instant::now() < deadline, "the job never ended: {job}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
     }
 }
 

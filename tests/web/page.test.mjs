@@ -32,8 +32,12 @@ const artifacts = fromRepo('target/ci-artifacts');
 const STEPS_TO_WATCH = '60';
 /** Where only the outcome matters. */
 const FEW_STEPS = '2';
-/** Long enough to press Cancel while it runs (about a minute for the tiny model). */
-const STEPS_TO_CANCEL = '1000';
+/**
+ * Long enough to press Cancel while it runs: the most steps a request may ask for, on a 30-s
+ * song (about a minute for the tiny model).
+ */
+const STEPS_TO_CANCEL = '200';
+const longSong = fromRepo('../shared/music/tracks/swing_openmsx_moo-moo-boogie_48k_30s.wav');
 /** How far the animation clock may trail the audio clock, seconds (one rendered frame at ~10 fps). */
 const SYNC_TOLERANCE_S = 0.15;
 
@@ -236,7 +240,7 @@ test('with API keys the page works once the key is entered', { skip: Boolean(pro
 test('Cancel stops a running job and says so', async () => {
   const page = await browser.newPage();
   await page.goto(baseUrl);
-  await page.setInputFiles('#song', song);
+  await page.setInputFiles('#song', longSong);
   await page.$eval('details', (options) => {
     options.open = true;
   });

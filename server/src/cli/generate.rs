@@ -60,6 +60,10 @@ pub struct Args {
     /// Longest song accepted, seconds.
     #[arg(long, default_value_t = 600.0)]
     pub max_audio_s: f32,
+    /// Write the sampler's raw motion: no contact clean-up (feet on the floor, locked while
+    /// planted), which is on by default.
+    #[arg(long)]
+    pub no_cleanup: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -98,6 +102,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         start_s: None,
         duration_s: None,
         prefix_s: args.prefix_s,
+        cleanup: args.no_cleanup.then_some(false),
     };
     let bar = ProgressBar::new(1);
     bar.set_style(

@@ -1,6 +1,7 @@
 //! The `duodance` command line: one binary, one subcommand per job.
 
 pub mod beats;
+pub mod cleanup;
 pub mod decode_worker;
 pub mod features;
 pub mod generate;
@@ -24,6 +25,9 @@ pub enum Command {
     Beats(beats::Args),
     /// Generate a dance for a song and write it to a file.
     Generate(generate::Args),
+    /// Clean a dance document's contacts (feet on the floor, locked while planted) and print
+    /// the contact measures before and after.
+    Cleanup(cleanup::Args),
     /// Run the HTTP service.
     Serve(serve::Args),
     /// Decode one upload from stdin in a memory-bounded process (the service runs this itself).
@@ -37,6 +41,7 @@ impl Cli {
             Command::Features(args) => features::run(args),
             Command::Beats(args) => beats::run(args),
             Command::Generate(args) => generate::run(args),
+            Command::Cleanup(args) => cleanup::run(args),
             Command::Serve(args) => serve::run(args),
             Command::DecodeWorker(args) => decode_worker::run(args),
         }

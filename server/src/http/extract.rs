@@ -66,6 +66,7 @@ pub struct GenerationQuery {
     pub start_s: Option<f32>,
     pub duration_s: Option<f32>,
     pub prefix_s: Option<f32>,
+    pub cleanup: Option<bool>,
 }
 
 /// Longest model name accepted; names are directory names under the models dir.
@@ -110,6 +111,7 @@ impl GenerationQuery {
             duration_s: self.duration_s,
             // Checked against the given motion by `generation::prepare`.
             prefix_s: self.prefix_s,
+            cleanup: self.cleanup,
         })
     }
 }

@@ -59,7 +59,9 @@ pub fn prepare(
     let options = GenerateOptions {
         model: Some(model.name.clone()),
         steps: Some(options.steps.unwrap_or(model.steps)),
-        guidance: Some(options.guidance.unwrap_or(model.guidance)),
+        // Left as asked: without a weight the engine applies the model's whole schedule (its
+        // `early_guidance` too), which no single weight filled in here could express.
+        guidance: options.guidance,
         eta: Some(options.eta.unwrap_or(model.eta)),
         start_s: Some(options.start_s.unwrap_or(0.0)),
         prefix_s: motion.resolve_prefix_s(options.prefix_s)?,

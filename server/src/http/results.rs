@@ -23,9 +23,11 @@ use super::state::AppState;
 use crate::pipeline::{GenerateOptions, GivenDance, GivenMotion, ModelInfo};
 use crate::store::{StoreError, StoreKey};
 
-/// Bumped when the stored representation or the hashed fields change, so old entries are never
-/// served for a new meaning. 2: given motion (`lead`, `prefix`, `prefix_s`).
-const RESULT_SCHEMA: u32 = 2;
+/// Bumped when the stored representation, the hashed fields or what the pipeline makes of the
+/// same fields change, so old entries are never served for a new meaning. 2: given motion
+/// (`lead`, `prefix`, `prefix_s`); 3: the contact clean-up after the sampler, and a request
+/// without `guidance` hashed as such (the model's whole schedule).
+const RESULT_SCHEMA: u32 = 3;
 
 /// Stored dances never change (the key is their content address): caches may keep them forever.
 const IMMUTABLE: &str = "public, max-age=31536000, immutable";

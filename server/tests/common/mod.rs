@@ -20,9 +20,14 @@ pub fn clip() -> Vec<u8> {
 /// `duodance serve` on the tiny test model, a free loopback port and `data_dir`, with `args`;
 /// its URL read from the JSON log.
 pub fn start(data_dir: &Path, args: &[&str]) -> (Child, String) {
+    start_serving(&repo().join("tests/fixtures/models"), data_dir, args)
+}
+
+/// [`start`] with the models of `models_dir`.
+pub fn start_serving(models_dir: &Path, data_dir: &Path, args: &[&str]) -> (Child, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_duodance"))
         .args(["serve", "--listen", "127.0.0.1:0", "--workers", "1", "--models-dir"])
-        .arg(repo().join("tests/fixtures/models"))
+        .arg(models_dir)
         .arg("--data-dir")
         .arg(data_dir)
         .args(args)

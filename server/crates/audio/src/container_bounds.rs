@@ -178,14 +178,8 @@ fn check_caf<R: Read + Seek>(source: &mut R, len: u64) -> Result<(), AudioError>
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mp4_edit::mp4_box;
     use std::io::Cursor;
-
-    fn mp4_box(kind: &[u8; 4], payload: &[u8]) -> Vec<u8> {
-        let mut out = ((payload.len() + 8) as u32).to_be_bytes().to_vec();
-        out.extend_from_slice(kind);
-        out.extend_from_slice(payload);
-        out
-    }
 
     fn m4a_with_stbl(stbl_children: &[Vec<u8>]) -> Vec<u8> {
         let stbl = mp4_box(b"stbl", &stbl_children.concat());

@@ -48,5 +48,5 @@ pub mod spectrum;
 pub use beats::{BeatInfo, WindowTempo};
 pub use decode::{decode, decode_file, DecodeFileError, DecodeLimits, DecodedAudio, SourceInfo};
 pub use error::AudioError;
-pub use isolated::{ChildDecoder, Decoder};
 pub use features::{compute_features, track_beats, Analysis, FeatureBlock, FeatureSet, FeatureSetError, Features};
+pub use isolated::{ChildDecoder, Decoder};

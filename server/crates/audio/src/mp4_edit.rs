@@ -194,17 +194,19 @@ fn non_empty_edits(elst: &[u8]) -> Option<Vec<(u64, u64)>> {
     Some(edits)
 }
 
+/// The bytes of a box of type `kind` around `payload` (the tests build MP4 files with it).
+#[cfg(test)]
+pub(crate) fn mp4_box(kind: &[u8; 4], payload: &[u8]) -> Vec<u8> {
+    let mut out = ((payload.len() + 8) as u32).to_be_bytes().to_vec();
+    out.extend_from_slice(kind);
+    out.extend_from_slice(payload);
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::io::Cursor;
-
-    fn mp4_box(kind: &[u8; 4], payload: &[u8]) -> Vec<u8> {
-        let mut out = ((payload.len() + 8) as u32).to_be_bytes().to_vec();
-        out.extend_from_slice(kind);
-        out.extend_from_slice(payload);
-        out
-    }
 
     /// ftyp, a big mdat, then moov (movie timescale 1,000) with one sound track whose edit list is
     /// `edits` ((segment duration, media time) pairs, version 0) at media timescale 48,000.

@@ -67,6 +67,7 @@ pub fn synthetic_duet(frames: usize) -> Dance {
             eta: 0.0,
             guidance: 0.0,
             early_guidance: None,
+            cleanup: None,
         },
         warnings: vec!["procedural test motion, not generated from music".into()],
     }

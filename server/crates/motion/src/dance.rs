@@ -78,6 +78,8 @@ pub struct GenerationInfo {
     pub guidance: f32,
     /// A stronger guidance weight for the first, noisiest steps, when the sampler used one.
     pub early_guidance: Option<EarlyGuidance>,
+    /// What the contact clean-up changed, per dancer; `None` when it did not run.
+    pub cleanup: Option<crate::cleanup::Cleanup>,
 }
 
 /// A guidance weight for the DDIM steps whose diffusion time is `t ≥ min_t` (the model

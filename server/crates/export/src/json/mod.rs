@@ -16,6 +16,7 @@ pub mod read;
 
 use std::borrow::Cow;
 
+use duodance_motion::cleanup::Cleanup;
 use duodance_motion::{Dance, DancerMotion, EarlyGuidance};
 use serde::ser::{SerializeSeq, Serializer};
 use serde::{Deserialize, Serialize};
@@ -58,6 +59,7 @@ pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportE
                 guidance: dance.generation.guidance,
                 early_guidance: dance.generation.early_guidance,
             },
+            cleanup: dance.generation.cleanup,
         },
         warnings: Cow::Borrowed(&dance.warnings),
         dancers: Dancers { lead: written_dancer(&dance.lead), follow: written_dancer(&dance.follow) },
@@ -100,6 +102,9 @@ struct Generation<'a> {
     model_version: Cow<'a, str>,
     seed: u64,
     sampler: Sampler,
+    /// Written only when the contact clean-up ran (documents without it are raw sampler output).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    cleanup: Option<Cleanup>,
 }
 
 #[derive(Serialize, Deserialize)]
