@@ -573,7 +573,7 @@ fn generate(
         ..sample_dance(denoiser.as_mut(), model, &features.data, music, request, motion, progress, cancel)?
     };
     if request.cleanup {
-        duodance_motion::cleanup::clean(&mut dance, motion.lead.is_some());
+        duodance_motion::cleanup::clean(&mut dance, motion.lead.is_some(), request.prefix_frames);
     }
     progress(Progress::Done);
     Ok(dance)

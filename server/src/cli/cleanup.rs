@@ -30,7 +30,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut dance = duodance_export::read_json(&bytes, MAX_FRAMES).with_context(|| args.dance.display().to_string())?;
     let before = measure(&dance);
     let started = std::time::Instant::now();
-    clean(&mut dance, args.keep_lead);
+    clean(&mut dance, args.keep_lead, 0);
     let seconds = started.elapsed().as_secs_f64();
     let after = measure(&dance);
     let written = duodance_export::encode(&dance, Format::Json, &ExportOptions::default())?;

@@ -85,7 +85,7 @@ pub async fn create_dance(
     }
     // A result that could not be stored would be generated for nothing (and a sync dance is
     // always stored): refused before the generation while the store takes no writes.
-    state.store_health.check(&*state.store).await.map_err(ApiError::StoreUnwritable)?;
+    state.store_health.check_without_waiting(&*state.store).await.map_err(ApiError::StoreUnwritable)?;
     let cancel = CancelToken::new();
     let audio = Vec::from(std::mem::take(&mut upload.audio));
     let submitted = generation::submit(&state, audio, motion, &prepared, Arc::new(|_| {}), cancel.clone())?;

@@ -133,7 +133,21 @@ impl StoreHealth {
     /// `Ok` when `store` took a probe write within [`STORE_PROBE_INTERVAL`], probing again once
     /// that has passed; else why not, for the logs.
     pub async fn check(&self, store: &dyn Store) -> Result<(), String> {
-        let mut last = self.last.lock().await;
+        Self::fresh(&mut *self.last.lock().await, store).await
+    }
+
+    /// [`check`](Self::check) for the request path: while another request's probe is under way
+    /// the store counts as writable, so requests never line up behind a probe (and reach the
+    /// queue as they arrive).
+    pub async fn check_without_waiting(&self, store: &dyn Store) -> Result<(), String> {
+        match self.last.try_lock() {
+            Ok(mut last) => Self::fresh(&mut last, store).await,
+            Err(_probing) => Ok(()),
+        }
+    }
+
+    /// The last outcome if it is recent, else a new probe's.
+    async fn fresh(last: &mut Option<(Instant, Result<(), String>)>, store: &dyn Store) -> Result<(), String> {
         if let Some((at, outcome)) = &*last {
             if at.elapsed() < STORE_PROBE_INTERVAL {
                 return outcome.clone();

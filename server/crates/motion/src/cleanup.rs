@@ -82,18 +82,20 @@ pub struct Cleanup {
     pub follow: CleanupReport,
 }
 
-/// Cleans the generated dancers of `dance` (the lead too unless it was `given`) and records it in
-/// `dance.generation.cleanup`.
-pub fn clean(dance: &mut crate::Dance, lead_given: bool) {
+/// Cleans the generated dancers of `dance` (the lead too unless it was given) and records it in
+/// `dance.generation.cleanup`. The first `kept_frames` frames stay as they are (a continued
+/// dance's prefix, given with the request).
+pub fn clean(dance: &mut crate::Dance, lead_given: bool, kept_frames: usize) {
     let fps = dance.fps;
-    let lead = (!lead_given).then(|| clean_dancer(&mut dance.lead, fps));
-    let follow = clean_dancer(&mut dance.follow, fps);
+    let lead = (!lead_given).then(|| clean_dancer(&mut dance.lead, fps, kept_frames));
+    let follow = clean_dancer(&mut dance.follow, fps, kept_frames);
     dance.generation.cleanup = Some(Cleanup { lead, follow });
 }
 
 /// Cleans `motion` in place (rotations of hips, knees and ankles, then every position by forward
-/// kinematics) and reports what changed. `fps`: frames per second of the motion.
-pub fn clean_dancer(motion: &mut DancerMotion, fps: f32) -> CleanupReport {
+/// kinematics) and reports what changed. `fps`: frames per second of the motion; frames before
+/// `kept_frames` are left as they are, and a plant they end in stays where they leave the foot.
+pub fn clean_dancer(motion: &mut DancerMotion, fps: f32, kept_frames: usize) -> CleanupReport {
     let frames = motion.frame_count();
     let joints = motion.skeleton.joint_count();
     let mut report = CleanupReport::default();
@@ -109,11 +111,15 @@ pub fn clean_dancer(motion: &mut DancerMotion, fps: f32) -> CleanupReport {
         .collect();
     for leg in LEGS {
         let flat_ankle_height = (rest[leg.ankle][1] - rest[leg.toe][1]).max(0.0);
-        let planted = footplants(motion, leg, fps);
-        let targets = ankle_targets(motion, leg, &planted, flat_ankle_height);
+        let planted: Vec<_> = footplants(motion, leg, fps)
+            .into_iter()
+            .filter(|plant| plant.end > kept_frames)
+            .map(|plant| plant.start.max(kept_frames)..plant.end)
+            .collect();
+        let targets = ankle_targets(motion, leg, &planted, flat_ankle_height, kept_frames);
         report.plants += planted.len();
         report.locked_leg_frames += planted.iter().map(|run| run.len()).sum::<usize>();
-        for (f, target) in targets.into_iter().enumerate() {
+        for (f, target) in targets.into_iter().enumerate().skip(kept_frames) {
             let positions = motion.frame_positions(f).to_vec();
             if solve_leg(&motion.skeleton.offsets, leg, &positions, &mut globals[f], target) {
                 report.floor_lifts += 1;
@@ -183,6 +189,7 @@ fn ankle_targets(
     leg: Leg,
     plants: &[std::ops::Range<usize>],
     flat_ankle_height: f32,
+    kept_frames: usize,
 ) -> Vec<[f32; 3]> {
     let joints = motion.skeleton.joint_count();
     let ankle = |f: usize| motion.positions[f * joints + leg.ankle];
@@ -198,7 +205,11 @@ fn ankle_targets(
     for plant in plants {
         let n = plant.len() as f32;
         let mean = plant.clone().map(ankle).fold([0.0; 3], add);
-        let anchor = [mean[0] / n, (mean[1] / n).max(flat_ankle_height), mean[2] / n];
+        let anchor = if plant.start == kept_frames && kept_frames > 0 {
+            ankle(kept_frames - 1) // a plant at the first cleaned frame: the foot stays where the kept frames leave it
+        } else {
+            [mean[0] / n, (mean[1] / n).max(flat_ankle_height), mean[2] / n]
+        };
         let from = plant.start.saturating_sub(BLEND_FRAMES);
         let to = (plant.end + BLEND_FRAMES).min(targets.len());
         for f in from..to {
@@ -368,7 +379,7 @@ mod tests {
             dancer(frames, |f| [0.0, 0.95 - 0.004 * f as f32, 0.003 * f as f32], |_| Mat3::IDENTITY, |_| true);
         let raw = motion.clone();
         assert!(joint(&raw, 19, 10)[1] < -0.05, "the raw toe sinks");
-        let report = clean_dancer(&mut motion, 30.0);
+        let report = clean_dancer(&mut motion, 30.0, 0);
         assert_eq!(report.plants, 2);
         for f in 0..frames {
             for toe in [10, 11] {
@@ -391,7 +402,7 @@ mod tests {
         let swing = |f: usize| Mat3::swing([0.0, -1.0, 0.0], [0.0, -1.0, 0.5 + 0.4 * (f as f32 * 0.3).sin().powi(2)]);
         let mut motion = dancer(30, |_| [0.0, 0.95, 0.0], swing, |_| false);
         let raw = motion.clone();
-        let report = clean_dancer(&mut motion, 30.0);
+        let report = clean_dancer(&mut motion, 30.0, 0);
         // The standing right foot is one plant (low and still), the swinging left foot none.
         assert_eq!(report.plants, 1);
         for f in 0..30 {
@@ -413,6 +424,6 @@ mod tests {
     fn a_flagged_foot_that_moves_fast_is_not_locked() {
         // Flagged in contact but sliding at 1.5 m/s: a misprediction, not a plant.
         let mut motion = dancer(20, |f| [0.05 * f as f32, 0.95, 0.0], |_| Mat3::IDENTITY, |_| true);
-        assert_eq!(clean_dancer(&mut motion, 30.0).plants, 0);
+        assert_eq!(clean_dancer(&mut motion, 30.0, 0).plants, 0);
     }
 }

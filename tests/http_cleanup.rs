@@ -1,0 +1,59 @@
+//! The contact clean-up over HTTP, on the real engine (tiny test model): on by default and
+//! recorded in the document, `cleanup=false` for the sampler's raw motion, a given lead kept.
+
+use duodance_e2e::{shared_music_dir, tiny_model_engine, TestServer};
+use duodance_export::read_json;
+use duodance_motion::contact_metrics::{measure, FLOOR_TOLERANCE_M};
+use reqwest::multipart::{Form, Part};
+use serde_json::Value;
+
+fn clip() -> Vec<u8> {
+    std::fs::read(shared_music_dir().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
+}
+
+async fn dance(server: &TestServer, query: &str) -> Vec<u8> {
+    let answer = server.client.post(server.url(&format!("/v1/dances?{query}"))).body(clip()).send().await.unwrap();
+    assert_eq!(answer.status(), 200);
+    answer.bytes().await.unwrap().to_vec()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_cleanup_puts_feet_on_the_floor_by_default_and_can_be_turned_off() {
+    let data = tempfile::tempdir().unwrap();
+    let server = TestServer::start(tiny_model_engine(1, 4), data.path(), &[]).await;
+    let cleaned = dance(&server, "steps=2&seed=4").await;
+    let raw = dance(&server, "steps=2&seed=4&cleanup=false").await;
+
+    let document: Value = serde_json::from_slice(&cleaned).unwrap();
+    let record = &document["generation"]["cleanup"];
+    assert!(record["lead"]["plants"].is_u64() && record["follow"]["floor_lifts"].is_u64(), "{record}");
+    let raw_document: Value = serde_json::from_slice(&raw).unwrap();
+    assert!(raw_document["generation"].get("cleanup").is_none(), "cleanup=false still cleaned");
+
+    let (cleaned, raw) = (read_json(&cleaned, 100_000).unwrap(), read_json(&raw, 100_000).unwrap());
+    let (after, before) = (measure(&cleaned), measure(&raw));
+    assert!(after.lowest_foot_m >= -FLOOR_TOLERANCE_M, "{after:?}");
+    assert_eq!(after.under_floor, 0.0, "{after:?}");
+    // Only the legs change: the pelvis (the root) and everything above it keep their motion.
+    for (a, b) in [(&cleaned.lead, &raw.lead), (&cleaned.follow, &raw.follow)] {
+        assert_eq!(a.root_translation, b.root_translation);
+        for f in 0..a.frame_count() {
+            for j in [0, 3, 6, 9, 12, 15, 16, 17, 18, 19, 20, 21] {
+                let (p, q) = (a.frame_positions(f)[j], b.frame_positions(f)[j]);
+                assert!((0..3).all(|k| (p[k] - q[k]).abs() < 1e-4), "frame {f} joint {j}: {p:?} vs {q:?}");
+            }
+        }
+    }
+    println!("raw {before:?}\ncleaned {after:?}");
+
+    // Reactive mode: the given lead is not cleaned (it comes back as the engine keeps it).
+    let form = Form::new()
+        .part("audio", Part::bytes(clip()).file_name("clip.wav"))
+        .part("lead", Part::bytes(serde_json::to_vec(&raw_document).unwrap()).file_name("lead.json"));
+    let reactive = server.client.post(server.url("/v1/dances?steps=2&seed=5")).multipart(form).send().await.unwrap();
+    assert_eq!(reactive.status(), 200);
+    let reactive: Value = reactive.json().await.unwrap();
+    assert!(reactive["generation"]["cleanup"]["lead"].is_null(), "{}", reactive["generation"]["cleanup"]);
+    assert!(reactive["generation"]["cleanup"]["follow"].is_object());
+    server.stop().await.unwrap();
+}
