@@ -68,6 +68,9 @@ async fn trickle(address: SocketAddr, limit: Duration) -> Result<Option<u16>, ()
     tokio::time::timeout(limit, answered).await.map_err(|_| ())
 }
 
+/// Clients trickling uploads at 100 B/s at once.
+const SLOW_CLIENTS: usize = 50;
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn trickling_uploads_are_cut_off_while_normal_uploads_keep_succeeding() {
     let engine = FakeEngine::new(1, 8, Duration::from_millis(1));
@@ -84,8 +87,8 @@ async fn trickling_uploads_are_cut_off_while_normal_uploads_keep_succeeding() {
     ];
     let server = TestServer::start(engine, data.path(), &args).await;
     let address = address(&server);
-    // 20 slow clients on one address, more than its slots and than all slots.
-    let slow: Vec<_> = (0..20).map(|_| tokio::spawn(trickle(address, Duration::from_secs(8)))).collect();
+    // 50 slow clients on one address, far more than its slots and than all slots.
+    let slow: Vec<_> = (0..SLOW_CLIENTS).map(|_| tokio::spawn(trickle(address, Duration::from_secs(8)))).collect();
     tokio::time::sleep(Duration::from_millis(300)).await;
     // Normal uploads beside them, from their address and from another, are admitted at once.
     let other =
@@ -104,7 +107,7 @@ async fn trickling_uploads_are_cut_off_while_normal_uploads_keep_succeeding() {
         statuses.push(client.await.unwrap().expect("every trickling upload ends within the grace period"));
     }
     assert!(statuses.iter().all(|s| *s == Some(408)), "each is cut off with 408: {statuses:?}");
-    assert_eq!(metric(&server, "duodance_slow_uploads_cut_total").await, 20.0);
+    assert_eq!(metric(&server, "duodance_slow_uploads_cut_total").await, SLOW_CLIENTS as f64);
     server.stop().await.unwrap();
 }
 
