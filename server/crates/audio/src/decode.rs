@@ -3,7 +3,9 @@
 //! The container and codec are detected from the content (never the file name). Decoding is
 //! streaming: packets are decoded, downmixed (mean of channels) and resampled one at a time, so
 //! memory follows the decoded duration (capped by [`DecodeLimits::max_duration_s`]) and never a
-//! header's claims. Header claims are only used to *report* truncation.
+//! header's claims: those are checked against the file first ([`crate::container_bounds`]) and
+//! otherwise only used to *report* truncation. The service runs this in a bounded child process
+//! ([`crate::isolated`]).
 
 use std::fs::File;
 use std::io::Cursor;
