@@ -1,9 +1,10 @@
-//! Crafted containers whose header counts ask a demuxer for huge tables, and a structure-aware
-//! mutator over the box tree of a real M4A and the chunks of a CAF: every case must come back as
-//! audio or a typed error. An allocation failure aborts the process (it cannot be caught), so the
+//! Crafted containers whose header counts ask a demuxer for huge tables, and structure-aware
+//! mutators of each container's size and count fields (found by walking real or crafted files):
+//! every case must come back as audio or a typed error. An allocation failure aborts the process (it cannot be caught), so the
 //! address space of this test binary is capped ([`ADDRESS_SPACE_LIMIT`]): a preallocation driven
 //! by a header count then aborts here even on a host that overcommits memory, and the run fails.
-//! Bounded: 96 mutated cases per container (`PROPTEST_CASES` overrides), well under a minute.
+//! Containers: MP4/M4A, CAF, WAV, AIFF, FLAC, Ogg, MP3 and Matroska. Bounded: 64–96 mutated
+//! cases per container (`PROPTEST_CASES` overrides), a few seconds.
 
 mod common;
 
@@ -358,6 +359,104 @@ fn seed(relative: &str, keep: usize) -> Vec<u8> {
     bytes
 }
 
+/// 1 s of a 440 Hz tone at 8 kHz, 16-bit.
+fn tone_8k() -> Vec<i16> {
+    (0..8_000).map(|i| ((i as f32 * 440.0 / 8_000.0 * std::f32::consts::TAU).sin() * 12_000.0) as i16).collect()
+}
+
+/// A small AIFF of [`tone_8k`] and the fields a demuxer sizes by: the FORM, COMM and SSND sizes,
+/// channels, frame count, sample size, and SSND's offset and block size.
+fn aiff() -> (Vec<u8>, Vec<Field>) {
+    let samples: Vec<u8> = tone_8k().iter().flat_map(|s| s.to_be_bytes()).collect();
+    let mut comm = 1u16.to_be_bytes().to_vec(); // channels
+    comm.extend_from_slice(&8_000u32.to_be_bytes()); // sample frames
+    comm.extend_from_slice(&16u16.to_be_bytes()); // sample size
+    comm.extend_from_slice(&[0x40, 0x0b, 0xfa, 0, 0, 0, 0, 0, 0, 0]); // 8,000 Hz, 80-bit extended
+    let mut ssnd = vec![0; 8]; // offset, block size
+    ssnd.extend_from_slice(&samples);
+    let chunk = |kind: &[u8; 4], body: &[u8]| [kind.as_slice(), &(body.len() as u32).to_be_bytes(), body].concat();
+    let body = [b"AIFF".to_vec(), chunk(b"COMM", &comm), chunk(b"SSND", &ssnd)].concat();
+    let file = [b"FORM".as_slice(), &(body.len() as u32).to_be_bytes(), &body].concat();
+    let (comm_at, ssnd_at) = (12, 12 + 8 + comm.len());
+    let fields = vec![
+        Field::be(4, 4),
+        Field::be(comm_at + 4, 4),
+        Field::be(comm_at + 8, 2),
+        Field::be(comm_at + 10, 4),
+        Field::be(comm_at + 14, 2),
+        Field::be(ssnd_at + 4, 4),
+        Field::be(ssnd_at + 8, 4),
+        Field::be(ssnd_at + 12, 4),
+    ];
+    (file, fields)
+}
+
+/// A small Matroska file of [`tone_8k`] as 16-bit PCM blocks, every element size written as an
+/// 8-byte EBML integer so the mutator can set any size; the fields are those sizes.
+fn mkv() -> (Vec<u8>, Vec<Field>) {
+    struct Writer {
+        bytes: Vec<u8>,
+        sizes: Vec<Field>,
+    }
+    impl Writer {
+        /// Element `id` holding what `body` writes.
+        fn element(&mut self, id: &[u8], body: impl FnOnce(&mut Writer)) {
+            self.bytes.extend_from_slice(id);
+            let size_at = self.bytes.len();
+            self.bytes.extend_from_slice(&[0x01, 0, 0, 0, 0, 0, 0, 0]);
+            self.sizes.push(Field::be(size_at + 1, 7));
+            let start = self.bytes.len();
+            body(self);
+            let size = (self.bytes.len() - start) as u64;
+            self.bytes[size_at + 1..size_at + 8].copy_from_slice(&size.to_be_bytes()[1..]);
+        }
+        fn data(&mut self, id: &[u8], data: &[u8]) {
+            self.element(id, |w| w.bytes.extend_from_slice(data));
+        }
+    }
+    let mut w = Writer { bytes: Vec::new(), sizes: Vec::new() };
+    w.element(&[0x1a, 0x45, 0xdf, 0xa3], |w| {
+        w.data(&[0x42, 0x86], &[1]);
+        w.data(&[0x42, 0xf7], &[1]);
+        w.data(&[0x42, 0xf2], &[4]);
+        w.data(&[0x42, 0xf3], &[8]);
+        w.data(&[0x42, 0x82], b"matroska");
+        w.data(&[0x42, 0x87], &[4]);
+        w.data(&[0x42, 0x85], &[2]);
+    });
+    w.element(&[0x18, 0x53, 0x80, 0x67], |w| {
+        w.element(&[0x15, 0x49, 0xa9, 0x66], |w| {
+            w.data(&[0x2a, 0xd7, 0xb1], &[0x0f, 0x42, 0x40]); // timestamp scale 1 ms
+            w.data(&[0x4d, 0x80], b"duodance-test"); // muxing app
+            w.data(&[0x57, 0x41], b"duodance-test"); // writing app
+        });
+        w.element(&[0x16, 0x54, 0xae, 0x6b], |w| {
+            w.element(&[0xae], |w| {
+                w.data(&[0xd7], &[1]);
+                w.data(&[0x73, 0xc5], &[1]);
+                w.data(&[0x83], &[2]);
+                w.data(&[0x86], b"A_PCM/INT/LIT");
+                w.element(&[0xe1], |w| {
+                    w.data(&[0xb5], &8_000f64.to_be_bytes());
+                    w.data(&[0x9f], &[1]);
+                    w.data(&[0x62, 0x64], &[16]);
+                });
+            });
+        });
+        w.element(&[0x1f, 0x43, 0xb6, 0x75], |w| {
+            w.data(&[0xe7], &[0]);
+            for (i, block) in tone_8k().chunks(800).enumerate() {
+                let mut simple = vec![0x81];
+                simple.extend_from_slice(&((i * 100) as i16).to_be_bytes());
+                simple.push(0x80);
+                simple.extend(block.iter().flat_map(|s| s.to_le_bytes()));
+                w.data(&[0xa3], &simple);
+            }
+        });
+    });
+    (w.bytes, w.sizes)
+}
+
 fn field_mutations() -> impl Strategy<Value = Vec<(usize, u32)>> {
     prop::collection::vec((any::<usize>(), extreme_u32()), 1..6)
 }
@@ -381,6 +480,9 @@ fn every_seed_has_header_fields_to_mutate() {
     for (container, fields, at_least) in seeds {
         assert!(fields.len() >= at_least, "{container}: {fields:?}");
     }
+    // The crafted seeds are real files of their containers, not noise the demuxer refuses at once.
+    assert_eq!(check(&aiff().0), Ok(()), "the crafted AIFF decodes");
+    assert_eq!(check(&mkv().0), Ok(()), "the crafted Matroska file decodes");
 }
 
 proptest! {
@@ -404,6 +506,18 @@ proptest! {
     fn mutated_ogg_pages_never_abort(mutations in field_mutations()) {
         let file = seed("tracks/short_8s_latin_lmms_latin-guitar03.ogg", 1 << 20);
         let fields = ogg_fields(&file);
+        let _ = check(&mutate_fields(file, &fields, &mutations));
+    }
+
+    #[test]
+    fn mutated_aiff_chunks_never_abort(mutations in field_mutations()) {
+        let (file, fields) = aiff();
+        let _ = check(&mutate_fields(file, &fields, &mutations));
+    }
+
+    #[test]
+    fn mutated_mkv_element_sizes_never_abort(mutations in field_mutations()) {
+        let (file, fields) = mkv();
         let _ = check(&mutate_fields(file, &fields, &mutations));
     }
 
