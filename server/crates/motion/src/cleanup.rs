@@ -5,9 +5,9 @@
 //!
 //! Per leg (hip → knee → ankle → toe joint):
 //! 1. **Footplants** are runs of frames where the model marks the ankle or toe in contact, or
-//!    either is lower than [`PLANT_HEIGHT_M`], and the toe moves slower than
-//!    [`PLANT_MAX_SPEED_M_S`] horizontally (a flagged foot that moves fast is a misprediction, not
-//!    a plant), at least [`MIN_PLANT_FRAMES`] long.
+//!    either is lower than InterGen's contact heights ([`CONTACT_HEIGHT_M`]), and the toe moves
+//!    slower than [`PLANT_MAX_SPEED_M_S`] horizontally (a flagged foot that moves fast is a
+//!    misprediction, not a plant), at least [`MIN_PLANT_FRAMES`] long.
 //! 2. Each plant gets **one ankle target**: the mean horizontal position of the ankle over the
 //!    plant, at no less than the ankle's flat-foot height (its rest height above the toe joint).
 //! 3. Outside plants the target is the ankle itself, raised to that height where it sinks, and
@@ -20,6 +20,7 @@
 //!
 //! Units: metres, Y up, floor y = 0; `DancerMotion`'s rotations rotate their children (glTF).
 
+use crate::contact_metrics::CONTACT_HEIGHT_M;
 use crate::dance::DancerMotion;
 use crate::kinematics::forward_kinematics;
 use crate::rotation::{add, norm, normalized, scale, sub, Mat3};
@@ -28,9 +29,6 @@ use crate::rotation::{add, norm, normalized, scale, sub, Mat3};
 /// 0.14–0.20 m/s under the InterGen contact rule, whose own bound is 0.95 m/s; a little above that
 /// also catches the hurried plants of a sampled dance, while a swinging foot is faster still.
 pub const PLANT_MAX_SPEED_M_S: f32 = 1.2;
-/// A foot whose ankle or toe joint is lower than this (ankle, toe; InterGen's contact heights)
-/// and slow is planted even where the model did not mark it, metres.
-pub const PLANT_HEIGHT_M: [f32; 2] = [0.12, 0.05];
 /// Shortest footplant, frames (0.1 s at 30 fps): a single flagged frame is noise.
 pub const MIN_PLANT_FRAMES: usize = 3;
 /// Frames either side of a plant over which the leg blends between free and locked.
@@ -157,7 +155,7 @@ fn footplants(motion: &DancerMotion, leg: Leg, fps: f32) -> Vec<std::ops::Range<
     };
     let low = |f: usize| {
         let at = |j: usize| motion.positions[f * joints + j][1];
-        at(leg.ankle) < PLANT_HEIGHT_M[0] || at(leg.toe) < PLANT_HEIGHT_M[1]
+        at(leg.ankle) < CONTACT_HEIGHT_M[0] || at(leg.toe) < CONTACT_HEIGHT_M[1]
     };
     let planted: Vec<bool> = (0..frames)
         .map(|f| {
