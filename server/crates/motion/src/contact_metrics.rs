@@ -17,6 +17,12 @@ pub const CONTACT_SPEED_M_PER_FRAME: f32 = 0.031_622_776; // √0.001
 /// …and is lower than this above the floor: ankle, toe (docs/contracts.md §2).
 pub const CONTACT_HEIGHT_M: [f32; 2] = [0.12, 0.05];
 
+/// A wrist of each dancer this near the other's counts as a hand hold, metres (the evaluation's
+/// `HAND_CONTACT_DISTANCE_M`, the data card's hand-holding check).
+pub const HAND_HOLD_DISTANCE_M: f32 = 0.15;
+/// Left and right wrist (SMPL).
+pub const WRISTS: [usize; 2] = [20, 21];
+
 /// Ankles and toe joints, left then right (SMPL).
 const FOOT_JOINTS: [usize; 4] = [7, 10, 8, 11];
 
@@ -49,6 +55,9 @@ pub struct ContactMetrics {
     pub deepest_overlap_m: f32,
     /// Mean joint acceleration magnitude over both dancers, m/s².
     pub mean_acceleration_m_s2: f32,
+    /// Share of frames where a wrist of one dancer is within [`HAND_HOLD_DISTANCE_M`] of one of
+    /// the other's.
+    pub hand_hold: f32,
 }
 
 pub fn measure(dance: &Dance) -> ContactMetrics {
@@ -83,8 +92,9 @@ pub fn measure(dance: &Dance) -> ContactMetrics {
             }
         }
     }
-    let (mut overlapping, mut deepest) = (0usize, 0.0f32);
+    let (mut overlapping, mut deepest, mut holding) = (0usize, 0.0f32, 0usize);
     for f in 0..frames {
+        holding += usize::from(!held_wrists(&dance.lead, &dance.follow, f).is_empty());
         let depth = deepest_overlap(&dance.lead, &dance.follow, f);
         overlapping += usize::from(depth > OVERLAP_TOLERANCE_M);
         deepest = deepest.max(depth);
@@ -96,7 +106,27 @@ pub fn measure(dance: &Dance) -> ContactMetrics {
         overlap: overlapping as f32 / frames.max(1) as f32,
         deepest_overlap_m: deepest,
         mean_acceleration_m_s2: (acceleration.0 / acceleration.1.max(1) as f64) as f32,
+        hand_hold: holding as f32 / frames.max(1) as f32,
     }
+}
+
+/// The wrist pairs `(lead wrist, follow wrist)` (joint indices) within [`HAND_HOLD_DISTANCE_M`]
+/// of each other in `frame`.
+pub fn held_wrists(lead: &DancerMotion, follow: &DancerMotion, frame: usize) -> Vec<(usize, usize)> {
+    wrists_within(lead, follow, frame, HAND_HOLD_DISTANCE_M)
+}
+
+/// The wrist pairs `(lead wrist, follow wrist)` within `distance` metres of each other in `frame`.
+pub fn wrists_within(lead: &DancerMotion, follow: &DancerMotion, frame: usize, distance: f32) -> Vec<(usize, usize)> {
+    let mut pairs = Vec::new();
+    for a in WRISTS {
+        for b in WRISTS {
+            if norm(sub(joint(lead, frame, a), joint(follow, frame, b))) <= distance {
+                pairs.push((a, b));
+            }
+        }
+    }
+    pairs
 }
 
 fn joint(dancer: &DancerMotion, frame: usize, joint: usize) -> [f32; 3] {
@@ -125,9 +155,15 @@ pub fn deepest_overlap(a: &DancerMotion, b: &DancerMotion, frame: usize) -> f32 
     deepest
 }
 
-/// The shortest distance between segments `p0–p1` and `q0–q1` (the closest-points method of
-/// Ericson, "Real-Time Collision Detection" §5.1.9).
+/// The shortest distance between segments `p0–p1` and `q0–q1`.
 pub fn segment_distance(p0: [f32; 3], p1: [f32; 3], q0: [f32; 3], q1: [f32; 3]) -> f32 {
+    let (p, q) = closest_points(p0, p1, q0, q1);
+    norm(sub(p, q))
+}
+
+/// The closest points of segments `p0–p1` and `q0–q1`, one on each (the method of Ericson,
+/// "Real-Time Collision Detection" §5.1.9).
+pub fn closest_points(p0: [f32; 3], p1: [f32; 3], q0: [f32; 3], q1: [f32; 3]) -> ([f32; 3], [f32; 3]) {
     let (d1, d2, r) = (sub(p1, p0), sub(q1, q0), sub(p0, q0));
     let (a, e, f) = (dot(d1, d1), dot(d2, d2), dot(d2, r));
     const EPS: f32 = 1e-12;
@@ -154,7 +190,7 @@ pub fn segment_distance(p0: [f32; 3], p1: [f32; 3], q0: [f32; 3], q1: [f32; 3]) 
             (s, t)
         }
     };
-    norm(sub(add(p0, scale(d1, s)), add(q0, scale(d2, t))))
+    (add(p0, scale(d1, s)), add(q0, scale(d2, t)))
 }
 
 #[cfg(test)]

@@ -117,6 +117,43 @@ impl Mat3 {
     }
 }
 
+/// `a` blended towards `b` by weight `w` ∈ [0, 1]: normalised linear interpolation of the
+/// quaternions on the same hemisphere (close to slerp for the small angles it blends here, and
+/// exactly `a` at 0 and `b` at 1).
+pub fn nlerp(a: &Mat3, b: &Mat3, w: f32) -> Mat3 {
+    if w <= 0.0 {
+        return *a;
+    }
+    if w >= 1.0 {
+        return *b;
+    }
+    let (qa, qb) = (a.to_quat(), b.to_quat());
+    let sign = if (0..4).map(|i| qa[i] * qb[i]).sum::<f32>() < 0.0 { -1.0 } else { 1.0 };
+    Mat3::from_quat(std::array::from_fn(|i| qa[i] * (1.0 - w) + sign * qb[i] * w))
+}
+
+impl Mat3 {
+    /// The mean of rotations that lie close together: their quaternions, each turned onto the
+    /// first one's hemisphere, summed and normalised (the chordal mean's usual approximation).
+    /// The identity for no rotations.
+    pub fn mean(rotations: impl IntoIterator<Item = Mat3>) -> Mat3 {
+        let mut sum = [0.0f32; 4];
+        let mut first: Option<[f32; 4]> = None;
+        for rotation in rotations {
+            let q = rotation.to_quat();
+            let reference = *first.get_or_insert(q);
+            let sign = if (0..4).map(|i| q[i] * reference[i]).sum::<f32>() < 0.0 { -1.0 } else { 1.0 };
+            for i in 0..4 {
+                sum[i] += sign * q[i];
+            }
+        }
+        if first.is_none() {
+            return Mat3::IDENTITY;
+        }
+        Mat3::from_quat(sum)
+    }
+}
+
 /// Rotation about unit `axis` by the angle with the given sine and cosine.
 fn axis_angle(axis: [f32; 3], sin: f32, cos: f32) -> Mat3 {
     let [x, y, z] = axis;
