@@ -378,10 +378,12 @@ components:
       name: cleanup
       in: query
       description: >-
-        Contact clean-up of the generated dancers (default true): feet raised to the floor where
-        they sink and held still while planted, the legs solved by two-bone IK so the pelvis and
-        the upper body keep their motion (a given `lead` is never changed). `false` returns the
-        sampler's raw motion. What it changed is recorded in the dance's `generation.cleanup`.
+        Contact clean-up of the generated dancers (default true): partners whose bodies pass
+        through each other moved apart horizontally (hands that hold kept holding), feet raised
+        to the floor where they sink and held still while planted, the legs solved by two-bone IK
+        so the pelvis and the upper body keep their motion (a given `lead` is never changed).
+        `false` returns the sampler's raw motion. What it changed is recorded in the dance's
+        `generation.cleanup`.
       schema: { type: boolean }
 
   requestBodies:
@@ -680,14 +682,15 @@ components:
               description: Present when the first steps used a stronger weight.
         cleanup:
           type: object
-          description: Present when the contact clean-up ran; what it changed per dancer.
-          required: [lead, follow]
+          description: Present when the contact clean-up ran; what it changed per dancer, and the partners' separation.
+          required: [lead, follow, partners]
           properties:
             lead:
               oneOf:
                 - $ref: "#/components/schemas/CleanupReport"
                 - { type: "null", description: "The lead was given with the request and kept exactly." }
             follow: { $ref: "#/components/schemas/CleanupReport" }
+            partners: { $ref: "#/components/schemas/PartnerReport" }
 
     CleanupReport:
       type: object
@@ -696,6 +699,18 @@ components:
         locked_leg_frames: { type: integer, minimum: 0, description: Leg-frames held by a footplant (both legs). }
         plants: { type: integer, minimum: 0, description: Footplants found (both legs). }
         floor_lifts: { type: integer, minimum: 0, description: Leg-frames whose raw ankle or toe joint was under the floor. }
+
+    PartnerReport:
+      type: object
+      description: >-
+        Where the partners' body volumes (capsules per bone) passed through each other, the dancers
+        were moved apart horizontally (half each, or only the follow when the lead was given), the
+        push spread over neighbouring frames; arms near a partner's hand reached back to keep it.
+      required: [pushed_frames, largest_push_m, held_wrist_frames]
+      properties:
+        pushed_frames: { type: integer, minimum: 0, description: Frames where the partners were moved apart by more than 1 mm. }
+        largest_push_m: { type: number, minimum: 0, description: The largest distance they were moved apart, metres. }
+        held_wrist_frames: { type: integer, minimum: 0, description: Wrist-frames (both dancers) that reached back to keep a hand near the partner's. }
 
     DanceSkeleton:
       type: object

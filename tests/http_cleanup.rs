@@ -27,6 +27,7 @@ async fn the_cleanup_puts_feet_on_the_floor_by_default_and_can_be_turned_off() {
     let document: Value = serde_json::from_slice(&cleaned).unwrap();
     let record = &document["generation"]["cleanup"];
     assert!(record["lead"]["plants"].is_u64() && record["follow"]["floor_lifts"].is_u64(), "{record}");
+    assert!(record["partners"]["pushed_frames"].is_u64() && record["partners"]["largest_push_m"].is_number(), "{record}");
     let raw_document: Value = serde_json::from_slice(&raw).unwrap();
     assert!(raw_document["generation"].get("cleanup").is_none(), "cleanup=false still cleaned");
 
@@ -34,13 +35,20 @@ async fn the_cleanup_puts_feet_on_the_floor_by_default_and_can_be_turned_off() {
     let (after, before) = (measure(&cleaned), measure(&raw));
     assert!(after.lowest_foot_m >= -FLOOR_TOLERANCE_M, "{after:?}");
     assert_eq!(after.under_floor, 0.0, "{after:?}");
-    // Only the legs change: the pelvis (the root) and everything above it keep their motion.
+    assert!(after.overlap <= before.overlap, "{after:?}");
+    // The legs change, the arms may reach back to a hold, and a dancer may move sideways away
+    // from the partner; the pelvis and the spine and head above it keep their motion relative
+    // to the root, which keeps its height.
     for (a, b) in [(&cleaned.lead, &raw.lead), (&cleaned.follow, &raw.follow)] {
-        assert_eq!(a.root_translation, b.root_translation);
         for f in 0..a.frame_count() {
-            for j in [0, 3, 6, 9, 12, 15, 16, 17, 18, 19, 20, 21] {
+            let (shifted, root) = (a.root_translation[f], b.root_translation[f]);
+            assert!((shifted[1] - root[1]).abs() < 1e-6, "frame {f}: the root moved up or down");
+            for j in [0, 3, 6, 9, 12, 15] {
                 let (p, q) = (a.frame_positions(f)[j], b.frame_positions(f)[j]);
-                assert!((0..3).all(|k| (p[k] - q[k]).abs() < 1e-4), "frame {f} joint {j}: {p:?} vs {q:?}");
+                assert!(
+                    (0..3).all(|k| ((p[k] - shifted[k]) - (q[k] - root[k])).abs() < 1e-4),
+                    "frame {f} joint {j}: {p:?} vs {q:?}"
+                );
             }
         }
     }

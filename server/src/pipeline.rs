@@ -46,8 +46,9 @@ pub struct GenerateOptions {
     /// Seconds at the end of the given prefix dance that become the new dance's first frames
     /// (default [`DEFAULT_PREFIX_S`], at most [`MAX_PREFIX_S`]); only with a prefix.
     pub prefix_s: Option<f32>,
-    /// Contact clean-up of the generated dancers (`duodance_motion::cleanup`): feet on the floor
-    /// and locked while planted. `None` = on; `Some(false)` gives the sampler's raw motion.
+    /// Contact clean-up of the generated dancers (`duodance_motion::cleanup`): partners pushed
+    /// apart, feet on the floor and locked while planted. `None` = on; `Some(false)` gives the
+    /// sampler's raw motion.
     #[serde(default)]
     pub cleanup: Option<bool>,
 }

@@ -6,9 +6,10 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use duodance_export::{ExportOptions, Format};
+use duodance_export::{ExportOptions, Format, PreviewOptions};
 use duodance_motion::cleanup::clean;
-use duodance_motion::contact_metrics::measure;
+use duodance_motion::contact_metrics::{deepest_overlap, measure};
+use duodance_motion::{Dance, DancerMotion};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -20,6 +21,10 @@ pub struct Args {
     /// Keep the lead exactly as it is (it was given, as in reactive mode): clean the follow only.
     #[arg(long)]
     pub keep_lead: bool,
+    /// Also draw the worst frame (where the raw partners' bodies overlap deepest) before and
+    /// after, as a PNG: raw on the left, cleaned on the right, front view above top view.
+    #[arg(long, value_name = "PNG")]
+    pub picture: Option<PathBuf>,
 }
 
 /// Frames accepted in the document: an hour at 30 fps.
@@ -29,14 +34,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let bytes = std::fs::read(&args.dance).with_context(|| format!("cannot read {}", args.dance.display()))?;
     let mut dance = duodance_export::read_json(&bytes, MAX_FRAMES).with_context(|| args.dance.display().to_string())?;
     let before = measure(&dance);
+    let raw = dance.clone();
     let started = std::time::Instant::now();
     clean(&mut dance, args.keep_lead, 0);
     let seconds = started.elapsed().as_secs_f64();
     let after = measure(&dance);
     let written = duodance_export::encode(&dance, Format::Json, &ExportOptions::default())?;
     std::fs::write(&args.out, written).with_context(|| format!("cannot write {}", args.out.display()))?;
+    let worst = worst_frame(&raw);
+    if let Some(path) = &args.picture {
+        let png = duodance_export::render_preview_png(
+            &before_and_after(&raw, &dance, worst),
+            &PreviewOptions { panels: 2, panel_px: 480 },
+        )?;
+        std::fs::write(path, png).with_context(|| format!("cannot write {}", path.display()))?;
+    }
     let report = serde_json::json!({
         "frames": dance.frame_count(),
+        "worst_frame": worst,
+        "push_m": push_percentiles(&raw, &dance),
         "raw": before,
         "cleaned": after,
         "cleanup": dance.generation.cleanup,
@@ -44,4 +60,48 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     });
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
+}
+
+/// The frame where the partners' capsules overlap deepest.
+fn worst_frame(dance: &Dance) -> usize {
+    (0..dance.frame_count())
+        .map(|f| (f, deepest_overlap(&dance.lead, &dance.follow, f)))
+        .fold((0, f32::NEG_INFINITY), |best, (f, depth)| if depth > best.1 { (f, depth) } else { best })
+        .0
+}
+
+/// A two-frame dance: `frame` of `raw`, then the same frame of `cleaned` (what the preview
+/// draws as its two panels).
+fn before_and_after(raw: &Dance, cleaned: &Dance, frame: usize) -> Dance {
+    let pair = |a: &DancerMotion, b: &DancerMotion| {
+        let joints = a.skeleton.joint_count();
+        let rows = frame * joints..(frame + 1) * joints;
+        DancerMotion {
+            skeleton: a.skeleton.clone(),
+            positions: [&a.positions[rows.clone()], &b.positions[rows.clone()]].concat(),
+            local_rotations: [&a.local_rotations[rows.clone()], &b.local_rotations[rows]].concat(),
+            root_translation: vec![a.root_translation[frame], b.root_translation[frame]],
+            foot_contacts: vec![a.foot_contacts[frame], b.foot_contacts[frame]],
+        }
+    };
+    Dance { lead: pair(&raw.lead, &cleaned.lead), follow: pair(&raw.follow, &cleaned.follow), ..cleaned.clone() }
+}
+
+/// How far the partners were moved apart, per frame (the horizontal change of the follow's root
+/// relative to the lead's): median, 90th percentile and largest, metres.
+fn push_percentiles(raw: &Dance, cleaned: &Dance) -> serde_json::Value {
+    let relative = |d: &Dance, f: usize| {
+        let (a, b) = (d.lead.root_translation[f], d.follow.root_translation[f]);
+        [b[0] - a[0], b[2] - a[2]]
+    };
+    let mut pushes: Vec<f32> = (0..raw.frame_count())
+        .map(|f| {
+            let (before, after) = (relative(raw, f), relative(cleaned, f));
+            (after[0] - before[0]).hypot(after[1] - before[1])
+        })
+        .collect();
+    pushes.sort_by(f32::total_cmp);
+    let at =
+        |q: f32| pushes.get(((pushes.len().saturating_sub(1)) as f32 * q).round() as usize).copied().unwrap_or(0.0);
+    serde_json::json!({ "median": at(0.5), "p90": at(0.9), "largest": at(1.0) })
 }

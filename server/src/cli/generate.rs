@@ -60,8 +60,8 @@ pub struct Args {
     /// Longest song accepted, seconds.
     #[arg(long, default_value_t = 600.0)]
     pub max_audio_s: f32,
-    /// Write the sampler's raw motion: no contact clean-up (feet on the floor, locked while
-    /// planted), which is on by default.
+    /// Write the sampler's raw motion: no contact clean-up (partners pushed apart, feet on the
+    /// floor and locked while planted), which is on by default.
     #[arg(long)]
     pub no_cleanup: bool,
 }

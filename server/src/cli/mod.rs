@@ -25,8 +25,8 @@ pub enum Command {
     Beats(beats::Args),
     /// Generate a dance for a song and write it to a file.
     Generate(generate::Args),
-    /// Clean a dance document's contacts (feet on the floor, locked while planted) and print
-    /// the contact measures before and after.
+    /// Clean a dance document's contacts (partners pushed apart, feet on the floor and locked
+    /// while planted) and print the contact measures before and after.
     Cleanup(cleanup::Args),
     /// Run the HTTP service.
     Serve(serve::Args),

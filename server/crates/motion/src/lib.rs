@@ -7,7 +7,7 @@
 //! - [`rotation`]: matrices, quaternions, 6D;
 //! - [`kinematics`]: forward kinematics;
 //! - [`representation`]: the 262-d layout, decoding (rotations from 6D or fitted to positions), encoding;
-//! - [`cleanup`]: feet on the floor and locked while planted (two-bone IK), after the sampler;
+//! - [`cleanup`]: partners pushed apart, feet on the floor and locked while planted (two-bone IK), after the sampler;
 //! - [`contact_metrics`]: floor, sliding, body-volume overlap and smoothness of a duet;
 //! - [`canonical`]: heading and the canonical (yaw + floor translation) transform of pair frames.
 

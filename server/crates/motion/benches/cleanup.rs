@@ -1,0 +1,60 @@
+//! Criterion bench of the contact clean-up on real motion: CMU salsa take 12 (the 10 s motion
+//! fixture, both dancers), looped to a 30 s song (901 frames) and to a 10-minute one (18,000
+//! frames). A generation of 30 s takes 6.5–12 s on the reference machine (BENCHMARKS.md), so
+//! the clean-up's share is this time over that.
+//!
+//! `cargo bench -p duodance-motion --bench cleanup`
+
+#[path = "../../inference/tests/support/mod.rs"]
+#[allow(dead_code)]
+mod support;
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use duodance_motion::representation::{decode_dancer, DANCER_DIMS, PAIR_DIMS};
+use duodance_motion::{Dance, DancerMotion, DuetSkeleton, GenerationInfo, MusicInfo, RotationSource};
+
+/// The fixture take, looped (there and back, so the loop has no jump) to `frames` frames.
+fn duet(frames: usize) -> Dance {
+    let dir = support::repo_root().join("tests/fixtures/motion");
+    let (_, take) = support::read_npy(&dir.join("take12_10s.npy"));
+    let skeletons = DuetSkeleton::load(&dir.join("skeleton.json")).expect("fixture skeleton");
+    let take_frames = take.len() / PAIR_DIMS;
+    let looped: Vec<f32> = (0..frames)
+        .flat_map(|f| {
+            let cycle = f % (2 * take_frames - 2);
+            let source = if cycle < take_frames { cycle } else { 2 * take_frames - 2 - cycle };
+            take[source * PAIR_DIMS..(source + 1) * PAIR_DIMS].to_vec()
+        })
+        .collect();
+    let dancer = |offset: usize, skeleton| -> DancerMotion {
+        decode_dancer(&looped, PAIR_DIMS, offset, skeleton, RotationSource::SixD).expect("fixture decodes")
+    };
+    Dance {
+        fps: 30.0,
+        lead: dancer(0, &skeletons.lead),
+        follow: dancer(DANCER_DIMS, &skeletons.follow),
+        music: MusicInfo { tempo_bpm: 120.0, beats_s: Vec::new(), duration_s: frames as f32 / 30.0 },
+        generation: GenerationInfo::default(),
+        warnings: Vec::new(),
+    }
+}
+
+fn cleanup(c: &mut Criterion) {
+    for (name, frames) in [("30 s song (901 frames)", 901), ("10 min song (18,000 frames)", 18_000)] {
+        let dance = duet(frames);
+        c.bench_function(&format!("cleanup {name}"), |b| {
+            b.iter_batched(
+                || dance.clone(),
+                |mut dance| duodance_motion::cleanup::clean(&mut dance, false, 0),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10);
+    targets = cleanup
+}
+criterion_main!(benches);
