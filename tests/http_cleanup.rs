@@ -27,7 +27,10 @@ async fn the_cleanup_puts_feet_on_the_floor_by_default_and_can_be_turned_off() {
     let document: Value = serde_json::from_slice(&cleaned).unwrap();
     let record = &document["generation"]["cleanup"];
     assert!(record["lead"]["plants"].is_u64() && record["follow"]["floor_lifts"].is_u64(), "{record}");
-    assert!(record["partners"]["pushed_frames"].is_u64() && record["partners"]["largest_push_m"].is_number(), "{record}");
+    assert!(
+        record["partners"]["pushed_frames"].is_u64() && record["partners"]["largest_push_m"].is_number(),
+        "{record}"
+    );
     let raw_document: Value = serde_json::from_slice(&raw).unwrap();
     assert!(raw_document["generation"].get("cleanup").is_none(), "cleanup=false still cleaned");
 
