@@ -5,10 +5,13 @@
 //! Bodies are capsules per bone ([`CAPSULES`]), radii from the shipped mannequin's proportions;
 //! forearms are left out so that holding hands does not count as passing through.
 
+use crate::body;
 use crate::dance::{Dance, DancerMotion};
-use crate::rotation::{add, dot, norm, scale, sub};
+use crate::kinematics::forward_kinematics;
+use crate::rotation::{add, dot, norm, scale, sub, Mat3};
 
-/// A foot joint (ankle or toe) this far below y = 0 counts as under the floor, metres.
+/// A foot joint (ankle or toe) or a corner of a sole ([`crate::body`], the glTF body's feet) this
+/// far below y = 0 counts as under the floor, metres.
 pub const FLOOR_TOLERANCE_M: f32 = 0.01;
 /// Capsules overlapping by more than this count as passing through each other, metres.
 pub const OVERLAP_TOLERANCE_M: f32 = 0.01;
@@ -42,9 +45,10 @@ pub const CAPSULES: [(usize, usize, f32); 8] = [
 /// The measures of one duet (both dancers pooled where per dancer).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ContactMetrics {
-    /// Share of dancer-frames with a foot joint more than [`FLOOR_TOLERANCE_M`] under the floor.
+    /// Share of dancer-frames with a foot joint or a sole corner more than [`FLOOR_TOLERANCE_M`]
+    /// under the floor.
     pub under_floor: f32,
-    /// Lowest foot joint over the dance, metres (negative: under the floor).
+    /// Lowest foot joint or sole corner over the dance, metres (negative: under the floor).
     pub lowest_foot_m: f32,
     /// Median horizontal speed of foot joints in contact by InterGen's rule, m/s.
     pub contact_foot_speed_m_s: f32,
@@ -69,9 +73,11 @@ pub fn measure(dance: &Dance) -> ContactMetrics {
     let mut contact_speeds = Vec::new();
     let mut acceleration = (0.0f64, 0usize);
     for dancer in dancers {
+        let soles = (dancer.skeleton.joint_count() > FOOT_JOINTS[3]).then(|| body::soles(&dancer.skeleton));
         for f in 0..frames {
             let feet = FOOT_JOINTS.map(|j| joint(dancer, f, j));
-            let low = feet.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+            let joints_low = feet.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+            let low = soles.as_ref().map_or(joints_low, |soles| joints_low.min(lowest_sole(dancer, soles, f)));
             lowest = lowest.min(low);
             under += usize::from(low < -FLOOR_TOLERANCE_M);
             if f + 1 < frames {
@@ -127,6 +133,20 @@ pub fn wrists_within(lead: &DancerMotion, follow: &DancerMotion, frame: usize, d
         }
     }
     pairs
+}
+
+/// The lowest sole corner of either foot of `dancer` in `frame`, metres.
+fn lowest_sole(dancer: &DancerMotion, soles: &[body::Sole; 2], frame: usize) -> f32 {
+    let local: Vec<Mat3> = dancer.frame_rotations(frame).iter().map(|&q| Mat3::from_quat(q)).collect();
+    let global = forward_kinematics(&dancer.skeleton, dancer.root_translation[frame], &local).global;
+    body::FEET
+        .iter()
+        .zip(soles)
+        .map(|(&(ankle, toe), sole)| {
+            let (a, t) = (joint(dancer, frame, ankle), joint(dancer, frame, toe));
+            body::lowest_sole_point(sole, a, &global[ankle], t, &global[toe])
+        })
+        .fold(f32::INFINITY, f32::min)
 }
 
 fn joint(dancer: &DancerMotion, frame: usize, joint: usize) -> [f32; 3] {

@@ -9,8 +9,10 @@
 //! - [`representation`]: the 262-d layout, decoding (rotations from 6D or fitted to positions), encoding;
 //! - [`cleanup`]: partners pushed apart, feet on the floor and locked while planted (two-bone IK), after the sampler;
 //! - [`contact_metrics`]: floor, sliding, body-volume overlap and smoothness of a duet;
+//! - [`body`]: the feet's soles, shared by the glTF body, the clean-up and the floor measure;
 //! - [`canonical`]: heading and the canonical (yaw + floor translation) transform of pair frames.
 
+pub mod body;
 pub mod canonical;
 pub mod cleanup;
 pub mod contact_metrics;

@@ -1,6 +1,9 @@
 //! A simple skinned body so the characters are visible in any viewer: one box per bone, rigidly
-//! bound to the bone's parent joint, plus a box past each leaf joint (head, hands, toes).
+//! bound to the bone's parent joint, plus a box past each leaf joint (head, hands). The feet are
+//! the flat-bottomed blocks of `duodance_motion::body` (heel to toe joint on the ankle, toe block
+//! on the toe joint), so a foot the clean-up puts on the floor rests on it.
 
+use duodance_motion::body::{self as feet, Sole, FEET, FOOT_WIDTH_M, TOE_BLOCK_HEIGHT_M, TOE_TIP_M};
 use duodance_motion::Skeleton;
 
 use crate::math::{self, Vec3};
@@ -29,12 +32,7 @@ pub struct BodyMesh {
 
 /// Rest-pose global positions of the joints: offsets accumulated down the hierarchy.
 pub fn rest_positions(skeleton: &Skeleton) -> Vec<Vec3> {
-    let mut positions: Vec<Vec3> = Vec::with_capacity(skeleton.joint_count());
-    for (joint, offset) in skeleton.offsets.iter().enumerate() {
-        let parent = skeleton.parents[joint].map_or([0.0; 3], |p| positions[p]);
-        positions.push(math::add(parent, *offset));
-    }
-    positions
+    feet::rest_positions(skeleton)
 }
 
 /// The body of `skeleton`: `None` if the mesh would need more vertices than `u16` indices
@@ -45,8 +43,14 @@ pub fn build(skeleton: &Skeleton) -> Option<BodyMesh> {
         return None;
     }
     let rest = rest_positions(skeleton);
+    let foot_of = |toe: usize| FEET.iter().position(|&(_, t)| t == toe).filter(|_| joints > FEET[1].1);
     let mut mesh = BodyMesh::default();
     for joint in 0..joints {
+        if let Some(foot) = foot_of(joint) {
+            let (ankle, toe) = FEET[foot];
+            mesh.add_foot(&feet::sole(&rest, ankle, toe), rest[ankle], rest[toe], ankle as u8, toe as u8);
+            continue;
+        }
         if let Some(parent) = skeleton.parents[joint] {
             mesh.add_box(rest[parent], rest[joint], parent as u8);
         }
@@ -68,13 +72,48 @@ impl BodyMesh {
         if length < MIN_BONE_LENGTH_M {
             return;
         }
-        // A right-handed frame (axis, u, v): axis × u = v, u × v = axis, v × axis = u.
         let axis = math::scale(along, 1.0 / length);
         let helper = if axis[1].abs() < 0.9 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
         let u = math::normalize(math::cross(axis, helper));
-        let v = math::cross(axis, u);
         let centre = math::scale(math::add(from, to), 0.5);
-        let half = [0.5 * length, 0.5 * BONE_THICKNESS_M, 0.5 * BONE_THICKNESS_M];
+        self.add_cuboid(centre, axis, u, [0.5 * length, 0.5 * BONE_THICKNESS_M, 0.5 * BONE_THICKNESS_M], joint);
+    }
+
+    /// The two blocks of a foot (see `duodance_motion::body`): heel to toe joint bound to the
+    /// ankle, toe joint to tip bound to the toe, both on the sole's plane.
+    fn add_foot(&mut self, sole: &Sole, ankle: Vec3, toe: Vec3, ankle_joint: u8, toe_joint: u8) {
+        let forward = sole.forward;
+        let bottom = toe[1];
+        let heel = math::add(ankle, math::scale(math::add(sole.ankle_corners[0], sole.ankle_corners[1]), 0.5));
+        let under_toe = [toe[0], bottom, toe[2]];
+        let length = math::dot(math::sub(under_toe, heel), forward).max(MIN_BONE_LENGTH_M);
+        let height = sole.ankle_block_height;
+        let centre = math::add(math::add(heel, math::scale(forward, 0.5 * length)), [0.0, 0.5 * height, 0.0]);
+        self.add_cuboid(
+            centre,
+            forward,
+            [0.0, 1.0, 0.0],
+            [0.5 * length, 0.5 * height, 0.5 * FOOT_WIDTH_M],
+            ankle_joint,
+        );
+        let centre = math::add(
+            under_toe,
+            math::add(math::scale(forward, 0.5 * TOE_TIP_M), [0.0, 0.5 * TOE_BLOCK_HEIGHT_M, 0.0]),
+        );
+        self.add_cuboid(
+            centre,
+            forward,
+            [0.0, 1.0, 0.0],
+            [0.5 * TOE_TIP_M, 0.5 * TOE_BLOCK_HEIGHT_M, 0.5 * FOOT_WIDTH_M],
+            toe_joint,
+        );
+    }
+
+    /// A box centred on `centre` with unit axes `axis`, `u` (perpendicular to it) and
+    /// `axis × u`, half extents `half` along them, bound to `joint`.
+    fn add_cuboid(&mut self, centre: Vec3, axis: Vec3, u: Vec3, half: [f32; 3], joint: u8) {
+        // A right-handed frame (axis, u, v): axis × u = v, u × v = axis, v × axis = u.
+        let v = math::cross(axis, u);
         // Each face: (normal, its half extent, tangent s, its half extent, tangent t, …) with s × t = normal.
         let neg = |a: Vec3| math::scale(a, -1.0);
         let faces = [
@@ -117,6 +156,19 @@ mod tests {
             assert!(math::dot(winding, normal) > 0.0);
             assert!((math::length(normal) - 1.0).abs() < 1e-5);
         }
+    }
+
+    #[test]
+    fn the_feet_are_the_lowest_part_and_flat_on_the_toe_joints_plane() {
+        // So a foot the clean-up puts flat with its toe joint at y = 0 rests on the floor.
+        let skeleton = adult_skeleton(1.0);
+        let mesh = build(&skeleton).expect("22 joints fit");
+        let toe_height = rest_positions(&skeleton)[10][1];
+        let lowest = mesh.positions.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+        assert!((lowest - toe_height).abs() < 1e-5, "lowest vertex {lowest} m, toe joint {toe_height} m");
+        let on_the_sole = mesh.positions.iter().filter(|p| (p[1] - toe_height).abs() < 1e-5).count();
+        // Two blocks per foot, four bottom corners each, on three faces each.
+        assert_eq!(on_the_sole, 2 * 2 * 4 * 3);
     }
 
     #[test]

@@ -13,14 +13,16 @@
 //!    and smoothed over ±[`SMOOTHING_RADIUS`] frames (the sampler's jitter out, landings kept in
 //!    time); [`BLEND_FRAMES`] frames either side of a plant blend from it to the plant's hold
 //!    (smoothstep), so constraints switching on and off do not pop.
-//! 4. A toe that would still be under the floor is lifted by turning the foot about the ankle,
-//!    by an amount ramped over ±[`LIFT_RADIUS`] frames (no snap).
+//! 4. The sole (the glTF body's foot, [`crate::body`]) is kept above the floor: a sinking heel
+//!    raises the ankle, a sinking toe or tip turns the foot up about the ankle, by amounts ramped
+//!    over ±[`LIFT_RADIUS`] frames (no snap).
 //! 5. **Two-bone IK** ([`limb::reach`]) places the knee on the side the leg bends to (smoothed
 //!    over the same frames as the ankle, so no knee flips or flutters).
 
 use super::filter::{smooth_envelope, triangle};
 use super::limb::{self, Chain};
 use super::CleanupReport;
+use crate::body::{self, Sole};
 use crate::contact_metrics::CONTACT_HEIGHT_M;
 use crate::dance::DancerMotion;
 use crate::rotation::{add, nlerp, norm, scale, sub, Mat3};
@@ -83,7 +85,7 @@ pub(super) fn clean_feet(
 ) -> CleanupReport {
     let frames = motion.frame_count();
     let offsets = &motion.skeleton.offsets;
-    let rest = super::rest_positions(motion);
+    let rest = body::rest_positions(&motion.skeleton);
     let mut report = CleanupReport::default();
     for (leg, plants) in LEGS.into_iter().zip(plants) {
         let (ankle, toe) = (leg.chain.end, leg.toe);
@@ -91,7 +93,12 @@ pub(super) fn clean_feet(
         report.plants += plants.len();
         report.locked_leg_frames += plants.iter().map(|run| run.len()).sum::<usize>();
         let mut targets = leg_targets(motion, global, leg, plants, flat_ankle_height, kept_frames);
-        lift_toes(&mut targets, offsets[toe]);
+        let foot = Foot {
+            sole: body::sole(&rest, ankle, toe),
+            toe_offset: offsets[toe],
+            toe_local: global.iter().map(|frame| frame[ankle].transpose().mul(&frame[toe])).collect(),
+        };
+        lift_soles(&mut targets, &foot);
         let poles: Vec<[f32; 3]> = (0..frames)
             .map(|f| {
                 let positions = motion.frame_positions(f);
@@ -108,11 +115,10 @@ pub(super) fn clean_feet(
             }
             let frame = &mut global[f];
             let reached = limb::reach(offsets, leg.chain, positions, frame, targets.ankle[f], poles[f]);
-            let foot = lifted_to_floor(targets.foot[f], offsets[toe], reached[1]);
+            let rotation = lifted_to_floor(&foot, f, targets.foot[f], reached);
             // The toe joint's own rotation follows the foot's change.
-            let turn = foot.mul(&frame[ankle].transpose());
-            frame[toe] = turn.mul(&frame[toe]);
-            frame[ankle] = foot;
+            frame[toe] = rotation.mul(&foot.toe_local[f]);
+            frame[ankle] = rotation;
         }
     }
     report
@@ -224,32 +230,58 @@ fn leg_targets(
     targets
 }
 
-/// Turns the target feet whose toes would be under the floor (`toe_offset`: the toe joint's
-/// offset from the ankle) up by as much as they need, ramped over ±[`LIFT_RADIUS`] frames.
-fn lift_toes(targets: &mut LegTargets, toe_offset: [f32; 3]) {
-    let need: Vec<f32> = targets
-        .ankle
-        .iter()
-        .zip(&targets.foot)
-        .map(|(a, foot)| (-(a[1] + foot.apply(toe_offset)[1])).max(0.0))
-        .collect();
-    let rise = smooth_envelope(&need, LIFT_RADIUS);
-    for (foot, rise) in targets.foot.iter_mut().zip(rise) {
-        if rise > 0.0 {
-            let toe = foot.apply(toe_offset);
-            *foot = raise_toe(foot, toe, toe[1] + rise);
-        }
+/// The sole of one leg's foot and the toe joint's rotation relative to the foot per frame: what
+/// places the sole's corners (see [`crate::body`]) for a given ankle position and foot rotation.
+struct Foot {
+    sole: Sole,
+    toe_offset: [f32; 3],
+    toe_local: Vec<Mat3>,
+}
+
+impl Foot {
+    /// The lowest heel corner and the lowest corner at or past the toe joint, for the ankle at
+    /// `ankle` with global rotation `foot` in frame `f`, metres above the floor.
+    fn lowest(&self, f: usize, ankle: [f32; 3], foot: &Mat3) -> (f32, f32) {
+        let height = |o: [f32; 3]| ankle[1] + foot.apply(o)[1];
+        let heel = height(self.sole.ankle_corners[0]).min(height(self.sole.ankle_corners[1]));
+        let toe_joint = add(ankle, foot.apply(self.toe_offset));
+        let toe_rotation = foot.mul(&self.toe_local[f]);
+        let front = self.sole.ankle_corners[2..].iter().map(|&o| height(o));
+        let tip = self.sole.toe_corners.iter().map(|&o| toe_joint[1] + toe_rotation.apply(o)[1]);
+        (heel, front.chain(tip).fold(f32::INFINITY, f32::min))
     }
 }
 
-/// `foot` (a global rotation) unless its toe (`toe_offset` from an ankle at height
-/// `ankle_height`) is under the floor; then turned about the ankle just enough to bring it up.
-fn lifted_to_floor(foot: Mat3, toe_offset: [f32; 3], ankle_height: f32) -> Mat3 {
-    let toe = foot.apply(toe_offset);
-    if ankle_height + toe[1] >= 0.0 {
-        return foot;
+/// Keeps the target soles above the floor: a toe that would sink turns the foot up about the
+/// ankle, then a heel that would sink raises the ankle, each by as much as needed, ramped over
+/// ±[`LIFT_RADIUS`] frames.
+fn lift_soles(targets: &mut LegTargets, foot: &Foot) {
+    // The toe first: turning the foot up lowers the heel, raising the ankle lifts every corner.
+    let frames = targets.ankle.len();
+    let toe_need: Vec<f32> =
+        (0..frames).map(|f| (-foot.lowest(f, targets.ankle[f], &targets.foot[f]).1).max(0.0)).collect();
+    for (rotation, rise) in targets.foot.iter_mut().zip(smooth_envelope(&toe_need, LIFT_RADIUS)) {
+        if rise > 0.0 {
+            let toe = rotation.apply(foot.toe_offset);
+            *rotation = raise_toe(rotation, toe, toe[1] + rise);
+        }
     }
-    raise_toe(&foot, toe, -ankle_height)
+    let heel_need: Vec<f32> =
+        (0..frames).map(|f| (-foot.lowest(f, targets.ankle[f], &targets.foot[f]).0).max(0.0)).collect();
+    for (ankle, rise) in targets.ankle.iter_mut().zip(smooth_envelope(&heel_need, LIFT_RADIUS)) {
+        ankle[1] += rise;
+    }
+}
+
+/// `rotation` (the foot's global rotation) unless, with the ankle at `ankle`, a corner of the
+/// sole at or past the toe joint is under the floor; then turned up about the ankle by as much.
+fn lifted_to_floor(foot: &Foot, f: usize, rotation: Mat3, ankle: [f32; 3]) -> Mat3 {
+    let deficit = -foot.lowest(f, ankle, &rotation).1;
+    if deficit <= 0.0 {
+        return rotation;
+    }
+    let toe = rotation.apply(foot.toe_offset);
+    raise_toe(&rotation, toe, toe[1] + deficit)
 }
 
 /// `foot` turned about the ankle so its toe vector (now `toe`) has height `height` relative to the

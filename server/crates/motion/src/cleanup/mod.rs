@@ -117,12 +117,6 @@ fn rebuild(motion: &mut DancerMotion, global: &[Vec<Mat3>]) {
     }
 }
 
-/// Joint positions of the rest pose (identity rotations, the root at its rest offset).
-fn rest_positions(motion: &DancerMotion) -> Vec<[f32; 3]> {
-    let joints = motion.skeleton.joint_count();
-    forward_kinematics(&motion.skeleton, motion.skeleton.offsets[0], &vec![Mat3::IDENTITY; joints]).position
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -229,6 +223,10 @@ mod tests {
                 assert!(norm(sub(joint(&dance.lead, f, j), joint(&raw.lead, f, j))) < 1e-5);
             }
         }
+        // Nor any corner of the soles (the glTF body's feet).
+        let lowest = crate::contact_metrics::measure(&dance).lowest_foot_m;
+        assert!(lowest >= -1e-4, "a sole corner reaches {lowest} m");
+        assert!(crate::contact_metrics::measure(&raw).lowest_foot_m < -0.05);
         // Locked: the ankle and the toe do not move over the plant.
         for j in [7, 10] {
             let slide = horizontal(sub(joint(&dance.lead, frames - 1, j), joint(&dance.lead, 0, j)));
