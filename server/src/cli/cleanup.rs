@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use duodance_export::{ExportOptions, Format, PreviewOptions};
+use duodance_export::{ExportOptions, PreviewOptions};
 use duodance_motion::cleanup::clean;
 use duodance_motion::contact_metrics::{deepest_overlap, measure};
 use duodance_motion::{Dance, DancerMotion};
@@ -15,7 +15,8 @@ use duodance_motion::{Dance, DancerMotion};
 pub struct Args {
     /// A JSON dance document written with root motion (not `in_place`).
     pub dance: PathBuf,
-    /// Where to write the cleaned document (JSON).
+    /// Where to write the cleaned dance; the format follows the extension (`.json`, `.gltf`,
+    /// `.glb`, `.bvh` = a zip of both dancers), JSON for any other.
     #[arg(long)]
     pub out: PathBuf,
     /// Keep the lead exactly as it is (it was given, as in reactive mode): clean the follow only.
@@ -39,7 +40,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     clean(&mut dance, args.keep_lead, 0);
     let seconds = started.elapsed().as_secs_f64();
     let after = measure(&dance);
-    let written = duodance_export::encode(&dance, Format::Json, &ExportOptions::default())?;
+    let written = duodance_export::encode(&dance, super::format_of(&args.out), &ExportOptions::default())?;
     std::fs::write(&args.out, written).with_context(|| format!("cannot write {}", args.out.display()))?;
     let worst = worst_frame(&raw);
     if let Some(path) = &args.picture {

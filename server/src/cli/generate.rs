@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use duodance_audio::Decoder;
-use duodance_export::{ExportOptions, Format};
+use duodance_export::ExportOptions;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::pipeline::{
@@ -67,11 +67,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let format = args
-        .out
-        .extension()
-        .and_then(|e| Format::parse(&e.to_string_lossy().to_lowercase(), None).ok())
-        .unwrap_or(Format::Json);
+    let format = super::format_of(&args.out);
     let audio = std::fs::read(&args.audio).with_context(|| format!("cannot read {}", args.audio.display()))?;
     let config = EngineConfig {
         models_dir: args.models_dir.clone(),

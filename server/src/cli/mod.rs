@@ -47,3 +47,11 @@ impl Cli {
         }
     }
 }
+
+/// The format a file's extension names (`.json`, `.gltf`, `.glb`, `.bvh` = a zip of both
+/// dancers); JSON for any other.
+fn format_of(path: &std::path::Path) -> duodance_export::Format {
+    path.extension()
+        .and_then(|e| duodance_export::Format::parse(&e.to_string_lossy().to_lowercase(), None).ok())
+        .unwrap_or(duodance_export::Format::Json)
+}
