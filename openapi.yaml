@@ -694,11 +694,13 @@ components:
 
     CleanupReport:
       type: object
-      required: [locked_leg_frames, plants, floor_lifts]
+      required: [locked_leg_frames, plants, floor_lifts, locked_speed_max_m_s, locked_still]
       properties:
         locked_leg_frames: { type: integer, minimum: 0, description: Leg-frames held by a footplant (both legs). }
         plants: { type: integer, minimum: 0, description: Footplants found (both legs). }
         floor_lifts: { type: integer, minimum: 0, description: Leg-frames whose raw ankle or toe joint was under the floor. }
+        locked_speed_max_m_s: { type: number, minimum: 0, description: "The fastest a locked foot (ankle or toe joint, after its landing frames) moves horizontally, m/s." }
+        locked_still: { type: number, minimum: 0, maximum: 1, description: "Share of those frame steps where it moves at most 2 cm/s." }
 
     PartnerReport:
       type: object

@@ -87,13 +87,17 @@ def couple_positions(motion: np.ndarray) -> np.ndarray:
 def cut_clips(performance: Performance, clip_frames: int = CLIP_FRAMES) -> list[Clip]:
     """Non-overlapping clips of ``clip_frames``; a clip with fewer than 3 beats (a pause in the
     music) is skipped, since its tempo and beat phases are undefined."""
-    couple = couple_positions(performance.motion)
-    beat_frames = np.asarray(performance.beats_s, dtype=np.float64) * FPS
+    return cut_couple(performance.name, couple_positions(performance.motion), performance.beats_s, clip_frames)
+
+
+def cut_couple(name: str, couple: np.ndarray, beats_s: np.ndarray, clip_frames: int = CLIP_FRAMES) -> list[Clip]:
+    """:func:`cut_clips` of joint positions ``couple`` [2, T, 22, 3] and their music's beats (s)."""
+    beat_frames = np.asarray(beats_s, dtype=np.float64) * FPS
     clips = []
     for start in range(0, couple.shape[1] - clip_frames + 1, clip_frames):
         inside = beat_frames[(beat_frames >= start) & (beat_frames < start + clip_frames)] - start
         if inside.size >= 3:
-            clips.append(Clip(performance.name, start, couple[:, start:start + clip_frames], inside))
+            clips.append(Clip(name, start, couple[:, start:start + clip_frames], inside))
     return clips
 
 

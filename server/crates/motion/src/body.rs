@@ -2,12 +2,13 @@
 //! clean-up keeps above the floor and that the floor measure checks, so a foot that the numbers
 //! put on the floor also rests on it in Blender.
 //!
-//! Each foot is a flat-bottomed block from [`HEEL_M`] behind the ankle to the toe joint, bound to
-//! the ankle, and a toe block from the toe joint to [`TOE_TIP_M`] past it, bound to the toe joint;
-//! both have their bottom at the toe joint's rest height and are [`FOOT_WIDTH_M`] wide. So with
-//! the foot in its rest orientation and the toe joint at y = 0 (what the clean-up makes of a
-//! planted foot), the whole sole lies on the floor. Points are rigid on their joint: in a pose
-//! with global rotation `G` of that joint at `p`, a rest offset `o` is at `p + G·o`.
+//! Each foot is a flat-bottomed block from [`HEEL_M`] behind the ankle to the toe joint and a
+//! lower toe block from there to [`TOE_TIP_M`] past it, both bound rigidly to the ankle (the
+//! model's toe joint rotations are too noisy to bend a mesh by), both with their bottom at the toe
+//! joint's rest height, [`FOOT_WIDTH_M`] wide. So with the foot in its rest orientation and the toe
+//! joint at y = 0 (what the clean-up makes of a planted foot), the whole sole lies on the floor,
+//! and its lowest point in any pose is a heel or a tip corner. A rest offset `o` from the ankle,
+//! whose global rotation is `G` at position `p`, is at `p + G·o`.
 
 use crate::rotation::{add, normalized, scale, sub, Mat3};
 use crate::Skeleton;
@@ -27,11 +28,11 @@ pub const FEET: [(usize, usize); 2] = [(7, 10), (8, 11)];
 /// One foot's sole in the rest pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sole {
-    /// Bottom corners of the ankle block (heel left/right, then under the toe joint left/right),
-    /// as rest offsets from the ankle, metres.
-    pub ankle_corners: [[f32; 3]; 4],
-    /// Bottom corners of the toe block's front (left, right), as rest offsets from the toe joint.
-    pub toe_corners: [[f32; 3]; 2],
+    /// Bottom corners of the sole (heel left, heel right, tip left, tip right), as rest offsets
+    /// from the ankle, metres.
+    pub corners: [[f32; 3]; 4],
+    /// Length of the sole from the heel to the toe joint, metres.
+    pub heel_to_toe: f32,
     /// The foot's horizontal forward direction at rest (unit).
     pub forward: [f32; 3],
     /// Height of the ankle block's top above its bottom, metres.
@@ -49,9 +50,8 @@ pub fn sole(rest: &[[f32; 3]], ankle: usize, toe: usize) -> Sole {
     let under_toe = [t[0], floor, t[2]];
     let tip = add(under_toe, scale(forward, TOE_TIP_M));
     Sole {
-        ankle_corners: [add(heel, half), sub(heel, half), add(under_toe, half), sub(under_toe, half)]
-            .map(|p| sub(p, a)),
-        toe_corners: [add(tip, half), sub(tip, half)].map(|p| sub(p, t)),
+        corners: [add(heel, half), sub(heel, half), add(tip, half), sub(tip, half)].map(|p| sub(p, a)),
+        heel_to_toe: crate::rotation::norm(sub(under_toe, heel)),
         forward,
         ankle_block_height: (a[1] - floor).max(TOE_BLOCK_HEIGHT_M),
     }
@@ -63,18 +63,12 @@ pub fn soles(skeleton: &Skeleton) -> [Sole; 2] {
     FEET.map(|(ankle, toe)| sole(&rest, ankle, toe))
 }
 
-/// The lowest height of a sole's corners, metres, for an ankle at `ankle` with global rotation
-/// `ankle_rotation`, and a toe joint at `toe` with global rotation `toe_rotation`.
-pub fn lowest_sole_point(
-    sole: &Sole,
-    ankle: [f32; 3],
-    ankle_rotation: &Mat3,
-    toe: [f32; 3],
-    toe_rotation: &Mat3,
-) -> f32 {
-    let under_ankle = sole.ankle_corners.iter().map(|&o| ankle[1] + ankle_rotation.apply(o)[1]);
-    let under_toe = sole.toe_corners.iter().map(|&o| toe[1] + toe_rotation.apply(o)[1]);
-    under_ankle.chain(under_toe).fold(f32::INFINITY, f32::min)
+/// The lowest heel corner and the lowest tip corner of `sole` for the ankle at `ankle` with
+/// global rotation `rotation`, metres above the floor.
+pub fn lowest_corners(sole: &Sole, ankle: [f32; 3], rotation: &Mat3) -> (f32, f32) {
+    let height = |o: [f32; 3]| ankle[1] + rotation.apply(o)[1];
+    let [heel_left, heel_right, tip_left, tip_right] = sole.corners.map(height);
+    (heel_left.min(heel_right), tip_left.min(tip_right))
 }
 
 /// Rest-pose global positions of the joints: offsets accumulated down the hierarchy.
@@ -95,19 +89,15 @@ mod tests {
     fn a_rest_foot_with_its_toe_joint_on_the_floor_has_its_whole_sole_on_it() {
         let rest = vec![[0.1, 0.08, 0.0], [0.1, 0.02, 0.14]];
         let sole = sole(&rest, 0, 1);
-        // Put the toe joint at y = 0, the foot in its rest orientation.
-        let (ankle, toe) = ([0.1, 0.06, 0.0], [0.1, 0.0, 0.14]);
-        let lowest = lowest_sole_point(&sole, ankle, &Mat3::IDENTITY, toe, &Mat3::IDENTITY);
-        assert!(lowest.abs() < 1e-6, "{lowest}");
-        for corner in
-            sole.ankle_corners.iter().map(|&o| add(ankle, o)).chain(sole.toe_corners.iter().map(|&o| add(toe, o)))
-        {
-            assert!(corner[1].abs() < 1e-6, "{corner:?}");
-        }
+        // The toe joint at y = 0, the foot in its rest orientation: every corner on the floor.
+        let ankle = [0.1, 0.06, 0.0];
+        let (heel, tip) = lowest_corners(&sole, ankle, &Mat3::IDENTITY);
+        assert!(heel.abs() < 1e-6 && tip.abs() < 1e-6, "{heel} {tip}");
         // The heel is behind the ankle, the tip ahead of the toe joint.
-        assert!(sole.ankle_corners[0][2] < -HEEL_M + 1e-6 && sole.toe_corners[0][2] > TOE_TIP_M - 1e-6);
-        // Pitching the toe down 20° puts the tip under the floor.
+        assert!(sole.corners[0][2] < -HEEL_M + 1e-6 && sole.corners[2][2] > 0.14 + TOE_TIP_M - 1e-6);
+        // Pitching the toe down 20° puts the tip under the floor and lifts the heel.
         let pitch = Mat3::swing([0.0, 0.0, 1.0], [0.0, -0.34, 0.94]);
-        assert!(lowest_sole_point(&sole, ankle, &pitch, toe, &pitch) < -0.01);
+        let (heel, tip) = lowest_corners(&sole, ankle, &pitch);
+        assert!(tip < -0.01 && heel > 0.0, "{heel} {tip}");
     }
 }

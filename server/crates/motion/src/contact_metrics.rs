@@ -142,9 +142,9 @@ fn lowest_sole(dancer: &DancerMotion, soles: &[body::Sole; 2], frame: usize) -> 
     body::FEET
         .iter()
         .zip(soles)
-        .map(|(&(ankle, toe), sole)| {
-            let (a, t) = (joint(dancer, frame, ankle), joint(dancer, frame, toe));
-            body::lowest_sole_point(sole, a, &global[ankle], t, &global[toe])
+        .map(|(&(ankle, _), sole)| {
+            let (heel, tip) = body::lowest_corners(sole, joint(dancer, frame, ankle), &global[ankle]);
+            heel.min(tip)
         })
         .fold(f32::INFINITY, f32::min)
 }

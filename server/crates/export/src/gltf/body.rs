@@ -1,7 +1,7 @@
 //! A simple skinned body so the characters are visible in any viewer: one box per bone, rigidly
 //! bound to the bone's parent joint, plus a box past each leaf joint (head, hands). The feet are
-//! the flat-bottomed blocks of `duodance_motion::body` (heel to toe joint on the ankle, toe block
-//! on the toe joint), so a foot the clean-up puts on the floor rests on it.
+//! the flat-bottomed blocks of `duodance_motion::body` (heel to toe joint, and a toe block, both
+//! on the ankle), so a foot the clean-up puts on the floor rests on it.
 
 use duodance_motion::body::{self as feet, Sole, FEET, FOOT_WIDTH_M, TOE_BLOCK_HEIGHT_M, TOE_TIP_M};
 use duodance_motion::Skeleton;
@@ -48,7 +48,7 @@ pub fn build(skeleton: &Skeleton) -> Option<BodyMesh> {
     for joint in 0..joints {
         if let Some(foot) = foot_of(joint) {
             let (ankle, toe) = FEET[foot];
-            mesh.add_foot(&feet::sole(&rest, ankle, toe), rest[ankle], rest[toe], ankle as u8, toe as u8);
+            mesh.add_foot(&feet::sole(&rest, ankle, toe), rest[ankle], rest[toe], ankle as u8);
             continue;
         }
         if let Some(parent) = skeleton.parents[joint] {
@@ -79,12 +79,12 @@ impl BodyMesh {
         self.add_cuboid(centre, axis, u, [0.5 * length, 0.5 * BONE_THICKNESS_M, 0.5 * BONE_THICKNESS_M], joint);
     }
 
-    /// The two blocks of a foot (see `duodance_motion::body`): heel to toe joint bound to the
-    /// ankle, toe joint to tip bound to the toe, both on the sole's plane.
-    fn add_foot(&mut self, sole: &Sole, ankle: Vec3, toe: Vec3, ankle_joint: u8, toe_joint: u8) {
+    /// The two blocks of a foot (see `duodance_motion::body`), heel to toe joint and toe joint to
+    /// tip, both on the sole's plane and bound to the ankle.
+    fn add_foot(&mut self, sole: &Sole, ankle: Vec3, toe: Vec3, ankle_joint: u8) {
         let forward = sole.forward;
         let bottom = toe[1];
-        let heel = math::add(ankle, math::scale(math::add(sole.ankle_corners[0], sole.ankle_corners[1]), 0.5));
+        let heel = math::add(ankle, math::scale(math::add(sole.corners[0], sole.corners[1]), 0.5));
         let under_toe = [toe[0], bottom, toe[2]];
         let length = math::dot(math::sub(under_toe, heel), forward).max(MIN_BONE_LENGTH_M);
         let height = sole.ankle_block_height;
@@ -105,7 +105,7 @@ impl BodyMesh {
             forward,
             [0.0, 1.0, 0.0],
             [0.5 * TOE_TIP_M, 0.5 * TOE_BLOCK_HEIGHT_M, 0.5 * FOOT_WIDTH_M],
-            toe_joint,
+            ankle_joint,
         );
     }
 

@@ -11,8 +11,9 @@
 //!    than the ankle's flat-foot height) and one foot orientation (the mean over the plant).
 //! 3. Outside plants the ankle follows its own path, raised to flat-foot height where it sinks
 //!    and smoothed over ±[`SMOOTHING_RADIUS`] frames (the sampler's jitter out, landings kept in
-//!    time); [`BLEND_FRAMES`] frames either side of a plant blend from it to the plant's hold
-//!    (smoothstep), so constraints switching on and off do not pop.
+//!    time). The hold eases in over the plant's first [`LANDING_FRAMES`] frames and out over
+//!    [`BLEND_FRAMES`] after it (smoothstep), so the foot lands when the model lands it and
+//!    constraints switching on and off do not pop.
 //! 4. The sole (the glTF body's foot, [`crate::body`]) is kept above the floor: a sinking heel
 //!    raises the ankle, a sinking toe or tip turns the foot up about the ankle, by amounts ramped
 //!    over ±[`LIFT_RADIUS`] frames (no snap).
@@ -33,8 +34,12 @@ use crate::rotation::{add, nlerp, norm, scale, sub, Mat3};
 pub const PLANT_MAX_SPEED_M_S: f32 = 1.2;
 /// Shortest footplant, frames (0.1 s at 30 fps): a single flagged frame is noise.
 pub const MIN_PLANT_FRAMES: usize = 3;
-/// Frames either side of a plant over which the leg blends between free and locked.
+/// Frames after a plant over which the leg blends from locked back to free.
 pub const BLEND_FRAMES: usize = 5;
+/// Frames at the start of a plant over which the foot comes to rest: it lands when the model
+/// lands it (a hold blended in before the plant would stop the foot early and move every landing
+/// ahead of the beat), and keeps its own deceleration for these frames.
+pub const LANDING_FRAMES: usize = 3;
 /// Half-width of the smoothing of the free ankle path and of the knee's bend side, frames: the
 /// sampler's frame-to-frame jitter out, at the price of rounding the turns of fast swings by up
 /// to 3 cm.
@@ -93,12 +98,9 @@ pub(super) fn clean_feet(
         report.plants += plants.len();
         report.locked_leg_frames += plants.iter().map(|run| run.len()).sum::<usize>();
         let mut targets = leg_targets(motion, global, leg, plants, flat_ankle_height, kept_frames);
-        let foot = Foot {
-            sole: body::sole(&rest, ankle, toe),
-            toe_offset: offsets[toe],
-            toe_local: global.iter().map(|frame| frame[ankle].transpose().mul(&frame[toe])).collect(),
-        };
-        lift_soles(&mut targets, &foot);
+        let sole = body::sole(&rest, ankle, toe);
+        let toe_local: Vec<Mat3> = global.iter().map(|frame| frame[ankle].transpose().mul(&frame[toe])).collect();
+        lift_soles(&mut targets, &sole, offsets[toe]);
         let poles: Vec<[f32; 3]> = (0..frames)
             .map(|f| {
                 let positions = motion.frame_positions(f);
@@ -115,13 +117,39 @@ pub(super) fn clean_feet(
             }
             let frame = &mut global[f];
             let reached = limb::reach(offsets, leg.chain, positions, frame, targets.ankle[f], poles[f]);
-            let rotation = lifted_to_floor(&foot, f, targets.foot[f], reached);
+            let rotation = lifted_to_floor(&sole, offsets[toe], targets.foot[f], reached);
             // The toe joint's own rotation follows the foot's change.
-            frame[toe] = rotation.mul(&foot.toe_local[f]);
+            frame[toe] = rotation.mul(&toe_local[f]);
             frame[ankle] = rotation;
         }
     }
     report
+}
+
+/// A locked foot moving no faster than this is still, m/s.
+pub const STILL_M_S: f32 = 0.02;
+
+/// How still the locked feet of `motion` (as it is now) are: the fastest horizontal speed of an
+/// ankle or toe joint from the end of its landing frames to the end of its plant (m/s), and the
+/// share of those frame steps at most [`STILL_M_S`]. A toe may move while its ankle holds: the
+/// foot turns up about the ankle where the sole would sink next to the plant.
+pub(super) fn locked_speeds(motion: &DancerMotion, plants: &Plants, fps: f32) -> (f32, f32) {
+    let joints = motion.skeleton.joint_count();
+    let (mut fastest, mut still, mut steps) = (0.0f32, 0usize, 0usize);
+    for (leg, plants) in LEGS.iter().zip(plants) {
+        for plant in plants {
+            for f in plant.start + LANDING_FRAMES..plant.end.saturating_sub(1) {
+                for j in [leg.chain.end, leg.toe] {
+                    let (a, b) = (motion.positions[f * joints + j], motion.positions[(f + 1) * joints + j]);
+                    let speed = (b[0] - a[0]).hypot(b[2] - a[2]) * fps;
+                    fastest = fastest.max(speed);
+                    still += usize::from(speed <= STILL_M_S);
+                    steps += 1;
+                }
+            }
+        }
+    }
+    (fastest, if steps == 0 { 1.0 } else { still as f32 / steps as f32 })
 }
 
 /// What one leg is asked to do, per frame.
@@ -192,11 +220,12 @@ fn leg_targets(
         ankle: triangle(&free_path, SMOOTHING_RADIUS),
         foot: global.iter().map(|frame| frame[ankle_joint]).collect(),
     };
-    // (distance to the nearest plant, its hold) per frame.
-    let mut nearest: Vec<Option<(usize, [f32; 3], Mat3)>> = vec![None; targets.ankle.len()];
+    // (weight of the strongest hold, its ankle, its foot) per frame.
+    let mut strongest: Vec<Option<(f32, [f32; 3], Mat3)>> = vec![None; targets.ankle.len()];
     for plant in plants {
         let n = plant.len() as f32;
-        let (anchor, foot) = if plant.start == kept_frames && kept_frames > 0 {
+        let continued = plant.start == kept_frames && kept_frames > 0;
+        let (anchor, foot) = if continued {
             // A plant at the first cleaned frame: the foot stays where the kept frames leave it.
             (ankle(kept_frames - 1), global[kept_frames - 1][ankle_joint])
         } else {
@@ -204,25 +233,17 @@ fn leg_targets(
             let position = [mean[0] / n, (mean[1] / n).max(flat_ankle_height), mean[2] / n];
             (position, Mat3::mean(plant.clone().map(|f| global[f][ankle_joint])))
         };
-        let from = plant.start.saturating_sub(BLEND_FRAMES);
-        let to = (plant.end + BLEND_FRAMES).min(targets.ankle.len());
-        for f in from..to {
-            let distance = if f < plant.start {
-                plant.start - f
-            } else if f >= plant.end {
-                f + 1 - plant.end
-            } else {
-                0
-            };
-            if nearest[f].is_none_or(|(d, _, _)| distance < d) {
-                nearest[f] = Some((distance, anchor, foot));
+        for f in plant.start..(plant.end + BLEND_FRAMES).min(targets.ankle.len()) {
+            let landed = (f - plant.start + 1) as f32 / (LANDING_FRAMES + 1) as f32;
+            let released = 1.0 - (f + 1).saturating_sub(plant.end) as f32 / (BLEND_FRAMES + 1) as f32;
+            let w = smoothstep(if continued { 1.0 } else { landed }.min(released));
+            if strongest[f].is_none_or(|(strength, _, _)| w > strength) {
+                strongest[f] = Some((w, anchor, foot));
             }
         }
     }
-    for (f, near) in nearest.into_iter().enumerate() {
-        if let Some((distance, anchor, foot)) = near {
-            let x = 1.0 - distance as f32 / (BLEND_FRAMES + 1) as f32;
-            let w = x * x * (3.0 - 2.0 * x);
+    for (f, hold) in strongest.into_iter().enumerate() {
+        if let Some((w, anchor, foot)) = hold {
             targets.ankle[f] = add(scale(anchor, w), scale(targets.ankle[f], 1.0 - w));
             targets.foot[f] = nlerp(&targets.foot[f], &foot, w);
         }
@@ -230,58 +251,48 @@ fn leg_targets(
     targets
 }
 
-/// The sole of one leg's foot and the toe joint's rotation relative to the foot per frame: what
-/// places the sole's corners (see [`crate::body`]) for a given ankle position and foot rotation.
-struct Foot {
-    sole: Sole,
-    toe_offset: [f32; 3],
-    toe_local: Vec<Mat3>,
-}
-
-impl Foot {
-    /// The lowest heel corner and the lowest corner at or past the toe joint, for the ankle at
-    /// `ankle` with global rotation `foot` in frame `f`, metres above the floor.
-    fn lowest(&self, f: usize, ankle: [f32; 3], foot: &Mat3) -> (f32, f32) {
-        let height = |o: [f32; 3]| ankle[1] + foot.apply(o)[1];
-        let heel = height(self.sole.ankle_corners[0]).min(height(self.sole.ankle_corners[1]));
-        let toe_joint = add(ankle, foot.apply(self.toe_offset));
-        let toe_rotation = foot.mul(&self.toe_local[f]);
-        let front = self.sole.ankle_corners[2..].iter().map(|&o| height(o));
-        let tip = self.sole.toe_corners.iter().map(|&o| toe_joint[1] + toe_rotation.apply(o)[1]);
-        (heel, front.chain(tip).fold(f32::INFINITY, f32::min))
-    }
+/// `3x² − 2x³` of `x` clamped to [0, 1]: an ease with zero slope at both ends.
+fn smoothstep(x: f32) -> f32 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
 }
 
 /// Keeps the target soles above the floor: a toe that would sink turns the foot up about the
 /// ankle, then a heel that would sink raises the ankle, each by as much as needed, ramped over
 /// ±[`LIFT_RADIUS`] frames.
-fn lift_soles(targets: &mut LegTargets, foot: &Foot) {
+fn lift_soles(targets: &mut LegTargets, sole: &Sole, toe_offset: [f32; 3]) {
     // The toe first: turning the foot up lowers the heel, raising the ankle lifts every corner.
     let frames = targets.ankle.len();
     let toe_need: Vec<f32> =
-        (0..frames).map(|f| (-foot.lowest(f, targets.ankle[f], &targets.foot[f]).1).max(0.0)).collect();
+        (0..frames).map(|f| (-body::lowest_corners(sole, targets.ankle[f], &targets.foot[f]).1).max(0.0)).collect();
     for (rotation, rise) in targets.foot.iter_mut().zip(smooth_envelope(&toe_need, LIFT_RADIUS)) {
         if rise > 0.0 {
-            let toe = rotation.apply(foot.toe_offset);
-            *rotation = raise_toe(rotation, toe, toe[1] + rise);
+            *rotation = raise_tip(rotation, sole, toe_offset, rise);
         }
     }
     let heel_need: Vec<f32> =
-        (0..frames).map(|f| (-foot.lowest(f, targets.ankle[f], &targets.foot[f]).0).max(0.0)).collect();
+        (0..frames).map(|f| (-body::lowest_corners(sole, targets.ankle[f], &targets.foot[f]).0).max(0.0)).collect();
     for (ankle, rise) in targets.ankle.iter_mut().zip(smooth_envelope(&heel_need, LIFT_RADIUS)) {
         ankle[1] += rise;
     }
 }
 
-/// `rotation` (the foot's global rotation) unless, with the ankle at `ankle`, a corner of the
-/// sole at or past the toe joint is under the floor; then turned up about the ankle by as much.
-fn lifted_to_floor(foot: &Foot, f: usize, rotation: Mat3, ankle: [f32; 3]) -> Mat3 {
-    let deficit = -foot.lowest(f, ankle, &rotation).1;
+/// `rotation` (the foot's global rotation) unless, with the ankle at `ankle`, a tip corner of the
+/// sole is under the floor; then turned up about the ankle by as much.
+fn lifted_to_floor(sole: &Sole, toe_offset: [f32; 3], rotation: Mat3, ankle: [f32; 3]) -> Mat3 {
+    let deficit = -body::lowest_corners(sole, ankle, &rotation).1;
     if deficit <= 0.0 {
         return rotation;
     }
-    let toe = rotation.apply(foot.toe_offset);
-    raise_toe(&rotation, toe, toe[1] + deficit)
+    raise_tip(&rotation, sole, toe_offset, deficit)
+}
+
+/// `rotation` turned up about the ankle so the sole's tip rises by about `rise`: the toe joint
+/// rises by `rise` scaled by its share of the heel-to-tip length (the tip is further out).
+fn raise_tip(rotation: &Mat3, sole: &Sole, toe_offset: [f32; 3], rise: f32) -> Mat3 {
+    let toe = rotation.apply(toe_offset);
+    let reach = (sole.heel_to_toe + body::TOE_TIP_M - body::HEEL_M).max(norm(toe));
+    raise_toe(rotation, toe, toe[1] + rise * norm(toe) / reach)
 }
 
 /// `foot` turned about the ankle so its toe vector (now `toe`) has height `height` relative to the

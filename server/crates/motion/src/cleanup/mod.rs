@@ -16,7 +16,7 @@ mod filter;
 mod limb;
 mod partners;
 
-pub use feet::{BLEND_FRAMES, LIFT_RADIUS, MIN_PLANT_FRAMES, PLANT_MAX_SPEED_M_S, SMOOTHING_RADIUS};
+pub use feet::{BLEND_FRAMES, LANDING_FRAMES, LIFT_RADIUS, MIN_PLANT_FRAMES, PLANT_MAX_SPEED_M_S, SMOOTHING_RADIUS};
 pub use partners::{PartnerReport, RESOLVED_M, SPREAD_FRAMES};
 
 use crate::dance::DancerMotion;
@@ -32,6 +32,13 @@ pub struct CleanupReport {
     pub plants: usize,
     /// Leg-frames whose raw ankle or toe joint was under the floor.
     pub floor_lifts: usize,
+    /// The fastest a locked foot (ankle or toe joint, after its landing frames) moves
+    /// horizontally, m/s.
+    #[serde(default)]
+    pub locked_speed_max_m_s: f32,
+    /// Share of those frame steps where it moves at most 2 cm/s (1 with no locked frames).
+    #[serde(default)]
+    pub locked_still: f32,
 }
 
 /// The clean-up of a duet, as the dance documents record it.
@@ -79,8 +86,9 @@ pub fn clean(dance: &mut crate::Dance, lead_given: bool, kept_frames: usize) {
             partners::translate(motion, &shifts[side]);
             let mut global = global_rotations(motion);
             held_wrist_frames += partners::keep_holds(motion, &mut global, &holds[side], &shifts[side]);
-            let report = feet::clean_feet(motion, &mut global, &plants[side], kept_frames);
+            let mut report = feet::clean_feet(motion, &mut global, &plants[side], kept_frames);
             rebuild(motion, &global);
+            (report.locked_speed_max_m_s, report.locked_still) = feet::locked_speeds(motion, &plants[side], fps);
             report
         };
         let lead = (!lead_given).then(|| clean_one(&mut dance.lead, 0));
@@ -227,10 +235,13 @@ mod tests {
         let lowest = crate::contact_metrics::measure(&dance).lowest_foot_m;
         assert!(lowest >= -1e-4, "a sole corner reaches {lowest} m");
         assert!(crate::contact_metrics::measure(&raw).lowest_foot_m < -0.05);
-        // Locked: the ankle and the toe do not move over the plant.
+        // Locked: once landed, the ankle and the toe stay put (under 2 cm/s) for the rest of the
+        // plant, while the raw foot slides on at 9 cm/s.
         for j in [7, 10] {
-            let slide = horizontal(sub(joint(&dance.lead, frames - 1, j), joint(&dance.lead, 0, j)));
-            assert!(slide < 0.005, "joint {j} slid {slide} m");
+            for f in LANDING_FRAMES..frames - 1 {
+                let speed = horizontal(sub(joint(&dance.lead, f + 1, j), joint(&dance.lead, f, j))) * 30.0;
+                assert!(speed < 0.02, "frame {f}: joint {j} moves at {speed} m/s");
+            }
         }
     }
 

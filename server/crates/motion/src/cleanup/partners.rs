@@ -12,7 +12,7 @@
 //! the next, until every pair clears [`RESOLVED_M`]. Over time it is spread as a smooth envelope
 //! (±[`SPREAD_FRAMES`]), then whatever the spreading left is solved again in two shorter passes.
 
-use super::filter::{smooth_envelope, smooth_vector_envelope};
+use super::filter::{smooth_envelope, smooth_vector_envelope, triangle};
 use super::limb::{self, Chain};
 use crate::contact_metrics::{closest_points, wrists_within, CAPSULES, HAND_HOLD_DISTANCE_M, WRISTS};
 use crate::dance::DancerMotion;
@@ -108,17 +108,23 @@ pub(super) fn keep_holds(
     shift: &[[f32; 3]],
 ) -> usize {
     let mut held = 0;
+    // The side each elbow bends to, smoothed like the knees': a nearly straight arm's side is
+    // noise, and following it frame by frame would flutter the elbow.
+    let poles = ARMS.map(|arm| {
+        let sides: Vec<[f32; 3]> =
+            (0..global.len()).map(|f| limb::bend_direction(motion.frame_positions(f), arm, [0.0, -1.0, 0.0])).collect();
+        triangle(&sides, super::SMOOTHING_RADIUS)
+    });
     for (f, frame) in global.iter_mut().enumerate() {
         let positions = motion.frame_positions(f);
-        for (arm, &w) in ARMS.iter().zip(&weight[f]) {
+        for ((arm, &w), poles) in ARMS.iter().zip(&weight[f]).zip(&poles) {
             let back = scale(shift[f], -w);
             if w <= 0.0 || norm(back) < 1e-5 {
                 continue;
             }
             held += usize::from(w >= 1.0);
             let target = add(positions[arm.end], back);
-            let pole = limb::bend_direction(positions, *arm, [0.0, -1.0, 0.0]);
-            limb::reach(&motion.skeleton.offsets, *arm, positions, frame, target, pole);
+            limb::reach(&motion.skeleton.offsets, *arm, positions, frame, target, poles[f]);
         }
     }
     held
