@@ -1,6 +1,7 @@
 """What a dance looks like in Blender: imports a GLB the service wrote (skinned box bodies) with
 Blender's own glTF importer and measures, frame by frame on the deformed meshes,
-- frames where a body's lowest vertex is more than 2 cm below the floor (Blender's z = 0);
+- frames where a body's lowest vertex is more than 2 cm below the floor (Blender's z = 0), and
+  more than 1 cm;
 - frames where a vertex of one body is more than 5 mm inside the other (nearest face of the
   other body's deformed mesh, against its outward normal), counted twice: over the whole bodies,
   and without the forearm and hand boxes (bound to elbows and wrists), since hands that hold or
@@ -21,7 +22,7 @@ import sys
 import bpy
 from mathutils.bvhtree import BVHTree
 
-FLOOR_TOLERANCE_M = 0.02
+FLOOR_TOLERANCES_M = (0.02, 0.01)
 INSIDE_TOLERANCE_M = 0.005
 FPS = 30
 # Vertex groups (joint names) of the boxes a hold touches with: forearm (bound to the elbow), hand.
@@ -48,7 +49,7 @@ def measure(path: str) -> dict:
     last = int(round(max(ends))) if ends else 0
     holding = [holding_vertices(b) for b in bodies]
     polygons = [[tuple(p.vertices) for p in b.data.polygons] for b in bodies]
-    under = [0, 0]
+    under = {tolerance: [0, 0] for tolerance in FLOOR_TOLERANCES_M}
     lowest = [float("inf"), float("inf")]
     inside_frames = [0, 0]  # whole bodies, without forearms and hands
     for frame in range(0, last + 1):
@@ -66,7 +67,8 @@ def measure(path: str) -> dict:
         for k, points in enumerate(worlds):
             low = min(p.z for p in points)
             lowest[k] = min(lowest[k], low)
-            under[k] += low < -FLOOR_TOLERANCE_M
+            for tolerance, counts in under.items():
+                counts[k] += low < -tolerance
         depth_here = [0.0, 0.0]
         for k, points in enumerate(worlds):
             other = trees[1 - k]
@@ -85,7 +87,7 @@ def measure(path: str) -> dict:
         "file": path,
         "frames": frames,
         "bodies": [b.name for b in bodies],
-        "frames_under_floor": under,
+        **{f"frames_under_floor_{round(t * 100)}cm": counts for t, counts in under.items()},
         "lowest_vertex_m": [round(v, 4) for v in lowest],
         "interpenetrating_share": round(inside_frames[0] / max(frames, 1), 4),
         "interpenetrating_share_without_forearms_and_hands": round(inside_frames[1] / max(frames, 1), 4),

@@ -5,7 +5,9 @@ landings (pooled PLV), Bailando's beat-align score, and mean joint acceleration.
 
     .venv/bin/python tools/cleanup_rhythm.py RAW.json CLEAN.json [RAW2.json CLEAN2.json …]
 
-The beats are those the service found in the song (``music.beats_s`` of the document).
+The beats are those the service found in the song (``music.beats_s`` of the document). The last
+line is cleaned minus raw over all clips with a paired bootstrap 95% interval (the same clips
+resampled for both), as the evaluation compares matched and shuffled music.
 """
 
 import json
@@ -51,6 +53,13 @@ def main(paths: list[str]) -> int:
         print(json.dumps({"song": raw, **{k: scores(v) for k, v in pair.items()}}))
     print(json.dumps({"song": "all, pooled", **{k: {key: value for key, value in scores(v).items() if key != "step_bpm"}
                                                for k, v in pooled.items()}}))
+    # Cleaned minus raw on the same clips, with the evaluation's paired bootstrap interval.
+    rhythm = {k: [tempo.clip_rhythm(c.couple, c.beat_frames, c.music_bpm) for c in v] for k, v in pooled.items()}
+    difference = {}
+    for name, statistic in (("tempo_fraction", tempo.tempo_fraction), ("plv", tempo.pooled_plv)):
+        interval = tempo.paired_bootstrap_difference(rhythm["cleaned"], rhythm["raw"], statistic)
+        difference[name] = [round(interval.estimate, 3), round(interval.low, 3), round(interval.high, 3)]
+    print(json.dumps({"cleaned minus raw [estimate, 95% low, high]": difference}))
     return 0
 
 
