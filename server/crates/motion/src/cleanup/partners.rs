@@ -10,7 +10,8 @@
 //!
 //! Per frame the relative push is solved in closed form for the deepest overlapping pair, then
 //! the next, until every pair clears [`RESOLVED_M`]. Over time it is spread as a smooth envelope
-//! (±[`SPREAD_FRAMES`]), then whatever the spreading left is solved again in two shorter passes.
+//! (±[`SPREAD_FRAMES`]); what the spreading leaves is solved and spread again, [`SPREAD_PASSES`]
+//! rounds in all.
 
 use super::filter::{smooth_envelope, smooth_vector_envelope, triangle};
 use super::limb::{self, Chain};
@@ -26,7 +27,7 @@ pub const RESOLVED_M: f32 = 0.005;
 pub const SPREAD_FRAMES: usize = 6;
 /// Rounds of solving what is left and spreading it: the spreading of neighbouring pushes that
 /// point different ways can leave a little.
-const SPREAD_PASSES: usize = 4;
+pub const SPREAD_PASSES: usize = 4;
 /// Hands nearer than this many hold distances keep their distance: so a push neither breaks a
 /// hold nor makes one of hands that only passed near each other.
 const HOLD_KEPT_WITHIN: f32 = 2.0;
