@@ -14,8 +14,8 @@
 //!    time). The hold eases in over the plant's first [`LANDING_FRAMES`] frames and out over
 //!    [`BLEND_FRAMES`] after it (smoothstep), so the foot lands when the model lands it and
 //!    constraints switching on and off do not pop.
-//! 4. The sole (the glTF body's foot, [`crate::body`]) is kept above the floor: a sinking heel
-//!    raises the ankle, a sinking toe or tip turns the foot up about the ankle, by amounts ramped
+//! 4. The sole (the glTF body's foot, [`crate::body`]) is kept above the floor: a sinking tip
+//!    turns the foot up about the ankle, then a sinking heel raises the ankle, by amounts ramped
 //!    over ±[`LIFT_RADIUS`] frames (no snap).
 //! 5. **Two-bone IK** ([`limb::reach`]) places the knee on the side the leg bends to (smoothed
 //!    over the same frames as the ankle, so no knee flips or flutters).
@@ -42,9 +42,9 @@ pub const BLEND_FRAMES: usize = 5;
 pub const LANDING_FRAMES: usize = 3;
 /// Half-width of the smoothing of the free ankle path and of the knee's bend side, frames: the
 /// sampler's frame-to-frame jitter out, at the price of rounding the turns of fast swings by up
-/// to 3 cm.
+/// to 3.5 cm.
 pub const SMOOTHING_RADIUS: usize = 2;
-/// Frames over which a toe lift ramps in and out.
+/// Frames over which a sole lift (tip turned up, heel raised) ramps in and out.
 pub const LIFT_RADIUS: usize = 3;
 
 /// The joints of one leg in SMPL order, and the contact flags (`DancerMotion::foot_contacts`
