@@ -83,30 +83,17 @@ impl BodyMesh {
     /// tip, both on the sole's plane and bound to the ankle.
     fn add_foot(&mut self, sole: &Sole, ankle: Vec3, toe: Vec3, ankle_joint: u8) {
         let forward = sole.forward;
-        let bottom = toe[1];
         let heel = math::add(ankle, math::scale(math::add(sole.corners[0], sole.corners[1]), 0.5));
-        let under_toe = [toe[0], bottom, toe[2]];
-        let length = math::dot(math::sub(under_toe, heel), forward).max(MIN_BONE_LENGTH_M);
-        let height = sole.ankle_block_height;
-        let centre = math::add(math::add(heel, math::scale(forward, 0.5 * length)), [0.0, 0.5 * height, 0.0]);
-        self.add_cuboid(
-            centre,
-            forward,
-            [0.0, 1.0, 0.0],
-            [0.5 * length, 0.5 * height, 0.5 * FOOT_WIDTH_M],
-            ankle_joint,
-        );
-        let centre = math::add(
-            under_toe,
-            math::add(math::scale(forward, 0.5 * TOE_TIP_M), [0.0, 0.5 * TOE_BLOCK_HEIGHT_M, 0.0]),
-        );
-        self.add_cuboid(
-            centre,
-            forward,
-            [0.0, 1.0, 0.0],
-            [0.5 * TOE_TIP_M, 0.5 * TOE_BLOCK_HEIGHT_M, 0.5 * FOOT_WIDTH_M],
-            ankle_joint,
-        );
+        // The sole's plane is the toe joint's height, so the toe block starts at the joint itself.
+        let heel_to_toe = math::dot(math::sub(toe, heel), forward).max(MIN_BONE_LENGTH_M);
+        // (where the block's bottom starts, its length along the foot, its height)
+        for (start, length, height) in
+            [(heel, heel_to_toe, sole.ankle_block_height), (toe, TOE_TIP_M, TOE_BLOCK_HEIGHT_M)]
+        {
+            let centre = math::add(math::add(start, math::scale(forward, 0.5 * length)), [0.0, 0.5 * height, 0.0]);
+            let half = [0.5 * length, 0.5 * height, 0.5 * FOOT_WIDTH_M];
+            self.add_cuboid(centre, forward, [0.0, 1.0, 0.0], half, ankle_joint);
+        }
     }
 
     /// A box centred on `centre` with unit axes `axis`, `u` (perpendicular to it) and
