@@ -1,7 +1,8 @@
-//! `duodance cleanup DANCE.json --out CLEAN.json`: the contact clean-up of the service
-//! (`duodance_motion::cleanup`) on a dance document, e.g. one generated with `--no-cleanup`; prints
-//! the contact measures before and after as JSON (`duodance_motion::contact_metrics`), so the
-//! evaluation scores the very code the service runs.
+//! `duodance cleanup DANCE.json --out CLEAN.{json,glb,…} [--picture WORST.png]`: the contact
+//! clean-up of the service (`duodance_motion::cleanup`) on a dance document, e.g. one generated
+//! with `--no-cleanup`; prints the contact measures before and after as JSON
+//! (`duodance_motion::contact_metrics`) and how far the partners were pushed apart, so the
+//! figures score the very code the service runs. (The reader refuses documents without frames.)
 
 use std::path::PathBuf;
 
