@@ -28,10 +28,8 @@ pub(super) fn triangle(track: &[[f32; 3]], radius: usize) -> Vec<[f32; 3]> {
 /// too: a requirement met everywhere, eased in and out over 2 × `radius` frames instead of
 /// switched (the triangle makes the ease's velocity continuous).
 pub(super) fn smooth_envelope(need: &[f32], radius: usize) -> Vec<f32> {
-    let n = need.len();
-    let window = |f: usize| f.saturating_sub(radius)..(f + radius + 1).min(n);
-    let peak: Vec<f32> = (0..n).map(|f| need[window(f)].iter().copied().fold(0.0, f32::max)).collect();
-    triangle_average(&peak, radius, |v| v, |sum: f32, v, w| sum + v * w, |sum, w| sum / w, 0.0)
+    let as_vectors: Vec<[f32; 3]> = need.iter().map(|&x| [x.max(0.0), 0.0, 0.0]).collect();
+    smooth_vector_envelope(&as_vectors, radius).into_iter().map(|v| v[0]).collect()
 }
 
 /// [`smooth_envelope`] of vectors: within ±`radius` frames each frame takes the longest vector,
@@ -43,28 +41,15 @@ pub(super) fn smooth_vector_envelope(need: &[[f32; 3]], radius: usize) -> Vec<[f
     let peak: Vec<[f32; 3]> = (0..n)
         .map(|f| need[window(f)].iter().copied().fold([0.0; 3], |best, v| if norm(v) > norm(best) { v } else { best }))
         .collect();
-    triangle_average(&peak, radius, |v| v, |sum, v, w| add(sum, scale(v, w)), |sum, w| scale(sum, 1.0 / w), [0.0; 3])
-}
-
-/// Triangle-weighted average over ±`radius` frames, clipped (not narrowed) at the ends.
-fn triangle_average<T: Copy, S: Copy>(
-    track: &[T],
-    radius: usize,
-    value: impl Fn(T) -> T,
-    accumulate: impl Fn(S, T, f32) -> S,
-    finish: impl Fn(S, f32) -> T,
-    zero: S,
-) -> Vec<T> {
-    let n = track.len();
     (0..n)
         .map(|f| {
-            let (mut sum, mut weight) = (zero, 0.0f32);
-            for i in f.saturating_sub(radius)..(f + radius + 1).min(n) {
+            let (mut sum, mut weight) = ([0.0f32; 3], 0.0f32);
+            for i in window(f) {
                 let w = (radius + 1 - i.abs_diff(f)) as f32;
-                sum = accumulate(sum, value(track[i]), w);
+                sum = add(sum, scale(peak[i], w));
                 weight += w;
             }
-            finish(sum, weight)
+            scale(sum, 1.0 / weight)
         })
         .collect()
 }
