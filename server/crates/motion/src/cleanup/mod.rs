@@ -86,13 +86,20 @@ pub fn clean(dance: &mut crate::Dance, lead_given: bool, kept_frames: usize) {
             partners::translate(motion, &shifts[side]);
             let mut global = global_rotations(motion);
             held_wrist_frames += partners::keep_holds(motion, &mut global, &holds[side], &shifts[side]);
-            let mut report = feet::clean_feet(motion, &mut global, &plants[side], kept_frames);
+            let report = feet::clean_feet(motion, &mut global, &plants[side], kept_frames);
             rebuild(motion, &global);
-            (report.locked_speed_max_m_s, report.locked_still) = feet::locked_speeds(motion, &plants[side], fps);
             report
         };
         let lead = (!lead_given).then(|| clean_one(&mut dance.lead, 0));
         reports = (lead, clean_one(&mut dance.follow, 1));
+    }
+    // How still the locked feet are, measured once on the final motion.
+    for (report, motion, plants) in
+        [(reports.0.as_mut(), &dance.lead, &plants[0]), (Some(&mut reports.1), &dance.follow, &plants[1])]
+    {
+        if let Some(report) = report {
+            (report.locked_speed_max_m_s, report.locked_still) = feet::locked_speeds(motion, plants, fps);
+        }
     }
     let partners = PartnerReport::of(&push, held_wrist_frames);
     dance.generation.cleanup = Some(Cleanup { lead: reports.0, follow: reports.1, partners });
