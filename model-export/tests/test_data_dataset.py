@@ -145,6 +145,24 @@ def test_real_tracks_and_features_go_through_the_cli(tmp_path):
     assert pair.motion.shape[0] >= 7.5 * 30
 
 
+def test_training_tracks_are_stretched_to_fill_tempi_with_their_beats_mapped(tmp_path):
+    import sys
+
+    fake = tmp_path / "duodance"
+    fake.write_text(FAKE_DUODANCE.format(python=sys.executable))
+    fake.chmod(0o755)
+    track = "short_8s_latin_lmms_latin-guitar03.ogg"
+    config = BuildConfig({"train": ("13",), "test": ()}, {"train": (), "test": ()}, {"train": (track,), "test": ()},
+                         stretch_bpm=(95, 200), binary=fake, out_dir=tmp_path / "out", name="stretched")
+    data = load_dataset(build(config))
+    original, stretched = sorted(data.pairs, key=lambda p: p.source)  # 200 bpm is beyond a 1.33 stretch
+    assert (original.source, stretched.source) == ("real", "stretched")
+    speed = 95 / original.tempo_bpm
+    assert stretched.tempo_bpm == pytest.approx(95.0)
+    assert np.allclose(stretched.music_beats_s, np.asarray(original.music_beats_s) / speed, atol=1e-4)
+    assert stretched.beat_multiplier == 2.0  # 95 bpm music, danced at 190
+
+
 def test_dataset_card_names_the_binary_by_its_repository_path():
     from duodance_train.dataset_card import REPO, _features_line
 

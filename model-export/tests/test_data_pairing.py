@@ -7,7 +7,7 @@ from duodance_train import cmu_salsa
 from duodance_train.constants import DIMS_PER_DANCER, FPS, SAMPLE_RATE
 from duodance_train.kinematic_beats import BeatGrid, beat_grid
 from duodance_train.pairing import (
-    PairingError, beat_alignment, choose_multiplier, dance_beats, plan_warp, warp_pair,
+    DANCE_TEMPO_BPM, PairingError, beat_alignment, choose_multiplier, dance_beats, dance_tempo, plan_warp, warp_pair,
 )
 from duodance_train.representation import positions_of
 from duodance_train.synth_music import SynthError, synthesize
@@ -60,8 +60,19 @@ def test_tempo_ratio_rules():
     assert choose_multiplier(90, 170) == 2.0  # slow music danced at double time
     assert choose_multiplier(340, 170) == 0.5
     assert choose_multiplier(250, 165) == 0.5  # 125 / 165 = 0.76
+    assert choose_multiplier(115, 185) == 1.0  # pop tempo: on the beat, the take slowed to 0.62
     with pytest.raises(PairingError):
-        choose_multiplier(230, 165)  # 1.39, 2.79 and 0.70: no way to dance it within the ratio range
+        choose_multiplier(100, 210)  # 100 / 210 = 0.48: too slow a warp
+    with pytest.raises(PairingError):
+        choose_multiplier(30, 165)  # no dance tempo at 30, 60 or 15 bpm
+
+
+def test_dance_tempo_rule_covers_60_to_200_and_ignores_octave_errors():
+    for music in range(60, 201, 5):
+        assert DANCE_TEMPO_BPM[0] <= dance_tempo(music) <= DANCE_TEMPO_BPM[1]
+    for music in (60, 75, 99, 101, 117, 150, 199):  # a tracker hearing half or double the tempo
+        heard = [m for m in (music / 2, music * 2) if 50 <= m <= 400]
+        assert all(dance_tempo(m) == pytest.approx(dance_tempo(music)) for m in heard), music
 
 
 @needs_data

@@ -130,14 +130,14 @@ def test_songs_and_reference_come_from_the_dataset_splits():
     assert songs[0].features.shape == (360, 88) and songs[0].real_motion is not None
     reference = ev.training_clips(dataset, max_clips=5)
     assert len(reference) == 5 and all(c.performance == "01" for c in reference)
-    assert ev.training_take_tempo(dataset) == pytest.approx(163.6)
 
 
 def test_slow_music_is_danced_at_double_time():
     beats = np.arange(0, 10, 60 / 90.0)  # 90 bpm
-    dance = ev.dance_beats_for(beats, take_bpm=165.0)
+    dance = ev.dance_beats_for(beats)
     assert np.median(np.diff(dance)) == pytest.approx(60 / 180.0)
-    assert ev.dance_beats_for(np.arange(0, 10, 60 / 160.0), 165.0).size == np.arange(0, 10, 60 / 160.0).size
+    assert ev.dance_beats_for(np.arange(0, 10, 60 / 160.0)).size == np.arange(0, 10, 60 / 160.0).size
+    assert ev.dance_beats_for(np.arange(0, 10, 60 / 115.0)).size == np.arange(0, 10, 60 / 115.0).size
 
 
 def test_the_command_reports_a_missing_model_as_an_error(tmp_path, capsys):

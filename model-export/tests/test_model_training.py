@@ -230,3 +230,63 @@ def test_two_branched_runs_average_tensor_by_tensor_and_the_export_names_the_ave
         average_states(b, other_features, 0.5, "")
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
         average_states(b, b, 1.5, "")
+
+
+def _standing_couple(follow_x: float) -> torch.Tensor:
+    """(1, 150, 524) metres: both dancers as one vertical line of the capsule joints (feet at
+    y = 0, head at 1.7 m), the lead at x = 0, the follow at x = follow_x; the other joints far away."""
+    from duodance_train.constants import BODY_CAPSULES
+
+    motion = _far_apart_couple()
+    heights = {0: 1.0, 9: 1.4, 15: 1.7, 1: 0.95, 2: 0.95, 4: 0.5, 5: 0.5, 7: 0.08, 8: 0.08,
+               16: 1.45, 17: 1.45, 18: 1.2, 19: 1.2}
+    assert set(heights) == {j for a, b, _ in BODY_CAPSULES for j in (a, b)}
+    for base, x in ((0, 0.0), (262, follow_x)):
+        for joint, y in heights.items():
+            motion[..., base + 3 * joint:base + 3 * joint + 3] = torch.tensor([x, y, 0.0])
+    return motion
+
+
+def test_partners_bodies_inside_each_other_cost_capsule_overlap_unless_the_data_has_them_there():
+    mean, std = torch.zeros(524), torch.ones(524)
+    t = torch.zeros(1, dtype=torch.int64)
+
+    def overlap(pred, data, max_t=1000):
+        return diffusion_losses(pred, data, t, mean, std, LossWeights(), geometric_max_t=700,
+                                joint_affinity_max_t=max_t)["capsule_overlap"]
+
+    apart, inside = _standing_couple(1.0), _standing_couple(0.2)
+    assert float(overlap(apart, apart)) == 0
+    assert float(overlap(inside, inside)) == 0  # as deep as the data: allowed
+    pred = inside.clone().requires_grad_(True)
+    cost = overlap(pred, apart)
+    # the torsos (13 + 13 cm) reach 6 cm into each other; the thinner pairs less or not at all
+    assert 0 < cost.item() <= LossWeights().capsule_overlap * 0.06**2 + 1e-9
+    cost.backward()
+    assert float(pred.grad[..., 262].sum()) < 0 < float(pred.grad[..., 0].sum())  # descent moves them apart
+    assert float(overlap(inside, apart, max_t=-1)) == 0  # bounded by the hold's noise levels
+
+
+def test_feet_below_the_datas_floor_cost_floor():
+    mean, std = torch.zeros(524), torch.ones(524)
+    t = torch.zeros(1, dtype=torch.int64)
+    data = _standing_couple(1.0)
+    sunk = data.clone()
+    sunk[..., 3 * 7 + 1] = -0.05  # the lead's left ankle 5 cm under the floor
+    floor = lambda pred, target: diffusion_losses(pred, target, t, mean, std, LossWeights(), 700, 1000)["floor"]
+    assert float(floor(data, data)) == 0
+    # one of 8 foot joints (2 dancers × 4) 5 cm under on every frame
+    assert floor(sunk, data).item() == pytest.approx(LossWeights().floor * 0.05**2 / 8, rel=1e-4)
+    assert float(floor(sunk, sunk)) == 0  # a take that stands that low is not pushed up
+
+
+def test_body_capsules_are_the_rust_measures():
+    import re
+    from pathlib import Path
+
+    from duodance_train.constants import BODY_CAPSULES
+
+    rust = (Path(__file__).resolve().parents[2] / "server/crates/motion/src/contact_metrics.rs").read_text()
+    listed = re.search(r"pub const CAPSULES: \[\(usize, usize, f32\); \d+\] = \[(.*?)\];", rust, re.S).group(1)
+    parsed = [(int(a), int(b), float(r)) for a, b, r in re.findall(r"\((\d+), (\d+), ([0-9.]+)\)", listed)]
+    assert parsed == BODY_CAPSULES

@@ -30,11 +30,14 @@ def _train(args) -> None:
 
     from .constants import feature_dims
     from .presets import get_preset
+    from .dataset import sha256_of
     from .train import TrainState, array_checksum, load_pairs, new_state, plot_loss, synthetic_pairs, train
 
     torch.set_num_threads(args.threads)
-    if args.resume:
-        state = TrainState.load(Path(args.resume))
+    if args.resume and args.fine_tune:
+        sys.exit("--resume continues a run on its own data; --fine-tune starts a new run from one: pick one")
+    if args.resume or args.fine_tune:
+        state = TrainState.load(Path(args.resume or args.fine_tune))
         feature_set = state.feature_set
     else:
         feature_set = args.features
@@ -47,7 +50,14 @@ def _train(args) -> None:
         dataset = f"{Path(args.dataset).name} (split train)"
     if args.resume and sha256 != state.dataset_sha256:
         sys.exit(f"--resume: the dataset changed since the checkpoint (content sha256 {sha256[:12]} ≠ {state.dataset_sha256[:12]})")
-    if not args.resume:
+    if args.fine_tune:
+        if state.distillation is not None:
+            sys.exit(f"--fine-tune: {args.fine_tune} is a distillation student (distill it anew from a fine-tuned teacher)")
+        state.fine_tuned_from = {"checkpoint": Path(args.fine_tune).name, "sha256": sha256_of(Path(args.fine_tune)),
+                                 "step": state.step, "dataset_sha256": state.dataset_sha256}
+        state.dataset, state.dataset_sha256 = dataset, sha256
+        print(json.dumps({"fine_tune": state.fine_tuned_from}))
+    elif not args.resume:
         preset = get_preset(args.preset)
         if args.batch is not None:  # recorded in the checkpoint's preset, so a resume keeps it
             preset = dataclasses.replace(preset, batch=args.batch)
@@ -276,6 +286,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--checkpoint", default=str(DEFAULT_DATASET.parent / "checkpoints" / "model.pt"),
                    help="checkpoint path, written periodically (default: under the git-ignored data/build)")
     p.add_argument("--resume", default=None, help="continue from this checkpoint (writes back to it)")
+    p.add_argument("--fine-tune", default=None, metavar="CKPT",
+                   help="start a run from this checkpoint's weights, EMA, optimiser moments, preset and normaliser on "
+                        "today's dataset (the normaliser is kept: the network's input scaling); writes --checkpoint "
+                        "and records CKPT's name, sha256 and step in it")
     p.add_argument("--dataset", default=str(DEFAULT_DATASET), help="dataset .npz (python -m duodance_train.dataset build)")
     p.add_argument("--synthetic", action="store_true", help="train on the synthetic stand-in data instead")
     p.add_argument("--seed", type=int, default=0)

@@ -19,6 +19,12 @@ JOINT_NAMES = [
 ]
 PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19]
 CONTACT_JOINTS = [7, 10, 8, 11]  # left ankle, left foot, right ankle, right foot
+# Body volumes for partner overlap, (joint, joint, radius m): pelvis–spine3 13 cm, spine3–head
+# 10 cm, thighs 7.5 cm, shins 5.5 cm, upper arms 5 cm; forearms left out so holding hands is not
+# passing through. The Rust measure (server/crates/motion/src/contact_metrics.rs `CAPSULES`) uses
+# the same list; tests/test_model_training.py pins the two together.
+BODY_CAPSULES = [(0, 9, 0.13), (9, 15, 0.10), (1, 4, 0.075), (2, 5, 0.075), (4, 7, 0.055), (5, 8, 0.055),
+                 (16, 18, 0.05), (17, 19, 0.05)]
 DIMS_PER_DANCER = 262  # 66 positions + 66 velocities + 126 rot6d + 4 contacts
 PAIR_DIMS = 2 * DIMS_PER_DANCER  # lead | follow
 POS = slice(0, 66)

@@ -25,15 +25,15 @@ Loader API (for the trainer)::
         pair.music_beats_s   # the music's beats (s): exact for synthetic music, tracked for real
         pair.dance_beats_s, pair.dance_counts  # the beats the dancers step on, with counts 1…8
         pair.tempo_bpm       # the music's tempo; pair.take, pair.split ("train" | "test"),
-        pair.source          # "synthetic" | "real"; pair.audio (file name), pair.warp_ratio
+        pair.source          # "synthetic" | "real" | "stretched"; pair.audio (file name), pair.warp_ratio
 
 Augmentation: :class:`Augmentation` flags, applied per window before canonicalising
 (``window = Augmentation(mirror=True).apply(window, rng)``): mirroring
 (:func:`representation.mirror_pair`: left/right swap of joints and x → −x) and dancer-order swap
 (:func:`representation.swap_dancers`), each with probability 1/2 when on. Both are off by
 default: a mirrored salsa starts on the wrong foot, and swapping makes the lead slot follow.
-Tempo warps are built in: every take appears at several tempos (warp ratios 0.75–1.33,
-half/double time), see :mod:`pairing`.
+Tempo warps are built in: every take appears at several tempos, each the dance tempo of its
+music by :func:`pairing.dance_tempo` (100–200 bpm; warp ratios 0.5–1.33), see :mod:`pairing`.
 
 Splits are by take and by audio (:mod:`dataset_build`): the test takes never appear in training;
 synthetic pieces of the two splits use different seeds and tempos (test tempos lie between training

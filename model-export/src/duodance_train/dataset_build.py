@@ -5,7 +5,8 @@ loader). One :class:`_Builder` walks the takes of each split; for every take it 
 synthetic pieces (made for that take at each tempo of its split) and the split's real tracks,
 warps the motion onto each (:mod:`pairing`), and finally asks ``duodance features`` for each
 piece once (pairs of one real track share its features) and crops motion and features to one
-length.
+length. The training split's real tracks are also time-stretched, pitch kept, to music tempi
+they leave empty (:func:`_stretched_audio`), each stretched piece paired with a few takes.
 """
 
 from __future__ import annotations
@@ -28,13 +29,27 @@ from .kinematic_beats import BeatGrid, beat_grid
 from .pairing import PairingError, beat_alignment, choose_multiplier, plan_warp, warp_pair
 from .representation import fk_positions, positions_of
 from .skeleton import write_skeleton_json
+from .stretch import stretch_file
 from .synth_music import synthesize, write_wav
 
 DEFAULT_MUSIC_DIR = DEFAULT_DATA_DIR.parents[1] / "music" / "tracks"
 
 TEST_TAKES = ("06", "14")  # as in the tempo prototype: one 164 bpm take, one 169 bpm take
-TRAIN_TEMPOS = (125, 140, 155, 170, 185, 200, 215)
-TEST_TEMPOS = (132, 147, 162, 177, 192, 207)  # between the training tempos: unseen music
+# Music tempi of the synthetic pieces: 60–200 bpm and a little beyond, danced by
+# pairing.dance_tempo's rule (double time below 100).
+TRAIN_TEMPOS = (65, 75, 85, 95, 105, 115, 125, 140, 155, 170, 185, 195, 215)
+TEST_TEMPOS = (72, 88, 110, 122, 132, 147, 162, 177, 192)  # between the training tempos: unseen music
+# Real training tracks stretched to every one of these music tempi that lies within
+# STRETCH_RATE_RANGE of the track's own (further, the phase vocoder smears the attacks), skipping
+# targets within STRETCH_MIN_CHANGE of it. Each stretched piece is paired with STRETCH_TAKES of the
+# split's takes, rotating, so the stretched music adds tempo coverage without multiplying the data.
+STRETCH_TARGETS_BPM = tuple(range(65, 200, 10))
+STRETCH_RATE_RANGE = (0.75, 1.33)
+STRETCH_MIN_CHANGE = 0.03
+STRETCH_TAKES = 4
+# A pair whose warped motion steps on fewer of its dance beats than this is refused: the warp and
+# the music's beats disagree (on the 8-s latin guitar slowed to 0.56 only 3 of 11 beats matched).
+MIN_BEAT_ALIGNMENT = 0.7
 SYNTH_VARIANTS = {"train": 1, "test": 1}  # pieces (timbre draws) per take and tempo
 SEED_BASE = {"train": 1_000, "test": 900_000}  # disjoint seed ranges: no piece in both splits
 TRACKS = {
@@ -68,6 +83,7 @@ class BuildConfig:
     takes: dict[str, tuple[str, ...]]
     tempos: dict[str, tuple[int, ...]]
     tracks: dict[str, tuple[str, ...]]
+    stretch_bpm: tuple[int, ...] = ()  # music tempi the training tracks are stretched to (STRETCH_TARGETS_BPM)
     with_features: bool = True
     binary: Path = audio_cli.DEFAULT_BINARY
     data_dir: Path = DEFAULT_DATA_DIR
@@ -79,7 +95,7 @@ class BuildConfig:
     def full(cls, **overrides) -> "BuildConfig":
         train = tuple(t for t in TAKES if t not in TEST_TAKES)
         return cls({"train": train, "test": TEST_TAKES}, {"train": TRAIN_TEMPOS, "test": TEST_TEMPOS},
-                   dict(TRACKS), **overrides)
+                   dict(TRACKS), STRETCH_TARGETS_BPM, **overrides)
 
     @classmethod
     def tiny(cls, **overrides) -> "BuildConfig":
@@ -93,7 +109,7 @@ class _Audio:
 
     audio_id: str
     path: Path
-    source: str  # "synthetic" | "real"
+    source: str  # "synthetic" | "real" | "stretched" (a real track time-stretched by this build)
     split: str
     tempo_bpm: float
     beats_s: np.ndarray
@@ -133,6 +149,17 @@ def _real_audio(track: str, split: str, config: BuildConfig) -> _Audio:
     return _Audio(Path(track).stem, path, "real", split, tracked["tempo_bpm"], np.asarray(tracked["beats_s"]), None,
                   tracked["duration_s"], TRACK_LICENSES.get(track, "see ../shared/music/README.md"),
                   {"warnings": tracked.get("warnings", [])})
+
+
+def _stretched_audio(original: _Audio, target_bpm: int, out: Path) -> _Audio:
+    """``original`` time-stretched to ``target_bpm`` with its pitch kept (:func:`stretch.stretch_file`),
+    its beats the original's mapped through the stretch."""
+    speed = target_bpm / original.tempo_bpm
+    path = out / f"stretch_{original.path.stem}_{target_bpm}bpm.wav"
+    duration_s = stretch_file(original.path, speed, path)
+    return _Audio(path.stem, path, "stretched", original.split, original.tempo_bpm * speed, original.beats_s / speed,
+                  None, duration_s, original.license,
+                  {"stretched_from": original.path.name, "speed": round(speed, 4), "target_bpm": target_bpm})
 
 
 def _hand_holding(data_dir: Path) -> dict:
@@ -189,6 +216,25 @@ class _Builder:
                     self.refused.append(f"track {track}: {exc}")
         return real
 
+    def stretched_tracks(self, originals: list[_Audio]) -> list[_Audio]:
+        """The training tracks stretched to the config's ``stretch_bpm`` (one file per distinct
+        recording: the M4A twin of a WAV is skipped); unreadable ones are refused, not fatal."""
+        pieces, seen = [], set()
+        for original in originals:
+            recording = original.audio_id.split("_aac_")[0].split("_48k_")[0]
+            if original.path.suffix.lower() in (".m4a", ".mp4") or recording in seen:
+                continue
+            seen.add(recording)
+            for target in self.config.stretch_bpm:
+                speed = target / original.tempo_bpm
+                if not STRETCH_RATE_RANGE[0] <= speed <= STRETCH_RATE_RANGE[1] or abs(speed - 1) < STRETCH_MIN_CHANGE:
+                    continue
+                try:
+                    pieces.append(_stretched_audio(original, target, self.audio_dir))
+                except (OSError, RuntimeError) as exc:
+                    self.refused.append(f"track {original.path.name} stretched to {target} bpm: {exc}")
+        return pieces
+
     def add_take(self, take: str, split: str, real: list[_Audio]) -> None:
         pair_motion, dancers = take_pair_motion(take, self.config.data_dir)
         for role, dancer in dancers.items():
@@ -211,8 +257,13 @@ class _Builder:
             except PairingError as exc:
                 self.refused.append(f"take {take}, {audio.path.name}: {exc}")
                 continue
-            self.audios.setdefault(audio.audio_id, audio)
             motion = warp_pair(dancers, warp)
+            alignment = beat_alignment(motion, warp)
+            if alignment < MIN_BEAT_ALIGNMENT:
+                self.refused.append(f"take {take}, {audio.path.name}: beat alignment {alignment:.2f} "
+                                    f"< {MIN_BEAT_ALIGNMENT} at warp ratio {warp.ratio:.2f}")
+                continue
+            self.audios.setdefault(audio.audio_id, audio)
             pair_id = f"p{len(self.pairs):04d}"
             self.arrays[f"motion__{pair_id}"] = motion
             self.pairs.append({
@@ -222,7 +273,7 @@ class _Builder:
                 "music_beats_s": np.round(audio.beats_s, 5).tolist(),
                 "dance_beats_s": np.round(warp.dance_beats_s, 5).tolist(),
                 "dance_counts": warp.dance_counts.tolist(), "feature_sets": [],
-                "beat_alignment": round(beat_alignment(motion, warp), 3),
+                "beat_alignment": round(alignment, 3),
             })
 
     def add_features(self) -> None:
@@ -283,7 +334,8 @@ def build(config: BuildConfig) -> Path:
     started = time.time()
     audio_dir = Path(config.out_dir) / "audio"
     audio_dir.mkdir(parents=True, exist_ok=True)
-    for stale in [*audio_dir.glob("synth_*.wav"), *audio_dir.glob("*.npy")]:  # this build's own outputs
+    for stale in [*audio_dir.glob("synth_*.wav"), *audio_dir.glob("stretch_*.wav"),
+                  *audio_dir.glob("*.npy")]:  # this build's own outputs
         stale.unlink()
     if config.with_features and not audio_cli.available(config.binary):
         raise audio_cli.AudioCliError(
@@ -291,9 +343,14 @@ def build(config: BuildConfig) -> Path:
             "(`cargo build --release -p duodance`) or pass --skip-features")
     builder = _Builder(config, audio_dir)
     real = builder.real_tracks()
+    stretched = builder.stretched_tracks(real.get("train", []))
+    _log(f"{len(stretched)} stretched pieces: {time.time() - started:.0f} s")
+    train_takes = config.takes.get("train", ())
     for split, takes in config.takes.items():
         for take in takes:
-            builder.add_take(take, split, real[split])
+            mine = [piece for k, piece in enumerate(stretched) if split == "train" and take in
+                    {train_takes[(k * STRETCH_TAKES + i) % len(train_takes)] for i in range(STRETCH_TAKES)}]
+            builder.add_take(take, split, real[split] + mine)
             _log(f"take {take} ({split}): {sum(p['take'] == take for p in builder.pairs)} pairs, "
                  f"{time.time() - started:.0f} s")
     if config.with_features:

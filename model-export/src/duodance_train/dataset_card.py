@@ -11,6 +11,7 @@ from .cmu_salsa import METRES_PER_UNIT, take_pair_motion
 from .constants import CMU_ACKNOWLEDGMENT, FPS
 from .contact_sheet import render
 from .kinematic_beats import beat_grid
+from .pairing import DANCE_TEMPO_BPM, WARP_RATIO_RANGE
 
 SHEET_TAKES = 3
 
@@ -45,12 +46,15 @@ def card_text(index: dict, command: str) -> str:
         "## Contents",
         "Two-person salsa (lead | follow, 524 values per frame at 30 fps, docs/contracts.md §2) from the",
         "14 CMU salsa takes (subjects 60 lead, 61 follow), each time-warped onto several pieces of music so",
-        "that its foot-landing beats fall on the music's beats (warp ratio 0.75–1.33, half/double time).",
+        "that its foot-landing beats fall on the music's beats. Dance tempo rule (`pairing.dance_tempo`,",
+        f"docs/contracts.md §2b): the music's tempo times the power of two (½, 1, 2) that puts it in "
+        f"{DANCE_TEMPO_BPM[0]:.0f}–{DANCE_TEMPO_BPM[1]:.0f} bpm;",
+        f"takes are warped by {WARP_RATIO_RANGE[0]}–{WARP_RATIO_RANGE[1]} × their speed to reach it.",
         f"Dancers in metres per their own BVH unit ({METRES_PER_UNIT['lead']:.3f} / "
         f"{METRES_PER_UNIT['follow']:.3f} m), first 3 frames dropped, lead foot glitches interpolated.",
         "",
-        "| split | takes | pairs | synthetic | real | minutes of paired motion | minutes of unique motion |",
-        "|---|---|---|---|---|---|---|",
+        "| split | takes | pairs | synthetic | real | stretched real | minutes of paired motion | minutes of unique motion |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for split in ("train", "test"):
         chosen = [p for p in pairs if p["split"] == split]
@@ -58,6 +62,7 @@ def card_text(index: dict, command: str) -> str:
         unique = sum(index["takes"][t]["frames"] for t in takes) / FPS / 60
         lines.append(f"| {split} | {', '.join(takes)} | {len(chosen)} | "
                      f"{sum(p['source'] == 'synthetic' for p in chosen)} | {sum(p['source'] == 'real' for p in chosen)} | "
+                     f"{sum(p['source'] == 'stretched' for p in chosen)} | "
                      f"{_minutes(chosen):.1f} | {unique:.1f} |")
     lines += ["", "Beat alignment: fraction of a pair's dance beats with a kinematic beat of the warped motion",
               "within 2 frames (re-detected by `kinematic_beats` around the dance tempo; target ≥ 0.8). The same",
@@ -65,19 +70,25 @@ def card_text(index: dict, command: str) -> str:
               "that the take's beats are the dancers' true beats (see the pause contrasts below).", "",
               "| split | source | pairs | mean | min | pairs ≥ 0.8 |", "|---|---|---|---|---|---|"]
     for split in ("train", "test"):
-        for source in ("synthetic", "real"):
+        for source in ("synthetic", "real", "stretched"):
             scores = [p["beat_alignment"] for p in pairs if p["split"] == split and p["source"] == source]
             if scores:
                 lines.append(f"| {split} | {source} | {len(scores)} | {sum(scores) / len(scores):.3f} | "
                              f"{min(scores):.3f} | {sum(s >= 0.8 for s in scores)} |")
-    lines += ["", "## Tempo histogram (dance tempo = music tempo × beat multiplier, pairs per 10 bpm)", "",
-              "| bpm | train | test |", "|---|---|---|"]
-    bins = Counter()
+    lines += ["", "## Tempo histogram (pairs per 10 bpm of music tempo, and of dance tempo = music tempo × beat multiplier)",
+              "", "| bpm | music: train | music: test | music: train, real or stretched | dance: train | dance: test |",
+              "|---|---|---|---|---|---|"]
+    music, dance, recorded = Counter(), Counter(), Counter()
     for p in pairs:
-        dance = p["tempo_bpm"] * p["beat_multiplier"]
-        bins[(int(dance // 10) * 10, p["split"])] += 1
-    for low in sorted({b for b, _ in bins}):
-        lines.append(f"| {low}–{low + 9} | {bins[(low, 'train')]} | {bins[(low, 'test')]} |")
+        music[(int(p["tempo_bpm"] // 10) * 10, p["split"])] += 1
+        dance[(int(p["tempo_bpm"] * p["beat_multiplier"] // 10) * 10, p["split"])] += 1
+        if p["source"] != "synthetic" and p["split"] == "train":
+            recorded[int(p["tempo_bpm"] // 10) * 10] += 1
+    for low in sorted({b for b, _ in music} | {b for b, _ in dance}):
+        lines.append(f"| {low}–{low + 9} | {music[(low, 'train')]} | {music[(low, 'test')]} | {recorded[low]} | "
+                     f"{dance[(low, 'train')]} | {dance[(low, 'test')]} |")
+    empty = [low for low in range(60, 200, 10) if not music[(low, "train")]]
+    lines += ["", f"Music bands from 60 to 199 bpm with no training pair: {', '.join(f'{b}–{b + 9}' for b in empty) or 'none'}."]
     lines += ["", "## Kinematic beat grid per take", "",
               "Beat = foot landing (summed foot-speed minimum); count 1 = the beat after the pause whose arriving",
               "lead motion is left-footed. Pause contrast = arriving foot motion on the pause beats / on the",
@@ -108,6 +119,13 @@ def card_text(index: dict, command: str) -> str:
     for key, audio in real:
         lines.append(f"| {audio['file']} | real (../shared/music/tracks) | {audio['split']} | {audio['tempo_bpm']:.1f} "
                      f"| {used[key]} | {audio['license']} |")
+    stretched = [a for a in index["audio"].values() if a["source"] == "stretched"]
+    for track in sorted({a["stretched_from"] for a in stretched}):
+        chosen = [a for a in stretched if a["stretched_from"] == track]
+        targets = ", ".join(str(a["target_bpm"]) for a in sorted(chosen, key=lambda a: a["target_bpm"]))
+        lines.append(f"| {track} stretched to {targets} bpm | stretched real (librosa phase vocoder, pitch kept) | "
+                     f"{chosen[0]['split']} | {min(a['tempo_bpm'] for a in chosen):.1f}–{max(a['tempo_bpm'] for a in chosen):.1f} "
+                     f"| {sum(used[k] for k, a in index['audio'].items() if a in chosen)} | {chosen[0]['license']} |")
     synth = [a for a in index["audio"].values() if a["source"] == "synthetic"]
     for split in ("train", "test"):
         chosen = [a for a in synth if a["split"] == split]

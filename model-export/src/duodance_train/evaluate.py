@@ -481,27 +481,17 @@ def real_test_clips(dataset: "Dataset") -> list[Clip]:
             for clip in cut_clips(Performance(p.take, p.motion, p.dance_beats_s, "test"))]
 
 
-def training_take_tempo(dataset: "Dataset") -> float:
-    """Median kinematic tempo of the training takes (bpm), from the dataset index."""
-    takes = dataset.index.get("takes", {})
-    tempi = [info["tempo_bpm"] for info in takes.values() if info.get("split") == "train"]
-    if not tempi:
-        raise EvaluationError("the dataset index lists no training takes")
-    return float(np.median(tempi))
-
-
-def dance_beats_for(music_beats_s: np.ndarray, take_bpm: float) -> np.ndarray:
+def dance_beats_for(music_beats_s: np.ndarray) -> np.ndarray:
     """The beats a couple is expected to step on: the music's beats, with their midpoints added
-    (double time) or every second one kept (half time) exactly as the data pipeline pairs a take
-    of ``take_bpm`` with this music (:func:`pairing.choose_multiplier`). Without this, perfect
-    double-time stepping on 90-bpm music would land half on beats and half between: PLV 0."""
-    from .pairing import choose_multiplier, dance_beats, music_tempo
+    (double time) or every second one kept (half time) by the data pipeline's music-tempo →
+    dance-tempo rule (:func:`pairing.dance_multiplier`). Without this, perfect double-time
+    stepping on 90-bpm music would land half on beats and half between: PLV 0."""
+    from .pairing import dance_beats, dance_multiplier, music_tempo
 
-    multiplier = choose_multiplier(music_tempo(music_beats_s), take_bpm)
-    return dance_beats(music_beats_s, None, multiplier)[0]
+    return dance_beats(music_beats_s, None, dance_multiplier(music_tempo(music_beats_s)))[0]
 
 
-def unseen_synthetic_songs(feature_set: str, seconds: float, workdir, take_bpm: float,
+def unseen_synthetic_songs(feature_set: str, seconds: float, workdir,
                            tempos: tuple[float, ...] = UNSEEN_TEMPOS_BPM,
                            binary=None) -> list[Song]:
     """Synthesised latin pieces (``synth_music``) at ``tempos``, features by the ``duodance``
@@ -520,7 +510,7 @@ def unseen_synthetic_songs(feature_set: str, seconds: float, workdir, take_bpm: 
                                       binary or audio_cli.DEFAULT_BINARY)
         songs.append(Song(f"synthetic {bpm:g} bpm (seed {UNSEEN_SEED_BASE + index})",
                           "unseen synthetic music", features,
-                          dance_beats_for(piece.beats_s, take_bpm)))
+                          dance_beats_for(piece.beats_s)))
     return songs
 
 
@@ -676,8 +666,7 @@ def main(argv: list[str] | None = None) -> int:
         songs = held_out_songs(dataset, feature_set, plan["held_out_songs"], plan["song_seconds"])
         with tempfile.TemporaryDirectory() as workdir:
             songs += unseen_synthetic_songs(feature_set, plan["song_seconds"] + 1.0, workdir,
-                                            training_take_tempo(dataset), plan["unseen_tempos"],
-                                            args.binary)
+                                            plan["unseen_tempos"], args.binary)
         reference = training_clips(dataset, plan["reference_clips"])
         result = run_evaluation(model, songs, reference, settings,
                                 progress=lambda line: print(line, file=sys.stderr, flush=True))

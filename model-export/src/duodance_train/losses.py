@@ -4,15 +4,17 @@ All geometric terms work on denormalised values: metres, metres per frame at 30 
 acceleration (m/s², so its weight reads on the scale of real motion's ≈ 3 m/s² mean). Per dancer
 (lead and follow alike): velocity, acceleration, foot contact, bone length; between the dancers:
 the masked distance map and the relative orientation, only at low noise (t ≤ 700, InterGen's T_BAR);
-the joint affinity (the hold) and the separation (no body inside the partner's) up to their own
-preset bound, every noise level in the default. The simple term is the MSE on normalised x0.
+the floor (feet no lower than the data's) with them; the joint affinity (the hold), the separation
+(no joint inside the partner's limbs) and the capsule overlap (no body volume inside the partner's)
+up to their own preset bound, every noise level in the default. The simple term is the MSE on
+normalised x0.
 """
 
 from __future__ import annotations
 
 import torch
 
-from .constants import CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, FPS, N_JOINTS, PARENTS, POS
+from .constants import BODY_CAPSULES, CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, FPS, N_JOINTS, PARENTS, POS
 from .metrics import HAND_CONTACT_DISTANCE_M
 from .presets import LossWeights
 
@@ -23,7 +25,8 @@ JOINT_AFFINITY_RADIUS = HAND_CONTACT_DISTANCE_M
 # m: a joint of one dancer closer than this to a bone (centre line) of the other is inside the
 # partner's limb (limbs are ≥ 5 cm thick); the evaluation counts penetration at 1 cm.
 SEPARATION_MARGIN_M = 0.05
-GEOMETRIC_TERMS = ("velocity", "acceleration", "foot_contact", "bone_length", "distance_map", "relative_orientation")
+GEOMETRIC_TERMS = ("velocity", "acceleration", "foot_contact", "bone_length", "distance_map", "relative_orientation",
+                   "floor")
 _BONES = [(joint, parent) for joint, parent in enumerate(PARENTS) if parent >= 0]  # 21 (child, parent)
 
 
@@ -84,8 +87,9 @@ def diffusion_losses(
     if hold_rows.any():
         terms["joint_affinity"] = _joint_affinity(pred[hold_rows], target[hold_rows])
         terms["separation"] = _separation(pred[hold_rows], target[hold_rows])
+        terms["capsule_overlap"] = _capsule_overlap(pred[hold_rows], target[hold_rows])
     else:
-        terms["joint_affinity"] = terms["separation"] = pred.new_zeros(())
+        terms["joint_affinity"] = terms["separation"] = terms["capsule_overlap"] = pred.new_zeros(())
     weighted = {name: getattr(weights, name) * value for name, value in terms.items()}
     weighted["total"] = sum(weighted.values())
     return weighted
@@ -120,6 +124,8 @@ def _geometric_terms(pred: torch.Tensor, target: torch.Tensor) -> dict[str, torc
         "bone_length": ((bone_lengths(p) - bone_lengths(g)) ** 2).mean(),
         "distance_map": distance_map,
         "relative_orientation": ((_relative_heading(p) - _relative_heading(g)) ** 2).mean(),
+        # m²: how far a foot joint is below where the data has it, the data's floor being y = 0
+        "floor": (torch.relu(g[..., CONTACT_JOINTS, 1].clamp_max(0) - p[..., CONTACT_JOINTS, 1]) ** 2).mean(),
     }
 
 
@@ -162,3 +168,42 @@ def _separation(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         shortfall.append(torch.relu(d_data.clamp_max(SEPARATION_MARGIN_M) - d_pred) ** 2)
         near.append((d_pred < SEPARATION_MARGIN_M).float())
     return sum(s.sum() for s in shortfall) / sum(n.sum() for n in near).clamp_min(1)
+
+
+def _segment_distances(p1: torch.Tensor, q1: torch.Tensor, p2: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
+    """Closest distance (m) between segments p1–q1 and p2–q2, all (..., 3) broadcast together:
+    the clamped closed form (Ericson, Real-Time Collision Detection §5.1.9), exact and cheaper than
+    sampling points along the axes."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e = (d1 * d1).sum(-1).clamp_min(1e-9), (d2 * d2).sum(-1).clamp_min(1e-9)
+    b, c, f = (d1 * d2).sum(-1), (d1 * r).sum(-1), (d2 * r).sum(-1)
+    denom = a * e - b * b
+    s = torch.where(denom > 1e-9, ((b * f - c * e) / denom.clamp_min(1e-9)).clamp(0, 1), torch.zeros_like(a))
+    t = (b * s + f) / e
+    s = torch.where(t < 0, (-c / a).clamp(0, 1), torch.where(t > 1, ((b - c) / a).clamp(0, 1), s))
+    t = t.clamp(0, 1)
+    return (p1 + s.unsqueeze(-1) * d1 - p2 - t.unsqueeze(-1) * d2).norm(dim=-1)
+
+
+def _capsule_depths(joints: torch.Tensor) -> torch.Tensor:
+    """joints (B, T, 2, 22, 3) → (B, T, C, C): how deep (m, negative: apart) each lead capsule
+    (constants.BODY_CAPSULES) reaches into each follow capsule: radii summed minus the distance
+    between their axes."""
+    a_idx = torch.tensor([a for a, _, _ in BODY_CAPSULES])
+    b_idx = torch.tensor([b for _, b, _ in BODY_CAPSULES])
+    radius = torch.tensor([r for _, _, r in BODY_CAPSULES], dtype=joints.dtype)
+    start, end = joints[..., a_idx, :], joints[..., b_idx, :]  # (B, T, 2, C, 3)
+    distance = _segment_distances(start[:, :, 0, :, None], end[:, :, 0, :, None],
+                                  start[:, :, 1, None, :], end[:, :, 1, None, :])  # (B, T, C, C)
+    return radius[:, None] + radius[None, :] - distance
+
+
+def _capsule_overlap(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """pred, target: (B', 150, 524) denormalised → mean squared excess (m²) of the partners'
+    capsule overlap over the data's (the data's overlap, or none, is allowed), over the capsule
+    pairs the prediction has overlapping. Vanishes on the data."""
+    depth_pred = _capsule_depths(_positions(pred))
+    depth_data = _capsule_depths(_positions(target))
+    excess = torch.relu(depth_pred - depth_data.clamp_min(0))
+    overlapping = (depth_pred > 0).float()
+    return (excess**2).sum() / overlapping.sum().clamp_min(1)

@@ -1,10 +1,12 @@
 """Pairing motion with music by time-warping the motion so its beats land on the music's beats.
 
-1. **Dance beats of the music.** The dancers step once per dance beat. If the music's tempo is
-   outside :data:`WARP_RATIO_RANGE` × the take's tempo, half or double time is tried: at
+1. **Dance beats of the music.** The dancers step once per dance beat, and the dance tempo is
+   the music's tempo times the power of two that puts it in :data:`DANCE_TEMPO_BPM`
+   (:func:`dance_multiplier`, the one music-tempo → dance-tempo rule; docs/contracts.md §2b): at
    ``beat_multiplier = 2`` the dance beats are the music beats plus their midpoints (slow music
    danced at double time), at ``0.5`` every second music beat (fast music danced at half time).
-   A pair whose ratio stays outside the range is refused (:class:`PairingError`).
+   The take is then slowed or sped up to that tempo; a pair whose warp ratio falls outside
+   :data:`WARP_RATIO_RANGE` is refused (:class:`PairingError`).
 2. **Anchors.** Motion beat ``i`` ↔ dance beat ``j = i − i₁ + j₁``, where ``i₁`` is a motion beat on
    count 1 and ``j₁`` a dance beat on count 1 of the music (synthetic music knows its counts; for a
    tracked real song its first beat is taken as count 1). ``i₁`` is the first count-1 beat late
@@ -30,8 +32,14 @@ from .kinematic_beats import BeatGrid, beat_grid
 from .representation import encode, positions_of
 from .rotations import slerp_matrices
 
-WARP_RATIO_RANGE = (0.75, 1.33)  # music (dance) tempo / motion tempo
-BEAT_MULTIPLIERS = (1.0, 2.0, 0.5)  # preferred order: as is, double time, half time
+# Dance tempi (steps per minute) a couple uses: 100 is a slow, deliberate salsa step, 200 a fast
+# one. Music between them is stepped on the beat, slower music at double time, faster at half
+# time. The rule is octave-invariant: music heard at half or double its tempo (a beat tracker's
+# usual mistake) gets the same dance tempo, except right at the range's ends.
+DANCE_TEMPO_BPM = (100.0, 200.0)
+# Dance tempo / take tempo. The CMU takes step at 164–188, so the slowest dance tempo needs a take
+# slowed to about 0.53 of its speed.
+WARP_RATIO_RANGE = (0.5, 1.33)
 # One beat interval's warp speed relative to the pair's median: the dancers' own beat-to-beat jitter
 # is about ±20%; 0.5 or 2 means the music tracker skipped or doubled a beat.
 LOCAL_SPEED_SPREAD = (0.6, 1.6)
@@ -81,13 +89,31 @@ def dance_beats(beats_s: np.ndarray, counts: np.ndarray | None, multiplier: floa
     raise PairingError(f"beat multiplier {multiplier} is not 1, 2 or 0.5")
 
 
-def choose_multiplier(music_bpm: float, motion_bpm: float) -> float:
-    for multiplier in BEAT_MULTIPLIERS:
-        ratio = music_bpm * multiplier / motion_bpm
-        if WARP_RATIO_RANGE[0] <= ratio <= WARP_RATIO_RANGE[1]:
+def dance_multiplier(music_bpm: float) -> float:
+    """Dance beats per music beat (1, 2 or 0.5): the factor that puts ``music_bpm`` into
+    :data:`DANCE_TEMPO_BPM`. Music outside 50–400 bpm has no dance tempo (:class:`PairingError`)."""
+    low, high = DANCE_TEMPO_BPM
+    for multiplier in (1.0, 2.0, 0.5):
+        if low <= music_bpm * multiplier <= high:
             return multiplier
-    raise PairingError(f"music at {music_bpm:.1f} bpm cannot be danced by a take at {motion_bpm:.1f} bpm "
-                       f"within warp ratios {WARP_RATIO_RANGE} (also tried half and double time)")
+    raise PairingError(f"music at {music_bpm:.1f} bpm has no dance tempo in {DANCE_TEMPO_BPM} bpm "
+                       "at its own, double or half time")
+
+
+def dance_tempo(music_bpm: float) -> float:
+    """The tempo (bpm) a couple steps at to music of ``music_bpm``: :func:`dance_multiplier`'s rule."""
+    return music_bpm * dance_multiplier(music_bpm)
+
+
+def choose_multiplier(music_bpm: float, motion_bpm: float) -> float:
+    """:func:`dance_multiplier` of the music, refused when a take stepping at ``motion_bpm`` would
+    have to be warped outside :data:`WARP_RATIO_RANGE` to reach that tempo."""
+    multiplier = dance_multiplier(music_bpm)
+    ratio = music_bpm * multiplier / motion_bpm
+    if not WARP_RATIO_RANGE[0] <= ratio <= WARP_RATIO_RANGE[1]:
+        raise PairingError(f"music at {music_bpm:.1f} bpm is danced at {music_bpm * multiplier:.1f}, which a take at "
+                           f"{motion_bpm:.1f} bpm reaches only with warp ratio {ratio:.2f}, outside {WARP_RATIO_RANGE}")
+    return multiplier
 
 
 def plan_warp(

@@ -31,6 +31,14 @@ class LossWeights:
     # 0.4%); 1,000 steps at weight 10 brought that to 0.6%, weight 3 did not (benchmarks/inference.md,
     # "Checkpoint to checkpoint")
     separation: float = 10.0
+    # the partners' body capsules (constants.BODY_CAPSULES) overlap no deeper than the data's (ours):
+    # joints alone missed what a mesh shows, bodies passing through on 12–30% of generated frames
+    # against 6.2% in the real takes. Weight 3: at 10 it was a fifth of the fine-tuning loss on
+    # its first batches, more than every other partner term together
+    capsule_overlap: float = 3.0
+    # foot joints no lower than the data's, which stands on y = 0 (ours): generated feet sank
+    # 2–21 cm on 6–23% of frames
+    floor: float = 30.0
     relative_orientation: float = 0.01  # lead–follow relative heading (InterGen RO)
     acceleration: float = 0.01  # (m/s²)² of joint acceleration error: against jitter (tempo prototype)
     contact_label: float = 1.0  # BCE-like L2 on the 4 contact channels per dancer, in [0, 1] units

@@ -180,6 +180,9 @@ class TrainState:
     # A guidance-distilled student (distill.py): its teacher (path, content sha256, step) and the
     # guidance schedule it learns to reproduce; None for a model trained on data alone.
     distillation: dict | None = None
+    # The checkpoint this run started from on other data (`train --fine-tune`): its file name,
+    # content sha256, step and dataset checksum; None for a run trained on one dataset throughout.
+    fine_tuned_from: dict | None = None
 
     def __post_init__(self):
         if self.ema is None:
@@ -214,7 +217,7 @@ class TrainState:
             "dataset": self.dataset, "dataset_sha256": self.dataset_sha256,
             "step": self.step, "minutes": self.minutes, "history": self.history, "seed": self.seed,
             "ema": self.ema.state_dict(), "ema_steps": self.ema_steps, "weights_note": self.weights_note,
-            "distillation": self.distillation,
+            "distillation": self.distillation, "fine_tuned_from": self.fine_tuned_from,
         }, tmp)
         tmp.replace(path)  # a crash mid-write never leaves a truncated checkpoint
 
@@ -238,6 +241,7 @@ class TrainState:
             Normalizer(*(np.asarray(n[k]) for k in ("motion_mean", "motion_std", "audio_mean", "audio_std"))),
             ckpt["dataset"], ckpt["dataset_sha256"], ckpt["step"], ckpt["minutes"], ckpt["history"], ckpt["seed"],
             ema, ckpt.get("ema_steps", 0), ckpt.get("weights_note", ""), ckpt.get("distillation"),
+            ckpt.get("fine_tuned_from"),
         )
 
 

@@ -1,0 +1,363 @@
+"""The tempo sweep: does a model dance real music at every tempo people bring?
+
+    python -m duodance_train.tempo_sweep ../server/models/NAME            # ~15 min on 2 cores
+    python -m duodance_train.tempo_sweep ../server/models/NAME --quick    # seconds, for tests
+
+Songs (all real recordings, ``../shared/music/tracks``):
+- :data:`SWEEP_SOURCES` time-stretched, pitch kept (:mod:`stretch`), to every 10 bpm from 60 to
+  200, :data:`SONG_SECONDS` each;
+- a 3/4 piece at its own tempo, a song whose tempo ramps from 90 to 160 bpm, and the README's demo
+  track at its own tempo.
+
+Each song's dance beats come from :func:`pairing.dance_tempo`'s rule (the data pipeline's), from
+the original recording's tracked beats mapped through the stretch. A model dances every song at
+its manifest guidance and, as a control, without music (``audio_mask = 0``); every 5-s clip is
+scored by :mod:`motion_tempo` and :mod:`metrics` as the main evaluation scores its clips:
+
+- **strict tempo**: the clip steps at the rule's dance tempo. The step-tempo detector
+  (:func:`motion_tempo.dominant_step_tempo`) reads most real clips at half their tempo (salsa's
+  strongest period is the 4-beat half basic), so its tempo must be within 5% of the dance tempo
+  or an octave of it, *and* the foot landings per dance beat must lie within the real takes'
+  5–95% range (:data:`LANDINGS_PER_BEAT`): that is what tells a couple stepping at 120 from one
+  stepping at 240 to 120-bpm music;
+- **PLV** of foot landings against the dance beats, and its gap over shuffled music (the same
+  clips scored against another clip of the same band) with a paired bootstrap 95% interval;
+- **acceleration** against the raw CMU takes' (:func:`evaluate.cmu_take_clips`);
+- **bodies**: frames whose partner capsules (constants.BODY_CAPSULES) overlap by more than 2 cm,
+  frames with a foot joint more than 2 cm under the floor, and the median horizontal speed of
+  foot joints in contact by InterGen's rule, with the CMU takes' values beside them.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import audio_cli, metrics
+from . import motion_tempo as tempo
+from .constants import FPS
+from .evaluate import Clip, EvaluationError, Performance, Song, cmu_take_clips, cut_clips, dance_beats_for, generate
+from .dataset_build import DEFAULT_MUSIC_DIR as MUSIC_DIR
+from .pairing import dance_tempo
+from .stretch import ramp_file, stretch_file
+
+# Held-out recordings (the dataset's test split) and the README demo, which the training split
+# also holds (stretched to 95–155 bpm): its rows say so.
+SWEEP_SOURCES = ("fast_mono_mu-cade_mcd1.ogg", "slow_lmms_alf42red-mauiwowi_48k_60s.ogg",
+                 "swing_openmsx_moo-moo-boogie_48k_30s.wav")
+DEMO = "swing_openmsx_moo-moo-boogie_48k_30s.wav"
+WALTZ = "waltz34_openmsx_boogi-marabi_48k.flac"
+RAMP_SOURCE = "slow_lmms_alf42red-mauiwowi_48k_60s.ogg"
+RAMP_BPM = (90.0, 160.0)
+RAMP_SEGMENT_S = 2.0
+SWEEP_BPM = tuple(range(60, 201, 10))
+SONG_SECONDS = 20.0
+# Foot landings (ankle and toe onsets, motion_tempo.foot_landings) per dancer per dance beat on
+# 5-s clips of the raw CMU takes against their own beat grids: 5th and 95th percentile of 84 clips
+# (median 1.38). Stepping at double time doubles it.
+LANDINGS_PER_BEAT = (0.44, 1.79)
+# Body measures (the issue's: capsule overlap and floor at 2 cm).
+OVERLAP_M = 0.02
+UNDER_FLOOR_M = 0.02
+# InterGen's contact rule (docs/contracts.md §2): a foot joint slower than this per frame and lower
+# than its height limit is in contact; ankles and toes.
+CONTACT_SPEED_M_PER_FRAME = 0.001 ** 0.5
+CONTACT_HEIGHT_M = {7: 0.12, 8: 0.12, 10: 0.05, 11: 0.05}
+
+
+@dataclass(frozen=True)
+class SweepSong:
+    """A song of the sweep: its features, the beats danced on, and the music tempo it is filed under."""
+
+    song: Song
+    music_bpm: float
+    group: str  # "stretched", "3/4", "ramp", "demo"
+
+
+def _song(name: str, group: str, wav: Path, beats_s: np.ndarray, feature_set: str, binary: Path,
+          music_bpm: float) -> SweepSong:
+    features = audio_cli.features(wav, feature_set, wav.with_suffix(".npy"), binary)
+    duration = len(features) / FPS
+    beats_s = beats_s[beats_s < duration]
+    return SweepSong(Song(name, group, features, dance_beats_for(beats_s)), music_bpm, group)
+
+
+def sweep_songs(feature_set: str, workdir: Path, binary: Path, tempos=SWEEP_BPM, sources=SWEEP_SOURCES,
+                seconds: float = SONG_SECONDS, extras: bool = True) -> list[SweepSong]:
+    """The sweep's songs, rendered into ``workdir`` (WAV and features)."""
+    songs = []
+    for source in sources:
+        original = audio_cli.beats(MUSIC_DIR / source, binary)
+        beats, bpm = np.asarray(original["beats_s"]), float(original["tempo_bpm"])
+        for target in tempos:
+            speed = target / bpm
+            wav = workdir / f"{Path(source).stem}_{target}bpm.wav"
+            stretch_file(MUSIC_DIR / source, speed, wav, source_seconds=(seconds + 1.0) * speed)
+            songs.append(_song(f"{source} at {target} bpm", "stretched", wav, beats / speed, feature_set, binary,
+                               float(target)))
+    if extras:
+        for source, group in ((WALTZ, "3/4"), (DEMO, "demo")):
+            original = audio_cli.beats(MUSIC_DIR / source, binary)
+            songs.append(_song(f"{source} ({group}, own tempo)", group, MUSIC_DIR / source,
+                               np.asarray(original["beats_s"]), feature_set, binary, float(original["tempo_bpm"])))
+        original = audio_cli.beats(MUSIC_DIR / RAMP_SOURCE, binary)
+        bpm = float(original["tempo_bpm"])
+        segments = int(np.ceil(30.0 / RAMP_SEGMENT_S))
+        speeds = np.linspace(RAMP_BPM[0], RAMP_BPM[1], segments) / bpm
+        wav = workdir / f"{Path(RAMP_SOURCE).stem}_ramp.wav"
+        knots = ramp_file(MUSIC_DIR / RAMP_SOURCE, speeds, RAMP_SEGMENT_S, wav)
+        beats = np.interp(np.asarray(original["beats_s"]), knots[:, 0], knots[:, 1],
+                          right=np.inf)
+        songs.append(_song(f"{RAMP_SOURCE} ramped {RAMP_BPM[0]:g}→{RAMP_BPM[1]:g} bpm", "ramp", wav,
+                           beats[np.isfinite(beats)], feature_set, binary, float(np.mean(RAMP_BPM))))
+    return songs
+
+
+# ---------------------------------------------------------------------------------------------
+# Per-clip measures
+# ---------------------------------------------------------------------------------------------
+
+def _capsule_overlap_frames(couple: np.ndarray) -> np.ndarray:
+    """couple [2, T, 22, 3] → [T] bool: some lead–follow capsule pair overlaps by > OVERLAP_M."""
+    import torch
+
+    from .losses import _capsule_depths
+
+    joints = torch.from_numpy(np.ascontiguousarray(np.moveaxis(couple, 0, 1)[None], dtype=np.float32))
+    return (_capsule_depths(joints)[0].amax((-1, -2)) > OVERLAP_M).numpy()
+
+
+def _contact_speeds(dancer: np.ndarray) -> np.ndarray:
+    """dancer [T, 22, 3] → horizontal speeds (m/s) of foot joints in contact by InterGen's rule."""
+    speeds = []
+    for joint, height in CONTACT_HEIGHT_M.items():
+        step = dancer[1:, joint] - dancer[:-1, joint]
+        contact = (np.linalg.norm(step, axis=-1) < CONTACT_SPEED_M_PER_FRAME) & (dancer[1:, joint, 1] < height)
+        speeds.append(np.linalg.norm(step[contact][:, [0, 2]], axis=-1) * FPS)
+    return np.concatenate(speeds)
+
+
+@dataclass(frozen=True)
+class ClipScore:
+    music_bpm: float  # the band's (the song's) music tempo
+    dance_bpm: float  # the rule's dance tempo of this clip's beats
+    step_bpm: float
+    landings_per_beat: float
+    strict: bool
+    rhythm: tempo.ClipRhythm
+    acceleration: float
+    overlap_frames: float
+    under_floor_frames: float
+    contact_speeds: np.ndarray
+
+
+def score_clip(clip: Clip, music_bpm: float) -> ClipScore:
+    rhythm = tempo.clip_rhythm(clip.couple, clip.beat_frames, clip.music_bpm)
+    feet = clip.couple[:, :, [7, 8, 10, 11], 1]  # [2, T, 4]
+    beats = clip.couple.shape[1] / FPS * clip.music_bpm / 60.0
+    per_beat = float(np.mean([len(tempo.foot_landings(dancer)) for dancer in clip.couple])) / beats
+    return ClipScore(
+        music_bpm, clip.music_bpm, rhythm.motion_bpm, per_beat,
+        rhythm.follows_tempo and LANDINGS_PER_BEAT[0] <= per_beat <= LANDINGS_PER_BEAT[1], rhythm,
+        metrics.mean_joint_acceleration(clip.couple),
+        float(_capsule_overlap_frames(clip.couple).mean()),
+        float((feet.min(axis=-1) < -UNDER_FLOOR_M).any(axis=0).mean()),
+        np.concatenate([_contact_speeds(dancer) for dancer in clip.couple]),
+    )
+
+
+@dataclass(frozen=True)
+class BandRow:
+    label: str
+    clips: int
+    strict: float
+    octave: float  # follows at the tempo, half or double (motion_tempo.tempo_matches)
+    landings_per_beat: float  # median over clips
+    plv: float
+    plv_gap: tempo.Interval
+    acceleration: float
+    overlap_pct: float
+    under_floor_pct: float
+    contact_speed_m_s: float
+    steps: list[tuple[float, float]]  # (music bpm, step bpm) per clip, for the plot
+
+
+def band_row(label: str, clips: list[Clip], scores: list[ClipScore], seed: int = 0) -> BandRow:
+    """One table row: ``clips`` and their ``scores`` (the same order)."""
+    if len(clips) >= 2:
+        order = tempo.derangement(len(clips), seed=seed)
+        shuffled = [tempo.clip_rhythm(c.couple, clips[j].beat_frames, clips[j].music_bpm)
+                    for c, j in zip(clips, order)]
+        gap = tempo.paired_bootstrap_difference([s.rhythm for s in scores], shuffled, tempo.pooled_plv, seed=seed)
+    else:
+        gap = tempo.Interval(float("nan"), float("nan"), float("nan"))
+    speeds = np.concatenate([s.contact_speeds for s in scores])
+    return BandRow(
+        label, len(clips), float(np.mean([s.strict for s in scores])),
+        float(np.mean([s.rhythm.follows_tempo for s in scores])),
+        float(np.median([s.landings_per_beat for s in scores])),
+        tempo.pooled_plv([s.rhythm for s in scores]), gap,
+        float(np.mean([s.acceleration for s in scores])),
+        100 * float(np.mean([s.overlap_frames for s in scores])),
+        100 * float(np.mean([s.under_floor_frames for s in scores])),
+        float(np.median(speeds)) if speeds.size else float("nan"),
+        [(s.music_bpm, s.step_bpm) for s in scores],
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# The run and its report
+# ---------------------------------------------------------------------------------------------
+
+def _band(bpm: float) -> int:
+    return int(bpm // 10 * 10)
+
+
+def run_sweep(model, songs: list[SweepSong], steps: int, guidance: float, no_music: bool = True,
+              progress=print) -> dict[str, list[BandRow]]:
+    """Every song danced at ``guidance`` (and at 0 if ``no_music``), scored per band and group."""
+    real_clips, _ = cmu_take_clips()
+    real_scores = [score_clip(c, c.music_bpm) for c in real_clips]
+    tables: dict[str, list[BandRow]] = {"real": [band_row("CMU takes (raw, their own beats)", real_clips, real_scores)]}
+    for label, weight in [("model", guidance)] + ([("no music", 0.0)] if no_music else []):
+        per_group: dict[str, tuple[list[Clip], list[ClipScore]]] = {}
+        for index, sweep_song in enumerate(songs):
+            motion = generate(model, sweep_song.song, index * 1_000, weight, steps)
+            clips = cut_clips(Performance(sweep_song.song.name, motion, sweep_song.song.beats_s, sweep_song.group))
+            scores = [score_clip(c, sweep_song.music_bpm) for c in clips]
+            key = (f"{_band(sweep_song.music_bpm)}–{_band(sweep_song.music_bpm) + 9}"
+                   if sweep_song.group == "stretched" else sweep_song.song.name)
+            group = per_group.setdefault(key, ([], []))
+            group[0].extend(clips)
+            group[1].extend(scores)
+            progress(f"{label}: {sweep_song.song.name}: {len(clips)} clips, strict tempo "
+                     f"{np.mean([s.strict for s in scores]) if scores else float('nan'):.2f}")
+        tables[label] = [band_row(key, clips, scores) for key, (clips, scores) in per_group.items() if clips]
+    return tables
+
+
+def _judged(row: BandRow, real: BandRow) -> str:
+    fails = []
+    if row.strict < 0.5:
+        fails.append("tempo")
+    if not row.plv >= 0.2:
+        fails.append("PLV")
+    if not row.plv_gap.low > 0:
+        fails.append("gap")
+    if row.acceleration > 1.5 * real.acceleration:
+        fails.append("accel")
+    if row.overlap_pct > real.overlap_pct + 1:
+        fails.append("overlap")
+    if row.under_floor_pct > real.under_floor_pct + 1:
+        fails.append("floor")
+    if row.contact_speed_m_s > real.contact_speed_m_s:
+        fails.append("sliding")
+    return "yes" if not fails else "no: " + ", ".join(fails)
+
+
+def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str, plot: str | None) -> str:
+    real = tables["real"][0]
+    lines = [f"# Tempo sweep: {model_name}", "", f"Command (from `model-export/src`): `{command}`", "",
+             "Per 10-bpm band of music tempo (3 recordings stretched, pitch kept) and per extra song: strict "
+             "tempo = share of 5-s clips that step at the rule's dance tempo (`pairing.dance_tempo`: double time "
+             "below 100 bpm): step tempo within 5% of it or an octave of it (octave column) and foot landings per "
+             f"dance beat within the real takes' 5–95% range {LANDINGS_PER_BEAT} (landings column: median); PLV of "
+             "foot landings on the dance beats and its gap over shuffled music (95% interval); acceleration "
+             "(m/s²); partner capsules overlapping > 2 cm and a foot joint > 2 cm under the floor (% of frames); "
+             "median horizontal speed of contact feet (InterGen's rule). Judged: strict ≥ 0.5, PLV ≥ 0.2, gap "
+             "interval above 0, acceleration ≤ 1.5× real, overlap and floor ≤ real + 1 point, sliding ≤ real.", ""]
+    header = ("| rows | clips | strict tempo | octave | landings/beat | PLV | PLV gap [95%] | accel | overlap % "
+              "| under floor % | contact speed m/s | meets |")
+    for label, rows in tables.items():
+        lines += [f"## {label}", "", header, "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for row in rows:
+            lines.append(f"| {row.label} | {row.clips} | {row.strict:.2f} | {row.octave:.2f} | "
+                         f"{row.landings_per_beat:.2f} | {row.plv:.2f} | "
+                         f"{row.plv_gap.estimate:+.2f} [{row.plv_gap.low:+.2f}, {row.plv_gap.high:+.2f}] | "
+                         f"{row.acceleration:.1f} ({row.acceleration / real.acceleration:.2f}×) | "
+                         f"{row.overlap_pct:.1f} | {row.under_floor_pct:.1f} | {row.contact_speed_m_s:.2f} | "
+                         f"{'–' if label == 'real' else _judged(row, real)} |")
+        lines.append("")
+    model_rows = [r for r in tables.get("model", []) if "–" in r.label]
+    if model_rows:
+        met = sum(_judged(r, real) == "yes" for r in model_rows)
+        lines += [f"Bands meeting every criterion: {met} of {len(model_rows)}.", ""]
+    if plot:
+        lines += [f"![step tempo against music tempo]({plot})", ""]
+    return "\n".join(lines)
+
+
+def plot_steps(tables: dict[str, list[BandRow]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    grid = np.arange(50, 211)
+    rule = [dance_tempo(m) if 50 <= m <= 400 else np.nan for m in grid]
+    ax.plot(grid, rule, color="black", lw=1, label="rule: pairing.dance_tempo")
+    for label, marker in (("real", "s"), ("model", "o"), ("no music", "x")):
+        points = [p for row in tables.get(label, []) for p in row.steps]
+        if label == "real":  # the takes dance their own tempo: plotted at it
+            points = [(step, step) for _, step in points]
+        if points:
+            music, step = zip(*points)
+            ax.scatter(music, step, s=10, marker=marker, alpha=0.6, label=label)
+    ax.set(xlabel="music tempo (bpm)", ylabel="step tempo of 5-s clips (bpm)", xlim=(50, 210), ylim=(60, 250))
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import tempfile
+
+    from .sampler import ModelDir
+
+    parser = argparse.ArgumentParser(prog="python -m duodance_train.tempo_sweep", description=__doc__.split("\n")[0])
+    parser.add_argument("model", type=Path)
+    parser.add_argument("--quick", action="store_true", help="one source, two tempi, 2 DDIM steps (for tests)")
+    parser.add_argument("--steps", type=int, default=None, help="DDIM steps (default: the manifest's)")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--binary", type=Path, default=audio_cli.DEFAULT_BINARY)
+    parser.add_argument("--out", type=Path, default=None, help="report (default: docs/eval/tempo-sweep-NAME.md)")
+    args = parser.parse_args(argv)
+    repo = Path(__file__).resolve().parents[3]
+    try:
+        model = ModelDir.open(args.model, threads=args.threads)
+    except (OSError, KeyError, ValueError) as exc:
+        print(f"error: cannot open {args.model}: {exc}", file=sys.stderr)
+        return 1
+    name = model.manifest.get("name", args.model.name)
+    out = args.out or repo / "docs" / "eval" / f"tempo-sweep-{name}.md"
+    steps = 2 if args.quick else (args.steps or int(model.manifest["sampler"]["steps"]))
+    guidance = float(model.manifest["sampler"]["guidance"])
+    try:
+        with tempfile.TemporaryDirectory() as workdir:
+            if args.quick:
+                songs = sweep_songs(model.manifest["features"]["set"], Path(workdir), args.binary, tempos=(90, 120),
+                                    sources=SWEEP_SOURCES[:1], seconds=10.0, extras=False)
+            else:
+                songs = sweep_songs(model.manifest["features"]["set"], Path(workdir), args.binary)
+            tables = run_sweep(model, songs, steps, guidance, no_music=not args.quick,
+                               progress=lambda line: print(line, file=sys.stderr, flush=True))
+    except (EvaluationError, audio_cli.AudioCliError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plot = out.with_suffix(".png")
+    plot_steps(tables, plot)
+    command = "python -m duodance_train.tempo_sweep " + " ".join(argv if argv is not None else sys.argv[1:])
+    out.write_text(report_text(name, tables, command, plot.name))
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

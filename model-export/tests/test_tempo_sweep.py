@@ -1,0 +1,89 @@
+"""The tempo sweep: stretching keeps the time map it claims, and strict tempo tells a couple
+stepping at the dance tempo from one stepping at its double."""
+
+import numpy as np
+import pytest
+
+from duodance_train import audio_cli, cmu_salsa, stretch, tempo_sweep
+from duodance_train.constants import FPS, SAMPLE_RATE
+from duodance_train.evaluate import Clip, Performance, cut_clips
+from duodance_train.synth_music import synthesize, write_wav
+
+REPO = audio_cli.REPO_ROOT
+needs_data = pytest.mark.skipif(not cmu_salsa.DEFAULT_DATA_DIR.exists(), reason="no CMU data")
+needs_binary = pytest.mark.skipif(not audio_cli.available(audio_cli.DEFAULT_BINARY),
+                                  reason="`duodance` release binary not built")
+
+
+def _envelope(path) -> np.ndarray:
+    """Smoothed 10-ms energy envelope of a file (100 values per second)."""
+    import soundfile
+
+    samples, rate = soundfile.read(path, dtype="float32")
+    hop = rate // 100
+    energy = np.array([np.sum(samples[i:i + hop] ** 2) for i in range(0, len(samples) - hop, hop)])
+    return np.convolve(energy, np.hanning(15), mode="same")  # 150 ms: the vocoder's smear
+
+
+def _clicks(times_s, seconds: float) -> np.ndarray:
+    """Short decaying noise bursts (drum-like) at ``times_s`` in silence, SAMPLE_RATE."""
+    samples = np.zeros(int(seconds * SAMPLE_RATE), dtype=np.float32)
+    n = int(0.04 * SAMPLE_RATE)
+    burst = (np.random.default_rng(0).standard_normal(n) * np.exp(-np.arange(n) / (0.01 * SAMPLE_RATE))).astype(np.float32)
+    for t in times_s:
+        samples[int(t * SAMPLE_RATE):int(t * SAMPLE_RATE) + len(burst)] = 0.5 * burst
+    return samples
+
+
+def test_a_stretched_file_is_the_source_played_faster_with_its_beats_mapped(tmp_path):
+    beats = np.arange(1.0, 7.5, 0.5)  # 120 bpm
+    source = tmp_path / "source.wav"
+    write_wav(source, _clicks(beats, 8.0))
+    out = tmp_path / "fast.wav"
+    seconds = stretch.stretch_file(source, 1.25, out)
+    assert seconds == pytest.approx(8.0 / 1.25, abs=0.05)
+    # the output's envelope is the source's played 1.25 times as fast, not as fast as before
+    out_env, src_env = _envelope(out), _envelope(source)
+    t = np.arange(len(out_env))
+
+    def match(speed: float) -> float:
+        return float(np.corrcoef(out_env, np.interp(t * speed, np.arange(len(src_env)), src_env))[0, 1])
+
+    assert match(1.25) > 0.5 and match(1.25) > match(1.0) + 0.3
+
+
+def test_a_ramp_maps_time_through_its_segments(tmp_path):
+    source = tmp_path / "source.wav"
+    write_wav(source, synthesize(100.0, 9.0, seed=6).samples)
+    speeds = np.array([0.9, 1.0, 1.2, 1.4])
+    knots = stretch.ramp_file(source, speeds, 2.0, tmp_path / "ramp.wav")
+    assert knots.shape == (5, 2) and np.all(np.diff(knots, axis=0) > 0)
+    # each segment lasts its source length over its speed, within the crossfades
+    assert np.allclose(np.diff(knots[:, 1]), 2.0 / speeds, atol=0.05)
+
+
+@needs_data
+def test_strict_tempo_holds_for_real_takes_and_fails_for_them_at_double_speed():
+    from duodance_train.kinematic_beats import beat_grid
+
+    pair, dancers = cmu_salsa.take_pair_motion("06")
+    grid = beat_grid(dancers["lead"].positions, dancers["follow"].positions)
+    clips = cut_clips(Performance("take 06", pair, grid.beat_frames / FPS, "test"))
+    real = [tempo_sweep.score_clip(c, c.music_bpm) for c in clips]
+    # the same motion twice as fast, against beats at the original dance tempo
+    fast = pair[::2]
+    beats_s = np.arange(0, len(fast) / FPS, 60.0 / grid.tempo_bpm)
+    doubled = [tempo_sweep.score_clip(c, c.music_bpm) for c in cut_clips(Performance("x2", fast, beats_s, "test"))]
+    assert np.mean([s.strict for s in real]) >= 0.4
+    assert np.mean([s.strict for s in doubled]) <= 0.2
+    assert np.median([s.landings_per_beat for s in doubled]) > tempo_sweep.LANDINGS_PER_BEAT[1]
+
+
+@needs_binary
+def test_the_quick_sweep_writes_a_report(tmp_path):
+    out = tmp_path / "sweep.md"
+    model = REPO / "tests" / "fixtures" / "models" / "tiny-test"
+    assert tempo_sweep.main([str(model), "--quick", "--threads", "1", "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "## real" in text and "## model" in text and "| 90–99 |" in text and "| 120–129 |" in text
+    assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
