@@ -32,6 +32,14 @@ def test_train_resume_export_sample(tmp_path, capsys):
     with pytest.raises(SystemExit, match="already at step 6"):
         main(["train", "--resume", str(checkpoint), "--anneal-to-step", "5", *common])
     assert checkpoint.with_suffix(".loss.png").stat().st_size > 0
+    # a run fine-tuned from it starts at its step and names it
+    tuned = tmp_path / "tuned.pt"
+    main(["train", "--fine-tune", str(checkpoint), "--checkpoint", str(tuned), "--max-steps", "7", *common])
+    assert TrainState.load(tuned).fine_tuned_from["step"] == 6 and TrainState.load(tuned).step == 7
+    with pytest.raises(SystemExit, match="pick one"):
+        main(["train", "--fine-tune", str(checkpoint), "--resume", str(tuned), *common])
+    main(["slim", str(tuned), "--out", str(tmp_path / "tuned-slim.pt")])
+    assert TrainState.load(tmp_path / "tuned-slim.pt").step == 7
 
     model_dir = tmp_path / "model"
     main(["export", str(checkpoint), "--out", str(model_dir), "--name", "tiny-cli"])

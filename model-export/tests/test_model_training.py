@@ -188,6 +188,23 @@ def test_a_checkpoint_from_before_the_average_resumes_with_one_started_from_its_
         torch.testing.assert_close(a, b)
 
 
+def test_a_slim_checkpoint_is_small_and_resumes_from_its_moving_average(pairs, tmp_path):
+    state = train(new_state(get_preset("tiny"), "mel", pairs, "synthetic", "-", seed=4, normalizer_windows=100), pairs,
+                  minutes=1, max_steps=3, threads=1, log=lambda _: None)
+    full, slim = tmp_path / "full.pt", tmp_path / "slim.pt"
+    state.save(full)
+    state.save_slim(slim)
+    assert slim.stat().st_size < 0.4 * full.stat().st_size
+    resumed = TrainState.load(slim)
+    assert (resumed.step, resumed.ema_steps, resumed.history) == (state.step, state.ema_steps, state.history)
+    for ema, weights, loaded_ema in zip(state.ema.state_dict().values(), resumed.model.state_dict().values(),
+                                        resumed.ema.state_dict().values()):
+        torch.testing.assert_close(weights, ema, atol=1e-3, rtol=1e-3)  # half precision
+        assert weights.dtype == ema.dtype and torch.equal(weights, loaded_ema)
+    assert not resumed.optimizer.state  # fresh moments
+    assert train(resumed, pairs, minutes=1, max_steps=4, threads=1, log=lambda _: None).step == 4
+
+
 def test_a_preset_with_unknown_fields_is_refused_by_name():
     saved = get_preset("tiny").to_dict()
     assert Preset.from_dict(saved) == get_preset("tiny")

@@ -115,6 +115,16 @@ def _distill(args) -> None:
                       "last": state.history[-1] if state.history else None}))
 
 
+def _slim(args) -> None:
+    from .train import TrainState
+
+    state = TrainState.load(Path(args.checkpoint))
+    out = Path(args.out)
+    state.save_slim(out)
+    print(json.dumps({"slim": str(out), "step": state.step, "bytes": out.stat().st_size,
+                      "from_bytes": Path(args.checkpoint).stat().st_size}))
+
+
 def _export(args) -> None:
     from .diffusion import cosine_alphas_cumprod
     from .export import TrainingCard, default_version, export_model_dir
@@ -339,6 +349,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--steps", type=int, default=None,
                    help="the manifest's default DDIM steps (default: the preset's sampler_steps)")
     p.set_defaults(run=_export)
+
+    p = sub.add_parser("slim", help="full training state → the checkpoint the repository keeps (EMA, half precision)")
+    p.add_argument("checkpoint")
+    p.add_argument("--out", required=True)
+    p.set_defaults(run=_slim)
 
     p = sub.add_parser("sample", help="reference sampler: features .npy → world motion .npy [F, 524]")
     p.add_argument("model")

@@ -34,6 +34,8 @@ from .skeleton import load_skeleton_offsets
 STD_FLOOR = 1e-3  # channels that barely vary (contacts of a rarely lifted foot) would blow up x/std
 NORMALIZER_WINDOWS = 2000  # random windows the mean/std are estimated on
 SKELETON_JSON = Path(__file__).resolve().parents[2] / "data" / "skeleton.json"  # the data pipeline's
+# Marks a checkpoint of TrainState.save_slim (EMA in half precision, no optimiser state).
+SLIM_FORMAT = "slim_ema_half"
 DEFAULT_DATASET = Path(__file__).resolve().parents[2] / "data" / "build" / "duodance-salsa-v1.npz"
 
 
@@ -207,34 +209,57 @@ class TrainState:
             return self.model, "last step"
         return self.ema, self.weights_note or f"EMA {self.preset.ema_decay:g} over the last {self.ema_steps} steps"
 
-    def save(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        torch.save({
-            "model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+    def _metadata(self) -> dict:
+        return {
             "preset": self.preset.to_dict(), "feature_set": self.feature_set,
             "normalizer": {k: getattr(self.normalizer, k).tolist() for k in ("motion_mean", "motion_std", "audio_mean", "audio_std")},
             "dataset": self.dataset, "dataset_sha256": self.dataset_sha256,
             "step": self.step, "minutes": self.minutes, "history": self.history, "seed": self.seed,
-            "ema": self.ema.state_dict(), "ema_steps": self.ema_steps, "weights_note": self.weights_note,
+            "ema_steps": self.ema_steps, "weights_note": self.weights_note,
             "distillation": self.distillation, "fine_tuned_from": self.fine_tuned_from,
-        }, tmp)
+        }
+
+    def save(self, path: Path) -> None:
+        """The whole state (weights, EMA, AdamW moments): what a run writes as it goes, so that it
+        resumes exactly. About 39 MB for the default; commit :meth:`save_slim` instead."""
+        self._write({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+                     "ema": self.ema.state_dict(), **self._metadata()}, path)
+
+    def save_slim(self, path: Path) -> None:
+        """What the repository keeps of a run (checkpoints/README.md, "Weights policy"): the EMA
+        weights in half precision and the metadata, about a ninth of :meth:`save`. Resuming it
+        starts from the EMA as the weights with fresh AdamW moments (:meth:`load`)."""
+        half = {k: v.half() if v.is_floating_point() else v for k, v in self.ema.state_dict().items()}
+        self._write({SLIM_FORMAT: True, "ema_half": half, **self._metadata()}, path)
+
+    @staticmethod
+    def _write(payload: dict, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        torch.save(payload, tmp)
         tmp.replace(path)  # a crash mid-write never leaves a truncated checkpoint
 
     @staticmethod
     def load(path: Path) -> "TrainState":
+        """A checkpoint of :meth:`save` (resumes exactly) or of :meth:`save_slim` (its EMA becomes
+        the weights and the EMA, in single precision; the optimiser starts with zero moments)."""
         ckpt = torch.load(path, map_location="cpu", weights_only=False)
         preset = Preset.from_dict(ckpt["preset"])
         model = DuetDenoiser(preset, feature_dims(ckpt["feature_set"]))
-        model.load_state_dict(ckpt["model"])
-        optimizer = make_optimizer(model, preset)
-        optimizer.load_state_dict(ckpt["optimizer"])
+        ema = None
+        if ckpt.get(SLIM_FORMAT):
+            model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in ckpt["ema_half"].items()})
+            ema = copy.deepcopy(model).eval().requires_grad_(False)
+            optimizer = make_optimizer(model, preset)
+        else:
+            model.load_state_dict(ckpt["model"])
+            optimizer = make_optimizer(model, preset)
+            optimizer.load_state_dict(ckpt["optimizer"])
+            if "ema" in ckpt:
+                ema = DuetDenoiser(preset, feature_dims(ckpt["feature_set"])).eval().requires_grad_(False)
+                ema.load_state_dict(ckpt["ema"])
         for group in optimizer.param_groups:  # the preset's rate, not the one saved with the moments
             group["lr"] = preset.lr_at(ckpt["step"])
-        ema = None
-        if "ema" in ckpt:
-            ema = DuetDenoiser(preset, feature_dims(ckpt["feature_set"])).eval().requires_grad_(False)
-            ema.load_state_dict(ckpt["ema"])
         n = ckpt["normalizer"]
         return TrainState(
             model, optimizer, preset, ckpt["feature_set"],
