@@ -1,25 +1,33 @@
-//! `duodance cleanup DANCE.json --out CLEAN.{json,glb,…} [--picture WORST.png]`: the contact
-//! clean-up of the service (`duodance_motion::cleanup`) on a dance document, e.g. one generated
-//! with `--no-cleanup`; prints the contact measures before and after as JSON
+//! `duodance cleanup DANCE.{json,npy} --out CLEAN.{json,glb,npy,…} [--picture WORST.png]`: the
+//! contact clean-up of the service (`duodance_motion::cleanup`) on a dance document (e.g. one
+//! generated with `--no-cleanup`) or on the sampler's raw 524-d motion as `.npy` (what the Python
+//! evaluation generates); prints the contact measures before and after as JSON
 //! (`duodance_motion::contact_metrics`) and how far the partners were pushed apart, so the
-//! figures score the very code the service runs. (The reader refuses documents without frames.)
+//! figures score the very code the service runs. (The readers refuse dances without frames.)
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::Context as _;
-use duodance_export::{ExportOptions, PreviewOptions};
+use anyhow::{bail, Context as _};
+use duodance_export::PreviewOptions;
 use duodance_motion::cleanup::clean;
 use duodance_motion::contact_metrics::{deepest_overlap, measure};
-use duodance_motion::{Dance, DancerMotion};
+use duodance_motion::representation::{DANCER_DIMS, PAIR_DIMS};
+use duodance_motion::skeleton::{DuetSkeleton, FPS};
+use duodance_motion::{decode_dancer, Dance, DancerMotion, GenerationInfo, MusicInfo, RotationSource};
+
+use super::output::{write_file, Output};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A JSON dance document written with root motion (not `in_place`).
+    /// The dance: a JSON dance document written with root motion (not `in_place`), or a `.npy`
+    /// of the sampler's motion, float32 [frames, 524] (lead | follow, docs/contracts.md §2),
+    /// decoded with --skeleton as the service decodes it.
     pub dance: PathBuf,
-    /// Where to write the cleaned dance; the format follows the extension (`.json`, `.gltf`,
-    /// `.glb`, `.bvh` = a zip of both dancers), JSON for any other.
+    /// The model's `skeleton.json` (its directory under server/models), for a `.npy` dance.
     #[arg(long)]
-    pub out: PathBuf,
+    pub skeleton: Option<PathBuf>,
+    #[command(flatten)]
+    pub output: Output,
     /// Keep the lead exactly as it is (it was given, as in reactive mode): clean the follow only.
     #[arg(long)]
     pub keep_lead: bool,
@@ -33,23 +41,30 @@ pub struct Args {
 const MAX_FRAMES: usize = 108_000;
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    args.output.check()?;
     let bytes = std::fs::read(&args.dance).with_context(|| format!("cannot read {}", args.dance.display()))?;
-    let mut dance = duodance_export::read_json(&bytes, MAX_FRAMES).with_context(|| args.dance.display().to_string())?;
+    let is_npy = args.dance.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+    let mut dance = match (is_npy, &args.skeleton) {
+        (true, Some(skeleton)) => read_motion(&bytes, skeleton),
+        (true, None) => bail!("a .npy dance needs --skeleton (the model's skeleton.json)"),
+        (false, Some(_)) => bail!("--skeleton is for a .npy dance; a dance document carries its skeletons"),
+        (false, None) => Ok(duodance_export::read_json(&bytes, MAX_FRAMES)?),
+    }
+    .with_context(|| args.dance.display().to_string())?;
     let before = measure(&dance);
     let raw = dance.clone();
     let started = std::time::Instant::now();
     clean(&mut dance, args.keep_lead, 0);
     let seconds = started.elapsed().as_secs_f64();
     let after = measure(&dance);
-    let written = duodance_export::encode(&dance, super::format_of(&args.out), &ExportOptions::default())?;
-    std::fs::write(&args.out, written).with_context(|| format!("cannot write {}", args.out.display()))?;
+    args.output.write(&dance)?;
     let worst = worst_frame(&raw);
     if let Some(path) = &args.picture {
         let png = duodance_export::render_preview_png(
             &before_and_after(&raw, &dance, worst),
             &PreviewOptions { panels: 2, panel_px: 480 },
         )?;
-        std::fs::write(path, png).with_context(|| format!("cannot write {}", path.display()))?;
+        write_file(path, &png)?;
     }
     let report = serde_json::json!({
         "frames": dance.frame_count(),
@@ -62,6 +77,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     });
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
+}
+
+/// A dance from the sampler's `[frames, 524]` motion, decoded as the service decodes it
+/// (`pipeline.rs`: positions fitted, root motion); no music or generation settings are known.
+fn read_motion(bytes: &[u8], skeleton: &Path) -> anyhow::Result<Dance> {
+    let (shape, values) = duodance_audio::npy::read_f32(bytes)?;
+    let frames = match shape[..] {
+        [frames, PAIR_DIMS] if (2..=MAX_FRAMES).contains(&frames) => frames,
+        _ => bail!("expected float32 [frames, {PAIR_DIMS}] with 2…{MAX_FRAMES} frames, got {shape:?}"),
+    };
+    let skeleton = DuetSkeleton::load(skeleton)?;
+    let decode = |offset, skeleton| decode_dancer(&values, PAIR_DIMS, offset, skeleton, RotationSource::default());
+    Ok(Dance {
+        fps: FPS as f32,
+        lead: decode(0, &skeleton.lead)?,
+        follow: decode(DANCER_DIMS, &skeleton.follow)?,
+        music: MusicInfo { tempo_bpm: 0.0, beats_s: Vec::new(), duration_s: (frames - 1) as f32 / FPS as f32 },
+        generation: GenerationInfo::default(),
+        warnings: Vec::new(),
+    })
 }
 
 /// The frame where the partners' capsules overlap deepest.

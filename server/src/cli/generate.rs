@@ -1,7 +1,6 @@
 //! `duodance generate AUDIO --out FILE`: one song → one dance file, with a progress bar.
-//! The format follows the file extension (`.json`, `.gltf`, `.glb`, `.bvh` = a zip of both
-//! dancers); anything else is JSON. `--lead` / `--prefix` take JSON dance documents (as this
-//! command writes them) whose motion the new dance keeps.
+//! The format follows the file extension ([`super::output`]). `--lead` / `--prefix` take JSON
+//! dance documents (as this command writes them) whose motion the new dance keeps.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -9,9 +8,9 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use duodance_audio::Decoder;
-use duodance_export::ExportOptions;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use super::output::Output;
 use crate::pipeline::{
     CancelToken, Engine, EngineConfig, GenerateOptions, GivenDance, GivenMotion, MotionPart, Progress,
 };
@@ -20,9 +19,8 @@ use crate::pipeline::{
 pub struct Args {
     /// The song (any format the audio decoder reads: WAV, FLAC, MP3, OGG, AAC/M4A, …).
     pub audio: PathBuf,
-    /// Where to write the dance.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[command(flatten)]
+    pub output: Output,
     /// RNG seed: the same song, options, seed and model version give byte-identical output.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -67,7 +65,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let format = super::format_of(&args.out);
+    args.output.check()?;
     let audio = std::fs::read(&args.audio).with_context(|| format!("cannot read {}", args.audio.display()))?;
     let config = EngineConfig {
         models_dir: args.models_dir.clone(),
@@ -130,8 +128,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let dance = engine.submit(audio, options, motion, progress, CancelToken::new())?.wait_blocking()?;
     bar.finish();
     let generated = started.elapsed().as_secs_f64();
-    let bytes = duodance_export::encode(&dance, format, &ExportOptions::default())?;
-    std::fs::write(&args.out, bytes).with_context(|| format!("cannot write {}", args.out.display()))?;
+    args.output.write(&dance)?;
     let seconds = started.elapsed().as_secs_f64();
     let [features_s, denoised_s] = *stages.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     eprintln!(
@@ -142,7 +139,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     eprintln!(
         "{}: {:.1} s of music, {} frames, model {} ({}), {} steps, {:.1} s ({:.2}× real time)",
-        args.out.display(),
+        args.output.out.display(),
         dance.music.duration_s,
         dance.frame_count(),
         dance.generation.model,

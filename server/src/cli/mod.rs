@@ -5,6 +5,7 @@ pub mod cleanup;
 pub mod decode_worker;
 pub mod features;
 pub mod generate;
+pub mod output;
 pub mod serve;
 
 use clap::{Parser, Subcommand};
@@ -46,12 +47,4 @@ impl Cli {
             Command::DecodeWorker(args) => decode_worker::run(args),
         }
     }
-}
-
-/// The format a file's extension names (`.json`, `.gltf`, `.glb`, `.bvh` = a zip of both
-/// dancers); JSON for any other.
-fn format_of(path: &std::path::Path) -> duodance_export::Format {
-    path.extension()
-        .and_then(|e| duodance_export::Format::parse(&e.to_string_lossy().to_lowercase(), None).ok())
-        .unwrap_or(duodance_export::Format::Json)
 }

@@ -1,0 +1,102 @@
+//! What the commands that write a dance put in a file: the extension names the format and the file
+//! holds exactly that (one dancer's BVH for `.bvh`, both as `.zip` only when asked), impossible
+//! combinations are refused before any work, and `duodance cleanup` reads the sampler's raw
+//! `[frames, 524]` motion as the Python evaluation hands it over. Runs the real binary.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use common::repo;
+
+const MOTION: &str = "tests/fixtures/golden/song_20s/motion.npy";
+const SKELETON: &str = "tests/fixtures/models/tiny-test/skeleton.json";
+
+fn cleanup(out: &Path, extra: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_duodance"))
+        .arg("cleanup")
+        .arg(repo().join(MOTION))
+        .arg("--skeleton")
+        .arg(repo().join(SKELETON))
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap()
+}
+
+fn workdir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("duodance-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+#[test]
+fn cleanup_reads_raw_motion_and_writes_world_positions_as_npy() {
+    let dir = workdir("npy");
+    let out = dir.join("clean.npy");
+    let done = cleanup(&out, &[]);
+    assert!(done.status.success(), "{}", stderr(&done));
+    let report: serde_json::Value = serde_json::from_slice(&done.stdout).unwrap();
+    assert_eq!(report["frames"], 601);
+    assert_eq!(report["cleaned"]["under_floor"], 0.0, "{report}");
+    let (shape, positions) = duodance_audio::npy::read_f32(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(shape, [601, 2, 22, 3]);
+    // the JSON document of the same run holds the same lead pelvis on frame 10 (rounded to 1e-5 m)
+    let json = dir.join("clean.json");
+    assert!(cleanup(&json, &[]).status.success());
+    let document: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let pelvis = &document["dancers"]["lead"]["positions"][10]; // [J × 3], joint-major
+    let from_npy = &positions[10 * 132..10 * 132 + 3];
+    for (axis, value) in from_npy.iter().enumerate() {
+        assert!((pelvis[axis].as_f64().unwrap() - f64::from(*value)).abs() < 2e-5, "{pelvis} vs {from_npy:?}");
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_file_holds_what_its_extension_says() {
+    let dir = workdir("formats");
+    let bvh = dir.join("follow.bvh");
+    assert!(cleanup(&bvh, &["--dancer", "follow"]).status.success());
+    let text = std::fs::read_to_string(&bvh).unwrap();
+    assert!(text.starts_with("HIERARCHY") && text.contains("ROOT pelvis"), "{}", &text[..40]);
+    let zip = dir.join("both.zip");
+    assert!(cleanup(&zip, &[]).status.success());
+    assert_eq!(&std::fs::read(&zip).unwrap()[..2], b"PK");
+    let in_place = dir.join("in-place.json");
+    assert!(cleanup(&in_place, &["--in-place"]).status.success());
+    let document: serde_json::Value = serde_json::from_slice(&std::fs::read(&in_place).unwrap()).unwrap();
+    assert_eq!(document["root_motion"], "in_place");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn impossible_outputs_are_refused_before_any_work() {
+    let dir = workdir("refused");
+    for (out, extra, message) in [
+        ("both.bvh", &[][..], "holds one dancer"),
+        ("lead.glb", &["--dancer", "lead"][..], "--dancer is for .bvh"),
+        ("both.zip", &["--dancer", "lead"][..], "--dancer is for .bvh"),
+        ("dance.txt", &[][..], "unknown output extension"),
+        ("world.npy", &["--in-place"][..], "--in-place is for the animation formats"),
+    ] {
+        let done = cleanup(&dir.join(out), extra);
+        assert!(!done.status.success() && stderr(&done).contains(message), "{out}: {}", stderr(&done));
+        assert!(!dir.join(out).exists(), "{out} was written");
+    }
+    // generate refuses a BVH without a dancer before it reads the song or loads a model
+    let done = Command::new(env!("CARGO_BIN_EXE_duodance"))
+        .args(["generate", "/no/such/song.wav", "--out"])
+        .arg(dir.join("dance.bvh"))
+        .output()
+        .unwrap();
+    assert!(!done.status.success() && stderr(&done).contains("holds one dancer"), "{}", stderr(&done));
+    let _ = std::fs::remove_dir_all(dir);
+}
