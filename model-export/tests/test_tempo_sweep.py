@@ -83,7 +83,22 @@ def test_strict_tempo_holds_for_real_takes_and_fails_for_them_at_double_speed():
 def test_the_quick_sweep_writes_a_report(tmp_path):
     out = tmp_path / "sweep.md"
     model = REPO / "tests" / "fixtures" / "models" / "tiny-test"
-    assert tempo_sweep.main([str(model), "--quick", "--threads", "1", "--out", str(out)]) == 0
+    assert tempo_sweep.main([str(model), "--quick", "--cleanup", "--threads", "1", "--out", str(out)]) == 0
     text = out.read_text()
-    assert "## real" in text and "## model" in text and "| 90–99 |" in text and "| 120–129 |" in text
+    assert "## real" in text and "## model" in text and "## model, cleaned" in text
+    assert "| 90–99 |" in text and "| 120–129 |" in text
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@needs_binary
+def test_the_evaluation_cleans_dances_with_the_services_own_stage(tmp_path):
+    from duodance_train.evaluation_report import _cleanup_table
+
+    motion = np.load(REPO / "tests" / "fixtures" / "golden" / "song_20s" / "motion.npy")
+    skeleton = REPO / "tests" / "fixtures" / "models" / "tiny-test" / "skeleton.json"
+    positions, report = audio_cli.cleanup(motion, skeleton, tmp_path)
+    assert positions.shape == (2, len(motion), 22, 3)
+    assert report["frames"] == len(motion) and report["cleaned"]["under_floor"] == 0.0
+    assert positions[:, :, [7, 8, 10, 11], 1].min() >= -0.01  # the feet the report says are above the floor
+    table = "\n".join(_cleanup_table([report, report]))
+    assert "| frames with partner capsules overlapping > 1 cm |" in table

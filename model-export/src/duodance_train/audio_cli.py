@@ -1,8 +1,11 @@
-"""The Rust audio front-end as the dataset sees it: ``duodance features`` and ``duodance beats``.
+"""The Rust binary as the Python side sees it: ``duodance features`` and ``duodance beats`` (the
+audio front-end) and ``duodance cleanup`` (the contact clean-up stage).
 
 Training and serving must share one implementation of the features (docs/contracts.md §1), so the
 dataset never computes them in Python: it calls the release binary on the exact audio file of each
 pair. The base sets are stored separately (``mel+rhythm`` is the concatenation ``mel | rhythm``).
+Likewise the evaluation scores cleaned dances by handing the sampler's motion to the service's
+own clean-up (:func:`cleanup`), not a Python copy of it.
 """
 
 from __future__ import annotations
@@ -58,6 +61,23 @@ def beats(audio: Path, binary: Path = DEFAULT_BINARY) -> dict:
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise AudioCliError(f"`duodance beats {audio}` printed unexpected JSON: {text[:200]!r}") from exc
     return result
+
+
+def cleanup(motion: np.ndarray, skeleton: Path, workdir: Path, binary: Path = DEFAULT_BINARY) -> tuple[np.ndarray, dict]:
+    """``duodance cleanup`` on the sampler's motion [T, 524] (decoded with the model's
+    ``skeleton.json`` as the service decodes it) → the cleaned joint positions [2, T, 22, 3]
+    (lead, follow; metres) and the command's report (contact measures raw and cleaned)."""
+    raw, cleaned = Path(workdir) / "raw-motion.npy", Path(workdir) / "cleaned-positions.npy"
+    np.save(raw, np.ascontiguousarray(motion, dtype=np.float32))
+    text = _run(binary, ["cleanup", str(raw), "--skeleton", str(skeleton), "--out", str(cleaned)])
+    positions = np.load(cleaned)
+    if positions.shape != (len(motion), 2, 22, 3):
+        raise AudioCliError(f"`duodance cleanup` wrote {positions.shape}, expected ({len(motion)}, 2, 22, 3)")
+    try:
+        report = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise AudioCliError(f"`duodance cleanup` printed unexpected output: {text[:200]!r}") from exc
+    return np.moveaxis(positions, 1, 0).astype(np.float64), report
 
 
 def version(binary: Path = DEFAULT_BINARY) -> str:

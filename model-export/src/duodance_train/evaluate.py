@@ -345,6 +345,9 @@ class EvaluationResult:
     songs: list[Song]
     generated: dict[tuple[str, float, int], np.ndarray]  # (song, guidance, seed) → [F, 524]
     seconds: float
+    # With a clean-up (``--cleanup``): the model rows are scored on the cleaned dances, and these
+    # are ``duodance cleanup``'s reports of the headline guidance's first seed, one per song.
+    cleanup_reports: list[dict] = field(default_factory=list)
 
 
 def _trim(song: Song, seconds: float) -> Song:
@@ -355,11 +358,13 @@ def _trim(song: Song, seconds: float) -> Song:
 
 
 def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Clip],
-                   settings: Settings, progress=print) -> EvaluationResult:
+                   settings: Settings, progress=print, cleanup=None) -> EvaluationResult:
     """Generates every (song, guidance, seed) and scores every row against the reference clips.
 
     songs: each with ``source``; songs carrying ``real_motion`` give the real-motion row.
-    reference_clips: real training clips (the FID reference)."""
+    reference_clips: real training clips (the FID reference).
+    cleanup: None, or motion [F, 524] → (cleaned positions [2, F, 22, 3], report) (e.g.
+    :func:`audio_cli.cleanup`): the model rows then score the cleaned dances."""
     import time
 
     started = time.perf_counter()
@@ -371,6 +376,8 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
     headline = settings.guidances[0]
 
     generated: dict[tuple[str, float, int], np.ndarray] = {}
+    cleaned: dict[tuple[str, float, int], np.ndarray] = {}  # [2, F, 22, 3] joint positions
+    reports: list[dict] = []
     jobs = [(i, g, 0) for i in range(len(songs)) for g in settings.guidances]
     jobs += [(i, headline, seed) for i in range(len(songs)) for seed in range(1, settings.seeds)]
     for index, (song_index, guidance, seed) in enumerate(jobs, 1):
@@ -378,12 +385,19 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
         song = songs[song_index]
         noise_seed = noise_seed_of(song_index, settings.noise_offset + seed)
         generated[(song.name, guidance, seed)] = generate(model, song, noise_seed, guidance, settings.steps)
+        if cleanup is not None:
+            cleaned[(song.name, guidance, seed)], report = cleanup(generated[(song.name, guidance, seed)])
+            if guidance == headline and seed == 0:
+                reports.append(report)
         progress(f"[{index}/{len(jobs)}] {song.name} guidance {guidance:g} seed {seed}: "
                  f"{time.perf_counter() - t0:.1f} s")
 
     def clips_of(selected: list[Song], guidance: float | None, seed: int = 0) -> list[Clip]:
         out = []
         for s in selected:
+            if guidance is not None and cleanup is not None:
+                out += cut_couple(s.name, cleaned[(s.name, guidance, seed)], s.beats_s)
+                continue
             motion = s.real_motion if guidance is None else generated[(s.name, guidance, seed)]
             out += cut_clips(Performance(s.name, motion, s.beats_s, s.source))
         return out
@@ -429,7 +443,7 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
     conditioning = Conditioning(float(np.mean(with_without)) if with_without else float("nan"),
                                 float(np.mean(seed_to_seed)) if seed_to_seed else None)
     return EvaluationResult(model.manifest.get("name", "?"), model.manifest, settings, tables, mm,
-                            conditioning, songs, generated, time.perf_counter() - started)
+                            conditioning, songs, generated, time.perf_counter() - started, reports)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -629,7 +643,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plots", type=Path, default=repo / "docs" / "eval")
     parser.add_argument("--threads", type=int, default=2, help="onnxruntime intra-op threads")
     parser.add_argument("--binary", type=Path, default=None,
-                        help="the duodance binary for the unseen music's features (default: target/release/duodance)")
+                        help="the duodance binary for the unseen music's features and --cleanup "
+                             "(default: target/release/duodance)")
+    parser.add_argument("--cleanup", action="store_true",
+                        help="score the model rows after the service's contact clean-up (`duodance cleanup` on every "
+                             "generated dance, with the model's skeleton.json); the report adds its measures")
     args = parser.parse_args(argv)
 
     if args.detectors:
@@ -668,8 +686,14 @@ def main(argv: list[str] | None = None) -> int:
             songs += unseen_synthetic_songs(feature_set, plan["song_seconds"] + 1.0, workdir,
                                             plan["unseen_tempos"], args.binary)
         reference = training_clips(dataset, plan["reference_clips"])
-        result = run_evaluation(model, songs, reference, settings,
-                                progress=lambda line: print(line, file=sys.stderr, flush=True))
+        with tempfile.TemporaryDirectory() as cleanup_dir:
+            from . import audio_cli
+
+            binary = args.binary or audio_cli.DEFAULT_BINARY
+            cleanup = (lambda motion: audio_cli.cleanup(motion, args.model / "skeleton.json", Path(cleanup_dir), binary)
+                       ) if args.cleanup else None
+            result = run_evaluation(model, songs, reference, settings,
+                                    progress=lambda line: print(line, file=sys.stderr, flush=True), cleanup=cleanup)
     except (EvaluationError, ValueError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

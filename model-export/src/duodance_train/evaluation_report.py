@@ -165,6 +165,26 @@ def _per_song_tempo_table(rows: list[RowScores]) -> list[str]:
     return lines
 
 
+CLEANUP_MEASURES = (  # duodance_motion::contact_metrics fields, as `duodance cleanup` prints them
+    ("under_floor", "frames with a foot joint or sole corner > 1 cm under the floor", 100, "%"),
+    ("overlap", "frames with partner capsules overlapping > 1 cm", 100, "%"),
+    ("contact_foot_speed_m_s", "median horizontal speed of contact feet (InterGen rule)", 1, " m/s"),
+    ("hand_hold", "frames with the wrists within 15 cm", 100, "%"),
+    ("mean_acceleration_m_s2", "mean joint acceleration", 1, " m/s²"),
+)
+
+
+def _cleanup_table(reports: list[dict]) -> list[str]:
+    """The Rust contact measures of the headline guidance's dances, raw and cleaned, mean over songs."""
+    lines = ["## Contact clean-up (Rust `contact_metrics`, headline guidance, mean over songs)", "",
+             "| measure | raw | cleaned |", "|---|---|---|"]
+    for key, name, scale, unit in CLEANUP_MEASURES:
+        raw = np.mean([r["raw"][key] for r in reports]) * scale
+        cleaned = np.mean([r["cleaned"][key] for r in reports]) * scale
+        lines.append(f"| {name} | {raw:.2f}{unit} | {cleaned:.2f}{unit} |")
+    return lines
+
+
 def write_report(result: EvaluationResult, out_md, plots_dir, command: str, commit: str,
                  machine: str) -> None:
     """EVALUATION.md (every number from ``result``) and its plots under ``plots_dir``."""
@@ -197,6 +217,8 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
         "- songs: " + ", ".join(f"{sum(1 for x in result.songs if x.source == src)} {src}"
                                  for src in sorted({x.source for x in result.songs})),
         f"- wall time {result.seconds / 60:.1f} min on {machine}",
+        *([f"- model rows scored after the contact clean-up: `duodance cleanup` (the service's own stage) on every "
+           "generated dance; its measures are under \"Contact clean-up\""] if result.cleanup_reports else []),
         "",
         "## Judged criteria (issue 7), headline guidance",
         "",
@@ -230,6 +252,8 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
     for name, rows in result.tables.items():
         lines += [f"## {name}: rhythm", ""] + _rhythm_table(rows) + [""]
         lines += [f"## {name}: motion quality and partnering", ""] + _quality_table(rows) + [""]
+    if result.cleanup_reports:
+        lines += _cleanup_table(result.cleanup_reports) + [""]
     pooled = _pooled(result)
     lines += ["## Step tempo per song (median over its clips; fraction within 5%)", ""]
     lines += _per_song_tempo_table(pooled) + [""]

@@ -39,7 +39,9 @@ import numpy as np
 from . import audio_cli, metrics
 from . import motion_tempo as tempo
 from .constants import FPS
-from .evaluate import Clip, EvaluationError, Performance, Song, cmu_take_clips, cut_clips, dance_beats_for, generate
+from .evaluate import (
+    Clip, EvaluationError, Song, cmu_take_clips, couple_positions, cut_couple, dance_beats_for, generate,
+)
 from .dataset_build import DEFAULT_MUSIC_DIR as MUSIC_DIR
 from .pairing import dance_tempo
 from .stretch import ramp_file, stretch_file
@@ -217,24 +219,34 @@ def _band(bpm: float) -> int:
 
 
 def run_sweep(model, songs: list[SweepSong], steps: int, guidance: float, no_music: bool = True,
-              progress=print) -> dict[str, list[BandRow]]:
-    """Every song danced at ``guidance`` (and at 0 if ``no_music``), scored per band and group."""
+              progress=print, cleanup=None) -> dict[str, list[BandRow]]:
+    """Every song danced at ``guidance`` (and at 0 if ``no_music``), scored per band and group.
+    cleanup: None, or motion [F, 524] → (positions [2, F, 22, 3], report) (:func:`audio_cli.cleanup`):
+    the guided dances are also scored after it, as the "model, cleaned" rows."""
     real_clips, _ = cmu_take_clips()
     real_scores = [score_clip(c, c.music_bpm) for c in real_clips]
     tables: dict[str, list[BandRow]] = {"real": [band_row("CMU takes (raw, their own beats)", real_clips, real_scores)]}
+    groups: dict[str, dict[str, tuple[list[Clip], list[ClipScore]]]] = {}
+
+    def add(label: str, sweep_song: SweepSong, couple: np.ndarray) -> list[ClipScore]:
+        clips = cut_couple(sweep_song.song.name, couple, sweep_song.song.beats_s)
+        scores = [score_clip(c, sweep_song.music_bpm) for c in clips]
+        key = (f"{_band(sweep_song.music_bpm)}–{_band(sweep_song.music_bpm) + 9}"
+               if sweep_song.group == "stretched" else sweep_song.song.name)
+        group = groups.setdefault(label, {}).setdefault(key, ([], []))
+        group[0].extend(clips)
+        group[1].extend(scores)
+        return scores
+
     for label, weight in [("model", guidance)] + ([("no music", 0.0)] if no_music else []):
-        per_group: dict[str, tuple[list[Clip], list[ClipScore]]] = {}
         for index, sweep_song in enumerate(songs):
             motion = generate(model, sweep_song.song, index * 1_000, weight, steps)
-            clips = cut_clips(Performance(sweep_song.song.name, motion, sweep_song.song.beats_s, sweep_song.group))
-            scores = [score_clip(c, sweep_song.music_bpm) for c in clips]
-            key = (f"{_band(sweep_song.music_bpm)}–{_band(sweep_song.music_bpm) + 9}"
-                   if sweep_song.group == "stretched" else sweep_song.song.name)
-            group = per_group.setdefault(key, ([], []))
-            group[0].extend(clips)
-            group[1].extend(scores)
-            progress(f"{label}: {sweep_song.song.name}: {len(clips)} clips, strict tempo "
+            scores = add(label, sweep_song, couple_positions(motion))
+            if cleanup is not None and label == "model":
+                add("model, cleaned", sweep_song, cleanup(motion)[0])
+            progress(f"{label}: {sweep_song.song.name}: {len(scores)} clips, strict tempo "
                      f"{np.mean([s.strict for s in scores]) if scores else float('nan'):.2f}")
+    for label, per_group in groups.items():
         tables[label] = [band_row(key, clips, scores) for key, (clips, scores) in per_group.items() if clips]
     return tables
 
@@ -281,10 +293,11 @@ def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str,
                          f"{row.overlap_pct:.1f} | {row.under_floor_pct:.1f} | {row.contact_speed_m_s:.2f} | "
                          f"{'–' if label == 'real' else _judged(row, real)} |")
         lines.append("")
-    model_rows = [r for r in tables.get("model", []) if "–" in r.label]
-    if model_rows:
-        met = sum(_judged(r, real) == "yes" for r in model_rows)
-        lines += [f"Bands meeting every criterion: {met} of {len(model_rows)}.", ""]
+    for label in ("model", "model, cleaned"):
+        bands = [r for r in tables.get(label, []) if "–" in r.label]
+        if bands:
+            met = sum(_judged(r, real) == "yes" for r in bands)
+            lines += [f"{label}: bands meeting every criterion: {met} of {len(bands)}.", ""]
     if plot:
         lines += [f"![step tempo against music tempo]({plot})", ""]
     return "\n".join(lines)
@@ -327,6 +340,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--binary", type=Path, default=audio_cli.DEFAULT_BINARY)
     parser.add_argument("--out", type=Path, default=None, help="report (default: docs/eval/tempo-sweep-NAME.md)")
+    parser.add_argument("--cleanup", action="store_true",
+                        help="also score the guided dances after the service's contact clean-up (`duodance cleanup`)")
     args = parser.parse_args(argv)
     repo = Path(__file__).resolve().parents[3]
     try:
@@ -345,8 +360,10 @@ def main(argv: list[str] | None = None) -> int:
                                     sources=SWEEP_SOURCES[:1], seconds=10.0, extras=False)
             else:
                 songs = sweep_songs(model.manifest["features"]["set"], Path(workdir), args.binary)
+            cleanup = (lambda motion: audio_cli.cleanup(motion, args.model / "skeleton.json", Path(workdir), args.binary)
+                       ) if args.cleanup else None
             tables = run_sweep(model, songs, steps, guidance, no_music=not args.quick,
-                               progress=lambda line: print(line, file=sys.stderr, flush=True))
+                               progress=lambda line: print(line, file=sys.stderr, flush=True), cleanup=cleanup)
     except (EvaluationError, audio_cli.AudioCliError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
