@@ -8,13 +8,13 @@
 //! - Leaf joints (head, wrists, toes) end in an `End Site` half their own bone length further on,
 //!   so every joint has a visible bone in Blender.
 
+use duodance_motion::rotation::{normalize_quat, quat_to_euler_zxy, scale};
 use std::fmt::Write as _;
 use std::io::{Cursor, Write as _};
 
 use duodance_motion::{Dance, DancerMotion};
 
 use crate::error::ExportError;
-use crate::math;
 use crate::Dancer;
 
 /// Decimal places of positions and offsets (metres): 1 µm.
@@ -71,7 +71,7 @@ fn write_joint(text: &mut String, motion: &DancerMotion, joint: usize, depth: us
     let children: Vec<usize> =
         (joint + 1..skeleton.joint_count()).filter(|&c| skeleton.parents[c] == Some(joint)).collect();
     if children.is_empty() {
-        let end = vector(math::scale(skeleton.offsets[joint], 0.5));
+        let end = vector(scale(skeleton.offsets[joint], 0.5));
         let _ = writeln!(text, "{indent}\tEnd Site\n{indent}\t{{\n{indent}\t\tOFFSET {end}\n{indent}\t}}");
     }
     for child in children {
@@ -86,7 +86,7 @@ fn write_motion(text: &mut String, motion: &DancerMotion, fps: f32, channel_orde
         let rotations = motion.frame_rotations(frame);
         let mut line = vector(motion.root_translation[frame]);
         for &joint in channel_order {
-            let [z, x, y] = math::quat_to_euler_zxy(math::normalize_quat(rotations[joint]));
+            let [z, x, y] = quat_to_euler_zxy(normalize_quat(rotations[joint]));
             let _ = write!(
                 line,
                 " {:.p$} {:.p$} {:.p$}",

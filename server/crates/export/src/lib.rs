@@ -11,13 +11,13 @@
 //! - `root_motion`: the in-place option (the couple's travel removed).
 //! - `json/` (the document's one layout, its writer; `read`: [`read_json`], [`ReadError`]),
 //!   `gltf/` (document, binary buffer, body mesh, GLB container), `bvh`, `preview`.
-//! - `math`: quaternions and vectors. [`synthetic`]: a procedural duet for tests and samples.
+//! - [`synthetic`]: a procedural duet for tests and samples. Rotations and vectors come from
+//!   `duodance_motion::rotation`, the one rotation module.
 
 mod bvh;
 mod error;
 mod gltf;
 mod json;
-mod math;
 mod preview;
 mod root_motion;
 pub mod synthetic;

@@ -3,11 +3,11 @@
 //! floor line drawn) above a top view (looking down, +Z towards the bottom) for each instant.
 //! Every panel shows the same 2.4 m square centred on the couple, so sizes compare across panels.
 
+use duodance_motion::rotation::Vec3;
 use duodance_motion::{Dance, DancerMotion};
 use tiny_skia::{Color, Paint, PathBuilder, Pixmap, Rect, Stroke, Transform};
 
 use crate::error::ExportError;
-use crate::math::Vec3;
 
 /// Side of the square of floor (or of air above it) that one panel shows, metres.
 const PANEL_EXTENT_M: f32 = 2.4;

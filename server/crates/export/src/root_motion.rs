@@ -6,9 +6,8 @@
 //! frame; the partners keep their spacing and turns, the couple stays at the origin. Heights are
 //! untouched. Positions move with the roots, so the forward-kinematics invariant still holds.
 
+use duodance_motion::rotation::{sub, Vec3};
 use duodance_motion::{Dance, DancerMotion};
-
-use crate::math::{self, Vec3};
 
 /// A copy of `dance` whose couple centre stays at x = z = 0.
 pub fn in_place(dance: &Dance) -> Dance {
@@ -29,9 +28,9 @@ pub fn in_place(dance: &Dance) -> Dance {
 fn shift(motion: &mut DancerMotion, centres: &[Vec3]) {
     let joints = motion.skeleton.joint_count();
     for (frame, centre) in centres.iter().enumerate() {
-        motion.root_translation[frame] = math::sub(motion.root_translation[frame], *centre);
+        motion.root_translation[frame] = sub(motion.root_translation[frame], *centre);
         for position in &mut motion.positions[frame * joints..(frame + 1) * joints] {
-            *position = math::sub(*position, *centre);
+            *position = sub(*position, *centre);
         }
     }
 }
@@ -40,6 +39,7 @@ fn shift(motion: &mut DancerMotion, centres: &[Vec3]) {
 mod tests {
     use super::*;
     use crate::synthetic::synthetic_duet;
+    use duodance_motion::rotation::norm;
 
     #[test]
     fn the_couple_stays_centred_and_keeps_its_spacing() {
@@ -48,13 +48,12 @@ mod tests {
         for frame in [0, 60, 119] {
             let (lead, follow) = (still.lead.root_translation[frame], still.follow.root_translation[frame]);
             assert!((lead[0] + follow[0]).abs() < 1e-5 && (lead[2] + follow[2]).abs() < 1e-5);
-            let before =
-                math::length(math::sub(dance.lead.root_translation[frame], dance.follow.root_translation[frame]));
-            assert!((math::length(math::sub(lead, follow)) - before).abs() < 1e-5);
+            let before = norm(sub(dance.lead.root_translation[frame], dance.follow.root_translation[frame]));
+            assert!((norm(sub(lead, follow)) - before).abs() < 1e-5);
             assert_eq!(lead[1], dance.lead.root_translation[frame][1]);
             // A hand keeps its place relative to the pelvis.
-            let hand = |d: &Dance| math::sub(d.lead.frame_positions(frame)[20], d.lead.root_translation[frame]);
-            assert!(math::length(math::sub(hand(&still), hand(&dance))) < 1e-5);
+            let hand = |d: &Dance| sub(d.lead.frame_positions(frame)[20], d.lead.root_translation[frame]);
+            assert!(norm(sub(hand(&still), hand(&dance))) < 1e-5);
         }
     }
 }

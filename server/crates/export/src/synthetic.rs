@@ -8,10 +8,10 @@
 
 use duodance_motion::kinematics::forward_kinematics;
 use duodance_motion::rotation::Mat3;
+use duodance_motion::rotation::{add, quat_from_axis_angle, quat_mul, scale, Quat, Vec3, QUAT_IDENTITY};
 use duodance_motion::skeleton::smpl_skeleton;
 use duodance_motion::{Dance, DancerMotion, GenerationInfo, MusicInfo, Skeleton};
 
-use crate::math::{self, Quat, Vec3};
 use crate::Dancer;
 
 /// Rest offsets of an adult of about 1.7 m in SMPL's T-pose, metres, Y-up, facing +Z, left = +X
@@ -73,9 +73,9 @@ pub fn synthetic_duet(frames: usize) -> Dance {
     }
 }
 
-/// The SMPL skeleton of an adult of about 1.7 m, scaled uniformly by `scale`.
-pub fn adult_skeleton(scale: f32) -> Skeleton {
-    smpl_skeleton(ADULT_OFFSETS.iter().map(|&o| math::scale(o, scale)).collect())
+/// The SMPL skeleton of an adult of about 1.7 m, scaled uniformly by `factor`.
+pub fn adult_skeleton(factor: f32) -> Skeleton {
+    smpl_skeleton(ADULT_OFFSETS.iter().map(|&o| scale(o, factor)).collect())
 }
 
 fn dancer_motion(frames: usize, fps: f32, body_scale: f32, dancer: Dancer) -> DancerMotion {
@@ -117,11 +117,10 @@ fn pose(t: f32, dancer: Dancer, pelvis_height: f32) -> (Vec3, Vec<Quat>) {
     let facing = if dancer == Dancer::Lead { couple_yaw } else { couple_yaw + PI };
     let forward = [facing.sin(), 0.0, facing.cos()];
     let bob = 0.03 * beat.cos() - 0.02;
-    let root =
-        math::add(math::add(centre, math::scale(forward, -0.5 * PARTNER_DISTANCE_M)), [0.0, pelvis_height + bob, 0.0]);
-    let about = math::quat_from_axis_angle;
-    let mut rotations = vec![math::IDENTITY; 22];
-    rotations[0] = math::quat_mul(about(Y, facing), about(Z, 0.08 * step.sin()));
+    let root = add(add(centre, scale(forward, -0.5 * PARTNER_DISTANCE_M)), [0.0, pelvis_height + bob, 0.0]);
+    let about = quat_from_axis_angle;
+    let mut rotations = vec![QUAT_IDENTITY; 22];
+    rotations[0] = quat_mul(about(Y, facing), about(Z, 0.08 * step.sin()));
     let swing = (step + phase).sin();
     rotations[1] = about(X, -0.45 * swing); // left hip
     rotations[2] = about(X, 0.45 * swing); // right hip
@@ -132,11 +131,11 @@ fn pose(t: f32, dancer: Dancer, pelvis_height: f32) -> (Vec3, Vec<Quat>) {
     rotations[3] = about(Y, 0.25 * (step + phase).cos());
     rotations[6] = about(X, 0.1 * beat.sin());
     rotations[9] = about(Y, -0.15 * (step + phase).cos());
-    rotations[15] = math::quat_mul(about(Y, 0.3 * (0.7 * t).sin()), about(X, 0.1));
+    rotations[15] = quat_mul(about(Y, 0.3 * (0.7 * t).sin()), about(X, 0.1));
     // Arms come down from the T-pose (about ±Z) and swing forward and back.
     let arm_swing = 0.5 * (step + phase + FRAC_PI_2).sin();
-    rotations[16] = math::quat_mul(about(Z, -1.1), about(Y, -arm_swing));
-    rotations[17] = math::quat_mul(about(Z, 1.1), about(Y, -arm_swing));
+    rotations[16] = quat_mul(about(Z, -1.1), about(Y, -arm_swing));
+    rotations[17] = quat_mul(about(Z, 1.1), about(Y, -arm_swing));
     rotations[18] = about(Y, -0.6 - 0.3 * beat.sin());
     rotations[19] = about(Y, 0.6 + 0.3 * beat.sin());
     rotations[20] = about(X, 0.3 * beat.cos());
@@ -147,6 +146,7 @@ fn pose(t: f32, dancer: Dancer, pelvis_height: f32) -> (Vec3, Vec<Quat>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use duodance_motion::rotation::{dot, norm, sub};
 
     #[test]
     fn the_rest_pose_stands_on_the_floor_facing_plus_z() {
@@ -164,12 +164,12 @@ mod tests {
         let dance = synthetic_duet(90);
         let lead = dance.lead.frame_positions(0);
         let follow = dance.follow.frame_positions(0);
-        let gap = math::length(math::sub(lead[0], follow[0]));
+        let gap = norm(sub(lead[0], follow[0]));
         assert!((gap - PARTNER_DISTANCE_M).abs() < 0.05, "pelvises {gap} m apart");
         // The lead's toes (ankle → foot is +Z at rest) point at the follow.
-        let lead_forward = math::sub(lead[10], lead[7]);
-        assert!(math::dot(lead_forward, math::sub(follow[0], lead[0])) > 0.0);
-        let travelled = math::length(math::sub(dance.lead.root_translation[89], dance.lead.root_translation[0]));
+        let lead_forward = sub(lead[10], lead[7]);
+        assert!(dot(lead_forward, sub(follow[0], lead[0])) > 0.0);
+        let travelled = norm(sub(dance.lead.root_translation[89], dance.lead.root_translation[0]));
         assert!(travelled > 0.3, "travelled {travelled} m in 3 s");
         assert!(dance.lead.foot_contacts.iter().any(|c| c.iter().any(|&x| x)));
     }

@@ -1,8 +1,16 @@
-//! 3×3 rotations, unit quaternions and the 6D representation.
+//! 3×3 rotations, unit quaternions, the 6D representation and the vector algebra around them:
+//! the one rotation module of the Rust side (decoding, clean-up and every encoder use it).
 //!
-//! Convention: column vectors, `v_parent = R · v_child`; matrices are stored row-major
-//! (`m[row][col]`). The 6D representation is the first two **rows** of `R` (pytorch3d's
-//! `matrix_to_rotation_6d`), docs/contracts.md §2.
+//! Convention: column vectors, `v_parent = R · v_child`, right-handed and Y-up; matrices are
+//! stored row-major (`m[row][col]`); quaternions are `[x, y, z, w]` (glTF's order, as in
+//! [`crate::DancerMotion::local_rotations`]). The 6D representation is the first two **rows**
+//! of `R` (pytorch3d's `matrix_to_rotation_6d`), docs/contracts.md §2.
+
+pub type Vec3 = [f32; 3];
+/// A quaternion `[x, y, z, w]`.
+pub type Quat = [f32; 4];
+
+pub const QUAT_IDENTITY: Quat = [0.0, 0.0, 0.0, 1.0];
 
 /// A rotation matrix, row-major.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,7 +96,12 @@ impl Mat3 {
     /// The rotation of a unit quaternion `[x, y, z, w]` (normalised first).
     pub fn from_quat(q: [f32; 4]) -> Mat3 {
         let norm = q.iter().map(|c| c * c).sum::<f32>().sqrt();
-        let [x, y, z, w] = q.map(|c| c / norm);
+        Mat3::from_unit_quat(q.map(|c| c / norm))
+    }
+
+    /// The rotation of a quaternion taken as unit length as it is (the caller normalised it).
+    pub fn from_unit_quat(q: Quat) -> Mat3 {
+        let [x, y, z, w] = q;
         Mat3([
             [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
             [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
@@ -165,6 +178,53 @@ fn axis_angle(axis: [f32; 3], sin: f32, cos: f32) -> Mat3 {
     ])
 }
 
+/// `q / |q|`, computed in f64 so that the stored f32 result is as close to unit length as f32
+/// allows (glTF-Validator checks animation rotations for unit length).
+pub fn normalize_quat(q: Quat) -> Quat {
+    let n = q.iter().map(|&c| f64::from(c) * f64::from(c)).sum::<f64>().sqrt();
+    q.map(|c| (f64::from(c) / n) as f32)
+}
+
+/// Hamilton product `a · b` (apply `b` first, then `a`).
+pub fn quat_mul(a: Quat, b: Quat) -> Quat {
+    let [ax, ay, az, aw] = a;
+    let [bx, by, bz, bw] = b;
+    [
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ]
+}
+
+/// Rotation by `angle` radians about the unit `axis`.
+pub fn quat_from_axis_angle(axis: Vec3, angle: f32) -> Quat {
+    let (s, c) = (angle * 0.5).sin_cos();
+    [axis[0] * s, axis[1] * s, axis[2] * s, c]
+}
+
+/// Euler angles (radians) `(z, x, y)` with `R = Rz(z) · Rx(x) · Ry(y)` of a unit quaternion:
+/// BVH's `Zrotation Xrotation Yrotation` channel order (the CMU files' order, which Blender
+/// imports). Near `x = ±90°` (gimbal lock) `z` and `y` are not unique; the returned pair still
+/// reproduces `R`.
+pub fn quat_to_euler_zxy(q: Quat) -> Vec3 {
+    let m = Mat3::from_unit_quat(q).0;
+    // Rz·Rx·Ry has m[2][1] = sin x, m[0][1] = −sin z cos x, m[1][1] = cos z cos x,
+    // m[2][0] = −cos x sin y, m[2][2] = cos x cos y. atan2 keeps x accurate near ±90°, where
+    // asin(m[2][1]) would lose half of f32's digits.
+    let cos_x = m[0][1].hypot(m[1][1]);
+    let x = m[2][1].atan2(cos_x);
+    if cos_x > 1e-6 {
+        let z = (-m[0][1]).atan2(m[1][1]);
+        let y = (-m[2][0]).atan2(m[2][2]);
+        [z, x, y]
+    } else {
+        // cos x = 0: only z ± y is defined; put it all into z (y = 0), from the first column.
+        let z = m[1][0].atan2(m[0][0]);
+        [z, x, 0.0]
+    }
+}
+
 pub fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -195,7 +255,8 @@ pub fn normalized(a: [f32; 3]) -> Option<[f32; 3]> {
     (n > 1e-8).then(|| scale(a, 1.0 / n))
 }
 
-fn normalize_or(a: [f32; 3], fallback: [f32; 3]) -> [f32; 3] {
+/// `a / |a|`, or `fallback` when `a` is too short to have a direction.
+pub fn normalize_or(a: [f32; 3], fallback: [f32; 3]) -> [f32; 3] {
     normalized(a).unwrap_or(fallback)
 }
 
@@ -287,6 +348,37 @@ mod tests {
             for k in 0..3 {
                 assert!((got[k] - want[k]).abs() < 1e-5, "{from:?}->{to:?}: {got:?}");
             }
+        }
+    }
+
+    #[test]
+    fn quarter_turn_about_y_takes_z_to_x() {
+        // Right-handed: +Z → +X, i.e. column 2 of the matrix is +X.
+        let m = Mat3::from_unit_quat(quat_from_axis_angle([0.0, 1.0, 0.0], std::f32::consts::FRAC_PI_2)).0;
+        for (got, want) in [m[0][2], m[1][2], m[2][2]].iter().zip([1.0, 0.0, 0.0]) {
+            assert!((got - want).abs() < 1e-6, "{m:?}");
+        }
+    }
+
+    #[test]
+    fn euler_zxy_recomposes_the_rotation() {
+        let axis = |i: usize| {
+            let mut a = [0.0; 3];
+            a[i] = 1.0;
+            a
+        };
+        for q in [
+            normalize_quat([0.3, -0.2, 0.5, 0.7]),
+            normalize_quat([-0.6, 0.1, 0.05, 0.2]),
+            quat_from_axis_angle([1.0, 0.0, 0.0], std::f32::consts::FRAC_PI_2), // gimbal lock
+            QUAT_IDENTITY,
+        ] {
+            let [z, x, y] = quat_to_euler_zxy(q);
+            let r = quat_mul(
+                quat_mul(quat_from_axis_angle(axis(2), z), quat_from_axis_angle(axis(0), x)),
+                quat_from_axis_angle(axis(1), y),
+            );
+            assert_mat_close(&Mat3::from_unit_quat(r), &Mat3::from_unit_quat(q), 1e-5);
         }
     }
 }

@@ -4,9 +4,8 @@
 //! on the ankle), so a foot the clean-up puts on the floor rests on it.
 
 use duodance_motion::body::{self as feet, Sole, FEET, FOOT_WIDTH_M, TOE_BLOCK_HEIGHT_M, TOE_TIP_M};
+use duodance_motion::rotation::{add, cross, dot, norm, normalize_or, scale, sub, Vec3};
 use duodance_motion::Skeleton;
-
-use crate::math::{self, Vec3};
 
 /// Width and depth of every box, metres.
 const BONE_THICKNESS_M: f32 = 0.07;
@@ -56,8 +55,8 @@ pub fn build(skeleton: &Skeleton) -> Option<BodyMesh> {
         }
         let is_leaf = !skeleton.parents.contains(&Some(joint));
         let bone = skeleton.offsets[joint];
-        if is_leaf && math::length(bone) > MIN_BONE_LENGTH_M {
-            let tip = math::add(rest[joint], math::scale(math::normalize(bone), LEAF_LENGTH_M));
+        if is_leaf && norm(bone) > MIN_BONE_LENGTH_M {
+            let tip = add(rest[joint], scale(normalize_or(bone, [0.0, 1.0, 0.0]), LEAF_LENGTH_M));
             mesh.add_box(rest[joint], tip, joint as u8);
         }
     }
@@ -67,15 +66,15 @@ pub fn build(skeleton: &Skeleton) -> Option<BodyMesh> {
 impl BodyMesh {
     /// A box from `from` to `to`, `BONE_THICKNESS_M` wide, bound to `joint`.
     fn add_box(&mut self, from: Vec3, to: Vec3, joint: u8) {
-        let along = math::sub(to, from);
-        let length = math::length(along);
+        let along = sub(to, from);
+        let length = norm(along);
         if length < MIN_BONE_LENGTH_M {
             return;
         }
-        let axis = math::scale(along, 1.0 / length);
+        let axis = scale(along, 1.0 / length);
         let helper = if axis[1].abs() < 0.9 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
-        let u = math::normalize(math::cross(axis, helper));
-        let centre = math::scale(math::add(from, to), 0.5);
+        let u = normalize_or(cross(axis, helper), [1.0, 0.0, 0.0]);
+        let centre = scale(add(from, to), 0.5);
         self.add_cuboid(centre, axis, u, [0.5 * length, 0.5 * BONE_THICKNESS_M, 0.5 * BONE_THICKNESS_M], joint);
     }
 
@@ -83,14 +82,14 @@ impl BodyMesh {
     /// tip, both on the sole's plane and bound to the ankle.
     fn add_foot(&mut self, sole: &Sole, ankle: Vec3, toe: Vec3, ankle_joint: u8) {
         let forward = sole.forward;
-        let heel = math::add(ankle, math::scale(math::add(sole.corners[0], sole.corners[1]), 0.5));
+        let heel = add(ankle, scale(add(sole.corners[0], sole.corners[1]), 0.5));
         // The sole's plane is the toe joint's height, so the toe block starts at the joint itself.
-        let heel_to_toe = math::dot(math::sub(toe, heel), forward).max(MIN_BONE_LENGTH_M);
+        let heel_to_toe = dot(sub(toe, heel), forward).max(MIN_BONE_LENGTH_M);
         // (where the block's bottom starts, its length along the foot, its height)
         for (start, length, height) in
             [(heel, heel_to_toe, sole.ankle_block_height), (toe, TOE_TIP_M, TOE_BLOCK_HEIGHT_M)]
         {
-            let centre = math::add(math::add(start, math::scale(forward, 0.5 * length)), [0.0, 0.5 * height, 0.0]);
+            let centre = add(add(start, scale(forward, 0.5 * length)), [0.0, 0.5 * height, 0.0]);
             let half = [0.5 * length, 0.5 * height, 0.5 * FOOT_WIDTH_M];
             self.add_cuboid(centre, forward, [0.0, 1.0, 0.0], half, ankle_joint);
         }
@@ -100,9 +99,9 @@ impl BodyMesh {
     /// `axis × u`, half extents `half` along them, bound to `joint`.
     fn add_cuboid(&mut self, centre: Vec3, axis: Vec3, u: Vec3, half: [f32; 3], joint: u8) {
         // A right-handed frame (axis, u, v): axis × u = v, u × v = axis, v × axis = u.
-        let v = math::cross(axis, u);
+        let v = cross(axis, u);
         // Each face: (normal, its half extent, tangent s, its half extent, tangent t, …) with s × t = normal.
-        let neg = |a: Vec3| math::scale(a, -1.0);
+        let neg = |a: Vec3| scale(a, -1.0);
         let faces = [
             (axis, half[0], u, half[1], v, half[2]),
             (neg(axis), half[0], v, half[2], u, half[1]),
@@ -113,11 +112,11 @@ impl BodyMesh {
         ];
         for (normal, hn, s, hs, t, ht) in faces {
             let first = self.positions.len() as u16;
-            let face_centre = math::add(centre, math::scale(normal, hn));
+            let face_centre = add(centre, scale(normal, hn));
             // Counter-clockwise seen from outside: (−s −t), (+s −t), (+s +t), (−s +t).
             for (ss, tt) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-                let corner = math::add(math::scale(s, ss * hs), math::scale(t, tt * ht));
-                self.positions.push(math::add(face_centre, corner));
+                let corner = add(scale(s, ss * hs), scale(t, tt * ht));
+                self.positions.push(add(face_centre, corner));
                 self.normals.push(normal);
                 self.joints.push([joint, 0, 0, 0]);
                 self.weights.push([1.0, 0.0, 0.0, 0.0]);
@@ -138,10 +137,10 @@ mod tests {
         assert!(!mesh.indices.is_empty());
         for triangle in mesh.indices.chunks(3) {
             let [a, b, c] = [0, 1, 2].map(|k| mesh.positions[usize::from(triangle[k])]);
-            let winding = math::cross(math::sub(b, a), math::sub(c, a));
+            let winding = cross(sub(b, a), sub(c, a));
             let normal = mesh.normals[usize::from(triangle[0])];
-            assert!(math::dot(winding, normal) > 0.0);
-            assert!((math::length(normal) - 1.0).abs() < 1e-5);
+            assert!(dot(winding, normal) > 0.0);
+            assert!((norm(normal) - 1.0).abs() < 1e-5);
         }
     }
 

@@ -16,6 +16,7 @@ mod buffer;
 mod glb;
 
 use base64::Engine as _;
+use duodance_motion::rotation::{normalize_quat, scale, Quat, QUAT_IDENTITY};
 use duodance_motion::{Dance, DancerMotion};
 use gltf_json::accessor::Type;
 use gltf_json::animation::{Channel, Interpolation, Property, Sampler, Target};
@@ -26,7 +27,6 @@ use gltf_json::validation::{Checked, USize64};
 use gltf_json::{Accessor, Animation, Index, Material, Mesh, Node, Root, Scene, Skin};
 
 use crate::error::ExportError;
-use crate::math;
 use crate::RootMotion;
 use buffer::{BufferBuilder, Usage};
 
@@ -140,7 +140,7 @@ fn add_character(
         root.push(Node {
             name: Some(format!("{role}_{}", skeleton.joint_names[joint])),
             translation: Some(translation),
-            rotation: Some(UnitQuaternion(math::normalize_quat(motion.frame_rotations(0)[joint]))),
+            rotation: Some(UnitQuaternion(normalize_quat(motion.frame_rotations(0)[joint]))),
             children: (!children.is_empty()).then_some(children),
             ..Default::default()
         });
@@ -150,7 +150,7 @@ fn add_character(
     // Bind pose = rest pose: joint j sits at its rest position with identity rotation.
     let inverse_bind: Vec<f32> = body::rest_positions(skeleton)
         .into_iter()
-        .flat_map(|p| math::translation_matrix_column_major(math::scale(p, -1.0)))
+        .flat_map(|p| translation_matrix_column_major(scale(p, -1.0)))
         .collect();
     let inverse_bind_matrices = buffer.push_f32(root, &inverse_bind, Type::Mat4, Usage::Other, false);
     let skin = root.push(Skin {
@@ -247,13 +247,18 @@ fn animate(
     add_channel(joints[0], Property::Translation, output);
 }
 
+/// Column-major 4×4 matrix of a pure translation, as glTF stores matrices.
+fn translation_matrix_column_major(t: [f32; 3]) -> [f32; 16] {
+    [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, t[0], t[1], t[2], 1.0]
+}
+
 /// Unit quaternions, each negated where needed to lie in the hemisphere of the previous one:
 /// the same rotations, but linear/slerp interpolation between keyframes takes the short way.
-fn hemisphere_continuous(rotations: impl Iterator<Item = math::Quat>) -> Vec<f32> {
-    let mut previous = math::IDENTITY;
+fn hemisphere_continuous(rotations: impl Iterator<Item = Quat>) -> Vec<f32> {
+    let mut previous = QUAT_IDENTITY;
     let mut flat = Vec::new();
     for q in rotations {
-        let mut q = math::normalize_quat(q);
+        let mut q = normalize_quat(q);
         if q.iter().zip(previous).map(|(a, b)| a * b).sum::<f32>() < 0.0 {
             q = q.map(|c| -c);
         }
