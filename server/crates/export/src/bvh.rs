@@ -81,7 +81,9 @@ fn write_joint(text: &mut String, motion: &DancerMotion, joint: usize, depth: us
 }
 
 fn write_motion(text: &mut String, motion: &DancerMotion, fps: f32, channel_order: &[usize]) {
-    let _ = writeln!(text, "MOTION\nFrames: {}\nFrame Time: {:.7}", motion.frame_count(), 1.0 / fps);
+    // Ten decimals of 1 / fps in f64: readers that take the rate as 1 / frame time get 30 fps to
+    // 1e-8 (seven decimals read as 30.00003).
+    let _ = writeln!(text, "MOTION\nFrames: {}\nFrame Time: {:.10}", motion.frame_count(), 1.0 / f64::from(fps));
     for frame in 0..motion.frame_count() {
         let rotations = motion.frame_rotations(frame);
         let mut line = vector(motion.root_translation[frame]);

@@ -118,7 +118,8 @@ fn check_round_trip(root_motion: RootMotion) {
         let text = String::from_utf8(encode(&dance, Format::Bvh(dancer), &options).unwrap()).unwrap();
         let bvh = parse(&text);
         assert_eq!(bvh.frames.len(), FRAMES);
-        assert!((bvh.frame_time - 1.0 / 30.0).abs() < 1e-6);
+        // a tool that takes the rate as 1 / frame time reads 30 fps to 1e-7, not 30.00003
+        assert!((1.0 / bvh.frame_time - 30.0).abs() < 1e-7, "frame time {}", bvh.frame_time);
         assert_eq!(bvh.joints[0].channels.len(), 6, "the root has position channels");
         let joints = json_joint_names(&document, dancer.name());
         let (error, frame, joint) = max_error(&bvh.positions(&joints), &json_positions(&document, dancer.name()));
