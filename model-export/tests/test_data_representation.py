@@ -95,8 +95,7 @@ def test_canonicalize_puts_the_lead_at_the_origin_facing_z(take10):
     # Rotations decode to the same FK after the move (the facing moves with the positions).
     rebuilt = rep.fk_positions(canon[:, DIMS_PER_DANCER:], dancers["follow"].offsets)
     assert np.linalg.norm(rebuilt - after, axis=-1).max() < 0.01
-    theta, root = rep.canonical_transform(window, 0)
-    np.testing.assert_allclose(rep.apply_rigid(canon, theta, root, inverse=True), window, atol=1e-4)
+    np.testing.assert_allclose(rep.canonical_transform(window[0]).inverse().apply(canon), window, atol=1e-4)
 
 
 def test_heading_convention():

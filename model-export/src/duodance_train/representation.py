@@ -25,6 +25,8 @@ A pair frame is 524 values, lead | follow; :func:`canonicalize` implements §3 o
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .constants import CONTACT, CONTACT_JOINTS, DIMS_PER_DANCER, N_JOINTS, PARENTS, POS, ROT, VEL
@@ -137,35 +139,48 @@ def swap_dancers(pair: np.ndarray) -> np.ndarray:
     return np.concatenate([pair[..., DIMS_PER_DANCER:], pair[..., :DIMS_PER_DANCER]], axis=-1)
 
 
-def canonical_transform(pair: np.ndarray, frame: int = 0) -> tuple[float, np.ndarray]:
-    """§3: ``(θ, root)`` of the lead at ``frame``; ``root`` is ``(x, 0, z)`` of the lead's pelvis."""
-    lead = positions_of(pair[frame, :DIMS_PER_DANCER]).astype(np.float64)
+@dataclass(frozen=True)
+class Rigid:
+    """p ↦ rotation · p + translation, rotation about +Y (§3's canonical transforms and the
+    sampler's window transforms). rotation: (3, 3), translation: (3,)."""
+
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    @staticmethod
+    def identity() -> "Rigid":
+        return Rigid(np.eye(3), np.zeros(3))
+
+    def inverse(self) -> "Rigid":
+        return Rigid(self.rotation.T, -self.rotation.T @ self.translation)
+
+    def then(self, other: "Rigid") -> "Rigid":
+        """`other ∘ self`: apply self first."""
+        return Rigid(other.rotation @ self.rotation, other.rotation @ self.translation + other.translation)
+
+    def apply(self, motion: np.ndarray) -> np.ndarray:
+        """motion: (..., 262·d) for d dancers → float64 of the same shape; positions move,
+        velocities rotate, 6D rotations and contacts are unchanged (they are local to the dancer,
+        and the facing that decodes them is re-derived from the moved positions)."""
+        dancers = motion.shape[-1] // DIMS_PER_DANCER
+        out = np.array(motion, dtype=np.float64).reshape(*motion.shape[:-1], dancers, DIMS_PER_DANCER)
+        pos = out[..., POS].reshape(*out.shape[:-1], N_JOINTS, 3)
+        vel = out[..., VEL].reshape(*out.shape[:-1], N_JOINTS, 3)
+        out[..., POS] = (pos @ self.rotation.T + self.translation).reshape(*out.shape[:-1], -1)
+        out[..., VEL] = (vel @ self.rotation.T).reshape(*out.shape[:-1], -1)
+        return out.reshape(motion.shape)
+
+
+def canonical_transform(frame: np.ndarray) -> Rigid:
+    """§3's C_f from one frame whose first 262 values are the lead's: subtract the lead pelvis'
+    (x, 0, z), then rotate by −θ (its heading) so the lead faces +Z."""
+    lead = positions_of(np.asarray(frame)[:DIMS_PER_DANCER]).astype(np.float64)
     root = np.array([lead[0, 0], 0.0, lead[0, 2]])
-    return float(heading(lead)), root
-
-
-def apply_rigid(pair: np.ndarray, theta: float, root: np.ndarray, inverse: bool = False) -> np.ndarray:
-    """``p' = R_y(−θ)(p − root)`` on both dancers' positions, ``v' = R_y(−θ) v`` on velocities.
-
-    pair: ``[T, 524]``. With ``inverse=True`` applies ``p = R_y(θ) p' + root``. 6D local rotations and
-    contacts are unchanged (the facing that decodes them is re-derived from the moved positions).
-    """
-    out = pair.astype(np.float64).copy()
-    rot = yaw_rotation(theta if inverse else -theta)
-    for start in (0, DIMS_PER_DANCER):
-        for part, translate in ((POS, True), (VEL, False)):
-            cols = slice(start + part.start, start + part.stop)
-            joints = out[:, cols].reshape(len(out), N_JOINTS, 3)
-            if translate and not inverse:
-                joints = joints - root
-            joints = joints @ rot.T
-            if translate and inverse:
-                joints = joints + root
-            out[:, cols] = joints.reshape(len(out), -1)
-    return out.astype(pair.dtype)
+    rotation = yaw_rotation(-float(heading(lead)))
+    return Rigid(rotation, -rotation @ root)
 
 
 def canonicalize(pair: np.ndarray, frame: int = 0) -> np.ndarray:
-    """§3 canonical form of a pair window ``[T, 524]`` at ``frame``: lead pelvis at x = z = 0 facing +Z."""
-    theta, root = canonical_transform(pair, frame)
-    return apply_rigid(pair, theta, root)
+    """§3 canonical form of a pair window ``[T, 524]`` at ``frame``: lead pelvis at x = z = 0
+    facing +Z (in ``pair``'s dtype)."""
+    return canonical_transform(pair[frame]).apply(pair).astype(pair.dtype)

@@ -23,8 +23,7 @@ import numpy as np
 
 from .constants import DIMS_PER_DANCER, N_JOINTS, OVERLAP_FRAMES, PAIR_DIMS, POS, VEL, WINDOW_FRAMES
 from .diffusion import alpha_at, ddim_step, ddim_timesteps
-from .representation import canonical_transform as lead_heading_and_root
-from .rotations import yaw_rotation
+from .representation import Rigid, canonical_transform
 
 # One array per context tensor of the model (docs/contracts.md §4: audio_in, audio_kv), batch first.
 Context = tuple[np.ndarray, ...]
@@ -45,49 +44,7 @@ class SamplerError(ValueError):
 
 
 # ----------------------------------------------------------------------------------------------
-# Rigid transforms about Y (§3)
-
-
-@dataclass(frozen=True)
-class Rigid:
-    """p ↦ rotation · p + translation, rotation about +Y. rotation: (3, 3), translation: (3,)."""
-
-    rotation: np.ndarray
-    translation: np.ndarray
-
-    @staticmethod
-    def identity() -> "Rigid":
-        return Rigid(np.eye(3), np.zeros(3))
-
-    def inverse(self) -> "Rigid":
-        return Rigid(self.rotation.T, -self.rotation.T @ self.translation)
-
-    def then(self, other: "Rigid") -> "Rigid":
-        """`other ∘ self`: apply self first."""
-        return Rigid(other.rotation @ self.rotation, other.rotation @ self.translation + other.translation)
-
-    def apply(self, motion: np.ndarray) -> np.ndarray:
-        """motion: (..., 262·d) for d dancers; positions move, velocities rotate, 6D rotations and
-        contacts are unchanged (they are local to the dancer)."""
-        dancers = motion.shape[-1] // DIMS_PER_DANCER
-        out = np.array(motion, dtype=np.float64).reshape(*motion.shape[:-1], dancers, DIMS_PER_DANCER)
-        pos = out[..., POS].reshape(*out.shape[:-1], N_JOINTS, 3)
-        vel = out[..., VEL].reshape(*out.shape[:-1], N_JOINTS, 3)
-        out[..., POS] = (pos @ self.rotation.T + self.translation).reshape(*out.shape[:-1], -1)
-        out[..., VEL] = (vel @ self.rotation.T).reshape(*out.shape[:-1], -1)
-        return out.reshape(motion.shape)
-
-
-def canonical_transform(frame: np.ndarray) -> Rigid:
-    """C_f of §3 as a Rigid, from one frame whose first 262 values are the lead's: subtract the lead
-    pelvis' (x, 0, z), then rotate by −θ so the lead faces +Z (θ, root: representation.py)."""
-    theta, root = lead_heading_and_root(np.asarray(frame)[None], 0)
-    rotation = yaw_rotation(-theta)
-    return Rigid(rotation, -rotation @ root)
-
-
-# ----------------------------------------------------------------------------------------------
-# Windows
+# Windows (their rigid transforms about Y, §3: representation.Rigid and canonical_transform)
 
 
 def window_count(frames: int) -> int:

@@ -240,6 +240,8 @@ def run_sweep(model, songs: list[SweepSong], steps: int, guidance: float, no_mus
 
     for label, weight in [("model", guidance)] + ([("no music", 0.0)] if no_music else []):
         for index, sweep_song in enumerate(songs):
+            if label == "no music" and not sweep_song.song.name.startswith(SWEEP_SOURCES[0]):
+                continue  # without music a song is only its length: one source's lengths make the control
             motion = generate(model, sweep_song.song, index * 1_000, weight, steps)
             scores = add(label, sweep_song, couple_positions(motion))
             if cleanup is not None and label == "model":
