@@ -85,7 +85,7 @@ def test_the_quick_sweep_writes_a_report(tmp_path):
     model = REPO / "tests" / "fixtures" / "models" / "tiny-test"
     assert tempo_sweep.main([str(model), "--quick", "--cleanup", "--threads", "1", "--out", str(out)]) == 0
     text = out.read_text()
-    assert "## real" in text and "## model" in text and "## model, cleaned" in text
+    assert "## real" in text and "## model" in text and "## model, cleaned" in text and "## Rust contact measures" in text
     assert "| 90–99 |" in text and "| 120–129 |" in text
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -219,20 +219,25 @@ def _band(bpm: float) -> int:
 
 
 def run_sweep(model, songs: list[SweepSong], steps: int, guidance: float, no_music: bool = True,
-              progress=print, cleanup=None) -> dict[str, list[BandRow]]:
+              progress=print, cleanup=None) -> tuple[dict[str, list[BandRow]], dict[str, list[dict]]]:
     """Every song danced at ``guidance`` (and at 0 if ``no_music``), scored per band and group.
     cleanup: None, or motion [F, 524] → (positions [2, F, 22, 3], report) (:func:`audio_cli.cleanup`):
-    the guided dances are also scored after it, as the "model, cleaned" rows."""
+    the guided dances are also scored after it, as the "model, cleaned" rows, and its reports (the
+    Rust contact measures, raw and cleaned) are returned per row label."""
     real_clips, _ = cmu_take_clips()
     real_scores = [score_clip(c, c.music_bpm) for c in real_clips]
     tables: dict[str, list[BandRow]] = {"real": [band_row("CMU takes (raw, their own beats)", real_clips, real_scores)]}
     groups: dict[str, dict[str, tuple[list[Clip], list[ClipScore]]]] = {}
+    reports: dict[str, list[dict]] = {}
+
+    def key_of(sweep_song: SweepSong) -> str:
+        return (f"{_band(sweep_song.music_bpm)}–{_band(sweep_song.music_bpm) + 9}"
+                if sweep_song.group == "stretched" else sweep_song.song.name)
 
     def add(label: str, sweep_song: SweepSong, couple: np.ndarray) -> list[ClipScore]:
         clips = cut_couple(sweep_song.song.name, couple, sweep_song.song.beats_s)
         scores = [score_clip(c, sweep_song.music_bpm) for c in clips]
-        key = (f"{_band(sweep_song.music_bpm)}–{_band(sweep_song.music_bpm) + 9}"
-               if sweep_song.group == "stretched" else sweep_song.song.name)
+        key = key_of(sweep_song)
         group = groups.setdefault(label, {}).setdefault(key, ([], []))
         group[0].extend(clips)
         group[1].extend(scores)
@@ -245,12 +250,14 @@ def run_sweep(model, songs: list[SweepSong], steps: int, guidance: float, no_mus
             motion = generate(model, sweep_song.song, index * 1_000, weight, steps)
             scores = add(label, sweep_song, couple_positions(motion))
             if cleanup is not None and label == "model":
-                add("model, cleaned", sweep_song, cleanup(motion)[0])
+                cleaned, report = cleanup(motion)
+                add("model, cleaned", sweep_song, cleaned)
+                reports.setdefault(key_of(sweep_song), []).append(report)
             progress(f"{label}: {sweep_song.song.name}: {len(scores)} clips, strict tempo "
                      f"{np.mean([s.strict for s in scores]) if scores else float('nan'):.2f}")
     for label, per_group in groups.items():
         tables[label] = [band_row(key, clips, scores) for key, (clips, scores) in per_group.items() if clips]
-    return tables
+    return tables, reports
 
 
 def _judged(row: BandRow, real: BandRow) -> str:
@@ -272,7 +279,26 @@ def _judged(row: BandRow, real: BandRow) -> str:
     return "yes" if not fails else "no: " + ", ".join(fails)
 
 
-def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str, plot: str | None) -> str:
+def _rust_table(reports: dict[str, list[dict]]) -> list[str]:
+    """The clean-up's own contact measures (Rust `contact_metrics`, the service's) per row, raw →
+    cleaned, mean over the row's songs."""
+    from .evaluation_report import CLEANUP_MEASURES
+
+    lines = ["## Rust contact measures, raw → cleaned (`duodance cleanup`, mean over the row's songs)", "",
+             "| rows | " + " | ".join(name for _, name, _, _ in CLEANUP_MEASURES) + " |",
+             "|---|" + "---|" * len(CLEANUP_MEASURES)]
+    for key, songs in reports.items():
+        cells = []
+        for field, _, scale, unit in CLEANUP_MEASURES:
+            raw = np.mean([r["raw"][field] for r in songs]) * scale
+            cleaned = np.mean([r["cleaned"][field] for r in songs]) * scale
+            cells.append(f"{raw:.2f} → {cleaned:.2f}{unit}")
+        lines.append(f"| {key} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str, plot: str | None,
+                reports: dict[str, list[dict]] | None = None) -> str:
     real = tables["real"][0]
     lines = [f"# Tempo sweep: {model_name}", "", f"Command (from `model-export/src`): `{command}`", "",
              "Per 10-bpm band of music tempo (3 recordings stretched, pitch kept) and per extra song: strict "
@@ -300,6 +326,8 @@ def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str,
         if bands:
             met = sum(_judged(r, real) == "yes" for r in bands)
             lines += [f"{label}: bands meeting every criterion: {met} of {len(bands)}.", ""]
+    if reports:
+        lines += _rust_table(reports)
     if plot:
         lines += [f"![step tempo against music tempo]({plot})", ""]
     return "\n".join(lines)
@@ -364,8 +392,9 @@ def main(argv: list[str] | None = None) -> int:
                 songs = sweep_songs(model.manifest["features"]["set"], Path(workdir), args.binary)
             cleanup = (lambda motion: audio_cli.cleanup(motion, args.model / "skeleton.json", Path(workdir), args.binary)
                        ) if args.cleanup else None
-            tables = run_sweep(model, songs, steps, guidance, no_music=not args.quick,
-                               progress=lambda line: print(line, file=sys.stderr, flush=True), cleanup=cleanup)
+            tables, reports = run_sweep(model, songs, steps, guidance, no_music=not args.quick,
+                                        progress=lambda line: print(line, file=sys.stderr, flush=True),
+                                        cleanup=cleanup)
     except (EvaluationError, audio_cli.AudioCliError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
@@ -373,7 +402,7 @@ def main(argv: list[str] | None = None) -> int:
     plot = out.with_suffix(".png")
     plot_steps(tables, plot)
     command = "python -m duodance_train.tempo_sweep " + " ".join(argv if argv is not None else sys.argv[1:])
-    out.write_text(report_text(name, tables, command, plot.name))
+    out.write_text(report_text(name, tables, command, plot.name, reports))
     print(out)
     return 0
 
