@@ -308,7 +308,10 @@ def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str,
              "foot landings on the dance beats and its gap over shuffled music (95% interval); acceleration "
              "(m/s²); partner capsules overlapping > 2 cm and a foot joint > 2 cm under the floor (% of frames); "
              "median horizontal speed of contact feet (InterGen's rule). Judged: strict ≥ 0.5, PLV ≥ 0.2, gap "
-             "interval above 0, acceleration ≤ 1.5× real, overlap and floor ≤ real + 1 point, sliding ≤ real.", ""]
+             "interval above 0, acceleration ≤ 1.5× real, overlap and floor ≤ real + 1 point, sliding ≤ real. "
+             "The model rows read the sampler's position channel; the cleaned rows are the service's decoding (forward "
+             "kinematics of the fitted rotations) after its clean-up, so compare the clean-up's effect on acceleration "
+             "in the Rust table (raw → cleaned, both decoded), not across these rows.", ""]
     header = ("| rows | clips | strict tempo | octave | landings/beat | PLV | PLV gap [95%] | accel | overlap % "
               "| under floor % | contact speed m/s | meets |")
     for label, rows in tables.items():
