@@ -217,14 +217,13 @@ class _Builder:
         return real
 
     def stretched_tracks(self, originals: list[_Audio]) -> list[_Audio]:
-        """The training tracks stretched to the config's ``stretch_bpm`` (one file per distinct
-        recording: the M4A twin of a WAV is skipped); unreadable ones are refused, not fatal."""
-        pieces, seen = [], set()
+        """The training tracks stretched to the config's ``stretch_bpm``; unreadable ones are
+        refused, not fatal. MP4/M4A tracks are skipped: the stretch reads audio with soundfile,
+        which has no MP4 demuxer (the one training M4A is the WAV's own encoding)."""
+        pieces = []
         for original in originals:
-            recording = original.audio_id.split("_aac_")[0].split("_48k_")[0]
-            if original.path.suffix.lower() in (".m4a", ".mp4") or recording in seen:
+            if original.path.suffix.lower() in (".m4a", ".mp4"):
                 continue
-            seen.add(recording)
             for target in self.config.stretch_bpm:
                 speed = target / original.tempo_bpm
                 if not STRETCH_RATE_RANGE[0] <= speed <= STRETCH_RATE_RANGE[1] or abs(speed - 1) < STRETCH_MIN_CHANGE:

@@ -185,7 +185,7 @@ def _segment_distances(p1: torch.Tensor, q1: torch.Tensor, p2: torch.Tensor, q2:
     return (p1 + s.unsqueeze(-1) * d1 - p2 - t.unsqueeze(-1) * d2).norm(dim=-1)
 
 
-def _capsule_depths(joints: torch.Tensor) -> torch.Tensor:
+def capsule_depths(joints: torch.Tensor) -> torch.Tensor:
     """joints (B, T, 2, 22, 3) → (B, T, C, C): how deep (m, negative: apart) each lead capsule
     (constants.BODY_CAPSULES) reaches into each follow capsule: radii summed minus the distance
     between their axes."""
@@ -202,8 +202,8 @@ def _capsule_overlap(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """pred, target: (B', 150, 524) denormalised → mean squared excess (m²) of the partners'
     capsule overlap over the data's (the data's overlap, or none, is allowed), over the capsule
     pairs the prediction has overlapping. Vanishes on the data."""
-    depth_pred = _capsule_depths(_positions(pred))
-    depth_data = _capsule_depths(_positions(target))
+    depth_pred = capsule_depths(_positions(pred))
+    depth_data = capsule_depths(_positions(target))
     excess = torch.relu(depth_pred - depth_data.clamp_min(0))
     overlapping = (depth_pred > 0).float()
     return (excess**2).sum() / overlapping.sum().clamp_min(1)

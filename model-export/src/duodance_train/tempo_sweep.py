@@ -38,12 +38,13 @@ import numpy as np
 
 from . import audio_cli, metrics
 from . import motion_tempo as tempo
-from .constants import FPS
+from .constants import CONTACT_JOINTS, FPS
 from .evaluate import (
     Clip, EvaluationError, Song, cmu_take_clips, couple_positions, cut_couple, dance_beats_for, generate,
 )
 from .dataset_build import DEFAULT_MUSIC_DIR as MUSIC_DIR
 from .pairing import dance_tempo
+from .representation import foot_contacts, velocities
 from .stretch import ramp_file, stretch_file
 
 # Held-out recordings (the dataset's test split) and the README demo, which the training split
@@ -64,10 +65,6 @@ LANDINGS_PER_BEAT = (0.44, 1.79)
 # Body measures (the issue's: capsule overlap and floor at 2 cm).
 OVERLAP_M = 0.02
 UNDER_FLOOR_M = 0.02
-# InterGen's contact rule (docs/contracts.md §2): a foot joint slower than this per frame and lower
-# than its height limit is in contact; ankles and toes.
-CONTACT_SPEED_M_PER_FRAME = 0.001 ** 0.5
-CONTACT_HEIGHT_M = {7: 0.12, 8: 0.12, 10: 0.05, 11: 0.05}
 
 
 @dataclass(frozen=True)
@@ -123,23 +120,22 @@ def sweep_songs(feature_set: str, workdir: Path, binary: Path, tempos=SWEEP_BPM,
 # ---------------------------------------------------------------------------------------------
 
 def _capsule_overlap_frames(couple: np.ndarray) -> np.ndarray:
-    """couple [2, T, 22, 3] → [T] bool: some lead–follow capsule pair overlaps by > OVERLAP_M."""
+    """couple [2, T, 22, 3] → [T] bool: some lead–follow capsule pair overlaps by > OVERLAP_M
+    (the training loss's capsule depths, :func:`losses.capsule_depths`)."""
     import torch
 
-    from .losses import _capsule_depths
+    from .losses import capsule_depths
 
     joints = torch.from_numpy(np.ascontiguousarray(np.moveaxis(couple, 0, 1)[None], dtype=np.float32))
-    return (_capsule_depths(joints)[0].amax((-1, -2)) > OVERLAP_M).numpy()
+    return (capsule_depths(joints)[0].amax((-1, -2)) > OVERLAP_M).numpy()
 
 
 def _contact_speeds(dancer: np.ndarray) -> np.ndarray:
-    """dancer [T, 22, 3] → horizontal speeds (m/s) of foot joints in contact by InterGen's rule."""
-    speeds = []
-    for joint, height in CONTACT_HEIGHT_M.items():
-        step = dancer[1:, joint] - dancer[:-1, joint]
-        contact = (np.linalg.norm(step, axis=-1) < CONTACT_SPEED_M_PER_FRAME) & (dancer[1:, joint, 1] < height)
-        speeds.append(np.linalg.norm(step[contact][:, [0, 2]], axis=-1) * FPS)
-    return np.concatenate(speeds)
+    """dancer [T, 22, 3] → horizontal speeds (m/s) of the foot joints in contact by InterGen's rule
+    (:func:`representation.foot_contacts`, the training labels)."""
+    contact = foot_contacts(dancer) > 0.5  # [T, 4]
+    step = velocities(dancer)[:, CONTACT_JOINTS][..., [0, 2]]  # [T, 4, 2] m per frame
+    return np.linalg.norm(step[contact], axis=-1) * FPS
 
 
 @dataclass(frozen=True)
