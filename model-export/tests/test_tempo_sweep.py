@@ -102,3 +102,14 @@ def test_the_evaluation_cleans_dances_with_the_services_own_stage(tmp_path):
     assert positions[:, :, [7, 8, 10, 11], 1].min() >= -0.01  # the feet the report says are above the floor
     table = "\n".join(_cleanup_table([report, report]))
     assert "| frames with partner capsules overlapping > 1 cm |" in table
+
+
+@needs_binary
+def test_features_of_a_recording_are_written_to_the_workdir_not_beside_it(tmp_path):
+    before = sorted(p.name for p in tempo_sweep.MUSIC_DIR.iterdir())
+    source = tempo_sweep.MUSIC_DIR / "short_6s_22k_mono_chromium-bsu_music-game.wav"
+    song = tempo_sweep._song("x", "demo", source, np.arange(0.5, 6.0, 0.4), "mel+rhythm", audio_cli.DEFAULT_BINARY,
+                             150.0, tmp_path)
+    assert song.song.features.shape[1] == 88
+    assert sorted(p.name for p in tempo_sweep.MUSIC_DIR.iterdir()) == before
+    assert any(p.suffix == ".npy" for p in tmp_path.iterdir())

@@ -77,8 +77,9 @@ class SweepSong:
 
 
 def _song(name: str, group: str, wav: Path, beats_s: np.ndarray, feature_set: str, binary: Path,
-          music_bpm: float) -> SweepSong:
-    features = audio_cli.features(wav, feature_set, wav.with_suffix(".npy"), binary)
+          music_bpm: float, workdir: Path) -> SweepSong:
+    """Features of ``wav`` (written under ``workdir``, never beside a source recording)."""
+    features = audio_cli.features(wav, feature_set, workdir / f"{wav.stem}.{feature_set}.npy", binary)
     duration = len(features) / FPS
     beats_s = beats_s[beats_s < duration]
     return SweepSong(Song(name, group, features, dance_beats_for(beats_s)), music_bpm, group)
@@ -96,12 +97,13 @@ def sweep_songs(feature_set: str, workdir: Path, binary: Path, tempos=SWEEP_BPM,
             wav = workdir / f"{Path(source).stem}_{target}bpm.wav"
             stretch_file(MUSIC_DIR / source, speed, wav, source_seconds=(seconds + 1.0) * speed)
             songs.append(_song(f"{source} at {target} bpm", "stretched", wav, beats / speed, feature_set, binary,
-                               float(target)))
+                               float(target), workdir))
     if extras:
         for source, group in ((WALTZ, "3/4"), (DEMO, "demo")):
             original = audio_cli.beats(MUSIC_DIR / source, binary)
             songs.append(_song(f"{source} ({group}, own tempo)", group, MUSIC_DIR / source,
-                               np.asarray(original["beats_s"]), feature_set, binary, float(original["tempo_bpm"])))
+                               np.asarray(original["beats_s"]), feature_set, binary, float(original["tempo_bpm"]),
+                               workdir))
         original = audio_cli.beats(MUSIC_DIR / RAMP_SOURCE, binary)
         bpm = float(original["tempo_bpm"])
         segments = int(np.ceil(30.0 / RAMP_SEGMENT_S))
@@ -111,7 +113,7 @@ def sweep_songs(feature_set: str, workdir: Path, binary: Path, tempos=SWEEP_BPM,
         beats = np.interp(np.asarray(original["beats_s"]), knots[:, 0], knots[:, 1],
                           right=np.inf)
         songs.append(_song(f"{RAMP_SOURCE} ramped {RAMP_BPM[0]:g}→{RAMP_BPM[1]:g} bpm", "ramp", wav,
-                           beats[np.isfinite(beats)], feature_set, binary, float(np.mean(RAMP_BPM))))
+                           beats[np.isfinite(beats)], feature_set, binary, float(np.mean(RAMP_BPM)), workdir))
     return songs
 
 

@@ -104,12 +104,21 @@ mod tests {
         assert_eq!(read_f32(&buffer), Ok((vec![2, 3], vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.5])));
         assert_eq!(read_f32(b"RIFF...."), Err(NpyError::NotNpy));
         assert_eq!(read_f32(&buffer[..buffer.len() - 4]), Err(NpyError::Length(vec![2, 3], 6, 5)));
-        let as_f8 = String::from_utf8_lossy(&buffer).replace("<f4", "<f8").into_bytes();
-        assert_eq!(read_f32(&as_f8), Err(NpyError::Dtype("<f8".into())));
+        let replaced = |bytes: &[u8], from: &[u8], to: &[u8]| {
+            let at = bytes.windows(from.len()).position(|w| w == from).unwrap();
+            [&bytes[..at], to, &bytes[at + from.len()..]].concat()
+        };
+        assert_eq!(read_f32(&replaced(&buffer, b"<f4", b"<f8")), Err(NpyError::Dtype("<f8".into())));
+        // a shape whose product overflows, or that the bytes cannot hold, is refused before allocating
         let mut huge = Vec::new();
         write_f32(&mut huge, &[1], &[1.0]).unwrap();
-        let huge = String::from_utf8_lossy(&huge).replace("(1,)", "(99999999999,99999999999,9)").into_bytes();
-        assert!(read_f32(&huge).is_err());
+        for shape in [&b"(99999999999, 99999999999, 9)"[..], b"(4096, 4096)"] {
+            let mut header = replaced(&huge, b"(1,)", shape);
+            let grown = shape.len() - 4;
+            let len = u16::from_le_bytes([header[8], header[9]]) as usize + grown;
+            header[8..10].copy_from_slice(&(len as u16).to_le_bytes());
+            assert!(read_f32(&header).is_err(), "{}", String::from_utf8_lossy(shape));
+        }
         let mut v4 = buffer.clone();
         v4[6] = 4;
         assert_eq!(read_f32(&v4), Err(NpyError::Version(4, 0)));
