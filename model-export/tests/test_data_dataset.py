@@ -126,16 +126,24 @@ elif args == ["--version"]:
 '''
 
 
-def test_real_tracks_and_features_go_through_the_cli(tmp_path):
+GUITAR = "short_8s_latin_lmms_latin-guitar03.ogg"
+
+
+def _build_with_fake_binary(tmp_path, name: str, **config):
+    """Take 13 on the 8-s guitar track alone, through FAKE_DUODANCE."""
     import sys
 
     fake = tmp_path / "duodance"
     fake.write_text(FAKE_DUODANCE.format(python=sys.executable))
     fake.chmod(0o755)
-    track = "short_8s_latin_lmms_latin-guitar03.ogg"
-    config = BuildConfig({"train": ("13",), "test": ()}, {"train": (), "test": ()}, {"train": (track,), "test": ()},
-                         binary=fake, out_dir=tmp_path / "out", name="with-real")
-    data = load_dataset(build(config))
+    return load_dataset(build(BuildConfig({"train": ("13",), "test": ()}, {"train": (), "test": ()},
+                                          {"train": (GUITAR,), "test": ()}, binary=fake, out_dir=tmp_path / "out",
+                                          name=name, **config)))
+
+
+def test_real_tracks_and_features_go_through_the_cli(tmp_path):
+    track = GUITAR
+    data = _build_with_fake_binary(tmp_path, "with-real")
     (pair,) = data.pairs
     assert pair.source == "real" and pair.audio == track
     assert pair.beat_multiplier == 2.0  # 80.7 bpm music danced at double time by a 165 bpm take
@@ -146,15 +154,7 @@ def test_real_tracks_and_features_go_through_the_cli(tmp_path):
 
 
 def test_training_tracks_are_stretched_to_fill_tempi_with_their_beats_mapped(tmp_path):
-    import sys
-
-    fake = tmp_path / "duodance"
-    fake.write_text(FAKE_DUODANCE.format(python=sys.executable))
-    fake.chmod(0o755)
-    track = "short_8s_latin_lmms_latin-guitar03.ogg"
-    config = BuildConfig({"train": ("13",), "test": ()}, {"train": (), "test": ()}, {"train": (track,), "test": ()},
-                         stretch_bpm=(95, 200), binary=fake, out_dir=tmp_path / "out", name="stretched")
-    data = load_dataset(build(config))
+    data = _build_with_fake_binary(tmp_path, "stretched", stretch_bpm=(95, 200))
     original, stretched = sorted(data.pairs, key=lambda p: p.source)  # 200 bpm is beyond a 1.33 stretch
     assert (original.source, stretched.source) == ("real", "stretched")
     speed = 95 / original.tempo_bpm
