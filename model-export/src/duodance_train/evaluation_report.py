@@ -174,14 +174,19 @@ CLEANUP_MEASURES = (  # duodance_motion::contact_metrics fields, as `duodance cl
 )
 
 
+def cleanup_means(reports: list[dict]) -> list[tuple[str, float, float, str]]:
+    """`duodance cleanup` reports → (measure name, raw mean, cleaned mean, unit) per
+    :data:`CLEANUP_MEASURES`, means over the reports, in the table's scale."""
+    return [(name, float(np.mean([r["raw"][key] for r in reports])) * scale,
+             float(np.mean([r["cleaned"][key] for r in reports])) * scale, unit)
+            for key, name, scale, unit in CLEANUP_MEASURES]
+
+
 def _cleanup_table(reports: list[dict]) -> list[str]:
     """The Rust contact measures of the headline guidance's dances, raw and cleaned, mean over songs."""
     lines = ["## Contact clean-up (Rust `contact_metrics`, headline guidance, mean over songs)", "",
              "| measure | raw | cleaned |", "|---|---|---|"]
-    for key, name, scale, unit in CLEANUP_MEASURES:
-        raw = np.mean([r["raw"][key] for r in reports]) * scale
-        cleaned = np.mean([r["cleaned"][key] for r in reports]) * scale
-        lines.append(f"| {name} | {raw:.2f}{unit} | {cleaned:.2f}{unit} |")
+    lines += [f"| {name} | {raw:.2f}{unit} | {cleaned:.2f}{unit} |" for name, raw, cleaned, unit in cleanup_means(reports)]
     return lines
 
 

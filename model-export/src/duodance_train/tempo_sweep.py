@@ -280,17 +280,13 @@ def _judged(row: BandRow, real: BandRow) -> str:
 def _rust_table(reports: dict[str, list[dict]]) -> list[str]:
     """The clean-up's own contact measures (Rust `contact_metrics`, the service's) per row, raw →
     cleaned, mean over the row's songs."""
-    from .evaluation_report import CLEANUP_MEASURES
+    from .evaluation_report import CLEANUP_MEASURES, cleanup_means
 
     lines = ["## Rust contact measures, raw → cleaned (`duodance cleanup`, mean over the row's songs)", "",
              "| rows | " + " | ".join(name for _, name, _, _ in CLEANUP_MEASURES) + " |",
              "|---|" + "---|" * len(CLEANUP_MEASURES)]
     for key, songs in reports.items():
-        cells = []
-        for field, _, scale, unit in CLEANUP_MEASURES:
-            raw = np.mean([r["raw"][field] for r in songs]) * scale
-            cleaned = np.mean([r["cleaned"][field] for r in songs]) * scale
-            cells.append(f"{raw:.2f} → {cleaned:.2f}{unit}")
+        cells = [f"{raw:.2f} → {cleaned:.2f}{unit}" for _, raw, cleaned, unit in cleanup_means(songs)]
         lines.append(f"| {key} | " + " | ".join(cells) + " |")
     return lines + [""]
 
