@@ -540,6 +540,12 @@ components:
           description: >-
             A code of `Problem`, or `interrupted` (the server restarted or shut down) or
             `result_damaged` (the stored result is missing or damaged; resubmit to make it again).
+          enum: [empty_file, not_audio, unsupported_codec, too_short, too_long, silent, corrupt,
+                 invalid_parameter, model_not_found, overloaded, canceled, internal,
+                 payload_too_large, unsupported_media_type, not_found, unauthorized, timeout,
+                 method_not_allowed, job_not_ready, job_failed, idempotency_conflict, not_ready,
+                 upload_timeout, invalid_motion, storage_unavailable, job_record_damaged,
+                 uri_too_long, headers_too_large, interrupted, result_damaged]
         detail: { type: string }
         retryable: { type: boolean }
 

@@ -2,9 +2,11 @@
 //! documented query parameter is accepted, and every answer has a documented status whose
 //! schema it validates against. Against a live server with the fake engine.
 
+use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
 use duodance_e2e::{repo_root, shared_music_dir, FakeEngine, TestServer};
+use duodance_error_code::ErrorCode;
 use serde_json::{json, Value};
 
 fn openapi() -> Value {
@@ -204,26 +206,36 @@ async fn every_documented_query_parameter_is_accepted_and_errors_are_documented_
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-#[test]
-fn every_problem_code_of_the_contract_is_in_the_schema() {
-    let doc = openapi();
-    let codes: Vec<&str> = doc["components"]["schemas"]["Problem"]["properties"]["code"]["enum"]
+/// The `enum` of a string property of a component schema.
+fn schema_enum<'a>(doc: &'a Value, schema: &str, property: &str) -> BTreeSet<&'a str> {
+    doc["components"]["schemas"][schema]["properties"][property]["enum"]
         .as_array()
-        .unwrap()
+        .unwrap_or_else(|| panic!("{schema}.{property} has an enum"))
         .iter()
         .map(|c| c.as_str().unwrap())
-        .collect();
+        .collect()
+}
+
+#[test]
+fn the_schema_and_the_contract_list_exactly_the_error_codes_of_the_service() {
+    let doc = openapi();
+    let all: BTreeSet<&str> = ErrorCode::ALL.iter().map(|code| code.as_str()).collect();
+    let problem: BTreeSet<&str> =
+        ErrorCode::ALL.iter().filter(|code| !code.is_job_only()).map(|code| code.as_str()).collect();
+    assert_eq!(schema_enum(&doc, "Problem", "code"), problem, "openapi.yaml Problem.code");
+    assert_eq!(schema_enum(&doc, "JobError", "code"), all, "openapi.yaml JobError.code");
+
     let contract = std::fs::read_to_string(repo_root().join("docs/contracts.md")).unwrap();
     let section = contract.split("## 6.").nth(1).expect("contracts §6");
-    for code in
-        section.split('`').skip(1).step_by(2).filter(|c| c.chars().all(|ch| ch.is_ascii_lowercase() || ch == '_'))
-    {
-        // `code` is the field's own name; `interrupted` and `result_damaged` appear in job
-        // errors only.
-        if !["interrupted", "result_damaged", "code"].contains(&code) {
-            assert!(codes.contains(&code), "contract code `{code}` missing from openapi.yaml Problem.code");
-        }
-    }
+    let section = section.split("\n## ").next().unwrap();
+    // Every code-like `word` of §6 except the field's own name.
+    let named: BTreeSet<&str> = section
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .filter(|c| *c != "code" && c.chars().all(|ch| ch.is_ascii_lowercase() || ch == '_'))
+        .collect();
+    assert_eq!(named, all, "docs/contracts.md §6");
 }
 
 #[test]

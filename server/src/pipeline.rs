@@ -13,6 +13,7 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use duodance_audio::{constants::SAMPLE_RATE, Analysis, DecodeLimits, Decoder};
+use duodance_error_code::ErrorCode;
 use duodance_inference::manifest::Distillation;
 use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::pool::{PoolError, Ticket, WorkerPool};
@@ -268,15 +269,15 @@ pub enum GenerateError {
 }
 
 impl GenerateError {
-    pub fn code(&self) -> &'static str {
+    pub fn code(&self) -> ErrorCode {
         match self {
             GenerateError::Audio(e) => e.code(),
-            GenerateError::InvalidParameter { .. } => "invalid_parameter",
+            GenerateError::InvalidParameter { .. } => ErrorCode::InvalidParameter,
             GenerateError::InvalidMotion { error, .. } => error.code(),
-            GenerateError::UnknownModel(_) => "model_not_found",
-            GenerateError::Overloaded => "overloaded",
-            GenerateError::Canceled => "canceled",
-            GenerateError::Internal(_) => "internal",
+            GenerateError::UnknownModel(_) => ErrorCode::ModelNotFound,
+            GenerateError::Overloaded => ErrorCode::Overloaded,
+            GenerateError::Canceled => ErrorCode::Canceled,
+            GenerateError::Internal(_) => ErrorCode::Internal,
         }
     }
 }
@@ -765,7 +766,7 @@ mod tests {
             GenerateOptions { eta: Some(2.0), ..Default::default() },
             GenerateOptions { start_s: Some(-1.0), ..Default::default() },
         ] {
-            assert_eq!(submit(bad, CancelToken::new()).err().map(|e| e.code()), Some("invalid_parameter"));
+            assert_eq!(submit(bad, CancelToken::new()).err().map(|e| e.code()), Some(ErrorCode::InvalidParameter));
         }
         // Finite times far past the song (1.3e15 s once indexed past the samples and panicked).
         for (start_s, duration_s) in
@@ -795,7 +796,7 @@ mod tests {
             no_progress(),
             CancelToken::new(),
         );
-        assert_eq!(garbage.unwrap().wait_blocking().err().map(|e| e.code()), Some("not_audio"));
+        assert_eq!(garbage.unwrap().wait_blocking().err().map(|e| e.code()), Some(ErrorCode::NotAudio));
     }
 
     /// The tiny test model's manifest, normaliser and skeleton, sampled with the fake denoiser.
@@ -952,7 +953,7 @@ mod tests {
         .unwrap();
         // 2 s of audio have 61 frames.
         let error = GivenDance::read(MotionPart::Prefix, &document, 2.0).unwrap_err();
-        assert_eq!(error.code(), "invalid_motion");
+        assert_eq!(error.code(), ErrorCode::InvalidMotion);
         assert!(error.to_string().contains("`prefix`") && error.to_string().contains("62 frames"), "{error}");
         assert!(GivenDance::read(MotionPart::Prefix, &document, 2.04).is_ok());
     }

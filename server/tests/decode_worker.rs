@@ -56,7 +56,7 @@ fn a_child_that_exhausts_its_address_space_is_a_corrupt_upload() {
     );
     let bytes = shared_music("tracks/slow_frozen-bubble_introzik_44k_s24_45s.flac");
     let error = starved.decode(&bytes, &DecodeLimits::default()).unwrap_err();
-    assert_eq!(error.code(), "corrupt");
+    assert_eq!(error.code(), duodance_error_code::ErrorCode::Corrupt);
     assert!(error.to_string().contains("more memory than a file of its size may use"), "{error}");
     // The bound the service computes leaves room for the same file.
     assert!(worker().decode(&bytes, &DecodeLimits::default()).is_ok());

@@ -188,7 +188,7 @@ impl FromRequest<AppState> for Upload {
             }))
         });
         let overloaded = || {
-            state.metrics.count_generation(GenerateError::Overloaded.code());
+            state.metrics.count_generation(GenerateError::Overloaded.code().as_str());
             ApiError::from(GenerateError::Overloaded)
         };
         let read = async {
@@ -322,7 +322,7 @@ mod tests {
             ("model=a%2Fb", "model"),
         ] {
             let error = query(q).unwrap().options().unwrap_err();
-            assert_eq!(error.code(), "invalid_parameter", "{q}");
+            assert_eq!(error.code(), duodance_error_code::ErrorCode::InvalidParameter, "{q}");
             assert!(error.to_string().contains(name), "{q}: {error}");
         }
     }

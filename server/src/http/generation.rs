@@ -94,7 +94,7 @@ pub fn submit(
     });
     state.service.submit(audio, prepared.options.clone(), motion, timed, cancel).map_err(|e| {
         if matches!(e, GenerateError::Overloaded) {
-            state.metrics.count_generation(e.code());
+            state.metrics.count_generation(e.code().as_str());
         }
         ApiError::from(e)
     })
@@ -109,7 +109,7 @@ pub async fn finish(state: &AppState, prepared: &Prepared, submitted: SubmittedD
             Ok(dance)
         }
         Err(e) => {
-            state.metrics.count_generation(e.code());
+            state.metrics.count_generation(e.code().as_str());
             Err(e.into())
         }
     }

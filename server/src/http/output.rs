@@ -93,7 +93,7 @@ mod tests {
         let none = HeaderMap::new();
         for (format, dancer) in [(Some("fbx"), None), (Some("bvh"), Some("both2")), (Some("glb"), Some("lead"))] {
             let error = OutputSpec::choose(format, dancer, None, &none, "json").unwrap_err();
-            assert_eq!(error.code(), "invalid_parameter", "{format:?} {dancer:?}");
+            assert_eq!(error.code(), duodance_error_code::ErrorCode::InvalidParameter, "{format:?} {dancer:?}");
         }
     }
 

@@ -8,6 +8,7 @@ use serde::Serialize;
 
 use crate::pipeline::GenerateError;
 use crate::store::StoreError;
+use duodance_error_code::ErrorCode;
 use duodance_export::ExportError;
 
 /// Seconds a refused client is told to wait (`Retry-After`) before trying again. Generations take
@@ -82,72 +83,93 @@ impl ApiError {
     }
 
     /// The stable machine-readable code (docs/contracts.md §6).
-    pub fn code(&self) -> &'static str {
+    pub fn code(&self) -> ErrorCode {
         match self {
             ApiError::Generate(e) => e.code(),
             ApiError::Export(e) => e.code(),
-            ApiError::PayloadTooLarge { .. } => "payload_too_large",
-            ApiError::UnsupportedMediaType(_) => "unsupported_media_type",
-            ApiError::InvalidRequest { .. } => "invalid_parameter",
-            ApiError::NotFound(_) => "not_found",
-            ApiError::MethodNotAllowed => "method_not_allowed",
-            ApiError::Unauthorized => "unauthorized",
-            ApiError::UploadTimeout { .. } | ApiError::UploadTooSlow { .. } => "upload_timeout",
-            ApiError::UriTooLong { .. } => "uri_too_long",
-            ApiError::HeadersTooLarge => "headers_too_large",
-            ApiError::Timeout { .. } => "timeout",
-            ApiError::JobNotReady { .. } => "job_not_ready",
-            ApiError::JobFailed { .. } => "job_failed",
-            ApiError::IdempotencyConflict => "idempotency_conflict",
-            ApiError::NotReady(_) => "not_ready",
-            ApiError::JobRecordDamaged(_) => "job_record_damaged",
-            ApiError::Store(e) if e.is_unavailable() => "storage_unavailable",
-            ApiError::StoreUnwritable(_) => "storage_unavailable",
-            ApiError::Store(_) | ApiError::Internal(_) => "internal",
+            ApiError::PayloadTooLarge { .. } => ErrorCode::PayloadTooLarge,
+            ApiError::UnsupportedMediaType(_) => ErrorCode::UnsupportedMediaType,
+            ApiError::InvalidRequest { .. } => ErrorCode::InvalidParameter,
+            ApiError::NotFound(_) => ErrorCode::NotFound,
+            ApiError::MethodNotAllowed => ErrorCode::MethodNotAllowed,
+            ApiError::Unauthorized => ErrorCode::Unauthorized,
+            ApiError::UploadTimeout { .. } | ApiError::UploadTooSlow { .. } => ErrorCode::UploadTimeout,
+            ApiError::UriTooLong { .. } => ErrorCode::UriTooLong,
+            ApiError::HeadersTooLarge => ErrorCode::HeadersTooLarge,
+            ApiError::Timeout { .. } => ErrorCode::Timeout,
+            ApiError::JobNotReady { .. } => ErrorCode::JobNotReady,
+            ApiError::JobFailed { .. } => ErrorCode::JobFailed,
+            ApiError::IdempotencyConflict => ErrorCode::IdempotencyConflict,
+            ApiError::NotReady(_) => ErrorCode::NotReady,
+            ApiError::JobRecordDamaged(_) => ErrorCode::JobRecordDamaged,
+            ApiError::Store(e) if e.is_unavailable() => ErrorCode::StorageUnavailable,
+            ApiError::StoreUnwritable(_) => ErrorCode::StorageUnavailable,
+            ApiError::Store(_) | ApiError::Internal(_) => ErrorCode::Internal,
         }
     }
 
     /// What the client is told: internal details stay in the logs.
     fn public_detail(&self) -> String {
-        match self {
-            other if other.code() == "internal" => {
+        match self.code() {
+            ErrorCode::Internal => {
                 "internal error; the server log has the details under this request's x-request-id".into()
             }
-            other if other.code() == "storage_unavailable" => {
+            ErrorCode::StorageUnavailable => {
                 "the result store takes no writes now (full, read-only or unreachable); try again later".into()
             }
-            other => other.to_string(),
+            _ => self.to_string(),
         }
     }
 }
 
-/// The HTTP status of each error code: the single mapping of the service.
-pub fn status_of(code: &str) -> StatusCode {
+/// The HTTP status of each error code: the single mapping of the service. Exhaustive, so a new
+/// code does not compile until it is given a status here.
+pub fn status_of(code: ErrorCode) -> StatusCode {
     match code {
-        "invalid_parameter" => StatusCode::BAD_REQUEST,
-        "unauthorized" => StatusCode::UNAUTHORIZED,
-        "not_found" | "model_not_found" => StatusCode::NOT_FOUND,
-        "method_not_allowed" => StatusCode::METHOD_NOT_ALLOWED,
-        "upload_timeout" => StatusCode::REQUEST_TIMEOUT,
-        "job_not_ready" | "job_failed" | "idempotency_conflict" | "canceled" => StatusCode::CONFLICT,
-        "payload_too_large" => StatusCode::PAYLOAD_TOO_LARGE,
-        "uri_too_long" => StatusCode::URI_TOO_LONG,
-        "headers_too_large" => StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE,
-        "unsupported_media_type" => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+        ErrorCode::InvalidParameter => StatusCode::BAD_REQUEST,
+        ErrorCode::Unauthorized => StatusCode::UNAUTHORIZED,
+        ErrorCode::NotFound | ErrorCode::ModelNotFound => StatusCode::NOT_FOUND,
+        ErrorCode::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+        ErrorCode::UploadTimeout => StatusCode::REQUEST_TIMEOUT,
+        ErrorCode::JobNotReady | ErrorCode::JobFailed | ErrorCode::IdempotencyConflict | ErrorCode::Canceled => {
+            StatusCode::CONFLICT
+        }
+        ErrorCode::PayloadTooLarge => StatusCode::PAYLOAD_TOO_LARGE,
+        ErrorCode::UriTooLong => StatusCode::URI_TOO_LONG,
+        ErrorCode::HeadersTooLarge => StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE,
+        ErrorCode::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
         // The upload arrived intact but is not audio we can dance to, or a given dance document
         // we cannot keep.
-        "empty_file" | "not_audio" | "unsupported_codec" | "too_short" | "too_long" | "silent" | "corrupt"
-        | "invalid_motion" => StatusCode::UNPROCESSABLE_ENTITY,
-        "overloaded" | "not_ready" | "storage_unavailable" => StatusCode::SERVICE_UNAVAILABLE,
-        "job_record_damaged" => StatusCode::GONE,
-        "timeout" => StatusCode::GATEWAY_TIMEOUT,
-        _ => StatusCode::INTERNAL_SERVER_ERROR,
+        ErrorCode::EmptyFile
+        | ErrorCode::NotAudio
+        | ErrorCode::UnsupportedCodec
+        | ErrorCode::TooShort
+        | ErrorCode::TooLong
+        | ErrorCode::Silent
+        | ErrorCode::Corrupt
+        | ErrorCode::InvalidMotion => StatusCode::UNPROCESSABLE_ENTITY,
+        ErrorCode::Overloaded | ErrorCode::NotReady | ErrorCode::StorageUnavailable => StatusCode::SERVICE_UNAVAILABLE,
+        ErrorCode::JobRecordDamaged => StatusCode::GONE,
+        ErrorCode::Timeout => StatusCode::GATEWAY_TIMEOUT,
+        ErrorCode::Internal => StatusCode::INTERNAL_SERVER_ERROR,
+        // Job-only codes are never a problem+json answer; were one sent, the job's state is the
+        // server's to explain.
+        ErrorCode::Interrupted | ErrorCode::ResultDamaged => StatusCode::INTERNAL_SERVER_ERROR,
     }
 }
 
-/// Codes after which the same request may succeed later: a failed job's `retryable` flag.
-pub fn is_retryable(code: &str) -> bool {
-    matches!(code, "overloaded" | "not_ready" | "timeout" | "interrupted" | "storage_unavailable" | "result_damaged")
+/// Codes after which the same request may succeed later: a failed job's `retryable` flag, and
+/// the problem+json answers sent with `Retry-After`.
+pub fn is_retryable(code: ErrorCode) -> bool {
+    matches!(
+        code,
+        ErrorCode::Overloaded
+            | ErrorCode::NotReady
+            | ErrorCode::Timeout
+            | ErrorCode::Interrupted
+            | ErrorCode::StorageUnavailable
+            | ErrorCode::ResultDamaged
+    )
 }
 
 /// The `application/problem+json` body.
@@ -156,7 +178,7 @@ struct Problem {
     r#type: String,
     title: &'static str,
     status: u16,
-    code: &'static str,
+    code: ErrorCode,
     detail: String,
 }
 
@@ -164,10 +186,10 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let code = self.code();
         let status = status_of(code);
-        if status.is_server_error() && code != "overloaded" && code != "not_ready" {
-            tracing::error!(error = %self, code, "request failed");
+        if status.is_server_error() && !matches!(code, ErrorCode::Overloaded | ErrorCode::NotReady) {
+            tracing::error!(error = %self, code = code.as_str(), "request failed");
         } else {
-            tracing::debug!(error = %self, code, "request refused");
+            tracing::debug!(error = %self, code = code.as_str(), "request refused");
         }
         let problem = Problem {
             r#type: format!("urn:duodance:problem:{code}"),
@@ -180,10 +202,10 @@ impl IntoResponse for ApiError {
         let mut response = (status, body).into_response();
         let headers = response.headers_mut();
         headers.insert(header::CONTENT_TYPE, HeaderValue::from_static("application/problem+json"));
-        if matches!(code, "overloaded" | "not_ready" | "storage_unavailable") {
+        if matches!(code, ErrorCode::Overloaded | ErrorCode::NotReady | ErrorCode::StorageUnavailable) {
             headers.insert(header::RETRY_AFTER, HeaderValue::from(RETRY_AFTER_S));
         }
-        if code == "unauthorized" {
+        if code == ErrorCode::Unauthorized {
             headers.insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
         }
         response
@@ -196,35 +218,21 @@ mod tests {
     use duodance_audio::AudioError;
 
     #[test]
-    fn every_contract_code_has_a_deliberate_status() {
-        // docs/contracts.md §6: none of these may fall through to 500.
-        for code in [
-            "empty_file",
-            "not_audio",
-            "unsupported_codec",
-            "too_short",
-            "too_long",
-            "silent",
-            "corrupt",
-            "invalid_parameter",
-            "model_not_found",
-            "overloaded",
-            "canceled",
-            "payload_too_large",
-            "unsupported_media_type",
-            "not_found",
-            "unauthorized",
-            "timeout",
-            "upload_timeout",
-            "invalid_motion",
-            "storage_unavailable",
-            "job_record_damaged",
-            "uri_too_long",
-            "headers_too_large",
-        ] {
-            assert_ne!(status_of(code), StatusCode::INTERNAL_SERVER_ERROR, "{code}");
+    fn only_internal_and_job_only_codes_are_a_500() {
+        for &code in ErrorCode::ALL {
+            let is_500 = status_of(code) == StatusCode::INTERNAL_SERVER_ERROR;
+            assert_eq!(is_500, code == ErrorCode::Internal || code.is_job_only(), "{code}");
         }
-        assert_eq!(status_of("internal"), StatusCode::INTERNAL_SERVER_ERROR);
+    }
+
+    #[tokio::test]
+    async fn the_problem_body_carries_the_wire_name() {
+        let response = ApiError::Generate(GenerateError::Audio(AudioError::Silent)).into_response();
+        assert_eq!(response.status(), StatusCode::UNPROCESSABLE_ENTITY);
+        let body = axum::body::to_bytes(response.into_body(), usize::MAX).await.unwrap();
+        let problem: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        assert_eq!(problem["code"], "silent");
+        assert_eq!(problem["type"], "urn:duodance:problem:silent");
     }
 
     #[test]
@@ -232,7 +240,7 @@ mod tests {
         let error = ApiError::Generate(GenerateError::Internal("onnx: secret path /srv/x".into()));
         assert!(!error.public_detail().contains("/srv/x"));
         let error = ApiError::Generate(GenerateError::Audio(AudioError::Silent));
-        assert_eq!(error.code(), "silent");
+        assert_eq!(error.code(), ErrorCode::Silent);
         assert_eq!(status_of(error.code()), StatusCode::UNPROCESSABLE_ENTITY);
     }
 
@@ -243,15 +251,15 @@ mod tests {
                 key: "results/x".into(),
                 source: std::io::Error::from_raw_os_error(errno),
             });
-            assert_eq!(error.code(), "storage_unavailable", "errno {errno}");
+            assert_eq!(error.code(), ErrorCode::StorageUnavailable, "errno {errno}");
             assert!(!error.public_detail().contains("results/x"));
             let response = error.into_response();
             assert_eq!(response.status(), StatusCode::SERVICE_UNAVAILABLE);
             assert_eq!(response.headers()[header::RETRY_AFTER], RETRY_AFTER_S.to_string());
         }
-        assert!(is_retryable("storage_unavailable"));
+        assert!(is_retryable(ErrorCode::StorageUnavailable));
         let broken = ApiError::from(StoreError::InvalidKey("..".into()));
-        assert_eq!(broken.code(), "internal");
+        assert_eq!(broken.code(), ErrorCode::Internal);
     }
 
     #[test]

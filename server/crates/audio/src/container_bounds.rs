@@ -179,6 +179,7 @@ fn check_caf<R: Read + Seek>(source: &mut R, len: u64) -> Result<(), AudioError>
 mod tests {
     use super::*;
     use crate::mp4_edit::mp4_box;
+    use duodance_error_code::ErrorCode;
     use std::io::Cursor;
 
     fn m4a_with_stbl(stbl_children: &[Vec<u8>]) -> Vec<u8> {
@@ -207,7 +208,7 @@ mod tests {
         for (kind, entry) in [(b"stts", 8), (b"stsc", 12), (b"stco", 4), (b"co64", 8), (b"ctts", 8), (b"stss", 4)] {
             let file = m4a_with_stbl(&[table(kind, u32::MAX, entry, 2)]);
             let error = check(&mut Cursor::new(file)).unwrap_err();
-            assert_eq!(error.code(), "corrupt", "{}", String::from_utf8_lossy(kind));
+            assert_eq!(error.code(), ErrorCode::Corrupt, "{}", String::from_utf8_lossy(kind));
         }
         // stsz: per-sample sizes only when the fixed size is 0.
         let stsz = |fixed: u32| {
@@ -228,7 +229,7 @@ mod tests {
         let mut file = mp4_box(b"ftyp", b"M4A \0\0\0\0");
         file.extend_from_slice(&header);
         file.resize(file.len() + MAX_TABLES_BYTES as usize + 1, 0);
-        assert_eq!(check(&mut Cursor::new(file)).unwrap_err().code(), "corrupt");
+        assert_eq!(check(&mut Cursor::new(file)).unwrap_err().code(), ErrorCode::Corrupt);
         for other in [b"RIFF\x24\0\0\0WAVEfmt ".to_vec(), b"fLaC".to_vec(), Vec::new()] {
             assert_eq!(check(&mut Cursor::new(other)), Ok(()));
         }
@@ -252,9 +253,9 @@ mod tests {
     #[test]
     fn caf_chunks_and_packet_tables_must_fit_the_file() {
         assert_eq!(check(&mut Cursor::new(caf(10, 10, 4))), Ok(()));
-        assert_eq!(check(&mut Cursor::new(caf(1 << 36, 10, 4))).unwrap_err().code(), "corrupt");
-        assert_eq!(check(&mut Cursor::new(caf(-1, 10, 4))).unwrap_err().code(), "corrupt");
-        assert_eq!(check(&mut Cursor::new(caf(10, 10, 1 << 40))).unwrap_err().code(), "corrupt");
+        assert_eq!(check(&mut Cursor::new(caf(1 << 36, 10, 4))).unwrap_err().code(), ErrorCode::Corrupt);
+        assert_eq!(check(&mut Cursor::new(caf(-1, 10, 4))).unwrap_err().code(), ErrorCode::Corrupt);
+        assert_eq!(check(&mut Cursor::new(caf(10, 10, 1 << 40))).unwrap_err().code(), ErrorCode::Corrupt);
     }
 
     #[test]

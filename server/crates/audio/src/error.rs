@@ -1,5 +1,7 @@
 //! Why an upload could not be turned into features. Codes are stable: clients match on them.
 
+use duodance_error_code::ErrorCode;
+
 /// A user-facing audio failure (never a panic).
 #[derive(Debug, Clone, PartialEq, thiserror::Error, serde::Serialize, serde::Deserialize)]
 pub enum AudioError {
@@ -21,15 +23,15 @@ pub enum AudioError {
 
 impl AudioError {
     /// Stable machine-readable code (`application/problem+json` `code`).
-    pub fn code(&self) -> &'static str {
+    pub fn code(&self) -> ErrorCode {
         match self {
-            AudioError::Empty => "empty_file",
-            AudioError::NotAudio => "not_audio",
-            AudioError::UnsupportedCodec { .. } => "unsupported_codec",
-            AudioError::TooShort { .. } => "too_short",
-            AudioError::TooLong { .. } => "too_long",
-            AudioError::Silent => "silent",
-            AudioError::Corrupt { .. } => "corrupt",
+            AudioError::Empty => ErrorCode::EmptyFile,
+            AudioError::NotAudio => ErrorCode::NotAudio,
+            AudioError::UnsupportedCodec { .. } => ErrorCode::UnsupportedCodec,
+            AudioError::TooShort { .. } => ErrorCode::TooShort,
+            AudioError::TooLong { .. } => ErrorCode::TooLong,
+            AudioError::Silent => ErrorCode::Silent,
+            AudioError::Corrupt { .. } => ErrorCode::Corrupt,
         }
     }
 }

@@ -226,6 +226,7 @@ fn limit_address_space(bytes: u64) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use duodance_error_code::ErrorCode;
 
     #[test]
     fn the_address_space_grows_with_the_upload_and_the_longest_song() {
@@ -240,7 +241,7 @@ mod tests {
         use std::os::unix::process::ExitStatusExt;
         let aborted = ExitStatus::from_raw(libc::SIGABRT);
         let error = parse_answer(b"", (aborted, false), Duration::from_secs(1)).unwrap_err();
-        assert_eq!(error.code(), "corrupt");
+        assert_eq!(error.code(), ErrorCode::Corrupt);
         assert!(error.to_string().contains("more memory"), "{error}");
         let timed_out = parse_answer(b"", (ExitStatus::from_raw(libc::SIGKILL), true), Duration::from_secs(3));
         assert!(timed_out.unwrap_err().to_string().contains("longer than 3 s"));

@@ -141,6 +141,7 @@ pub fn resample_to_feature_rate(mono: &[f32], input_rate: u32) -> Result<Vec<f32
 #[cfg(test)]
 mod tests {
     use super::*;
+    use duodance_error_code::ErrorCode;
 
     fn sine(rate: u32, freq: f32, seconds: f32) -> Vec<f32> {
         let n = (rate as f32 * seconds) as usize;
@@ -196,7 +197,7 @@ mod tests {
     #[test]
     fn absurd_rates_are_rejected_not_allocated() {
         for rate in [0, 999, 768_001, u32::MAX] {
-            assert_eq!(StreamResampler::new(rate).err().map(|e| e.code()), Some("corrupt"));
+            assert_eq!(StreamResampler::new(rate).err().map(|e| e.code()), Some(ErrorCode::Corrupt));
         }
     }
 }

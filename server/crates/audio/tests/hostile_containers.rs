@@ -11,6 +11,7 @@ mod common;
 use std::sync::Once;
 
 use duodance_audio::{decode, DecodeLimits};
+use duodance_error_code::ErrorCode;
 use proptest::prelude::*;
 
 /// 4 GiB of address space: decoding a 30 s song needs well under 1 GiB; the crafted counts ask
@@ -105,7 +106,7 @@ fn limits() -> DecodeLimits {
 }
 
 /// Decodes: audio with finite samples, or a typed error.
-fn check(bytes: &[u8]) -> Result<(), &'static str> {
+fn check(bytes: &[u8]) -> Result<(), ErrorCode> {
     cap_address_space();
     match decode(bytes, &limits()) {
         Ok(audio) => {
@@ -131,10 +132,10 @@ fn the_real_m4a_and_the_crafted_caf_decode() {
 fn huge_table_counts_are_refused_not_allocated() {
     let file = aac_fixture();
     for (kind, offset) in count_fields(&file) {
-        assert_eq!(check(&with_u32(&file, offset, u32::MAX)), Err("corrupt"), "{kind} count 2^32-1");
+        assert_eq!(check(&with_u32(&file, offset, u32::MAX)), Err(ErrorCode::Corrupt), "{kind} count 2^32-1");
     }
-    assert_eq!(check(&caf(1 << 36, 8)), Err("corrupt"), "pakt 2^36 packets");
-    assert_eq!(check(&caf(0, 1 << 40)), Err("corrupt"), "kuki of 1 TiB");
+    assert_eq!(check(&caf(1 << 36, 8)), Err(ErrorCode::Corrupt), "pakt 2^36 packets");
+    assert_eq!(check(&caf(0, 1 << 40)), Err(ErrorCode::Corrupt), "kuki of 1 TiB");
 }
 
 /// The demuxer alone (without the crate's header check) survives the same counts: the library's
@@ -261,7 +262,7 @@ fn non_finite_or_absurd_samples_are_refused_at_any_rate() {
             for (slot, sample) in file[44..].chunks_exact_mut(4).zip(&samples) {
                 slot.copy_from_slice(&sample.to_le_bytes());
             }
-            assert_eq!(check(&file), Err("corrupt"), "{rate} Hz, {name}");
+            assert_eq!(check(&file), Err(ErrorCode::Corrupt), "{rate} Hz, {name}");
         }
     }
 }

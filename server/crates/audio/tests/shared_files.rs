@@ -58,7 +58,7 @@ fn bad_inputs_fail_with_their_stable_codes() {
     ];
     for (name, code) in cases {
         let error = decode_shared(&format!("edge/{name}")).expect_err(name);
-        assert_eq!(error.code(), code, "{name}: {error}");
+        assert_eq!(error.code().as_str(), code, "{name}: {error}");
     }
     let opus = decode_shared("edge/edge_unsupported-codec_opus.ogg").unwrap_err();
     assert_eq!(opus, AudioError::UnsupportedCodec { codec: "opus".to_string() });

@@ -9,6 +9,7 @@ use common::{wav_bytes, WavFormat};
 use duodance_audio::chroma::pitch_class_of_bin;
 use duodance_audio::mel::hz_to_mel;
 use duodance_audio::{compute_features, decode, track_beats, DecodeLimits, FeatureSet};
+use duodance_error_code::ErrorCode;
 
 /// `seconds` of interleaved audio: every channel carries `mono(t)`.
 fn interleaved(rate: u32, channels: u16, seconds: f32, mono: impl Fn(f32) -> f32) -> Vec<f32> {
@@ -111,7 +112,7 @@ fn downmix_is_the_mean_of_the_channels() {
         })
         .collect();
     let error = decode(&wav_bytes(WavFormat::F32, rate, 2, &samples), &DecodeLimits::default()).unwrap_err();
-    assert_eq!(error.code(), "silent");
+    assert_eq!(error.code(), ErrorCode::Silent);
 }
 
 #[test]
@@ -120,7 +121,7 @@ fn decoding_stops_at_the_duration_cap() {
     let samples = interleaved(rate, 1, 5.0, |t| 0.3 * (TAU * 200.0 * t).sin());
     let limits = DecodeLimits { max_duration_s: 3.0, ..DecodeLimits::default() };
     let error = decode(&wav_bytes(WavFormat::S16, rate, 1, &samples), &limits).unwrap_err();
-    assert_eq!(error.code(), "too_long");
+    assert_eq!(error.code(), ErrorCode::TooLong);
     assert!(decode(&wav_bytes(WavFormat::S16, rate, 1, &samples), &DecodeLimits::default()).is_ok());
 }
 

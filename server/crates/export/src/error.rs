@@ -1,5 +1,7 @@
 //! Why an export failed. Bad requests and malformed dances are typed errors, never panics.
 
+use duodance_error_code::ErrorCode;
+
 /// Every failure of [`crate::encode`] and [`crate::render_preview_png`].
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
@@ -33,17 +35,17 @@ pub enum ExportError {
 impl ExportError {
     /// The stable error code of docs/contracts.md §6: the caller's mistakes are
     /// `invalid_parameter`, everything else is `internal`.
-    pub fn code(&self) -> &'static str {
+    pub fn code(&self) -> ErrorCode {
         match self {
             ExportError::UnknownFormat(_)
             | ExportError::UnknownDancer(_)
             | ExportError::DancerNotApplicable { .. }
-            | ExportError::InvalidPreviewOption { .. } => "invalid_parameter",
+            | ExportError::InvalidPreviewOption { .. } => ErrorCode::InvalidParameter,
             ExportError::InvalidDance(_)
             | ExportError::TooLarge { .. }
             | ExportError::Json(_)
             | ExportError::Zip(_)
-            | ExportError::Png(_) => "internal",
+            | ExportError::Png(_) => ErrorCode::Internal,
         }
     }
 }

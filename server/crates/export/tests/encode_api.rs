@@ -16,7 +16,7 @@ fn formats_parse_from_request_parameters() {
     assert!(matches!(Format::parse("bvh", Some("both")), Err(ExportError::UnknownDancer(_))));
     let refused = Format::parse("gltf", Some("lead")).unwrap_err();
     assert!(matches!(refused, ExportError::DancerNotApplicable { .. }));
-    assert_eq!(refused.code(), "invalid_parameter");
+    assert_eq!(refused.code(), duodance_error_code::ErrorCode::InvalidParameter);
     assert_eq!(Format::Glb.content_type(), "model/gltf-binary");
     assert_eq!(Format::BvhZip.extension(), "zip");
 }

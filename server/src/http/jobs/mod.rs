@@ -33,6 +33,7 @@ use super::problem::{is_retryable, ApiError};
 use super::results::{ResultKey, ResultSum};
 use crate::pipeline::{CancelToken, GenerateOptions, Progress};
 use crate::store::{Store, StoreError, StoreKey};
+use duodance_error_code::ErrorCode;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -63,15 +64,15 @@ impl JobState {
 /// Why a job failed: the same stable codes as HTTP errors (docs/contracts.md §6).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JobError {
-    pub code: String,
+    pub code: ErrorCode,
     pub detail: String,
     /// Whether submitting the same request again may succeed.
     pub retryable: bool,
 }
 
 impl JobError {
-    pub fn new(code: &str, detail: impl Into<String>) -> Self {
-        Self { code: code.into(), detail: detail.into(), retryable: is_retryable(code) }
+    pub fn new(code: ErrorCode, detail: impl Into<String>) -> Self {
+        Self { code, detail: detail.into(), retryable: is_retryable(code) }
     }
 }
 
@@ -278,7 +279,7 @@ fn job_key(id: &str) -> Result<StoreKey, StoreError> {
 /// The error of a pending job whose owner stopped without recording its end.
 fn interrupted_error() -> JobError {
     JobError::new(
-        "interrupted",
+        ErrorCode::Interrupted,
         "the server running the job stopped, restarted or could not record its end while it was pending; submit it \
          again",
     )
@@ -478,7 +479,7 @@ impl JobRegistry {
                     if record.state.is_terminal() {
                         return false;
                     }
-                    record.end(JobState::Canceled, Some(JobError::new("canceled", "canceled by the client")));
+                    record.end(JobState::Canceled, Some(JobError::new(ErrorCode::Canceled, "canceled by the client")));
                     true
                 });
                 job.writer()
@@ -542,7 +543,7 @@ impl JobRegistry {
     pub async fn fail_lost_result(&self, job: &Job, damage: &str) -> Result<JobRecord, StoreError> {
         let mut record = job.record.clone();
         let detail = format!("the stored result is {damage}; submit the request again");
-        record.end(JobState::Failed, Some(JobError::new("result_damaged", detail)));
+        record.end(JobState::Failed, Some(JobError::new(ErrorCode::ResultDamaged, detail)));
         self.persist(&record, &JobMeta { tenant: job.meta.tenant.clone(), result: None }).await?;
         Ok(record)
     }
@@ -610,7 +611,8 @@ impl JobRegistry {
             if let Some(job) = self.live().get(&id) {
                 job.cancel.cancel();
             }
-            let error = JobError::new("interrupted", "the server shut down before the job finished; submit it again");
+            let error =
+                JobError::new(ErrorCode::Interrupted, "the server shut down before the job finished; submit it again");
             if let Err(e) = self.end(&id, JobState::Failed, Some(error), None).await {
                 tracing::error!(job = %id, error = %e, "could not record an interrupted job");
             }
@@ -686,7 +688,7 @@ mod tests {
         for id in [&other_replica_dead.id, &my_previous_run.id, &legacy_without_owner.id] {
             assert_eq!(stored_state(&store, id).await, JobState::Failed);
             let error = replica_a.get(id, None).await.unwrap().unwrap().record.error.unwrap();
-            assert_eq!((error.code.as_str(), error.retryable), ("interrupted", true));
+            assert_eq!((error.code, error.retryable), (ErrorCode::Interrupted, true));
         }
     }
 
@@ -698,7 +700,7 @@ mod tests {
         let reader = JobRegistry::new(store.clone(), "a:8080".into());
         let seen = reader.get(&record.id, None).await.unwrap().unwrap().record;
         assert_eq!(seen.state, JobState::Failed);
-        assert_eq!(seen.error.unwrap().code, "interrupted");
+        assert_eq!(seen.error.unwrap().code, ErrorCode::Interrupted);
     }
 
     #[test]
@@ -803,7 +805,7 @@ mod tests {
         assert_eq!(registry.recover_interrupted().await.unwrap(), 1);
         for n in [1, 2, 3] {
             let error = registry.get(&id(n), None).await.unwrap_err();
-            assert_eq!(error.code(), "job_record_damaged", "record {n}");
+            assert_eq!(error.code(), ErrorCode::JobRecordDamaged, "record {n}");
             assert!(registry.cancel(&id(n), None).await.is_err());
         }
         assert!(registry.get(&id(4), None).await.unwrap().is_none());
@@ -821,7 +823,7 @@ mod tests {
         // Cannot be rewritten now, but reads as what it is.
         assert_eq!(registry.recover_interrupted().await.unwrap(), 0);
         let seen = registry.get(&pending.id, None).await.unwrap().unwrap().record;
-        assert_eq!(seen.error.unwrap().code, "interrupted");
+        assert_eq!(seen.error.unwrap().code, ErrorCode::Interrupted);
 
         // A job of this run whose end cannot be written.
         store.full.store(false, Ordering::SeqCst);
@@ -831,7 +833,7 @@ mod tests {
         store.full.store(true, Ordering::SeqCst);
         assert!(registry.end(&record.id, JobState::Succeeded, None, None).await.is_err());
         let seen = registry.get(&record.id, None).await.unwrap().unwrap().record;
-        assert_eq!((seen.state, seen.error.unwrap().code.as_str()), (JobState::Failed, "interrupted"));
+        assert_eq!((seen.state, seen.error.unwrap().code), (JobState::Failed, ErrorCode::Interrupted));
     }
 
     #[tokio::test]

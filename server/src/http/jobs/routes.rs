@@ -25,6 +25,7 @@ use crate::http::results::{self, StoredResult};
 use crate::http::state::AppState;
 use crate::pipeline::{CancelToken, GivenMotion};
 use crate::store::{StoreError, StoreKey};
+use duodance_error_code::ErrorCode;
 
 /// Links of a job, relative to the service root.
 #[derive(Debug, Serialize)]
@@ -208,8 +209,8 @@ async fn start_job(
         let (end_state, error, result) = match generation::finish(&task_state, &prepared, submitted).await {
             // Without a sum the result is still checked against its own header when read.
             Ok(dance) => (JobState::Succeeded, None, results::sum_of(&dance).ok()),
-            Err(e) if e.code() == "canceled" => {
-                (JobState::Canceled, Some(JobError::new("canceled", e.to_string())), None)
+            Err(e) if e.code() == ErrorCode::Canceled => {
+                (JobState::Canceled, Some(JobError::new(ErrorCode::Canceled, e.to_string())), None)
             }
             Err(e) => (JobState::Failed, Some(JobError::new(e.code(), public_detail(&e))), None),
         };
@@ -222,7 +223,7 @@ async fn start_job(
 
 /// What a job's `error.detail` may say: internal causes stay in the log.
 fn public_detail(error: &ApiError) -> String {
-    if error.code() == "internal" {
+    if error.code() == ErrorCode::Internal {
         tracing::error!(%error, "job failed");
         "internal error; the server log has the details".into()
     } else {

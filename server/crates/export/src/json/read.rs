@@ -210,8 +210,8 @@ pub enum ReadError {
 
 impl ReadError {
     /// The stable error code of docs/contracts.md §6.
-    pub fn code(&self) -> &'static str {
-        "invalid_motion"
+    pub fn code(&self) -> duodance_error_code::ErrorCode {
+        duodance_error_code::ErrorCode::InvalidMotion
     }
 
     fn from_json(error: serde_json::Error) -> Self {
