@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from duodance_train import evaluate as ev
+from duodance_train import memorisation
 from duodance_train.constants import FPS
 from duodance_train.evaluation_report import write_report
 from duodance_train.sampler import ModelDir
@@ -40,8 +41,16 @@ def test_quick_evaluation_scores_every_row_and_writes_the_report(tiny_model, tmp
                      f"train-{bpm}", as_pair_motion(stepping_couple(bpm, frames=301)[0]),
                      stepping_couple(bpm, frames=301)[1] / FPS, "train"))]
     settings = ev.Settings(steps=2, guidances=(2.0, 0.0), seeds=2, song_seconds=10.0)
-    result = ev.run_evaluation(tiny_model, songs, reference, settings, progress=lambda _: None)
+    # The library holds take-a itself: its real clips are at distance 0 from the training set.
+    library = memorisation.clip_library([ev.couple_positions(songs[0].real_motion)], ev.CLIP_FRAMES)
+    result = ev.run_evaluation(tiny_model, songs, reference, settings, progress=lambda _: None,
+                               training_library=library)
 
+    assert [r.label for r in result.memorisation] == [ev.REAL_LABEL, ev.row_label(2.0), ev.row_label(0.0)]
+    real_nearest = result.memorisation[0]
+    assert real_nearest.clips == 4 and real_nearest.p10_m < 1e-6 < real_nearest.median_m
+    assert all(r.median_m > 0.05 for r in result.memorisation[1:])  # a random model copies nothing
+    assert {row for row, *_ in result.fid_g_leading} == {ev.REAL_LABEL, ev.row_label(2.0)}
     assert set(result.tables) == {ev.HELD_OUT_TABLE, "unseen music", ev.ALL_TABLE}
     real = result.tables[ev.ALL_TABLE][0]
     assert real.label == ev.REAL_LABEL and real.clips == 4  # two 10-s takes → 2 clips each
@@ -64,6 +73,8 @@ def test_quick_evaluation_scores_every_row_and_writes_the_report(tiny_model, tmp
     text = report.read_text()
     assert "## Judged criteria" in text and "## Where the model falls short" in text
     assert ev.REAL_LABEL in text and "model, no music (audio_mask = 0)" in text
+    assert "## Memorisation: distance to the nearest training clip" in text
+    assert "## What makes FID_g" in text
     assert (tmp_path / "docs" / "eval" / "tempo.png").stat().st_size > 1000
     assert (tmp_path / "docs" / "eval" / "frames.png").stat().st_size > 1000
 

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import metrics
+from . import memorisation, metrics
 from . import motion_tempo as tempo
 from .constants import DIMS_PER_DANCER, FPS, PAIR_DIMS, WINDOW_FRAMES
 from .representation import canonicalize, positions_of
@@ -348,6 +348,13 @@ class EvaluationResult:
     # With a clean-up (``--cleanup``): the model rows are scored on the cleaned dances, and these
     # are ``duodance cleanup``'s reports of the headline guidance's first seed, one per song.
     cleanup_reports: list[dict] = field(default_factory=list)
+    # With a training-clip library: nearest-training-clip distances of the held-out real clips,
+    # then of the headline guidance's and the no-music row's clips (memorisation.py).
+    memorisation: list[memorisation.NearestClipScores] = field(default_factory=list)
+    # The geometric features that make FID_g on the held-out table, per row (real, then the
+    # headline guidance): (row, feature, share of the diagonal terms, fraction of frames holding it
+    # in the reference, in the row), the LEADING_FID_G_FEATURES largest.
+    fid_g_leading: list[tuple[str, str, float, float, float]] = field(default_factory=list)
 
 
 def _trim(song: Song, seconds: float) -> Song:
@@ -357,14 +364,20 @@ def _trim(song: Song, seconds: float) -> Song:
                 song.beats_s[song.beats_s < frames / FPS], real)
 
 
+LEADING_FID_G_FEATURES = 3
+
+
 def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Clip],
-                   settings: Settings, progress=print, cleanup=None) -> EvaluationResult:
+                   settings: Settings, progress=print, cleanup=None,
+                   training_library: np.ndarray | None = None) -> EvaluationResult:
     """Generates every (song, guidance, seed) and scores every row against the reference clips.
 
     songs: each with ``source``; songs carrying ``real_motion`` give the real-motion row.
     reference_clips: real training clips (the FID reference).
     cleanup: None, or motion [F, 524] → (cleaned positions [2, F, 22, 3], report) (e.g.
-    :func:`audio_cli.cleanup`): the model rows then score the cleaned dances."""
+    :func:`audio_cli.cleanup`): the model rows then score the cleaned dances.
+    training_library: None, or :func:`memorisation.clip_library` of the training split: adds the
+    memorisation check."""
     import time
 
     started = time.perf_counter()
@@ -411,6 +424,12 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
         groups[source] = [s for s in unseen if s.source == source]
     if unseen:
         groups[ALL_TABLE] = songs
+    fid_g_leading = []
+    for label, clips in ((REAL_LABEL, clips_of(real_songs, None)), (row_label(headline), clips_of(real_songs, headline))):
+        geometric = ClipFeatures.of(clips).geometric
+        for dim, share in metrics.frechet_diagonal_shares(reference.geometric, geometric)[:LEADING_FID_G_FEATURES]:
+            fid_g_leading.append((label, metrics.GEOMETRIC_FEATURE_NAMES[dim], share,
+                                  float(reference.geometric[:, dim].mean()), float(geometric[:, dim].mean())))
     tables = {}
     for name, selected in groups.items():
         rows = [real_row]
@@ -442,8 +461,22 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
                                                     generated[(s.name, headline, 1)]))
     conditioning = Conditioning(float(np.mean(with_without)) if with_without else float("nan"),
                                 float(np.mean(seed_to_seed)) if seed_to_seed else None)
+    nearest = []
+    if training_library is not None:
+        def distances(clips: list[Clip]) -> np.ndarray:
+            return np.array([memorisation.nearest_distance(c.couple, training_library) for c in clips])
+
+        real_distances = distances(clips_of(real_songs, None))
+        real_p10 = float(np.percentile(real_distances, 10))
+        nearest.append(memorisation.score_nearest(REAL_LABEL, real_distances, real_p10))
+        for guidance in dict.fromkeys((headline, NO_MUSIC_GUIDANCE)):
+            if guidance in settings.guidances:
+                nearest.append(memorisation.score_nearest(row_label(guidance), distances(clips_of(songs, guidance)),
+                                                          real_p10))
+        progress(f"memorisation check: {len(training_library)} training windows")
     return EvaluationResult(model.manifest.get("name", "?"), model.manifest, settings, tables, mm,
-                            conditioning, songs, generated, time.perf_counter() - started, reports)
+                            conditioning, songs, generated, time.perf_counter() - started, reports, nearest,
+                            fid_g_leading)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -686,6 +719,9 @@ def main(argv: list[str] | None = None) -> int:
             songs += unseen_synthetic_songs(feature_set, plan["song_seconds"] + 1.0, workdir,
                                             plan["unseen_tempos"], args.binary)
         reference = training_clips(dataset, plan["reference_clips"])
+        library = memorisation.clip_library(
+            (couple_positions(p.motion) for p in dataset.split("train") if len(p.motion) >= CLIP_FRAMES),
+            CLIP_FRAMES)
         with tempfile.TemporaryDirectory() as cleanup_dir:
             from . import audio_cli
 
@@ -693,7 +729,8 @@ def main(argv: list[str] | None = None) -> int:
             cleanup = (lambda motion: audio_cli.cleanup(motion, args.model / "skeleton.json", Path(cleanup_dir), binary)
                        ) if args.cleanup else None
             result = run_evaluation(model, songs, reference, settings,
-                                    progress=lambda line: print(line, file=sys.stderr, flush=True), cleanup=cleanup)
+                                    progress=lambda line: print(line, file=sys.stderr, flush=True), cleanup=cleanup,
+                                    training_library=library)
     except (EvaluationError, ValueError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -257,6 +257,27 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
     for name, rows in result.tables.items():
         lines += [f"## {name}: rhythm", ""] + _rhythm_table(rows) + [""]
         lines += [f"## {name}: motion quality and partnering", ""] + _quality_table(rows) + [""]
+    if result.fid_g_leading:
+        lines += ["## What makes FID_g (held-out table)", "",
+                  "Geometric features (fractions of frames each holds) with the largest diagonal terms "
+                  "`(μa − μb)² + (σa − σb)²` of FID_g after normalising by the training clips' std: a pose "
+                  "the training clips almost never hold has a tiny std, so a row holding it a little more "
+                  "often is far away.", "",
+                  "| row | feature | share of the diagonal terms | training clips | row |", "|---|---|---|---|---|"]
+        lines += [f"| {row} | {feature} | {share:.0%} | {ref:.2%} | {own:.2%} |"
+                  for row, feature, share, ref, own in result.fid_g_leading]
+        lines.append("")
+    if result.memorisation:
+        lines += ["## Memorisation: distance to the nearest training clip", "",
+                  "Each 5-s clip, canonicalised, against every training window of 5 s (every 0.5 s of every "
+                  "training pair, canonicalised the same way): mean per-joint distance over both dancers "
+                  "at 12 fps (`memorisation.py`). The held-out real takes are new dances of the same style; "
+                  "a model replaying its data would sit far below them.", "",
+                  "| row | clips | median m | 10th percentile m | share below the real clips' 10th percentile |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {r.label} | {r.clips} | {r.median_m:.3f} | {r.p10_m:.3f} | {r.below_real_p10:.2f} |"
+                  for r in result.memorisation]
+        lines.append("")
     if result.cleanup_reports:
         lines += _cleanup_table(result.cleanup_reports) + [""]
     pooled = _pooled(result)

@@ -240,6 +240,30 @@ def geometric_features(positions: np.ndarray, fps: float = FPS) -> np.ndarray:
     return np.stack(features, axis=1).astype(np.float64).mean(axis=0)
 
 
+# What each of :func:`geometric_features` holds, in its order (reading the helpers above: "moving"
+# is a relative velocity above its threshold, "fast" a speed above it).
+GEOMETRIC_FEATURE_NAMES = (
+    "right wrist moving out of the torso plane", "left wrist moving out of the torso plane",
+    "right wrist above the neck", "left wrist above the neck",
+    "chest moving away from the belly", "chest moving away from the belly (second copy)",
+    "right elbow bent", "left elbow bent",
+    "wrists far apart", "wrists moving apart",
+    "left wrist moving along right wrist→pelvis", "right wrist moving along left wrist→pelvis",
+    "right wrist fast", "left wrist fast",
+    "right ankle in front of the left leg", "left ankle in front of the right leg",
+    "right ankle raised", "left ankle raised",
+    "ankles wide apart",
+    "right knee bent", "left knee bent",
+    "right ankle fast", "left ankle fast",
+    "right upper arm away from the torso", "left upper arm away from the torso",
+    "right thigh raised", "left thigh raised",
+    "pelvis out of the ankles–neck plane (bent at the hips)",
+    "torso near horizontal",
+    "right wrist near the floor", "left wrist near the floor",
+    "pelvis fast",
+)
+
+
 # ---------------------------------------------------------------------------------------------
 # Distribution metrics on feature sets
 # ---------------------------------------------------------------------------------------------
@@ -263,6 +287,22 @@ def normalize_by_reference(reference: np.ndarray, *others: np.ndarray) -> list[n
     mean, std = mean[informative], std[informative]
     return [(np.asarray(s, dtype=np.float64)[:, informative] - mean) / std
             for s in (reference, *others)]
+
+
+def frechet_diagonal_shares(reference: np.ndarray, other: np.ndarray) -> list[tuple[int, float]]:
+    """Which dimensions make a Fréchet distance: (dimension of the raw features, share of the sum)
+    per informative dimension, largest first, from the diagonal terms ``(μa − μb)² + (σa − σb)²`` on
+    reference-normalised features (the off-diagonal part of the full distance is left out).
+
+    A dimension the reference barely varies in (a pose its clips almost never hold) is divided by
+    a tiny std, so a set that holds that pose a little more often gets a large share."""
+    reference = np.asarray(reference, dtype=np.float64)
+    informative = np.flatnonzero(reference.std(axis=0) > CONSTANT_FEATURE_STD)
+    a, b = normalize_by_reference(reference, other)
+    terms = (a.mean(axis=0) - b.mean(axis=0)) ** 2 + (a.std(axis=0) - b.std(axis=0)) ** 2
+    order = np.argsort(-terms)
+    total = float(terms.sum()) or 1.0
+    return [(int(informative[i]), float(terms[i]) / total) for i in order]
 
 
 def frechet_distance(features_a: np.ndarray, features_b: np.ndarray) -> float:

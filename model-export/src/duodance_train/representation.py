@@ -172,9 +172,14 @@ class Rigid:
 
 
 def canonical_transform(frame: np.ndarray) -> Rigid:
-    """§3's C_f from one frame whose first 262 values are the lead's: subtract the lead pelvis'
+    """§3's C_f from one frame whose first 262 values are the lead's."""
+    return canonical_transform_of(positions_of(np.asarray(frame)[:DIMS_PER_DANCER]))
+
+
+def canonical_transform_of(lead: np.ndarray) -> Rigid:
+    """§3's C_f from the lead's joint positions ``[22, 3]`` at frame f: subtract the lead pelvis'
     (x, 0, z), then rotate by −θ (its heading) so the lead faces +Z."""
-    lead = positions_of(np.asarray(frame)[:DIMS_PER_DANCER]).astype(np.float64)
+    lead = np.asarray(lead, dtype=np.float64)
     root = np.array([lead[0, 0], 0.0, lead[0, 2]])
     rotation = yaw_rotation(-float(heading(lead)))
     return Rigid(rotation, -rotation @ root)
