@@ -54,6 +54,20 @@ pub struct GenerateOptions {
     pub cleanup: Option<bool>,
 }
 
+/// Revision of what the pipeline makes of a request: decoding, features, sampler, clean-up and
+/// encoders. Hashed into every result key, so a change that alters the dance for the same
+/// request is never answered from results the old code stored.
+///
+/// The golden fixtures (`tests/fixtures/`: the Python reference's features and sampler outputs,
+/// the tiny test model, the motion fixtures) are the outputs both sides are pinned to; they change
+/// whenever the pipeline's output does. `server/tests/pipeline_revision.rs` fails while their
+/// sha256 differs from [`PIPELINE_GOLDENS_SHA256`]: bump the revision and record the new sum.
+/// A Rust-only change to the output (the clean-up, an encoder) bumps it by hand.
+pub const PIPELINE_REVISION: u32 = 1;
+/// sha256 of the golden fixtures at [`PIPELINE_REVISION`] (how it is computed:
+/// `server/tests/pipeline_revision.rs`).
+pub const PIPELINE_GOLDENS_SHA256: &str = "08e3ef2dc496f9fb67dea0f9de92c412a6b03a2380c05e086e15c7051f9d9b24";
+
 /// Seconds of a prefix dance kept when the request names none.
 pub const DEFAULT_PREFIX_S: f32 = 1.0;
 /// Longest prefix: one sampler window (150 frames, docs/contracts.md §5).

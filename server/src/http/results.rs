@@ -20,14 +20,13 @@ use super::metrics::{Stage, StageClock};
 use super::output::OutputSpec;
 use super::problem::ApiError;
 use super::state::AppState;
-use crate::pipeline::{GenerateOptions, GivenDance, GivenMotion, ModelInfo};
+use crate::pipeline::{GenerateOptions, GivenDance, GivenMotion, ModelInfo, PIPELINE_REVISION};
 use crate::store::{StoreError, StoreKey};
 
-/// Bumped when the stored representation, the hashed fields or what the pipeline makes of the
-/// same fields change, so old entries are never served for a new meaning. 2: given motion
-/// (`lead`, `prefix`, `prefix_s`); 3: the contact clean-up after the sampler, and a request
-/// without `guidance` hashed as such (the model's whole schedule).
-const RESULT_SCHEMA: u32 = 3;
+/// Bumped when the stored representation or the hashed fields change, so old entries are never
+/// served for a new meaning (what the pipeline makes of the same fields is
+/// [`PIPELINE_REVISION`], hashed beside it).
+const RESULT_SCHEMA: u32 = 4;
 
 /// Stored dances never change (the key is their content address): caches may keep them forever.
 const IMMUTABLE: &str = "public, max-age=31536000, immutable";
@@ -38,9 +37,9 @@ const HEADER_TAG: &[u8] = b"duodance-result-v1 ";
 /// dance can be serialised straight after it and the header filled in afterwards.
 const HEADER_BYTES: usize = HEADER_TAG.len() + 20 + 1 + 64 + 1;
 
-/// sha256 (hex) of the audio bytes, the model name and version, the fully resolved options
-/// (seed included) and the given dance documents' bytes. Equal keys ⇒ byte-identical dances
-/// (pipeline determinism contract).
+/// sha256 (hex) of the pipeline revision, the audio bytes, the model name and version, the fully
+/// resolved options (seed included) and the given dance documents' bytes. Equal keys ⇒
+/// byte-identical dances (pipeline determinism contract).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 #[serde(transparent)]
 pub struct ResultKey(String);
@@ -132,6 +131,7 @@ impl ResultKey {
         #[derive(Serialize)]
         struct Hashed<'a> {
             schema: u32,
+            pipeline_revision: u32,
             audio_sha256: String,
             model: &'a str,
             model_version: &'a str,
@@ -144,6 +144,7 @@ impl ResultKey {
         }
         let hashed = Hashed {
             schema: RESULT_SCHEMA,
+            pipeline_revision: PIPELINE_REVISION,
             audio_sha256: hex::encode(Sha256::digest(audio)),
             model: &model.name,
             model_version: &model.version,
