@@ -8,6 +8,7 @@ mod support;
 
 use duodance_motion::representation::{
     decode_dancer, encode_dancer, position_error, RotationSource, CONTACTS, DANCER_DIMS, PAIR_DIMS, POSITIONS,
+    ROTATIONS_6D, VELOCITIES,
 };
 use duodance_motion::{DuetSkeleton, PlanarTransform};
 use support::{read_npy, relative_error, repo_root};
@@ -76,4 +77,37 @@ fn canonical_transform_matches_the_python_reference() {
     transform.apply_to_frames(&mut span);
     let error = relative_error(&span, &reference);
     assert!(error < 1e-5, "relative error {error:.2e}");
+}
+
+/// Largest |rust − python| over one channel range of every frame of one dancer.
+fn channel_error(rust: &[f32], python: &[f32], python_offset: usize, channels: std::ops::Range<usize>) -> f32 {
+    rust.chunks_exact(DANCER_DIMS)
+        .zip(python.chunks_exact(PAIR_DIMS))
+        .flat_map(|(r, p)| channels.clone().map(move |c| (r[c] - p[python_offset + c]).abs()))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn the_encoder_matches_the_python_reference_channel_by_channel() {
+    // Python decoded the fixture by FK and encoded it again (`representation.encode`); the Rust
+    // decoder and encoder make the same round trip. The lead and prefix constraints of a
+    // generation are this encoder's output, so every channel must agree, not only positions.
+    let (frames, duet) = fixture();
+    let (shape, python) = read_npy(&repo_root().join("tests/fixtures/motion/take12_fk_encoded.npy"));
+    assert_eq!(shape, vec![300, PAIR_DIMS]);
+    for (role, offset, skeleton) in [("lead", 0, &duet.lead), ("follow", DANCER_DIMS, &duet.follow)] {
+        let motion = decode_dancer(&frames, PAIR_DIMS, offset, skeleton, RotationSource::SixD).unwrap();
+        let rust = encode_dancer(&motion);
+        for (channels, name, tolerance) in [
+            (POSITIONS, "positions (m)", 1e-5),
+            (VELOCITIES, "velocities (m/frame)", 1e-5),
+            (ROTATIONS_6D, "6D rotations", 1e-5),
+        ] {
+            let error = channel_error(&rust, &python, offset, channels);
+            eprintln!("{role} {name}: max |rust − python| {error:.2e}");
+            assert!(error < tolerance, "{role} {name}: {error:.2e}");
+        }
+        // Contacts are the given dance's own (a dance document's `foot_contacts`), not re-derived.
+        assert_eq!(channel_error(&rust, &frames, offset, CONTACTS), 0.0, "{role} contacts");
+    }
 }
