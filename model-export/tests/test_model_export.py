@@ -8,7 +8,7 @@ import pytest
 
 from duodance_train.constants import CMU_ACKNOWLEDGMENT, feature_dims
 from duodance_train.diffusion import cosine_alphas_cumprod
-from duodance_train.export import ExportError, sampler_defaults
+from duodance_train.export import ExportError, check_manifest_schema, sampler_defaults
 from duodance_train.goldens import CASES, NOISE_SCALE, PREFIX_FRAMES
 from duodance_train.presets import get_preset
 from duodance_train.sampler import Constraints, EarlyGuidance, ModelDir, sample_song
@@ -43,6 +43,23 @@ def test_tiny_manifest_follows_the_contract(tiny):
         assert (TINY / name).exists()
     assert (TINY / "audio_context.onnx").stat().st_size + (TINY / "denoiser.onnx").stat().st_size < 1_000_000
     assert json.loads((TINY / "skeleton.json").read_text()) == json.loads((REPO / "model-export" / "data" / "skeleton.json").read_text())
+
+
+@pytest.mark.parametrize("manifest", sorted((REPO / "server" / "models").glob("*/manifest.json")) + [TINY / "manifest.json"],
+                         ids=lambda path: path.parent.name)
+def test_every_shipped_manifest_follows_the_schema(manifest):
+    check_manifest_schema(json.loads(manifest.read_text()))
+
+
+def test_the_schema_check_names_the_broken_field():
+    manifest = json.loads((TINY / "manifest.json").read_text())
+    manifest["sampler"]["eta"] = 1.5
+    with pytest.raises(ExportError, match="sampler/eta"):
+        check_manifest_schema(manifest)
+    manifest["sampler"]["eta"] = 0.0
+    manifest["normalizer"]["motion_std"] = manifest["normalizer"]["motion_std"][:-1]
+    with pytest.raises(ExportError, match="normalizer/motion_std"):
+        check_manifest_schema(manifest)
 
 
 def test_the_early_guidance_reaches_the_manifest_whole_or_not_at_all():

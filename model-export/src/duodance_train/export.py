@@ -197,7 +197,24 @@ def build_manifest(
         manifest["training"]["distillation"] = card.distillation
     if default:
         manifest["default"] = True
+    check_manifest_schema(manifest)
     return manifest
+
+
+# The manifest's JSON Schema, which the server's tests validate shipped manifests against too.
+MANIFEST_SCHEMA = Path(__file__).resolve().parents[3] / "docs" / "manifest.schema.json"
+
+
+def check_manifest_schema(manifest: dict) -> None:
+    """Raises :class:`ExportError` naming the first field where ``manifest`` breaks
+    ``docs/manifest.schema.json``."""
+    import jsonschema
+
+    validator = jsonschema.Draft202012Validator(json.loads(MANIFEST_SCHEMA.read_text()))
+    error = jsonschema.exceptions.best_match(validator.iter_errors(manifest))
+    if error is not None:
+        where = "/".join(str(part) for part in error.absolute_path) or "(top level)"
+        raise ExportError(f"manifest breaks {MANIFEST_SCHEMA.name} at {where}: {error.message}")
 
 
 def model_card(manifest: dict, params: int, parity_error: float, notes: str) -> str:
