@@ -8,7 +8,6 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::Context as _;
@@ -200,21 +199,9 @@ pub enum Progress {
 /// Called from a worker thread; must be cheap and must not block.
 pub type ProgressFn = Arc<dyn Fn(Progress) + Send + Sync>;
 
-/// Cooperative cancellation, checked by the sampler between steps.
-#[derive(Debug, Clone, Default)]
-pub struct CancelToken(Arc<AtomicBool>);
-
-impl CancelToken {
-    pub fn new() -> Self {
-        Self::default()
-    }
-    pub fn cancel(&self) {
-        self.0.store(true, Ordering::Relaxed);
-    }
-    pub fn is_canceled(&self) -> bool {
-        self.0.load(Ordering::Relaxed)
-    }
-}
+/// Cooperative cancellation of a generation, checked by the sampler between steps (and awaited
+/// by the HTTP layer, whose client disconnects and job cancels trigger it).
+pub use tokio_util::sync::CancellationToken;
 
 /// Engine configuration (a part of the server's clap config).
 #[derive(Debug, Clone)]
@@ -370,14 +357,14 @@ impl Engine {
         options: GenerateOptions,
         motion: GivenMotion,
         progress: ProgressFn,
-        cancel: CancelToken,
+        cancel: CancellationToken,
     ) -> Result<Pending, GenerateError> {
         let info = self.model(options.model.as_deref())?;
         let model = self.loaded[&info.name].clone();
         let request = Request::resolve(info, &model, options, &motion, self.max_audio_s)?;
         let (reply, receiver) = oneshot::channel();
         let job = Box::new(move |state: &mut WorkerState| {
-            let result = if cancel.is_canceled() {
+            let result = if cancel.is_cancelled() {
                 Err(GenerateError::Canceled)
             } else {
                 generate(state, &model, &audio, &request, &motion, &progress, &cancel)
@@ -404,7 +391,7 @@ impl Engine {
 }
 
 /// A queued or running generation. Dropping a `Pending` does not cancel; cancel through the
-/// [`CancelToken`].
+/// [`CancellationToken`].
 pub struct Pending {
     receiver: oneshot::Receiver<Result<Dance, GenerateError>>,
     ticket: Ticket,
@@ -565,7 +552,7 @@ fn generate(
     request: &Request,
     motion: &GivenMotion,
     progress: &ProgressFn,
-    cancel: &CancelToken,
+    cancel: &CancellationToken,
 ) -> Result<Dance, GenerateError> {
     let limits = DecodeLimits { max_duration_s: request.max_audio_s, ..DecodeLimits::default() };
     let decoded = state.decoder.decode(audio, &limits)?;
@@ -607,10 +594,10 @@ fn sample_dance(
     request: &Request,
     motion: &GivenMotion,
     progress: &ProgressFn,
-    cancel: &CancelToken,
+    cancel: &CancellationToken,
 ) -> Result<Dance, GenerateError> {
     let on_step = |step, of| progress(Progress::Denoising { step, of });
-    let is_canceled = || cancel.is_canceled();
+    let is_canceled = || cancel.is_cancelled();
     let output = sample_song(
         denoiser,
         features,
@@ -739,18 +726,18 @@ mod tests {
         let progress: ProgressFn = Arc::new(move |p| seen.lock().unwrap().push(p));
         let audio = wav(6.0);
         let a = engine
-            .submit(audio.clone(), options.clone(), GivenMotion::default(), progress, CancelToken::new())
+            .submit(audio.clone(), options.clone(), GivenMotion::default(), progress, CancellationToken::new())
             .unwrap()
             .wait_blocking()
             .unwrap();
         let b = engine
-            .submit(audio.clone(), options.clone(), GivenMotion::default(), no_progress(), CancelToken::new())
+            .submit(audio.clone(), options.clone(), GivenMotion::default(), no_progress(), CancellationToken::new())
             .unwrap()
             .wait_blocking()
             .unwrap();
         let other_seed = GenerateOptions { seed: 6, ..options };
         let c = engine
-            .submit(audio, other_seed, GivenMotion::default(), no_progress(), CancelToken::new())
+            .submit(audio, other_seed, GivenMotion::default(), no_progress(), CancellationToken::new())
             .unwrap()
             .wait_blocking()
             .unwrap();
@@ -769,25 +756,28 @@ mod tests {
     #[test]
     fn bad_requests_fail_before_queueing_and_cancellation_is_reported() {
         let engine = Engine::start(config(1, 1)).unwrap();
-        let submit = |options: GenerateOptions, cancel: CancelToken| {
+        let submit = |options: GenerateOptions, cancel: CancellationToken| {
             engine.submit(wav(2.0), options, GivenMotion::default(), no_progress(), cancel)
         };
         let unknown = GenerateOptions { model: Some("nope".into()), ..Default::default() };
-        assert!(matches!(submit(unknown, CancelToken::new()), Err(GenerateError::UnknownModel(_))));
+        assert!(matches!(submit(unknown, CancellationToken::new()), Err(GenerateError::UnknownModel(_))));
         for bad in [
             GenerateOptions { steps: Some(0), ..Default::default() },
             GenerateOptions { guidance: Some(f32::NAN), ..Default::default() },
             GenerateOptions { eta: Some(2.0), ..Default::default() },
             GenerateOptions { start_s: Some(-1.0), ..Default::default() },
         ] {
-            assert_eq!(submit(bad, CancelToken::new()).err().map(|e| e.code()), Some(ErrorCode::InvalidParameter));
+            assert_eq!(
+                submit(bad, CancellationToken::new()).err().map(|e| e.code()),
+                Some(ErrorCode::InvalidParameter)
+            );
         }
         // Finite times far past the song (1.3e15 s once indexed past the samples and panicked).
         for (start_s, duration_s) in
             [(1.5, None), (1.3e15, None), (f32::MAX, None), (0.0, Some(0.5)), (0.5, Some(f32::MAX))]
         {
             let options = GenerateOptions { start_s: Some(start_s), duration_s, ..Default::default() };
-            let result = submit(options, CancelToken::new()).unwrap().wait_blocking();
+            let result = submit(options, CancellationToken::new()).unwrap().wait_blocking();
             if duration_s == Some(f32::MAX) {
                 assert!(result.is_ok(), "start {start_s}, duration {duration_s:?}: {result:?}");
             } else {
@@ -797,7 +787,7 @@ mod tests {
                 );
             }
         }
-        let canceled = CancelToken::new();
+        let canceled = CancellationToken::new();
         canceled.cancel();
         assert!(matches!(
             submit(GenerateOptions::default(), canceled).unwrap().wait_blocking(),
@@ -808,7 +798,7 @@ mod tests {
             GenerateOptions::default(),
             GivenMotion::default(),
             no_progress(),
-            CancelToken::new(),
+            CancellationToken::new(),
         );
         assert_eq!(garbage.unwrap().wait_blocking().err().map(|e| e.code()), Some(ErrorCode::NotAudio));
     }
@@ -843,7 +833,7 @@ mod tests {
                 &request,
                 motion,
                 &no_progress(),
-                &CancelToken::new(),
+                &CancellationToken::new(),
             )
             .unwrap()
         }
@@ -981,7 +971,7 @@ mod tests {
                 GenerateOptions { seed: 1, steps: Some(2), ..Default::default() },
                 GivenMotion::default(),
                 no_progress(),
-                CancelToken::new(),
+                CancellationToken::new(),
             )
             .unwrap()
             .wait_blocking()
@@ -990,7 +980,7 @@ mod tests {
         let options = GenerateOptions { seed: 9, steps: Some(2), ..Default::default() };
         let reactive = || {
             engine
-                .submit(wav(3.0), options.clone(), motion.clone(), no_progress(), CancelToken::new())
+                .submit(wav(3.0), options.clone(), motion.clone(), no_progress(), CancellationToken::new())
                 .unwrap()
                 .wait_blocking()
                 .unwrap()
@@ -1001,7 +991,7 @@ mod tests {
         let want = canonical_positions(given_lead, 0..free.frame_count(), given_lead, 0);
         assert!(farthest(&a.lead.positions, &want) < 1e-3);
         let both = GivenMotion { prefix: motion.lead.clone(), ..motion };
-        let refused = engine.submit(wav(3.0), options, both, no_progress(), CancelToken::new());
+        let refused = engine.submit(wav(3.0), options, both, no_progress(), CancellationToken::new());
         assert!(matches!(refused, Err(GenerateError::InvalidParameter { name: "prefix", .. })));
     }
 

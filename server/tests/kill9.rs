@@ -38,11 +38,16 @@ async fn check_survivors(client: &reqwest::Client, url: &str, seen: &Acknowledge
         }
         if *succeeded {
             let result = client.get(format!("{url}/v1/jobs/{id}/result?format=json")).send().await.unwrap();
-            let ok = result.status() == 200
-                && serde_json::from_slice::<Value>(&result.bytes().await.unwrap())
+            let status = result.status();
+            let body = result.bytes().await.unwrap();
+            let ok = status == 200
+                && serde_json::from_slice::<Value>(&body)
                     .is_ok_and(|dance| dance["frame_count"].as_u64().unwrap_or(0) > 0);
             if !ok {
-                failures.push(format!("job {id}: its result is lost or damaged after the crash"));
+                failures.push(format!(
+                    "job {id}: its result is lost or damaged after the crash: {status} {} / job {job}",
+                    String::from_utf8_lossy(&body[..body.len().min(300)])
+                ));
             }
         }
     }
@@ -73,9 +78,15 @@ async fn nothing_acknowledged_is_lost_to_kill_9() {
         }
         // Jobs keep being created and finished (records and results written) until the kill,
         // which falls at a different point of that work each round.
+        // On a busy machine the round also waits (up to 30 s) for one more job to be seen
+        // succeeded, so that every round leaves a finished job to check after the crash.
         let kill_at = Instant::now() + Duration::from_millis(150 + 170 * round as u64);
+        let give_up_at = Instant::now() + Duration::from_secs(30);
+        let succeeded_before = seen.jobs.values().filter(|done| **done).count();
         let mut seed = 0;
-        while Instant::now() < kill_at {
+        while Instant::now() < kill_at
+            || (seen.jobs.values().filter(|done| **done).count() == succeeded_before && Instant::now() < give_up_at)
+        {
             seed += 1;
             let created = client.post(format!("{url}/v1/jobs?steps=2&seed={seed}")).body(clip()).send().await;
             if let Ok(created) = created {

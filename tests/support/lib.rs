@@ -10,7 +10,8 @@ use clap::Parser;
 use duodance::config::ServeConfig;
 use duodance::http::{AppState, DanceService, SubmittedDance};
 use duodance::pipeline::{
-    CancelToken, Engine, EngineConfig, GenerateError, GenerateOptions, GivenMotion, ModelInfo, Progress, ProgressFn,
+    CancellationToken, Engine, EngineConfig, GenerateError, GenerateOptions, GivenMotion, ModelInfo, Progress,
+    ProgressFn,
 };
 use duodance::store::{LocalDirStore, Store};
 use duodance_audio::{AudioError, Decoder};
@@ -120,7 +121,7 @@ impl DanceService for FakeEngine {
         options: GenerateOptions,
         _motion: GivenMotion,
         progress: ProgressFn,
-        cancel: CancelToken,
+        cancel: CancellationToken,
     ) -> Result<SubmittedDance, GenerateError> {
         let queued = self.waiting.fetch_add(1, Ordering::SeqCst);
         if queued >= self.queue_capacity {
@@ -139,7 +140,7 @@ impl DanceService for FakeEngine {
                 drop(waiting_guard);
                 running.fetch_add(1, Ordering::SeqCst);
                 let _running_guard = CountGuard(running);
-                if cancel.is_canceled() {
+                if cancel.is_cancelled() {
                     return Err(GenerateError::Canceled);
                 }
                 if audio.is_empty() {
@@ -150,7 +151,7 @@ impl DanceService for FakeEngine {
                 let steps = options.steps.unwrap_or(4);
                 for step in 1..=steps {
                     tokio::time::sleep(step_delay).await;
-                    if cancel.is_canceled() {
+                    if cancel.is_cancelled() {
                         return Err(GenerateError::Canceled);
                     }
                     progress(Progress::Denoising { step, of: steps });

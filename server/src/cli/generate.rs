@@ -12,7 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::output::Output;
 use crate::pipeline::{
-    CancelToken, Engine, EngineConfig, GenerateOptions, GivenDance, GivenMotion, MotionPart, Progress,
+    CancellationToken, Engine, EngineConfig, GenerateOptions, GivenDance, GivenMotion, MotionPart, Progress,
 };
 
 #[derive(Debug, clap::Args)]
@@ -125,7 +125,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Progress::Done => progress_bar.set_message("decoded"),
         }
     });
-    let dance = engine.submit(audio, options, motion, progress, CancelToken::new())?.wait_blocking()?;
+    let dance = engine.submit(audio, options, motion, progress, CancellationToken::new())?.wait_blocking()?;
     bar.finish();
     let generated = started.elapsed().as_secs_f64();
     args.output.write(&dance)?;

@@ -13,13 +13,13 @@ use super::output::OutputSpec;
 use super::problem::ApiError;
 use super::results;
 use super::state::AppState;
-use crate::pipeline::{CancelToken, GenerateError};
+use crate::pipeline::{CancellationToken, GenerateError};
 
 /// Cancels the generation when dropped while armed: the handler's future is dropped only when
 /// the client disconnects, so a vanished client frees its worker at the next denoising step.
 /// Every way the handler itself returns disarms it first.
 struct CancelOnDisconnect {
-    armed: Option<(CancelToken, Arc<Metrics>)>,
+    armed: Option<(CancellationToken, Arc<Metrics>)>,
     result: String,
 }
 
@@ -86,7 +86,7 @@ pub async fn create_dance(
     // A result that could not be stored would be generated for nothing (and a sync dance is
     // always stored): refused before the generation while the store takes no writes.
     state.store_health.check_without_waiting(&*state.store).await.map_err(ApiError::StoreUnwritable)?;
-    let cancel = CancelToken::new();
+    let cancel = CancellationToken::new();
     let audio = Vec::from(std::mem::take(&mut upload.audio));
     let submitted = generation::submit(&state, audio, motion, &prepared, Arc::new(|_| {}), cancel.clone())?;
     let mut on_disconnect = CancelOnDisconnect {

@@ -13,7 +13,8 @@ use super::results::{self, ResultKey};
 use super::service::SubmittedDance;
 use super::state::AppState;
 use crate::pipeline::{
-    CancelToken, GenerateError, GenerateOptions, GivenDance, GivenMotion, ModelInfo, MotionPart, Progress, ProgressFn,
+    CancellationToken, GenerateError, GenerateOptions, GivenDance, GivenMotion, ModelInfo, MotionPart, Progress,
+    ProgressFn,
 };
 
 /// A request resolved against its model: what will be generated and under which key.
@@ -79,7 +80,7 @@ pub fn submit(
     motion: GivenMotion,
     prepared: &Prepared,
     progress: ProgressFn,
-    cancel: CancelToken,
+    cancel: CancellationToken,
 ) -> Result<SubmittedDance, ApiError> {
     let metrics = state.metrics.clone();
     let clock = StageClock::start();

@@ -5,12 +5,12 @@
 
 use futures_util::future::BoxFuture;
 
-use crate::pipeline::{CancelToken, Engine, GenerateError, GenerateOptions, GivenMotion, ModelInfo, ProgressFn};
+use crate::pipeline::{CancellationToken, Engine, GenerateError, GenerateOptions, GivenMotion, ModelInfo, ProgressFn};
 use duodance_motion::Dance;
 
 /// A generation that has been admitted to the engine's queue.
 pub struct SubmittedDance {
-    /// Resolves when the generation ends; dropping it does not cancel (use the `CancelToken`).
+    /// Resolves when the generation ends; dropping it does not cancel (use the `CancellationToken`).
     pub dance: BoxFuture<'static, Result<Dance, GenerateError>>,
 }
 
@@ -29,7 +29,7 @@ pub trait DanceService: Send + Sync + 'static {
         options: GenerateOptions,
         motion: GivenMotion,
         progress: ProgressFn,
-        cancel: CancelToken,
+        cancel: CancellationToken,
     ) -> Result<SubmittedDance, GenerateError>;
     /// Generations waiting for a worker (not running).
     fn queue_depth(&self) -> usize;
@@ -52,7 +52,7 @@ impl DanceService for Engine {
         options: GenerateOptions,
         motion: GivenMotion,
         progress: ProgressFn,
-        cancel: CancelToken,
+        cancel: CancellationToken,
     ) -> Result<SubmittedDance, GenerateError> {
         let pending = Engine::submit(self, audio, options, motion, progress, cancel)?;
         Ok(SubmittedDance { dance: Box::pin(pending.wait()) })

@@ -31,7 +31,7 @@ use tokio::sync::watch;
 
 use super::problem::{is_retryable, ApiError};
 use super::results::{ResultKey, ResultSum};
-use crate::pipeline::{CancelToken, GenerateOptions, Progress};
+use crate::pipeline::{CancellationToken, GenerateOptions, Progress};
 use crate::store::{Store, StoreError, StoreKey};
 use duodance_error_code::ErrorCode;
 
@@ -229,7 +229,7 @@ impl LastWrite {
 /// A job this replica is running.
 struct LiveJob {
     status: watch::Sender<JobRecord>,
-    cancel: CancelToken,
+    cancel: CancellationToken,
     /// Submission order, for queue positions.
     seq: u64,
     last_write: Arc<tokio::sync::Mutex<LastWrite>>,
@@ -363,7 +363,7 @@ impl JobRegistry {
 
     /// Registers a job of `tenant` that is now running here; `cancel` stops its generation.
     /// Its record reaches the store with the first [`Self::write_created`].
-    pub fn track(&self, record: JobRecord, tenant: Option<String>, cancel: CancelToken) {
+    pub fn track(&self, record: JobRecord, tenant: Option<String>, cancel: CancellationToken) {
         let seq = self.next_seq.fetch_add(1, Ordering::Relaxed);
         let last_write = LastWrite { state: record.state, progress: record.progress, at: None };
         let (status, _) = watch::channel(record.clone());
@@ -450,48 +450,66 @@ impl JobRegistry {
         error: Option<JobError>,
         result: Option<ResultSum>,
     ) -> Result<(), StoreError> {
-        let writer = {
-            let live = self.live();
-            let Some(job) = live.get(id) else { return Ok(()) };
-            job.status.send_if_modified(|record| {
-                if record.state.is_terminal() {
-                    return false;
-                }
-                record.end(state, error);
-                true
-            });
-            job.writer()
-        };
-        let result = result.filter(|_| writer.status.borrow().state == JobState::Succeeded);
-        let persisted = self.write_live(&writer, WriteWhen::Always, result).await;
+        let Some(writer) = self.live().get(id).map(LiveJob::writer) else { return Ok(()) };
+        let persisted = self.persist_end(id, &writer, |record| record.end(state, error), result).await;
         self.live().remove(id);
         persisted.map(|_| ())
+    }
+
+    /// Writes the end that `finish` makes of a live job's pending record, then publishes it,
+    /// both under the job's write lock: a client never sees an end the store does not hold yet (a
+    /// crash in between would turn an acknowledged `succeeded` back into `queued`), and no
+    /// progress write lands after it. The end is published even when the store refuses it: the
+    /// job did end, and its watchers wait for that. Returns the ended record, `None` if the job
+    /// had already ended.
+    async fn persist_end(
+        &self,
+        id: &str,
+        writer: &LiveWriter,
+        finish: impl FnOnce(&mut JobRecord),
+        result: Option<ResultSum>,
+    ) -> Result<Option<JobRecord>, StoreError> {
+        let mut last = writer.last_write.lock().await;
+        let mut record = writer.status.borrow().clone();
+        if record.state.is_terminal() {
+            return Ok(None);
+        }
+        finish(&mut record);
+        let result = result.filter(|_| record.state == JobState::Succeeded);
+        let persisted = self.persist(&record, &JobMeta { tenant: writer.tenant.clone(), result }).await;
+        if persisted.is_ok() {
+            *last = LastWrite { state: record.state, progress: record.progress, at: Some(tokio::time::Instant::now()) };
+        }
+        if let Some(job) = self.live().get(id) {
+            job.status.send_if_modified(|current| {
+                let pending = !current.state.is_terminal();
+                if pending {
+                    *current = record.clone();
+                }
+                pending
+            });
+        }
+        persisted.map(|()| Some(record))
     }
 
     /// Cancels a live job of `caller`: it is `canceled` at once, its worker stops at the next
     /// step. Returns the record, live or stored; `None` for an id unknown to `caller`.
     pub async fn cancel(&self, id: &str, caller: Option<&str>) -> Result<Option<JobRecord>, ApiError> {
-        let canceled = {
+        let writer = {
             let live = self.live();
             live.get(id).filter(|job| visible(job.tenant.as_deref(), caller)).map(|job| {
                 job.cancel.cancel();
-                job.status.send_if_modified(|record| {
-                    if record.state.is_terminal() {
-                        return false;
-                    }
-                    record.end(JobState::Canceled, Some(JobError::new(ErrorCode::Canceled, "canceled by the client")));
-                    true
-                });
                 job.writer()
             })
         };
-        match canceled {
-            Some(writer) => {
-                self.write_live(&writer, WriteWhen::Always, None).await?;
-                let record = writer.status.borrow().clone();
-                Ok(Some(record))
-            }
-            None => Ok(self.get(id, caller).await?.map(|job| job.record)),
+        let Some(writer) = writer else { return Ok(self.get(id, caller).await?.map(|job| job.record)) };
+        let canceled = |record: &mut JobRecord| {
+            record.end(JobState::Canceled, Some(JobError::new(ErrorCode::Canceled, "canceled by the client")))
+        };
+        match self.persist_end(id, &writer, canceled, None).await? {
+            Some(record) => Ok(Some(record)),
+            // It ended first (or its worker's cancel did): as it is now.
+            None => Ok(Some(writer.status.borrow().clone())),
         }
     }
 
@@ -729,7 +747,7 @@ mod tests {
         let owner = JobRegistry::new(store.clone(), "a:8080".into());
         let other = JobRegistry::new(store.clone(), "b:8080".into());
         let record = queued_record();
-        owner.track(record.clone(), None, CancelToken::new());
+        owner.track(record.clone(), None, CancellationToken::new());
         owner.write_created(&record.id).await.unwrap();
         assert_eq!(other.get(&record.id, None).await.unwrap().unwrap().record.state, JobState::Queued);
         let writer = owner.writer(&record.id).unwrap();
@@ -828,12 +846,69 @@ mod tests {
         // A job of this run whose end cannot be written.
         store.full.store(false, Ordering::SeqCst);
         let record = queued_record();
-        registry.track(record.clone(), None, CancelToken::new());
+        registry.track(record.clone(), None, CancellationToken::new());
         registry.write_created(&record.id).await.unwrap();
         store.full.store(true, Ordering::SeqCst);
         assert!(registry.end(&record.id, JobState::Succeeded, None, None).await.is_err());
         let seen = registry.get(&record.id, None).await.unwrap().unwrap().record;
         assert_eq!((seen.state, seen.error.unwrap().code), (JobState::Failed, ErrorCode::Interrupted));
+    }
+
+    /// A store over a directory whose writes each wait for a permit of `gate`.
+    struct GatedStore {
+        inner: LocalDirStore,
+        gate: tokio::sync::Semaphore,
+    }
+
+    #[async_trait::async_trait]
+    impl Store for GatedStore {
+        async fn get_capped(&self, key: &StoreKey, limit_bytes: u64) -> Result<Option<Bytes>, StoreError> {
+            self.inner.get_capped(key, limit_bytes).await
+        }
+
+        async fn put(&self, key: &StoreKey, value: Bytes) -> Result<(), StoreError> {
+            self.gate.acquire().await.expect("the gate stays open").forget();
+            self.inner.put(key, value).await
+        }
+
+        async fn list(&self, prefix: &StoreKey) -> Result<Vec<StoreKey>, StoreError> {
+            self.inner.list(prefix).await
+        }
+
+        async fn probe(&self) -> Result<(), StoreError> {
+            Ok(())
+        }
+    }
+
+    #[tokio::test]
+    async fn an_end_is_seen_only_once_the_store_holds_it() {
+        let dir = std::env::temp_dir().join(format!("duodance-jobs-test-{}", uuid::Uuid::new_v4().simple()));
+        let _cleanup = TempDir(dir.clone());
+        let store = Arc::new(GatedStore {
+            inner: LocalDirStore::open(&dir).await.unwrap(),
+            gate: tokio::sync::Semaphore::new(1),
+        });
+        let registry = Arc::new(JobRegistry::new(store.clone(), "a:8080".into()));
+        for (end, error) in
+            [(JobState::Succeeded, None), (JobState::Failed, Some(JobError::new(ErrorCode::Internal, "x")))]
+        {
+            let record = queued_record();
+            registry.track(record.clone(), None, CancellationToken::new());
+            registry.write_created(&record.id).await.unwrap();
+            let ending = tokio::spawn({
+                let (registry, id) = (registry.clone(), record.id.clone());
+                async move { registry.end(&id, end, error, None).await }
+            });
+            tokio::time::sleep(Duration::from_millis(50)).await;
+            // The end's write waits at the gate: a crash now would leave the job queued in the
+            // store, so no reader may see it ended yet.
+            assert_eq!(registry.get(&record.id, None).await.unwrap().unwrap().record.state, JobState::Queued);
+            store.gate.add_permits(1);
+            ending.await.unwrap().unwrap();
+            assert_eq!(registry.get(&record.id, None).await.unwrap().unwrap().record.state, end);
+            assert_eq!(stored_state(&(store.clone() as Arc<dyn Store>), &record.id).await, end);
+            store.gate.add_permits(1); // the next job's first record
+        }
     }
 
     #[tokio::test]
@@ -842,7 +917,7 @@ mod tests {
         let registry = JobRegistry::new(store.clone(), "a:8080".into());
         let (alice, bob) = (Some("alice"), Some("bob"));
         let live = queued_record();
-        registry.track(live.clone(), alice.map(Into::into), CancelToken::new());
+        registry.track(live.clone(), alice.map(Into::into), CancellationToken::new());
         registry.write_created(&live.id).await.unwrap();
         assert!(registry.get(&live.id, bob).await.unwrap().is_none());
         assert!(registry.subscribe(&live.id, bob).is_none());

@@ -23,7 +23,7 @@ use crate::http::output::OutputSpec;
 use crate::http::problem::ApiError;
 use crate::http::results::{self, StoredResult};
 use crate::http::state::AppState;
-use crate::pipeline::{CancelToken, GivenMotion};
+use crate::pipeline::{CancellationToken, GivenMotion};
 use crate::store::{StoreError, StoreKey};
 use duodance_error_code::ErrorCode;
 
@@ -186,7 +186,7 @@ async fn start_job(
         state.jobs.persist(&record, &JobMeta { tenant, result: Some(sum) }).await?;
         return Ok(record);
     }
-    let cancel = CancelToken::new();
+    let cancel = CancellationToken::new();
     state.jobs.track(record.clone(), tenant, cancel.clone());
     let jobs = state.jobs.clone();
     let id = record.id.clone();
