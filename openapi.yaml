@@ -633,7 +633,9 @@ components:
         format_version: { const: 1, description: Bumped on any incompatible change. }
         fps: { type: number, exclusiveMinimum: 0, description: Frames per second of every per-frame array (30). }
         frame_count: { type: integer, minimum: 1 }
-        duration_s: { type: number, description: "`frame_count / fps`." }
+        duration_s:
+          type: number
+          description: "`(frame_count − 1) / fps`: seconds from the first frame to the last (the glTF animation's length; for a whole song, its duration)."
         root_motion:
           type: string
           enum: [world, in_place]

@@ -139,3 +139,21 @@ fn the_preview_is_a_png_with_both_dancers_colours() {
         assert!(matches!(render_preview_png(&dance, &bad), Err(ExportError::InvalidPreviewOption { .. })));
     }
 }
+
+#[test]
+fn json_and_gltf_give_the_animation_the_same_length() {
+    // 601 frames at 30 fps span 20 s: the time of the last frame, not 601 / 30.
+    let dance = synthetic_duet(601);
+    let json: Value =
+        serde_json::from_slice(&encode(&dance, Format::Json, &ExportOptions::default()).unwrap()).unwrap();
+    let gltf: Value =
+        serde_json::from_slice(&encode(&dance, Format::Gltf, &ExportOptions::default()).unwrap()).unwrap();
+    let extras = &gltf["scenes"][0]["extras"];
+    assert_eq!(json["duration_s"].as_f64().unwrap(), 20.0);
+    assert_eq!(extras["duration_s"], json["duration_s"]);
+    let music = |v: &Value| v.as_f64().unwrap() as f32;
+    assert_eq!(music(&extras["music_duration_s"]), music(&json["music"]["duration_s"]));
+    let sampler = &gltf["animations"][0]["samplers"][0];
+    let keyframe_times = &gltf["accessors"][sampler["input"].as_u64().unwrap() as usize];
+    assert!((keyframe_times["max"][0].as_f64().unwrap() - 20.0).abs() < 1e-4, "{keyframe_times}");
+}

@@ -35,13 +35,19 @@ const ROTATION_DECIMALS: i32 = 6;
 /// Names of the foot-contact columns (docs/contracts.md §2).
 const CONTACT_JOINTS: [&str; 4] = ["left_ankle", "left_foot", "right_ankle", "right_foot"];
 
+/// Seconds from the first frame to the last, `(frame_count − 1) / fps`: the length of the
+/// animation (what glTF's keyframe times span), which for a whole song is its duration.
+pub(crate) fn animation_seconds(dance: &Dance) -> f32 {
+    dance.frame_count().saturating_sub(1) as f32 / dance.fps
+}
+
 pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportError> {
     let document: Written<'_> = Document {
         format: Cow::Borrowed(FORMAT),
         format_version: FORMAT_VERSION,
         fps: dance.fps,
         frame_count: dance.frame_count(),
-        duration_s: dance.frame_count() as f32 / dance.fps,
+        duration_s: animation_seconds(dance),
         root_motion,
         contact_joints: CONTACT_JOINTS.map(Cow::Borrowed),
         music: Music {
