@@ -50,7 +50,8 @@ def test_quick_evaluation_scores_every_row_and_writes_the_report(tiny_model, tmp
     real_nearest = result.memorisation[0]
     assert real_nearest.clips == 4 and real_nearest.p10_m < 1e-6 < real_nearest.median_m
     assert all(r.median_m > 0.05 for r in result.memorisation[1:])  # a random model copies nothing
-    assert {row for row, *_ in result.fid_g_leading} == {ev.REAL_LABEL, ev.row_label(2.0)}
+    held_out = result.tables[ev.HELD_OUT_TABLE]
+    assert [(r.label, len(r.fid_g_leading)) for r in held_out[:2]] == [(ev.REAL_LABEL, 3), (ev.row_label(2.0), 3)]
     assert set(result.tables) == {ev.HELD_OUT_TABLE, "unseen music", ev.ALL_TABLE}
     real = result.tables[ev.ALL_TABLE][0]
     assert real.label == ev.REAL_LABEL and real.clips == 4  # two 10-s takes → 2 clips each

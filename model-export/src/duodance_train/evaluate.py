@@ -158,9 +158,15 @@ class RowScores:
     plv_gap: tempo.Interval
     # Per clip: (performance, dance bpm of the music, detected step bpm), for the tempo plot/table.
     clip_tempi: list[tuple[str, float, float]] = field(default_factory=list, repr=False)
+    # The geometric features that make FID_g: (feature, share of the diagonal terms, fraction of
+    # frames holding it in the reference, in this row), the LEADING_FID_G_FEATURES largest.
+    fid_g_leading: list[tuple[str, float, float, float]] = field(default_factory=list, repr=False)
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+LEADING_FID_G_FEATURES = 3
 
 
 def score_row(label: str, clips: list[Clip], reference: ClipFeatures,
@@ -179,6 +185,10 @@ def score_row(label: str, clips: list[Clip], reference: ClipFeatures,
     def per_dancer_mean(function) -> float:
         return float(np.mean([function(dancer) for clip in clips for dancer in clip.couple]))
 
+    fid_g_leading = [(metrics.GEOMETRIC_FEATURE_NAMES[dim], share, float(reference.geometric[:, dim].mean()),
+                      float(features.geometric[:, dim].mean()))
+                     for dim, share in metrics.frechet_diagonal_shares(reference.geometric, features.geometric)
+                     [:LEADING_FID_G_FEATURES]]
     bas = float(np.mean([metrics.beat_align_score(clip.beat_frames,
                                                   metrics.kinematic_velocity_minima(dancer))
                          for clip in clips for dancer in clip.couple]))
@@ -203,6 +213,7 @@ def score_row(label: str, clips: list[Clip], reference: ClipFeatures,
         plv_gap=tempo.paired_bootstrap_difference(matched, shuffled, tempo.pooled_plv,
                                                   resamples, seed=shuffle_seed),
         clip_tempi=[(c.performance, r.music_bpm, r.motion_bpm) for c, r in zip(clips, matched)],
+        fid_g_leading=fid_g_leading,
     )
 
 
@@ -351,10 +362,6 @@ class EvaluationResult:
     # With a training-clip library: nearest-training-clip distances of the held-out real clips,
     # then of the headline guidance's and the no-music row's clips (memorisation.py).
     memorisation: list[memorisation.NearestClipScores] = field(default_factory=list)
-    # The geometric features that make FID_g on the held-out table, per row (real, then the
-    # headline guidance): (row, feature, share of the diagonal terms, fraction of frames holding it
-    # in the reference, in the row), the LEADING_FID_G_FEATURES largest.
-    fid_g_leading: list[tuple[str, str, float, float, float]] = field(default_factory=list)
 
 
 def _trim(song: Song, seconds: float) -> Song:
@@ -362,9 +369,6 @@ def _trim(song: Song, seconds: float) -> Song:
     real = song.real_motion[:frames] if song.real_motion is not None else None
     return Song(song.name, song.source, song.features[:frames],
                 song.beats_s[song.beats_s < frames / FPS], real)
-
-
-LEADING_FID_G_FEATURES = 3
 
 
 def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Clip],
@@ -424,12 +428,6 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
         groups[source] = [s for s in unseen if s.source == source]
     if unseen:
         groups[ALL_TABLE] = songs
-    fid_g_leading = []
-    for label, clips in ((REAL_LABEL, clips_of(real_songs, None)), (row_label(headline), clips_of(real_songs, headline))):
-        geometric = ClipFeatures.of(clips).geometric
-        for dim, share in metrics.frechet_diagonal_shares(reference.geometric, geometric)[:LEADING_FID_G_FEATURES]:
-            fid_g_leading.append((label, metrics.GEOMETRIC_FEATURE_NAMES[dim], share,
-                                  float(reference.geometric[:, dim].mean()), float(geometric[:, dim].mean())))
     tables = {}
     for name, selected in groups.items():
         rows = [real_row]
@@ -475,8 +473,7 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
                                                           real_p10))
         progress(f"memorisation check: {len(training_library)} training windows")
     return EvaluationResult(model.manifest.get("name", "?"), model.manifest, settings, tables, mm,
-                            conditioning, songs, generated, time.perf_counter() - started, reports, nearest,
-                            fid_g_leading)
+                            conditioning, songs, generated, time.perf_counter() - started, reports, nearest)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -691,6 +688,7 @@ def main(argv: list[str] | None = None) -> int:
             reference = ClipFeatures.of(training_clips(dataset, FULL["reference_clips"]))
             row = asdict(score_row(REAL_LABEL, clips, reference))
             row.pop("clip_tempi")
+            row.pop("fid_g_leading")
             report[f"{args.dataset.name} test pairs vs their dance beats"] = row
         print(json.dumps(report, indent=1, default=float))
         return 0

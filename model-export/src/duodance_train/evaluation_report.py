@@ -257,15 +257,16 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
     for name, rows in result.tables.items():
         lines += [f"## {name}: rhythm", ""] + _rhythm_table(rows) + [""]
         lines += [f"## {name}: motion quality and partnering", ""] + _quality_table(rows) + [""]
-    if result.fid_g_leading:
+    held_out = result.tables.get(HELD_OUT_TABLE, [])[:2]  # the real row, the headline guidance
+    if held_out:
         lines += ["## What makes FID_g (held-out table)", "",
                   "Geometric features (fractions of frames each holds) with the largest diagonal terms "
                   "`(μa − μb)² + (σa − σb)²` of FID_g after normalising by the training clips' std: a pose "
                   "the training clips almost never hold has a tiny std, so a row holding it a little more "
                   "often is far away.", "",
                   "| row | feature | share of the diagonal terms | training clips | row |", "|---|---|---|---|---|"]
-        lines += [f"| {row} | {feature} | {share:.0%} | {ref:.2%} | {own:.2%} |"
-                  for row, feature, share, ref, own in result.fid_g_leading]
+        lines += [f"| {row.label} | {feature} | {share:.0%} | {ref:.2%} | {own:.2%} |"
+                  for row in held_out for feature, share, ref, own in row.fid_g_leading]
         lines.append("")
     if result.memorisation:
         lines += ["## Memorisation: distance to the nearest training clip", "",
