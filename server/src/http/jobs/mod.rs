@@ -252,7 +252,7 @@ struct LiveWriter {
 /// Which writes of a live job [`JobRegistry::write_live`] makes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum WriteWhen {
-    /// Now, whatever the record (creation, cancel, end).
+    /// Now (a job's first record; its end goes through [`JobRegistry::persist_end`]).
     Always,
     /// Only a pending record that changed, or whose heartbeat is due ([`JobRegistry::sync_to_store`]).
     SyncDue,
@@ -375,22 +375,16 @@ impl JobRegistry {
         self.live().get(id).map(LiveJob::writer)
     }
 
-    /// Writes a live job's current record (`when` decides whether it is due), after every
-    /// earlier write of the job has finished; `result` is the sum of a job that succeeded.
-    /// Returns whether it wrote.
-    async fn write_live(
-        &self,
-        writer: &LiveWriter,
-        when: WriteWhen,
-        result: Option<ResultSum>,
-    ) -> Result<bool, StoreError> {
+    /// Writes a live job's pending record (`when` decides whether it is due), after every
+    /// earlier write of the job has finished. Returns whether it wrote.
+    async fn write_live(&self, writer: &LiveWriter, when: WriteWhen) -> Result<bool, StoreError> {
         let mut last = writer.last_write.lock().await;
-        // Read under the lock: a record that ended meanwhile is written by its own `end`.
+        // Read under the lock: a record that ended meanwhile was written by `persist_end`.
         let record = writer.status.borrow().clone();
         if when == WriteWhen::SyncDue && !last.sync_due(&record, tokio::time::Instant::now()) {
             return Ok(false);
         }
-        self.persist(&record, &JobMeta { tenant: writer.tenant.clone(), result }).await?;
+        self.persist(&record, &JobMeta { tenant: writer.tenant.clone(), result: None }).await?;
         *last = LastWrite { state: record.state, progress: record.progress, at: Some(tokio::time::Instant::now()) };
         Ok(true)
     }
@@ -398,7 +392,7 @@ impl JobRegistry {
     /// Writes the first record of a job just [`Self::track`]ed (from then on it is synced).
     pub async fn write_created(&self, id: &str) -> Result<(), StoreError> {
         match self.writer(id) {
-            Some(writer) => self.write_live(&writer, WriteWhen::Always, None).await.map(|_| ()),
+            Some(writer) => self.write_live(&writer, WriteWhen::Always).await.map(|_| ()),
             None => Ok(()),
         }
     }
@@ -421,7 +415,7 @@ impl JobRegistry {
             // Concurrently: one slow write must not delay the other jobs' heartbeats.
             let registry = &self;
             let writes = writers.iter().map(|(id, writer)| async move {
-                if let Err(e) = registry.write_live(writer, WriteWhen::SyncDue, None).await {
+                if let Err(e) = registry.write_live(writer, WriteWhen::SyncDue).await {
                     tracing::warn!(job = %id, error = %e, "could not write a job's progress to the store");
                 }
             });
@@ -753,16 +747,16 @@ mod tests {
         let writer = owner.writer(&record.id).unwrap();
         owner.advance(&record.id, Progress::Denoising { step: 1, of: 2 });
         // Written just now: the periodic write waits for SYNC_INTERVAL.
-        assert!(!owner.write_live(&writer, WriteWhen::SyncDue, None).await.unwrap());
+        assert!(!owner.write_live(&writer, WriteWhen::SyncDue).await.unwrap());
         tokio::time::sleep(SYNC_INTERVAL).await;
-        assert!(owner.write_live(&writer, WriteWhen::SyncDue, None).await.unwrap());
+        assert!(owner.write_live(&writer, WriteWhen::SyncDue).await.unwrap());
         let seen = other.get(&record.id, None).await.unwrap().unwrap().record;
         assert_eq!(seen.state, JobState::Running);
         assert!((seen.progress - 0.525).abs() < 1e-6, "{}", seen.progress);
         let sum = ResultSum { bytes: 3, sha256: "0".repeat(64) };
         owner.end(&record.id, JobState::Succeeded, None, Some(sum.clone())).await.unwrap();
         // A periodic write racing the end never puts the job back to running.
-        assert!(!owner.write_live(&writer, WriteWhen::SyncDue, None).await.unwrap());
+        assert!(!owner.write_live(&writer, WriteWhen::SyncDue).await.unwrap());
         let seen = other.get(&record.id, None).await.unwrap().unwrap();
         assert_eq!(seen.record.state, JobState::Succeeded);
         assert_eq!(seen.meta.result, Some(sum));
