@@ -346,7 +346,7 @@ impl JobRegistry {
     }
 
     /// Writes a record to the store, owned by this process, heartbeat now. A live job's
-    /// record is written by [`Self::write_live`] instead, which orders its writes.
+    /// record is written by `write_live` or `persist_end` instead, which order its writes.
     pub async fn persist(&self, record: &JobRecord, meta: &JobMeta) -> Result<(), StoreError> {
         let stored = StoredJob {
             record: record.clone(),
