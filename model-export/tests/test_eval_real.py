@@ -5,8 +5,12 @@ whole take), i.e. what the data pipeline warps music onto."""
 import numpy as np
 import pytest
 
-from duodance_train import cmu_salsa, evaluate as ev, metrics
+from duodance_train import cmu_salsa, metrics
 from duodance_train import motion_tempo as mt
+from duodance_train.evaluate import REAL_LABEL
+from duodance_train.evaluation_scoring import ClipFeatures, score_row
+from duodance_train.evaluation_songs import (UNSEEN_SEED_BASE, UNSEEN_TEMPOS_BPM, cmu_take_clips, real_test_clips,
+                                             training_clips)
 
 pytestmark = pytest.mark.skipif(not cmu_salsa.DEFAULT_DATA_DIR.exists(),
                                 reason="../shared/data/cmu-salsa is not on this machine")
@@ -14,7 +18,7 @@ pytestmark = pytest.mark.skipif(not cmu_salsa.DEFAULT_DATA_DIR.exists(),
 
 @pytest.fixture(scope="module")
 def takes():
-    return ev.cmu_take_clips()
+    return cmu_take_clips()
 
 
 @pytest.fixture(scope="module")
@@ -34,10 +38,10 @@ def rhythm(real_clips):
 def test_real_step_tempo_follows_the_takes_tempo_as_often_as_the_prototype_found(takes, rhythm):
     clips, take_bpm = takes
     matched, _ = rhythm
-    # Issue 7 quotes 0.64 for the prototype's detector on real motion against each take's tempo
-    # (../shared/notes/tempo-prototype.md); far below would be a broken detector, far above one
-    # that cannot fail (the note found ~0.6 to be the ceiling). Against the beat grid's local
-    # tempo of each clip (which drifts with the dancers) it is lower but still a majority.
+    # The acceptance criteria quote 0.64 for the prototype's detector on real motion against each
+    # take's tempo (../shared/notes/tempo-prototype.md); far below would be a broken detector, far
+    # above one that cannot fail (the note found ~0.6 to be the ceiling). Against the beat grid's
+    # local tempo of each clip (which drifts with the dancers) it is lower but still a majority.
     vs_take = np.mean([mt.tempo_matches(r.motion_bpm, take_bpm[c.performance])
                        for r, c in zip(matched, clips)])
     assert 0.55 <= vs_take <= 0.75
@@ -46,7 +50,8 @@ def test_real_step_tempo_follows_the_takes_tempo_as_often_as_the_prototype_found
 
 def test_real_landings_lock_to_their_beats_and_not_to_another_takes(rhythm):
     matched, shuffled = rhythm
-    # Issue 7: real motion 0.20 with the prototype's landings (ours: benchmarks/evaluation.md).
+    # The acceptance criteria's reference: real motion 0.20 with the prototype's landings (ours:
+    # benchmarks/evaluation.md).
     assert 0.12 <= mt.pooled_plv(matched) <= 0.30
     assert mt.pooled_plv(shuffled) < 0.08
     gap = mt.paired_bootstrap_difference(matched, shuffled, mt.pooled_plv, resamples=500)
@@ -79,18 +84,18 @@ def dataset():
 
 def test_unseen_music_was_never_paired_in_the_dataset(dataset):
     seeds = [info["seed"] for info in dataset.index["audio"].values() if "seed" in info]
-    assert seeds and max(seeds) < ev.UNSEEN_SEED_BASE
+    assert seeds and max(seeds) < UNSEEN_SEED_BASE
     # New pieces at tempos no training piece was synthesised at (real training tracks may share a
     # tempo with them; they are other music).
     train_tempi = {p.tempo_bpm for p in dataset.split("train") if p.source == "synthetic"}
-    assert train_tempi and not train_tempi & set(ev.UNSEEN_TEMPOS_BPM)
+    assert train_tempi and not train_tempi & set(UNSEEN_TEMPOS_BPM)
 
 
 def test_ground_truth_row_of_the_built_dataset(dataset):
     """The real row of EVALUATION.md: the held-out takes warped onto held-out music, scored against
     their dance beats, FID against the training clips."""
-    reference = ev.ClipFeatures.of(ev.training_clips(dataset, max_clips=200))
-    row = ev.score_row(ev.REAL_LABEL, ev.real_test_clips(dataset), reference, resamples=300)
+    reference = ClipFeatures.of(training_clips(dataset, max_clips=200))
+    row = score_row(REAL_LABEL, real_test_clips(dataset), reference, resamples=300)
     # Warped onto constant-tempo music, real motion follows it about as often as the prototype's
     # 0.64 and locks to it at least as well as its 0.20; against another clip's music it does not.
     assert 0.55 <= row.tempo_fraction <= 0.8

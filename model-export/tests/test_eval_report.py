@@ -9,6 +9,9 @@ from duodance_train import evaluate as ev
 from duodance_train import memorisation
 from duodance_train.constants import FPS
 from duodance_train.evaluation_report import write_report
+from duodance_train.evaluation_scoring import (CLIP_FRAMES, EvaluationError, Performance, couple_positions, cut_clips,
+                                               mean_joint_distance)
+from duodance_train.evaluation_songs import Song, dance_beats_for, held_out_songs, training_clips
 from duodance_train.sampler import ModelDir
 from eval_synthetic import as_pair_motion, stepping_couple
 
@@ -17,7 +20,7 @@ def _song(name, bpm, seconds, dims, seed, source):
     frames = int(seconds * FPS) + 1
     couple, beats = stepping_couple(bpm, frames=frames, phase_frames=2.0)
     features = np.random.default_rng(seed).normal(size=(frames, dims)).astype(np.float32)
-    return ev.Song(name, source, features, beats / FPS, as_pair_motion(couple))
+    return Song(name, source, features, beats / FPS, as_pair_motion(couple))
 
 
 # The committed tiny test model (random init, `duodance-train goldens`): a real ONNX graph and
@@ -35,14 +38,14 @@ def test_quick_evaluation_scores_every_row_and_writes_the_report(tiny_model, tmp
     songs = [_song("take-a", 120.0, 10.0, dims, 1, "test-take music"),
              _song("take-b", 150.0, 10.0, dims, 2, "test-take music"),
              _song("synth-100", 100.0, 10.0, dims, 3, "unseen music")]
-    songs[2] = ev.Song(songs[2].name, songs[2].source, songs[2].features, songs[2].beats_s, None)
+    songs[2] = Song(songs[2].name, songs[2].source, songs[2].features, songs[2].beats_s, None)
     reference = [clip for bpm in (110.0, 130.0, 160.0, 170.0)
-                 for clip in ev.cut_clips(ev.Performance(
+                 for clip in cut_clips(Performance(
                      f"train-{bpm}", as_pair_motion(stepping_couple(bpm, frames=301)[0]),
                      stepping_couple(bpm, frames=301)[1] / FPS, "train"))]
     settings = ev.Settings(steps=2, guidances=(2.0, 0.0), seeds=2, song_seconds=10.0)
     # The library holds take-a itself: its real clips are at distance 0 from the training set.
-    library = memorisation.clip_library([ev.couple_positions(songs[0].real_motion)], ev.CLIP_FRAMES)
+    library = memorisation.clip_library([couple_positions(songs[0].real_motion)], CLIP_FRAMES)
     result = ev.run_evaluation(tiny_model, songs, reference, settings, progress=lambda _: None,
                                training_library=library)
 
@@ -84,7 +87,7 @@ def test_a_noise_offset_draws_the_later_noises_of_each_song(tiny_model):
     dims = len(tiny_model.normalizer.audio_mean)
     songs = [_song("take-a", 120.0, 10.0, dims, 1, "test-take music"),
              _song("take-b", 150.0, 10.0, dims, 2, "test-take music")]
-    reference = ev.cut_clips(ev.Performance("train", songs[0].real_motion, songs[0].beats_s, "train"))
+    reference = cut_clips(Performance("train", songs[0].real_motion, songs[0].beats_s, "train"))
 
     def generated(seeds, noise_offset):
         settings = ev.Settings(steps=2, guidances=(2.0,), seeds=seeds, song_seconds=10.0, noise_offset=noise_offset)
@@ -94,26 +97,26 @@ def test_a_noise_offset_draws_the_later_noises_of_each_song(tiny_model):
     for song in songs:  # the report's rows score seed 0: with an offset, a different draw
         np.testing.assert_array_equal(later[(song.name, 2.0, 0)], both[(song.name, 2.0, 1)])
         assert not np.allclose(later[(song.name, 2.0, 0)], both[(song.name, 2.0, 0)])
-    with pytest.raises(ev.EvaluationError):
+    with pytest.raises(EvaluationError):
         ev.Settings(steps=2, guidances=(2.0,), seeds=2, song_seconds=10.0, noise_offset=ev.NOISES_PER_SONG - 1)
 
 
 def test_same_motion_has_zero_conditioning_distance_and_shifted_motion_does_not():
     couple, _ = stepping_couple(120.0)
     motion = as_pair_motion(couple)
-    assert ev.mean_joint_distance(motion, motion) == pytest.approx(0.0, abs=1e-12)
+    assert mean_joint_distance(motion, motion) == pytest.approx(0.0, abs=1e-12)
     # A rigid move of the whole couple is undone by the canonicalisation …
     moved = couple + np.array([1.0, 0.0, -2.0])
-    assert ev.mean_joint_distance(motion, as_pair_motion(moved)) == pytest.approx(0.0, abs=1e-9)
+    assert mean_joint_distance(motion, as_pair_motion(moved)) == pytest.approx(0.0, abs=1e-9)
     # … a change of the dance is not.
     other = as_pair_motion(stepping_couple(150.0)[0])
-    assert ev.mean_joint_distance(motion, other) > 0.01
+    assert mean_joint_distance(motion, other) > 0.01
 
 
 def test_clips_skip_music_without_beats():
     couple, beats = stepping_couple(120.0, frames=450)
-    performance = ev.Performance("p", as_pair_motion(couple), beats[beats < 150] / FPS, "x")
-    clips = ev.cut_clips(performance)
+    performance = Performance("p", as_pair_motion(couple), beats[beats < 150] / FPS, "x")
+    clips = cut_clips(performance)
     assert [c.start_frame for c in clips] == [0]
     assert clips[0].music_bpm == pytest.approx(120.0)
 
@@ -136,20 +139,20 @@ def test_songs_and_reference_come_from_the_dataset_splits():
     dataset = Dataset(pairs, {"takes": {"01": {"split": "train", "tempo_bpm": 163.6},
                                         "06": {"split": "test", "tempo_bpm": 163.9}}})
     pairs.append(_dataset_pair("14", "test", 150, 4.0, source="real"))  # too short: left out
-    songs = ev.held_out_songs(dataset, "mel+rhythm", max_songs=3, min_seconds=10.0)
+    songs = held_out_songs(dataset, "mel+rhythm", max_songs=3, min_seconds=10.0)
     assert [s.name for s in songs] == ["take 06 on 06-132.wav (132 bpm)", "take 06 on 06-162.wav (162 bpm)",
                                        "take 06 on 06-192.wav (192 bpm)"]  # spread over the tempi
     assert songs[0].features.shape == (360, 88) and songs[0].real_motion is not None
-    reference = ev.training_clips(dataset, max_clips=5)
+    reference = training_clips(dataset, max_clips=5)
     assert len(reference) == 5 and all(c.performance == "01" for c in reference)
 
 
 def test_slow_music_is_danced_at_double_time():
     beats = np.arange(0, 10, 60 / 90.0)  # 90 bpm
-    dance = ev.dance_beats_for(beats)
+    dance = dance_beats_for(beats)
     assert np.median(np.diff(dance)) == pytest.approx(60 / 180.0)
-    assert ev.dance_beats_for(np.arange(0, 10, 60 / 160.0)).size == np.arange(0, 10, 60 / 160.0).size
-    assert ev.dance_beats_for(np.arange(0, 10, 60 / 115.0)).size == np.arange(0, 10, 60 / 115.0).size
+    assert dance_beats_for(np.arange(0, 10, 60 / 160.0)).size == np.arange(0, 10, 60 / 160.0).size
+    assert dance_beats_for(np.arange(0, 10, 60 / 115.0)).size == np.arange(0, 10, 60 / 115.0).size
 
 
 def test_the_command_reports_a_missing_model_as_an_error(tmp_path, capsys):

@@ -6,7 +6,7 @@ import pytest
 
 from duodance_train import audio_cli, cmu_salsa, stretch, tempo_sweep
 from duodance_train.constants import FPS, SAMPLE_RATE
-from duodance_train.evaluate import Clip, Performance, cut_clips
+from duodance_train.evaluation_scoring import Clip, Performance, cut_clips
 from duodance_train.synth_music import synthesize, write_wav
 
 REPO = audio_cli.REPO_ROOT

@@ -1,4 +1,4 @@
-"""Per-step cost of the single-graph export against the two-graph one (issue 2 "encoder caching").
+"""Per-step cost of the single-graph export against the two-graph one (audio encoder cached).
 
 The old export ran the whole network, audio encoder included, at every DDIM step; the new one
 runs `audio_context.onnx` once per window of a request and `denoiser.onnx` per step. Both are

@@ -17,7 +17,7 @@ import numpy as np
 
 from duodance_train import metrics
 from duodance_train import motion_tempo as tempo
-from duodance_train.evaluate import cut_couple
+from duodance_train.evaluation_scoring import cut_couple
 
 
 def clips_of(path: str):

@@ -22,10 +22,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from duodance_train import evaluate, metrics
+from duodance_train import metrics
 from duodance_train.constants import DIMS_PER_DANCER, FPS
 from duodance_train.dataset import load_dataset
 from duodance_train.diffusion import alpha_at, cosine_alphas_cumprod, ddim_step, ddim_timesteps
+from duodance_train.evaluate import FULL
+from duodance_train.evaluation_scoring import Clip, ClipFeatures, Performance, cut_clips
+from duodance_train.evaluation_songs import held_out_songs, training_clips
 from duodance_train.metrics import mean_joint_acceleration
 from duodance_train.representation import positions_of
 from duodance_train.train import DEFAULT_DATASET, TrainState, load_pairs, random_windows
@@ -110,12 +113,12 @@ def fid_of_scaled_real_clips(dataset_path: Path, feature_set: str, scales: list[
     """The held-out table's real clips (evaluate's songs, cut to its 10 s) with every joint's
     motion scaled about the clip's mean position by s: speed and acceleration × s, the timing
     untouched. Scored like the model rows, against the same training reference."""
-    dataset, plan = load_dataset(dataset_path), evaluate.FULL
-    reference = evaluate.ClipFeatures.of(evaluate.training_clips(dataset, plan["reference_clips"]))
-    songs = evaluate.held_out_songs(dataset, feature_set, plan["held_out_songs"], plan["song_seconds"])
+    dataset, plan = load_dataset(dataset_path), FULL
+    reference = ClipFeatures.of(training_clips(dataset, plan["reference_clips"]))
+    songs = held_out_songs(dataset, feature_set, plan["held_out_songs"], plan["song_seconds"])
     frames = round(plan["song_seconds"] * FPS)
-    clips = [clip for song in songs for clip in evaluate.cut_clips(
-        evaluate.Performance(song.name, song.real_motion[:frames], song.beats_s, "real"))]
+    clips = [clip for song in songs for clip in cut_clips(
+        Performance(song.name, song.real_motion[:frames], song.beats_s, "real"))]
     print(f"{len(clips)} real held-out clips, FID against {len(reference.kinetic) // 2} training clips\n")
     print("| amplitude scale | FID_k | Div_k | FID_g | accel m/s² |")
     print("|---|---|---|---|---|")
@@ -123,8 +126,8 @@ def fid_of_scaled_real_clips(dataset_path: Path, feature_set: str, scales: list[
         scaled = []
         for clip in clips:
             mean = clip.couple.mean(axis=1, keepdims=True)  # (2, 1, 22, 3)
-            scaled.append(evaluate.Clip(clip.performance, clip.start_frame, mean + scale * (clip.couple - mean), clip.beat_frames))
-        features = evaluate.ClipFeatures.of(scaled)
+            scaled.append(Clip(clip.performance, clip.start_frame, mean + scale * (clip.couple - mean), clip.beat_frames))
+        features = ClipFeatures.of(scaled)
         kinetic = metrics.distribution_scores(reference.kinetic, features.kinetic)
         geometric = metrics.distribution_scores(reference.geometric, features.geometric)
         accel = np.mean([metrics.mean_joint_acceleration(c.couple) for c in scaled])

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from duodance_train import evaluate as ev
 from duodance_train import metrics
 from duodance_train.dataset import DEFAULT_OUT, load_dataset
+from duodance_train.evaluation_songs import real_test_clips, training_clips
 
 
 def main() -> None:
@@ -21,7 +21,7 @@ def main() -> None:
     dataset = load_dataset(path)
     print("| split | take | clips | hand contact % |")
     print("|---|---|---|---|")
-    splits = {"train": ev.training_clips(dataset, max_clips=sys.maxsize), "test": ev.real_test_clips(dataset)}
+    splits = {"train": training_clips(dataset, max_clips=sys.maxsize), "test": real_test_clips(dataset)}
     for split, clips in splits.items():
         per_take: dict[str, list[float]] = {}
         for clip in clips:

@@ -1,4 +1,4 @@
-"""Writes the ground-truth motion fixture the Rust motion decoder is tested on (issue 2).
+"""Writes the ground-truth motion fixture the Rust motion decoder is tested on.
 
     cd model-export && OMP_NUM_THREADS=1 .venv/bin/python tools/make_motion_fixture.py
 

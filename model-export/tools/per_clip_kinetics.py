@@ -18,6 +18,8 @@ import duodance_train.sampler as sampler
 from duodance_train import evaluate as ev
 from duodance_train import metrics
 from duodance_train.dataset import DEFAULT_OUT, load_dataset
+from duodance_train.evaluation_scoring import Performance, cut_clips
+from duodance_train.evaluation_songs import held_out_songs, trim_song
 from eval_sampler_variant import dpm_solver_2m_step, spaced_timesteps
 
 GUIDANCE, STEPS, SEEDS = 3.5, 30, (0, 1)
@@ -28,15 +30,15 @@ def run(variant: str, model_dir: str, out: str) -> None:
         sampler.ddim_step = dpm_solver_2m_step()
     elif variant != "uniform":
         sampler.ddim_timesteps = spaced_timesteps(variant)
-    model = ev.ModelDir.open(model_dir, threads=1)
+    model = sampler.ModelDir.open(model_dir, threads=1)
     dataset = load_dataset(DEFAULT_OUT / "duodance-salsa-v1.npz")
-    songs = ev.held_out_songs(dataset, model.manifest["features"]["set"], ev.FULL["held_out_songs"],
-                              ev.FULL["song_seconds"])
+    songs = held_out_songs(dataset, model.manifest["features"]["set"], ev.FULL["held_out_songs"],
+                           ev.FULL["song_seconds"])
     rows = []
-    for index, song in enumerate(ev._trim(s, ev.FULL["song_seconds"]) for s in songs):
+    for index, song in enumerate(trim_song(s, ev.FULL["song_seconds"]) for s in songs):
         for seed in SEEDS:
             motion = ev.generate(model, song, ev.noise_seed_of(index, seed), GUIDANCE, STEPS)
-            for clip in ev.cut_clips(ev.Performance(song.name, motion, song.beats_s, song.source)):
+            for clip in cut_clips(Performance(song.name, motion, song.beats_s, song.source)):
                 rows.append(dict(song=song.name, seed=seed, start=clip.start_frame,
                                  kinetic=[metrics.kinetic_features(d).tolist() for d in clip.couple]))
         print(f"{index + 1}/{len(songs)} {song.name}", file=sys.stderr, flush=True)

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -38,7 +37,7 @@ import torch
 from .diffusion import cosine_alphas_cumprod, ddim_timesteps, q_sample
 from .model import DuetDenoiser
 from .sampler import EarlyGuidance
-from .train import TrainingPair, TrainState, make_optimizer, random_windows
+from .train import TrainingPair, TrainState, make_optimizer, random_windows, run_optimiser_steps
 
 REPO = Path(__file__).resolve().parents[3]  # teacher paths are kept relative to the repository root
 HELD_OUT_CHAINS = 8  # teacher trajectories on the test split, scored at every log point
@@ -228,11 +227,8 @@ def distill(state: TrainState, pairs: list[TrainingPair], held_out: list[Trainin
     chains = Chains(policy_rows, pairs, teacher, normalize, alphas_np, np.random.default_rng([state.seed, 3, state.step]),
                     preset.mirror_prob) if policy_rows else None
     held_out_loss = HeldOutTrajectories(held_out, teacher, normalize, alphas_np, state.seed) if held_out else None
-    max_steps = preset.max_steps if max_steps is None else max_steps
-    model.train()
-    started = last_save = time.monotonic()
-    deadline, session_start = started + 60 * minutes, state.minutes
-    while state.step < max_steps and time.monotonic() < deadline:
+
+    def step_terms() -> dict[str, torch.Tensor]:
         rng = np.random.default_rng([state.seed, 4, state.step])
         data_rows = preset.batch - policy_rows
         motion, audio = normalize(*random_windows(pairs, data_rows, rng, preset.mirror_prob))
@@ -244,26 +240,12 @@ def distill(state: TrainState, pairs: list[TrainingPair], held_out: list[Trainin
             x_t, t, audio, guided, uncond = (torch.cat((a, b)) for a, b in zip((x_t, t, audio, guided, uncond), rows))
         keep = torch.from_numpy((rng.random(preset.batch) >= null_fraction).astype(np.float32))
         target = torch.where(keep[:, None, None] > 0, guided, uncond)
-        loss = ((model(x_t, t, audio, keep) - target) ** 2).mean()
-        state.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), preset.grad_clip)
-        state.optimizer.step()
-        state.update_ema()
-        state.step += 1
-        state.minutes = session_start + (time.monotonic() - started) / 60
-        if state.step % preset.log_every == 0 or state.step == 1:
-            point = {"step": state.step, "minutes": round(state.minutes, 3), "total": float(loss.detach())}
-            if held_out_loss is not None:
-                point.update(held_out_total=held_out_loss(model), ema_held_out_total=held_out_loss(state.ema))
-            state.history.append(point)
-            held = (f" held-out {point['held_out_total']:.4f} (ema {point['ema_held_out_total']:.4f})"
-                    if held_out_loss is not None else "")
-            log(f"step {state.step} distillation mse {point['total']:.4f}{held} ({state.minutes:.1f} min)")
-        if checkpoint is not None and time.monotonic() - last_save > 60 * preset.checkpoint_minutes:
-            state.save(checkpoint)
-            last_save = time.monotonic()
-    if checkpoint is not None:
-        state.save(checkpoint)
-    model.eval()
-    return state
+        return {"total": ((model(x_t, t, audio, keep) - target) ** 2).mean()}
+
+    def held_out_point() -> dict[str, float]:
+        return {"held_out_total": held_out_loss(model), "ema_held_out_total": held_out_loss(state.ema)}
+
+    return run_optimiser_steps(
+        state, step_terms, minutes=minutes, max_steps=max_steps, checkpoint=checkpoint, log=log,
+        describe=lambda point: f"distillation mse {point['total']:.4f}",
+        held_out=held_out_point if held_out_loss is not None else None)

@@ -19,8 +19,8 @@ import numpy as np
 
 from . import motion_tempo as tempo
 from .constants import FPS, PARENTS
-from .evaluate import (ALL_TABLE, BOOTSTRAP_RESAMPLES, HELD_OUT_TABLE, NO_MUSIC_GUIDANCE,
-                       EvaluationResult, RowScores, couple_positions, row_label)
+from .evaluate import ALL_TABLE, HELD_OUT_TABLE, NO_MUSIC_GUIDANCE, EvaluationResult, row_label
+from .evaluation_scoring import BOOTSTRAP_RESAMPLES, RowScores, couple_positions
 from .representation import canonicalize
 
 
@@ -49,8 +49,9 @@ def _pooled(result: EvaluationResult) -> list[RowScores]:
 
 
 def criteria(result: EvaluationResult) -> list[Criterion]:
-    """Issue 7's pass/fail list at the headline guidance: rhythm on all music pooled; FID,
-    smoothness and partnering on the held-out table, whose songs are the real row's songs."""
+    """The evaluation's acceptance criteria (the bar a shipped model meets), each met or not at the
+    headline guidance: rhythm on all music pooled; FID, smoothness and partnering on the held-out
+    table, whose songs are the real row's songs."""
     table = _pooled(result)
     real, model = table[0], table[1]
     held_out = result.tables[HELD_OUT_TABLE][1]
@@ -225,7 +226,7 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
         *([f"- model rows scored after the contact clean-up: `duodance cleanup` (the service's own stage) on every "
            "generated dance; its measures are under \"Contact clean-up\""] if result.cleanup_reports else []),
         "",
-        "## Judged criteria (issue 7), headline guidance",
+        "## Judged criteria (the bar a shipped model meets), headline guidance",
         "",
         "Rhythm on all music pooled; FID, smoothness and partnering on the held-out table (the "
         "real row's own songs, so both sides have the same number of clips).",

@@ -22,7 +22,7 @@ scored by :mod:`motion_tempo` and :mod:`metrics` as the main evaluation scores i
   stepping at 240 to 120-bpm music;
 - **PLV** of foot landings against the dance beats, and its gap over shuffled music (the same
   clips scored against another clip of the same band) with a paired bootstrap 95% interval;
-- **acceleration** against the raw CMU takes' (:func:`evaluate.cmu_take_clips`);
+- **acceleration** against the raw CMU takes' (:func:`evaluation_songs.cmu_take_clips`);
 - **bodies**: frames whose partner capsules (constants.BODY_CAPSULES) overlap by more than 2 cm,
   frames with a foot joint more than 2 cm under the floor, and the median horizontal speed of
   foot joints in contact by InterGen's rule, with the CMU takes' values beside them.
@@ -39,10 +39,10 @@ import numpy as np
 from . import audio_cli, metrics
 from . import motion_tempo as tempo
 from .constants import CONTACT_JOINTS, FPS
-from .evaluate import (
-    Clip, EvaluationError, Song, cmu_take_clips, couple_positions, cut_couple, dance_beats_for, generate,
-)
 from .dataset_build import DEFAULT_MUSIC_DIR as MUSIC_DIR
+from .evaluate import generate
+from .evaluation_scoring import Clip, EvaluationError, couple_positions, cut_couple
+from .evaluation_songs import Song, cmu_take_clips, dance_beats_for
 from .pairing import dance_tempo
 from .representation import foot_contacts, velocities
 from .stretch import ramp_file, stretch_file
@@ -62,7 +62,7 @@ SONG_SECONDS = 20.0
 # 5-s clips of the raw CMU takes against their own beat grids: 5th and 95th percentile of 84 clips
 # (median 1.38). Stepping at double time doubles it.
 LANDINGS_PER_BEAT = (0.44, 1.79)
-# Body measures (the issue's: capsule overlap and floor at 2 cm).
+# Body measures: partner capsules overlapping by more than 2 cm, a foot joint more than 2 cm under the floor.
 OVERLAP_M = 0.02
 UNDER_FLOOR_M = 0.02
 

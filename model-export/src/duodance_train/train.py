@@ -15,6 +15,7 @@ import hashlib
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -352,6 +353,47 @@ class HeldOutLoss:
         return point
 
 
+def run_optimiser_steps(state: TrainState, step_terms: Callable[[], dict[str, torch.Tensor]], *, minutes: float,
+                        max_steps: int | None, checkpoint: Path | None, log: Callable[[str], None],
+                        describe: Callable[[dict], str], held_out: Callable[[], dict[str, float]] | None = None,
+                        ) -> TrainState:
+    """The optimiser loop of :func:`train` and :func:`distill.distill`: until `minutes` of wall time
+    (this session) or `max_steps` total steps (default: the preset's), each step minimises
+    `step_terms()["total"]` (the step's loss terms, drawn and computed by the caller), clips the
+    gradient, steps the optimiser and the moving average and adds the elapsed minutes to the
+    state's. Every preset.log_every steps (and after the first) the terms, and `held_out()`'s
+    losses if given, are added to the history and logged as `describe(point)`; the state is saved
+    to `checkpoint` every preset.checkpoint_minutes of wall time and at the end."""
+    preset, model = state.preset, state.model
+    max_steps = preset.max_steps if max_steps is None else max_steps
+    model.train()
+    started = last_save = time.monotonic()
+    deadline, session_start_minutes = started + 60 * minutes, state.minutes
+    while state.step < max_steps and time.monotonic() < deadline:
+        terms = step_terms()
+        state.optimizer.zero_grad(set_to_none=True)
+        terms["total"].backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), preset.grad_clip)
+        state.optimizer.step()
+        state.update_ema()
+        state.step += 1
+        state.minutes = session_start_minutes + (time.monotonic() - started) / 60
+        if state.step % preset.log_every == 0 or state.step == 1:
+            point = {"step": state.step, "minutes": round(state.minutes, 3), **{k: float(v.detach()) for k, v in terms.items()}}
+            if held_out is not None:
+                point.update(held_out())
+            state.history.append(point)
+            held = f" held-out {point['held_out_total']:.4f} (ema {point['ema_held_out_total']:.4f})" if held_out is not None else ""
+            log(f"step {state.step} {describe(point)}{held} ({state.minutes:.1f} min)")
+        if checkpoint is not None and time.monotonic() - last_save > 60 * preset.checkpoint_minutes:
+            state.save(checkpoint)
+            last_save = time.monotonic()
+    if checkpoint is not None:
+        state.save(checkpoint)
+    model.eval()
+    return state
+
+
 def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_steps: int | None = None,
           checkpoint: Path | None = None, threads: int = 2, held_out: list[TrainingPair] | None = None,
           log=print) -> TrainState:
@@ -360,17 +402,13 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
     split), every log point also records the loss on a fixed held-out batch."""
     torch.set_num_threads(threads)
     preset, model = state.preset, state.model
-    max_steps = preset.max_steps if max_steps is None else max_steps
     alphas = torch.tensor(cosine_alphas_cumprod(preset.train_steps), dtype=torch.float32)
     n = state.normalizer
     m_mean, m_std = torch.tensor(n.motion_mean, dtype=torch.float32), torch.tensor(n.motion_std, dtype=torch.float32)
     a_mean, a_std = torch.tensor(n.audio_mean, dtype=torch.float32), torch.tensor(n.audio_std, dtype=torch.float32)
     held_out_loss = HeldOutLoss(held_out, state, alphas) if held_out else None
-    model.train()
-    started, deadline = time.monotonic(), time.monotonic() + 60 * minutes
-    last_save = started
-    session_start_minutes = state.minutes
-    while state.step < max_steps and time.monotonic() < deadline:
+
+    def step_terms() -> dict[str, torch.Tensor]:
         rng = np.random.default_rng([state.seed, state.step])  # per-step seed: resumable draws
         motion, audio = random_windows(pairs, preset.batch, rng, preset.mirror_prob)
         x0 = (torch.from_numpy(motion) - m_mean) / m_std  # (B, 150, 524)
@@ -385,27 +423,12 @@ def train(state: TrainState, pairs: list[TrainingPair], *, minutes: float, max_s
                                  preset.joint_affinity_max_t)
         for group in state.optimizer.param_groups:
             group["lr"] = preset.lr_at(state.step)
-        state.optimizer.zero_grad(set_to_none=True)
-        terms["total"].backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), preset.grad_clip)
-        state.optimizer.step()
-        state.update_ema()
-        state.step += 1
-        state.minutes = session_start_minutes + (time.monotonic() - started) / 60
-        if state.step % preset.log_every == 0 or state.step == 1:
-            point = {"step": state.step, "minutes": round(state.minutes, 3), **{k: float(v.detach()) for k, v in terms.items()}}
-            if held_out_loss is not None:
-                point.update(held_out_loss(state, m_mean, m_std))
-            state.history.append(point)
-            held = f" held-out {point['held_out_total']:.4f} (ema {point['ema_held_out_total']:.4f})" if held_out_loss is not None else ""
-            log(f"step {state.step} total {point['total']:.4f} simple {point['simple']:.4f}{held} ({state.minutes:.1f} min)")
-        if checkpoint is not None and time.monotonic() - last_save > 60 * preset.checkpoint_minutes:
-            state.save(checkpoint)
-            last_save = time.monotonic()
-    if checkpoint is not None:
-        state.save(checkpoint)
-    model.eval()
-    return state
+        return terms
+
+    return run_optimiser_steps(
+        state, step_terms, minutes=minutes, max_steps=max_steps, checkpoint=checkpoint, log=log,
+        describe=lambda point: f"total {point['total']:.4f} simple {point['simple']:.4f}",
+        held_out=(lambda: held_out_loss(state, m_mean, m_std)) if held_out_loss is not None else None)
 
 
 def plot_loss(history: list[dict], path: Path) -> None:
