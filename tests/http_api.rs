@@ -5,12 +5,12 @@
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{job, problem_code, shared_music_dir, wait_for_end, FakeEngine, TestServer};
+use duodance_e2e::{job, problem_code, shared_music, wait_for_end, FakeEngine, TestServer};
 use futures_util::StreamExt;
 use serde_json::Value;
 
 fn clip() -> Vec<u8> {
-    std::fs::read(shared_music_dir().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
+    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
 }
 
 async fn post(server: &TestServer, path: impl AsRef<str>, body: Vec<u8>) -> reqwest::Response {

@@ -1,14 +1,14 @@
 //! The contact clean-up over HTTP, on the real engine (tiny test model): on by default and
 //! recorded in the document, `cleanup=false` for the sampler's raw motion, a given lead kept.
 
-use duodance_e2e::{shared_music_dir, tiny_model_engine, TestServer};
+use duodance_e2e::{shared_music, tiny_model_engine, TestServer};
 use duodance_export::read_json;
 use duodance_motion::contact_metrics::{measure, FLOOR_TOLERANCE_M};
 use reqwest::multipart::{Form, Part};
 use serde_json::Value;
 
 fn clip() -> Vec<u8> {
-    std::fs::read(shared_music_dir().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
+    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
 }
 
 async fn dance(server: &TestServer, query: &str) -> Vec<u8> {

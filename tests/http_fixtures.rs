@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use duodance_e2e::{repo_root, shared_music_dir, tiny_model_engine, FakeEngine, TestServer};
+use duodance_e2e::{repo_root, shared_music, tiny_model_engine, FakeEngine, TestServer};
 use serde::Deserialize;
 
 #[derive(Debug, Deserialize)]
@@ -82,7 +82,7 @@ struct Expect {
 }
 
 fn shared_file(relative: &str) -> PathBuf {
-    shared_music_dir().join("..").join(relative)
+    shared_music().join("..").join(relative)
 }
 
 fn load_fixtures() -> Vec<(String, Fixture)> {
@@ -207,7 +207,7 @@ fn every_shared_music_file_has_a_fixture() {
         .collect();
     let mut missing = Vec::new();
     for folder in ["tracks", "edge"] {
-        for entry in std::fs::read_dir(shared_music_dir().join(folder)).expect("../shared/music") {
+        for entry in std::fs::read_dir(shared_music().join(folder)).expect("../shared/music") {
             let path = entry.unwrap().path().canonicalize().unwrap();
             if !referenced.contains(&path) {
                 missing.push(path.display().to_string());

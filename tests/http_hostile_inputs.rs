@@ -1,11 +1,11 @@
 //! Uploads and parameters crafted to crash the service, sent to a live server running the real
 //! engine (tiny test model, one worker): each is a typed 4xx, and the service keeps serving.
 
-use duodance_e2e::{problem_code, shared_music_dir, tiny_model_engine, wait_for_end, TestServer};
+use duodance_e2e::{problem_code, shared_music, tiny_model_engine, wait_for_end, TestServer};
 use serde_json::{json, Value};
 
 fn aac_fixture() -> Vec<u8> {
-    std::fs::read(shared_music_dir().join("tracks/swing_openmsx_moo-moo-boogie_aac_30s.m4a")).unwrap()
+    std::fs::read(shared_music().join("tracks/swing_openmsx_moo-moo-boogie_aac_30s.m4a")).unwrap()
 }
 
 /// The fixture with the entry count of its first `table` box set to 2³²−1 (a demuxer that
@@ -17,7 +17,9 @@ fn huge_count(table: &[u8; 4]) -> Vec<u8> {
     bytes
 }
 
-/// A mono float WAV at 15,360 Hz, the feature rate (no resampler runs), of `samples`.
+/// A mono float WAV at 15,360 Hz, the feature rate (no resampler runs), of `samples`, with the
+/// plain 44-byte `WAVE_FORMAT_IEEE_FLOAT` header (the test-support writer, hound, writes the
+/// extensible one): non-finite samples must be refused whichever header carries them.
 fn float_wav_at_feature_rate(samples: &[f32]) -> Vec<u8> {
     let rate = 15_360u32;
     let data: Vec<u8> = samples.iter().flat_map(|s| s.to_le_bytes()).collect();

@@ -4,14 +4,14 @@
 
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{shared_music_dir, tiny_model_engine, FakeEngine, TestServer};
+use duodance_e2e::{shared_music, tiny_model_engine, FakeEngine, TestServer};
 use duodance_export::{read_json, synthetic::synthetic_duet, ExportOptions, Format};
 use duodance_motion::{Dance, DancerMotion, PlanarTransform};
 use reqwest::multipart::{Form, Part};
 use serde_json::{json, Value};
 
 fn clip() -> Vec<u8> {
-    std::fs::read(shared_music_dir().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
+    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
 }
 
 /// A multipart form: the clip as `audio`, then `parts` (name, JSON bytes).

@@ -5,7 +5,7 @@
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{repo_root, shared_music_dir, FakeEngine, TestServer};
+use duodance_e2e::{repo_root, shared_music, FakeEngine, TestServer};
 use duodance_error_code::ErrorCode;
 use serde_json::{json, Value};
 
@@ -43,7 +43,7 @@ fn validate(doc: &Value, schema: &Value, instance: &Value) -> Result<(), String>
 }
 
 fn clip() -> Vec<u8> {
-    std::fs::read(shared_music_dir().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
+    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
 }
 
 /// The clip as the multipart part `audio` and a short dance as the part `prefix`.

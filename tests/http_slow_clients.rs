@@ -6,12 +6,12 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{problem_code, shared_music_dir, FakeEngine, TestServer};
+use duodance_e2e::{problem_code, shared_music, FakeEngine, TestServer};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
 fn clip() -> Vec<u8> {
-    std::fs::read(shared_music_dir().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
+    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
 }
 
 fn address(server: &TestServer) -> SocketAddr {

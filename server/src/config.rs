@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use duodance_audio::{ChildDecoder, Decoder};
 
-use crate::pipeline::EngineConfig;
+use duodance_engine::EngineConfig;
 
 /// Configuration of `duodance serve`.
 #[derive(Debug, Clone, clap::Args)]

@@ -9,28 +9,17 @@ use std::time::Duration;
 use clap::Parser;
 use duodance::config::ServeConfig;
 use duodance::http::{AppState, DanceService, SubmittedDance};
-use duodance::pipeline::{
-    CancellationToken, Engine, EngineConfig, GenerateError, GenerateOptions, GivenMotion, ModelInfo, Progress,
-    ProgressFn,
-};
 use duodance::store::{LocalDirStore, Store};
 use duodance_audio::{AudioError, Decoder};
+use duodance_engine::{Engine, EngineConfig, GenerateError, Generation, ModelInfo, Progress};
 use duodance_motion::GenerationInfo;
 use tokio::sync::{oneshot, Semaphore};
 
-/// The repository root (the root package's manifest directory).
-pub fn repo_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// `../shared/music` beside the repository: real recordings and bad inputs (read-only).
-pub fn shared_music_dir() -> PathBuf {
-    repo_root().join("../shared/music")
-}
+pub use duodance_test_support::{repo_root, shared_music};
 
 /// The small model the model work exports for tests.
 pub fn tiny_model_dir() -> PathBuf {
-    repo_root().join("tests/fixtures/models")
+    duodance_test_support::fixtures().join("models")
 }
 
 /// The real engine on the tiny test model, `workers` worker threads, one ONNX thread each.
@@ -90,6 +79,7 @@ impl FakeEngine {
             guidance: 2.0,
             early_guidance: None,
             distillation: None,
+            train_steps: 1000,
         }
     }
 }
@@ -108,21 +98,9 @@ impl DanceService for FakeEngine {
         vec![Self::model_info()]
     }
 
-    fn model(&self, name: Option<&str>) -> Result<ModelInfo, GenerateError> {
-        match name {
-            None | Some("fake") => Ok(Self::model_info()),
-            Some(other) => Err(GenerateError::UnknownModel(other.into())),
-        }
-    }
-
-    fn submit(
-        &self,
-        audio: Vec<u8>,
-        options: GenerateOptions,
-        _motion: GivenMotion,
-        progress: ProgressFn,
-        cancel: CancellationToken,
-    ) -> Result<SubmittedDance, GenerateError> {
+    fn submit(&self, generation: Generation) -> Result<SubmittedDance, GenerateError> {
+        let Generation { audio, request, progress, cancel, .. } = generation;
+        let options = request.options().clone();
         let queued = self.waiting.fetch_add(1, Ordering::SeqCst);
         if queued >= self.queue_capacity {
             self.waiting.fetch_sub(1, Ordering::SeqCst);

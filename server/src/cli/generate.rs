@@ -11,8 +11,8 @@ use duodance_audio::Decoder;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::output::Output;
-use crate::pipeline::{
-    CancellationToken, Engine, EngineConfig, GenerateOptions, GivenDance, GivenMotion, MotionPart, Progress,
+use duodance_engine::{
+    CancellationToken, Engine, EngineConfig, GenerateOptions, Generation, GivenDance, GivenMotion, MotionPart, Progress,
 };
 
 #[derive(Debug, clap::Args)]
@@ -24,7 +24,7 @@ pub struct Args {
     /// RNG seed: the same song, options, seed and model version give byte-identical output.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// DDIM steps (default: the model's manifest).
+    /// DDIM steps, 1…200 (default: the model's manifest).
     #[arg(long)]
     pub steps: Option<u32>,
     /// Classifier-free guidance weight at every step (default: the model's schedule, manifest `sampler`).
@@ -98,6 +98,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         prefix_s: args.prefix_s,
         cleanup: args.no_cleanup.then_some(false),
     };
+    // Checked before the song is decoded, as the service does.
+    let request = engine.resolve(options, &motion)?;
     let bar = ProgressBar::new(1);
     bar.set_style(
         ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta}")?
@@ -125,7 +127,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Progress::Done => progress_bar.set_message("decoded"),
         }
     });
-    let dance = engine.submit(audio, options, motion, progress, CancellationToken::new())?.wait_blocking()?;
+    let generation = Generation { audio, request, motion, progress, cancel: CancellationToken::new() };
+    let dance = engine.submit(generation)?.wait_blocking()?;
     bar.finish();
     let generated = started.elapsed().as_secs_f64();
     args.output.write(&dance)?;

@@ -13,7 +13,7 @@ use super::output::OutputSpec;
 use super::problem::ApiError;
 use super::results;
 use super::state::AppState;
-use crate::pipeline::{CancellationToken, GenerateError};
+use duodance_engine::{CancellationToken, GenerateError};
 
 /// Cancels the generation when dropped while armed: the handler's future is dropped only when
 /// the client disconnects, so a vanished client frees its worker at the next denoising step.
@@ -56,7 +56,7 @@ pub async fn create_dance(
     mut upload: Upload,
 ) -> Result<Response, ApiError> {
     let spec = OutputSpec::choose(query.format.as_deref(), query.dancer.as_deref(), query.in_place, &headers, "json")?;
-    let mut options = query.options()?;
+    let mut options = query.options();
     let cap = state.limits.max_sync_audio_s;
     match options.duration_s {
         Some(requested) if requested > cap => {

@@ -14,7 +14,7 @@ use serde::Deserialize;
 use super::admission::UploadSlot;
 use super::problem::ApiError;
 use super::state::{AppState, Limits};
-use crate::pipeline::{GenerateError, GenerateOptions};
+use duodance_engine::{GenerateError, GenerateOptions};
 
 /// `Query<T>` answering malformed or unknown parameters with `invalid_parameter`.
 #[derive(Debug, FromRequestParts)]
@@ -69,50 +69,22 @@ pub struct GenerationQuery {
     pub cleanup: Option<bool>,
 }
 
-/// Longest model name accepted; names are directory names under the models dir.
-const MAX_MODEL_NAME_LEN: usize = 64;
-
-/// Most DDIM steps a request may ask for. A generation's cost grows linearly with its steps:
-/// 200 is 4× the largest model default (50) and 1/5 of the diffusion's 1,000 training steps,
-/// so one request costs a worker at most 4× a default one.
-const MAX_STEPS: u32 = 200;
-
 impl GenerationQuery {
-    /// The generation options, range-checked here so a bad request never takes a queue slot.
-    /// An absent seed is 0: the same upload then maps to the same stored result.
-    pub fn options(&self) -> Result<GenerateOptions, ApiError> {
-        fn check(ok: bool, name: &'static str, message: &str) -> Result<(), ApiError> {
-            if ok {
-                Ok(())
-            } else {
-                Err(GenerateError::InvalidParameter { name, message: message.into() }.into())
-            }
-        }
-        let in_range = |v: Option<f32>, lo: f32, hi: f32| v.is_none_or(|v| v.is_finite() && (lo..=hi).contains(&v));
-        if let Some(model) = &self.model {
-            let well_formed = !model.is_empty()
-                && model.len() <= MAX_MODEL_NAME_LEN
-                && model.bytes().all(|b| b.is_ascii_alphanumeric() || b"._-".contains(&b))
-                && !model.starts_with('.');
-            check(well_formed, "model", "a model name is 1–64 characters of A–Z a–z 0–9 . _ -")?;
-        }
-        check(self.steps.is_none_or(|s| (1..=MAX_STEPS).contains(&s)), "steps", &format!("must be 1…{MAX_STEPS}"))?;
-        check(in_range(self.guidance, 0.0, 20.0), "guidance", "must be a number in 0…20")?;
-        check(in_range(self.eta, 0.0, 1.0), "eta", "must be a number in 0…1")?;
-        check(in_range(self.start_s, 0.0, f32::MAX), "start_s", "must be a number ≥ 0 (seconds)")?;
-        check(in_range(self.duration_s, 1.0, f32::MAX), "duration_s", "must be a number ≥ 1 (seconds)")?;
-        Ok(GenerateOptions {
+    /// The generation options as asked; the engine's request resolution fills in the model's
+    /// defaults and checks every range (`duodance_engine::ResolvedRequest`).
+    pub fn options(&self) -> GenerateOptions {
+        GenerateOptions {
             model: self.model.clone(),
+            // An absent seed is 0: the same upload then maps to the same stored result.
             seed: self.seed.unwrap_or(0),
             steps: self.steps,
             guidance: self.guidance,
             eta: self.eta,
             start_s: self.start_s,
             duration_s: self.duration_s,
-            // Checked against the given motion by `generation::prepare`.
             prefix_s: self.prefix_s,
             cleanup: self.cleanup,
-        })
+        }
     }
 }
 
@@ -299,32 +271,12 @@ mod tests {
 
     #[test]
     fn options_take_the_query_values_and_default_the_seed_to_zero() {
-        let options = query("steps=4&guidance=1.5&start_s=2&duration_s=8&model=tiny-test").unwrap().options().unwrap();
+        let options = query("steps=4&guidance=1.5&start_s=2&duration_s=8&model=tiny-test").unwrap().options();
         assert_eq!(options.steps, Some(4));
         assert_eq!(options.guidance, Some(1.5));
         assert_eq!(options.duration_s, Some(8.0));
         assert_eq!(options.model.as_deref(), Some("tiny-test"));
         assert_eq!(options.seed, 0);
-    }
-
-    #[test]
-    fn out_of_range_values_name_the_parameter() {
-        for (q, name) in [
-            ("steps=0", "steps"),
-            ("steps=201", "steps"),
-            ("guidance=NaN", "guidance"),
-            ("guidance=-1", "guidance"),
-            ("eta=2", "eta"),
-            ("start_s=-0.5", "start_s"),
-            ("duration_s=0.5", "duration_s"),
-            ("duration_s=inf", "duration_s"),
-            ("model=..", "model"),
-            ("model=a%2Fb", "model"),
-        ] {
-            let error = query(q).unwrap().options().unwrap_err();
-            assert_eq!(error.code(), duodance_error_code::ErrorCode::InvalidParameter, "{q}");
-            assert!(error.to_string().contains(name), "{q}: {error}");
-        }
     }
 
     #[test]

@@ -12,17 +12,15 @@ use super::problem::ApiError;
 use super::results::{self, ResultKey};
 use super::service::SubmittedDance;
 use super::state::AppState;
-use crate::pipeline::{
-    CancellationToken, GenerateError, GenerateOptions, GivenDance, GivenMotion, ModelInfo, MotionPart, Progress,
-    ProgressFn,
+use duodance_engine::{
+    CancellationToken, GenerateError, GenerateOptions, Generation, GivenDance, GivenMotion, MotionPart, Progress,
+    ProgressFn, ResolvedRequest,
 };
 
 /// A request resolved against its model: what will be generated and under which key.
 #[derive(Debug, Clone)]
 pub struct Prepared {
-    pub model: ModelInfo,
-    /// Every option filled in (model defaults applied), as hashed into `key`.
-    pub options: GenerateOptions,
+    pub request: ResolvedRequest,
     pub key: ResultKey,
 }
 
@@ -48,28 +46,18 @@ pub async fn read_motion(
     Ok(motion)
 }
 
-/// Resolves the model and its defaults; fails with `model_not_found` (or a bad combination of
-/// given motion and `prefix_s`) before any work is queued.
+/// Resolves the request against the served models ([`ResolvedRequest::resolve`]: defaults,
+/// ranges, the model's schedule) and computes its key; fails with `model_not_found` or
+/// `invalid_parameter` before any work is queued.
 pub fn prepare(
     state: &AppState,
     audio: &[u8],
     options: GenerateOptions,
     motion: &GivenMotion,
 ) -> Result<Prepared, ApiError> {
-    let model = state.service.model(options.model.as_deref())?;
-    let options = GenerateOptions {
-        model: Some(model.name.clone()),
-        steps: Some(options.steps.unwrap_or(model.steps)),
-        // Left as asked: without a weight the engine applies the model's whole schedule (its
-        // `early_guidance` too), which no single weight filled in here could express.
-        guidance: options.guidance,
-        eta: Some(options.eta.unwrap_or(model.eta)),
-        start_s: Some(options.start_s.unwrap_or(0.0)),
-        prefix_s: motion.resolve_prefix_s(options.prefix_s)?,
-        ..options
-    };
-    let key = ResultKey::compute(audio, &model, &options, motion);
-    Ok(Prepared { model, options, key })
+    let request = ResolvedRequest::resolve(&state.service.models(), options, motion)?;
+    let key = ResultKey::compute(audio, &request, motion);
+    Ok(Prepared { request, key })
 }
 
 /// Queues the generation of `audio` keeping `motion` (both move to the engine, in memory: a job
@@ -93,7 +81,8 @@ pub fn submit(
         }
         progress(event);
     });
-    state.service.submit(audio, prepared.options.clone(), motion, timed, cancel).map_err(|e| {
+    let generation = Generation { audio, request: prepared.request.clone(), motion, progress: timed, cancel };
+    state.service.submit(generation).map_err(|e| {
         if matches!(e, GenerateError::Overloaded) {
             state.metrics.count_generation(e.code().as_str());
         }

@@ -6,8 +6,8 @@ use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
-use crate::pipeline::GenerateError;
 use crate::store::StoreError;
+use duodance_engine::GenerateError;
 use duodance_error_code::ErrorCode;
 use duodance_export::ExportError;
 

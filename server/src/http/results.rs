@@ -20,8 +20,8 @@ use super::metrics::{Stage, StageClock};
 use super::output::OutputSpec;
 use super::problem::ApiError;
 use super::state::AppState;
-use crate::pipeline::{GenerateOptions, GivenDance, GivenMotion, ModelInfo, PIPELINE_REVISION};
 use crate::store::{StoreError, StoreKey};
+use duodance_engine::{GenerateOptions, GivenDance, GivenMotion, ResolvedRequest, PIPELINE_REVISION};
 
 /// Bumped when the stored representation or the hashed fields change, so old entries are never
 /// served for a new meaning (what the pipeline makes of the same fields is
@@ -125,9 +125,10 @@ fn decode(stored: &[u8], expected: Option<&ResultSum>) -> Result<(Dance, ResultS
 }
 
 impl ResultKey {
-    /// `options` must be resolved (no `None` that a model default would fill), or equal requests
-    /// written differently would get different keys.
-    pub fn compute(audio: &[u8], model: &ModelInfo, options: &GenerateOptions, motion: &GivenMotion) -> Self {
+    /// The key of `request` on `audio` keeping `motion` (the motion it was resolved with). The
+    /// request's options have every default filled in, so equal requests written differently
+    /// get one key.
+    pub fn compute(audio: &[u8], request: &ResolvedRequest, motion: &GivenMotion) -> Self {
         #[derive(Serialize)]
         struct Hashed<'a> {
             schema: u32,
@@ -146,9 +147,9 @@ impl ResultKey {
             schema: RESULT_SCHEMA,
             pipeline_revision: PIPELINE_REVISION,
             audio_sha256: hex::encode(Sha256::digest(audio)),
-            model: &model.name,
-            model_version: &model.version,
-            options,
+            model: &request.model().name,
+            model_version: &request.model().version,
+            options: request.options(),
             lead_sha256: digest(&motion.lead),
             prefix_sha256: digest(&motion.prefix),
         };
@@ -280,7 +281,7 @@ fn set_cache_headers(headers: &mut HeaderMap, key: &ResultKey, spec: &OutputSpec
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pipeline::MotionPart;
+    use duodance_engine::{ModelInfo, MotionPart};
     use duodance_export::Format;
 
     fn model(version: &str) -> ModelInfo {
@@ -295,24 +296,31 @@ mod tests {
             guidance: 2.0,
             early_guidance: None,
             distillation: None,
+            train_steps: 1000,
         }
+    }
+
+    /// The key of `options` on model version `version`.
+    fn key(audio: &[u8], version: &str, options: &GenerateOptions, motion: &GivenMotion) -> ResultKey {
+        let request = ResolvedRequest::resolve(&[model(version)], options.clone(), motion).unwrap();
+        ResultKey::compute(audio, &request, motion)
     }
 
     #[test]
     fn every_input_of_a_dance_changes_its_key() {
-        let options = GenerateOptions { seed: 1, steps: Some(50), ..Default::default() };
+        let options = GenerateOptions { seed: 1, steps: Some(40), ..Default::default() };
         let none = GivenMotion::default();
-        let base = ResultKey::compute(b"audio", &model("1"), &options, &none);
-        assert_eq!(base, ResultKey::compute(b"audio", &model("1"), &options.clone(), &none));
-        assert_ne!(base, ResultKey::compute(b"audio!", &model("1"), &options, &none));
-        assert_ne!(base, ResultKey::compute(b"audio", &model("2"), &options, &none));
-        assert_ne!(
-            base,
-            ResultKey::compute(b"audio", &model("1"), &GenerateOptions { seed: 2, ..options.clone() }, &none)
-        );
-        assert_ne!(
-            base,
-            ResultKey::compute(b"audio", &model("1"), &GenerateOptions { steps: Some(49), ..options.clone() }, &none)
+        let base = key(b"audio", "1", &options, &none);
+        assert_eq!(base, key(b"audio", "1", &options.clone(), &none));
+        assert_ne!(base, key(b"audio!", "1", &options, &none));
+        assert_ne!(base, key(b"audio", "2", &options, &none));
+        assert_ne!(base, key(b"audio", "1", &GenerateOptions { seed: 2, ..options.clone() }, &none));
+        assert_ne!(base, key(b"audio", "1", &GenerateOptions { steps: Some(39), ..options.clone() }, &none));
+        // A default written out is the same request as the default left out.
+        let steps_given = GenerateOptions { steps: Some(50), ..options.clone() };
+        assert_eq!(
+            key(b"audio", "1", &steps_given, &none),
+            key(b"audio", "1", &GenerateOptions { steps: None, ..options.clone() }, &none)
         );
         // A given dance is an input like the audio: by its bytes, and by the part it came in.
         let document = |frames| {
@@ -321,12 +329,12 @@ mod tests {
             GivenDance::read(MotionPart::Lead, &bytes, 60.0).unwrap()
         };
         let lead = |given| GivenMotion { lead: Some(given), prefix: None };
-        let reactive = ResultKey::compute(b"audio", &model("1"), &options, &lead(document(10)));
+        let reactive = key(b"audio", "1", &options, &lead(document(10)));
         assert_ne!(base, reactive);
-        assert_eq!(reactive, ResultKey::compute(b"audio", &model("1"), &options, &lead(document(10))));
-        assert_ne!(reactive, ResultKey::compute(b"audio", &model("1"), &options, &lead(document(11))));
+        assert_eq!(reactive, key(b"audio", "1", &options, &lead(document(10))));
+        assert_ne!(reactive, key(b"audio", "1", &options, &lead(document(11))));
         let continued = GivenMotion { lead: None, prefix: Some(document(10)) };
-        assert_ne!(reactive, ResultKey::compute(b"audio", &model("1"), &options, &continued));
+        assert_ne!(reactive, key(b"audio", "1", &options, &continued));
         assert!(ResultKey::parse(base.as_str()).is_some());
         assert!(ResultKey::parse("../../etc/passwd").is_none());
     }
@@ -372,7 +380,7 @@ mod tests {
 
     #[test]
     fn if_none_match_matches_only_the_same_encoding() {
-        let key = ResultKey::compute(b"a", &model("1"), &GenerateOptions::default(), &GivenMotion::default());
+        let key = key(b"a", "1", &GenerateOptions::default(), &GivenMotion::default());
         let json = OutputSpec { format: Format::Json, in_place: false };
         let glb = OutputSpec { format: Format::Glb, ..json };
         let mut headers = HeaderMap::new();

@@ -5,7 +5,7 @@
 
 use futures_util::future::BoxFuture;
 
-use crate::pipeline::{CancellationToken, Engine, GenerateError, GenerateOptions, GivenMotion, ModelInfo, ProgressFn};
+use duodance_engine::{Engine, GenerateError, Generation, ModelInfo};
 use duodance_motion::Dance;
 
 /// A generation that has been admitted to the engine's queue.
@@ -17,20 +17,10 @@ pub struct SubmittedDance {
 /// What the HTTP layer needs from a generation engine. Implementations must never block the
 /// caller: `submit` queues and returns at once, refusing with `Overloaded` when the queue is full.
 pub trait DanceService: Send + Sync + 'static {
-    /// Every model served, for `GET /v1/models`.
+    /// Every model served, for `GET /v1/models` and request resolution.
     fn models(&self) -> Vec<ModelInfo>;
-    /// Resolves `None` to the default model; `UnknownModel` for a name not served.
-    fn model(&self, name: Option<&str>) -> Result<ModelInfo, GenerateError>;
-    /// Queues a generation of `audio` (the uploaded file's bytes, any container) that keeps
-    /// `motion`.
-    fn submit(
-        &self,
-        audio: Vec<u8>,
-        options: GenerateOptions,
-        motion: GivenMotion,
-        progress: ProgressFn,
-        cancel: CancellationToken,
-    ) -> Result<SubmittedDance, GenerateError>;
+    /// Queues `generation` (its request resolved against [`models`](Self::models)).
+    fn submit(&self, generation: Generation) -> Result<SubmittedDance, GenerateError>;
     /// Generations waiting for a worker (not running).
     fn queue_depth(&self) -> usize;
     /// Generations running now.
@@ -42,19 +32,8 @@ impl DanceService for Engine {
         Engine::models(self).to_vec()
     }
 
-    fn model(&self, name: Option<&str>) -> Result<ModelInfo, GenerateError> {
-        Engine::model(self, name).cloned()
-    }
-
-    fn submit(
-        &self,
-        audio: Vec<u8>,
-        options: GenerateOptions,
-        motion: GivenMotion,
-        progress: ProgressFn,
-        cancel: CancellationToken,
-    ) -> Result<SubmittedDance, GenerateError> {
-        let pending = Engine::submit(self, audio, options, motion, progress, cancel)?;
+    fn submit(&self, generation: Generation) -> Result<SubmittedDance, GenerateError> {
+        let pending = Engine::submit(self, generation)?;
         Ok(SubmittedDance { dance: Box::pin(pending.wait()) })
     }
 

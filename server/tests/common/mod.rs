@@ -2,19 +2,18 @@
 #![allow(dead_code)] // each test binary uses a different subset
 
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 use serde_json::Value;
 
-pub fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+pub use duodance_test_support::repo_root as repo;
 
 /// A 7-second WAV of the shared music (tests may read `../shared`; the product never does).
 pub fn clip() -> Vec<u8> {
-    std::fs::read(repo().join("../shared/music/tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
+    std::fs::read(duodance_test_support::shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav"))
+        .unwrap()
 }
 
 /// `duodance serve` on the tiny test model, a free loopback port and `data_dir`, with `args`;

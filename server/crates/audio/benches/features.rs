@@ -5,12 +5,13 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use duodance_audio::{compute_features, decode, DecodeLimits, FeatureSet};
+use duodance_test_support::shared_music;
+
+const WALTZ: &str = "tracks/waltz34_openmsx_boogi-marabi_48k.flac";
 
 /// 180 s at 15,360 Hz: the waltz track (107 s) decoded and repeated.
 fn three_minutes() -> Vec<f32> {
-    let path =
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../../../shared/music/tracks/waltz34_openmsx_boogi-marabi_48k.flac");
-    let bytes = std::fs::read(path).expect("the shared music set (../shared/music)");
+    let bytes = std::fs::read(shared_music().join(WALTZ)).expect("the shared music set (../shared/music)");
     let song = decode(&bytes, &DecodeLimits::default()).expect("decodes").samples_15360;
     song.iter().copied().cycle().take(180 * 15_360).collect()
 }
@@ -27,9 +28,7 @@ fn features(c: &mut Criterion) {
 }
 
 fn decoding(c: &mut Criterion) {
-    let path =
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../../../shared/music/tracks/waltz34_openmsx_boogi-marabi_48k.flac");
-    let bytes = std::fs::read(path).expect("the shared music set (../shared/music)");
+    let bytes = std::fs::read(shared_music().join(WALTZ)).expect("the shared music set (../shared/music)");
     let mut group = c.benchmark_group("decode");
     group.sample_size(10);
     group.bench_function("flac_48k_stereo_107s", |b| b.iter(|| decode(&bytes, &DecodeLimits::default()).unwrap()));

@@ -11,7 +11,8 @@
 //! - [`isolated`]: decoding in a child process bounded by the upload's size (the service's decoder).
 //! - [`mp4_edit`]: the span an MP4's edit list presents (its encoder priming and padding are trimmed by [`decode`]).
 //! - [`resample`]: streaming, delay-compensated rubato resampling to 15,360 Hz.
-//! - [`spectrum`], [`mel`], [`mfcc`], [`chroma`], [`onset`]: librosa 0.11's definitions.
+//! - [`spectrum`], [`mel`], [`mfcc`], [`constant_q`], [`chroma`], [`onset`]: librosa 0.11's definitions
+//!   ([`constant_q`] is the transform, [`chroma`] folds it into chroma CENS).
 //! - [`beats`]: tempo, per-window tempo and the dynamic-programming beat tracker.
 //! - [`rhythm`]: the continuous beat/count phase features.
 //! - [`features`]: feature sets (`baseline`, `mel`, `rhythm`, `mel+rhythm`, …) and their assembly.
@@ -29,6 +30,7 @@
 
 pub mod beats;
 pub mod chroma;
+pub mod constant_q;
 pub mod constants;
 pub mod container_bounds;
 pub mod decode;

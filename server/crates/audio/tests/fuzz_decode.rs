@@ -3,9 +3,8 @@
 //! a typed error — never a panic, a hang or non-finite features. Bounded: 64 + 64 cases
 //! (`PROPTEST_CASES` overrides), a few seconds in CI.
 
-mod common;
-
 use duodance_audio::{compute_features, decode, DecodeLimits, FeatureSet};
+use duodance_test_support::shared_music;
 use proptest::prelude::*;
 
 /// Small real files of different containers (MP3, WAV u8, OGG Vorbis, FLAC, MPEG-2.5 MP3).
@@ -18,7 +17,7 @@ const SEEDS: [&str; 5] = [
 ];
 
 fn seeds() -> Vec<Vec<u8>> {
-    SEEDS.iter().map(|p| std::fs::read(common::shared_music().join(p)).unwrap()).collect()
+    SEEDS.iter().map(|p| std::fs::read(shared_music().join(p)).unwrap()).collect()
 }
 
 /// Decodes and, when that succeeds, checks the features are well-formed.

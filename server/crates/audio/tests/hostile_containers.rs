@@ -6,12 +6,11 @@
 //! Containers: MP4/M4A, CAF, WAV, AIFF, FLAC, Ogg, MP3 and Matroska. Bounded: 64–96 mutated
 //! cases per container (`PROPTEST_CASES` overrides), a few seconds.
 
-mod common;
-
 use std::sync::Once;
 
 use duodance_audio::{decode, DecodeLimits};
 use duodance_error_code::ErrorCode;
+use duodance_test_support::shared_music;
 use proptest::prelude::*;
 
 /// 4 GiB of address space: decoding a 30 s song needs well under 1 GiB; the crafted counts ask
@@ -29,7 +28,7 @@ fn cap_address_space() {
 }
 
 fn aac_fixture() -> Vec<u8> {
-    std::fs::read(common::shared_music().join("tracks/swing_openmsx_moo-moo-boogie_aac_30s.m4a")).unwrap()
+    std::fs::read(shared_music().join("tracks/swing_openmsx_moo-moo-boogie_aac_30s.m4a")).unwrap()
 }
 
 /// Where the entry count of each table box of `kind` sits (the byte offset of the u32), found by
@@ -246,7 +245,7 @@ proptest! {
 /// rate itself, where no resampler stands between the decoder and the features.
 #[test]
 fn non_finite_or_absurd_samples_are_refused_at_any_rate() {
-    use common::{wav_bytes, WavFormat};
+    use duodance_test_support::{wav_bytes, WavFormat};
     for rate in [15_360, 48_000, 22_050] {
         let tone: Vec<f32> =
             (0..rate * 3).map(|i| (i as f32 * 440.0 / rate as f32 * std::f32::consts::TAU).sin() * 0.5).collect();
@@ -256,10 +255,11 @@ fn non_finite_or_absurd_samples_are_refused_at_any_rate() {
         one_infinite[rate as usize] = f32::INFINITY;
         let loud: Vec<f32> = tone.iter().map(|s| s * 1e38).collect();
         for (name, samples) in [("all NaN", nan), ("one infinite", one_infinite), ("× 1e38", loud)] {
-            // The writer clamps to full scale: the raw floats go into its data chunk (after the
-            // 44-byte header) unclamped.
+            // The writer clamps to full scale: the raw floats go into its data chunk (the file's
+            // last 4 bytes per sample) unclamped.
             let mut file = wav_bytes(WavFormat::F32, rate, 1, &tone);
-            for (slot, sample) in file[44..].chunks_exact_mut(4).zip(&samples) {
+            let data = file.len() - 4 * tone.len();
+            for (slot, sample) in file[data..].chunks_exact_mut(4).zip(&samples) {
                 slot.copy_from_slice(&sample.to_le_bytes());
             }
             assert_eq!(check(&file), Err(ErrorCode::Corrupt), "{rate} Hz, {name}");
@@ -355,7 +355,7 @@ fn mp3_fields(file: &[u8]) -> Vec<Field> {
 /// A seed file of the shared music, cut to `keep` bytes (a cut file still decodes, as far as it
 /// goes, and keeps each case fast).
 fn seed(relative: &str, keep: usize) -> Vec<u8> {
-    let mut bytes = std::fs::read(common::shared_music().join(relative)).unwrap();
+    let mut bytes = std::fs::read(shared_music().join(relative)).unwrap();
     bytes.truncate(keep);
     bytes
 }

@@ -11,6 +11,7 @@ mod common;
 use std::path::PathBuf;
 
 use duodance_audio::{decode, Analysis, DecodeLimits, FeatureSet, Features};
+use duodance_test_support::{fixtures, read_npy, shared_music};
 
 struct Reference {
     dir: PathBuf,
@@ -19,7 +20,7 @@ struct Reference {
 
 impl Reference {
     fn load(stem: &str) -> Self {
-        let dir = common::fixtures().join("librosa").join(stem);
+        let dir = fixtures().join("audio/librosa").join(stem);
         let text = std::fs::read_to_string(dir.join("reference.json"))
             .unwrap_or_else(|e| panic!("{}: {e} (run model-export/tools/librosa_reference.py)", dir.display()));
         Self { dir, json: serde_json::from_str(&text).unwrap() }
@@ -30,14 +31,14 @@ impl Reference {
     }
 
     fn matrix(&self, name: &str) -> (usize, usize, Vec<f32>) {
-        let (shape, values) = common::read_npy(&self.dir.join(format!("{name}.npy")));
+        let (shape, values) = read_npy(&self.dir.join(format!("{name}.npy")));
         (shape[0], shape.get(1).copied().unwrap_or(1), values)
     }
 
     /// Decodes the source track with our decoder; checks it is what librosa was given.
     fn samples(&self) -> Vec<f32> {
         let name = self.json["source_file"].as_str().unwrap();
-        let bytes = std::fs::read(common::shared_music().join("tracks").join(name)).unwrap();
+        let bytes = std::fs::read(shared_music().join("tracks").join(name)).unwrap();
         let audio = decode(&bytes, &DecodeLimits::default()).unwrap();
         assert_eq!(audio.samples_15360.len() as u64, self.json["n_samples"].as_u64().unwrap(), "{name}");
         audio.samples_15360

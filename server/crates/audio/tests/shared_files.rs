@@ -4,9 +4,10 @@
 mod common;
 
 use duodance_audio::{compute_features, decode, decode_file, AudioError, DecodeFileError, DecodeLimits, FeatureSet};
+use duodance_test_support::shared_music;
 
 fn decode_shared(relative: &str) -> Result<duodance_audio::DecodedAudio, AudioError> {
-    let bytes = std::fs::read(common::shared_music().join(relative)).unwrap();
+    let bytes = std::fs::read(shared_music().join(relative)).unwrap();
     decode(&bytes, &DecodeLimits::default())
 }
 
@@ -26,7 +27,7 @@ fn every_track_decodes_with_its_rate_and_length() {
         ("swing_openmsx_moo-moo-boogie_aac_30s.m4a", 48_000, 2, 30.0, "aac"),
         ("waltz34_openmsx_boogi-marabi_48k.flac", 48_000, 2, 107.3, "flac"),
     ];
-    let listed: Vec<String> = std::fs::read_dir(common::shared_music().join("tracks"))
+    let listed: Vec<String> = std::fs::read_dir(shared_music().join("tracks"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
@@ -90,7 +91,7 @@ fn truncated_files_decode_what_is_there_and_say_so() {
 fn decoding_a_file_streams_to_the_same_result_as_decoding_its_bytes() {
     // `decode_file` streams regular files to the decoder; `decode` gets the bytes in memory.
     for folder in ["tracks", "edge"] {
-        for entry in std::fs::read_dir(common::shared_music().join(folder)).unwrap() {
+        for entry in std::fs::read_dir(shared_music().join(folder)).unwrap() {
             let path = entry.unwrap().path();
             let from_bytes = decode(&std::fs::read(&path).unwrap(), &DecodeLimits::default());
             let from_file = decode_file(&path, &DecodeLimits::default()).map_err(|e| match e {

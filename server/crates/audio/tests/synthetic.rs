@@ -1,15 +1,13 @@
 //! Synthetic signals with known answers, through the whole path (WAV bytes → decode → features),
 //! over a matrix of sample rates, channel counts and sample formats.
 
-mod common;
-
 use std::f32::consts::TAU;
 
-use common::{wav_bytes, WavFormat};
 use duodance_audio::chroma::pitch_class_of_bin;
 use duodance_audio::mel::hz_to_mel;
 use duodance_audio::{compute_features, decode, track_beats, DecodeLimits, FeatureSet};
 use duodance_error_code::ErrorCode;
+use duodance_test_support::{wav_bytes, WavFormat};
 
 /// `seconds` of interleaved audio: every channel carries `mono(t)`.
 fn interleaved(rate: u32, channels: u16, seconds: f32, mono: impl Fn(f32) -> f32) -> Vec<f32> {

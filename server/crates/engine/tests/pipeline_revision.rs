@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use duodance::pipeline::{PIPELINE_GOLDENS_SHA256, PIPELINE_REVISION};
+use duodance_engine::{PIPELINE_GOLDENS_SHA256, PIPELINE_REVISION};
 use sha2::{Digest, Sha256};
 
 fn files_under(dir: &Path, root: &Path, out: &mut Vec<(String, PathBuf)>) {
@@ -40,13 +40,13 @@ fn goldens_sha256(root: &Path) -> String {
 
 #[test]
 fn the_pipeline_revision_is_bumped_with_the_golden_outputs() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures");
+    let root = duodance_test_support::fixtures();
     let actual = goldens_sha256(&root);
     assert_eq!(
         actual,
         PIPELINE_GOLDENS_SHA256,
         "the golden fixtures under tests/fixtures changed: set PIPELINE_REVISION to {} and \
-         PIPELINE_GOLDENS_SHA256 to \"{actual}\" in server/src/pipeline.rs",
+         PIPELINE_GOLDENS_SHA256 to \"{actual}\" in server/crates/engine/src/revision.rs",
         PIPELINE_REVISION + 1
     );
 }

@@ -3,8 +3,6 @@
 //!
 //! `cargo bench -p duodance-inference --bench sampler`
 
-use std::path::Path;
-
 use criterion::{criterion_group, criterion_main, Criterion};
 use duodance_inference::denoiser::WINDOW_VALUES;
 use duodance_inference::manifest::WINDOW_FRAMES;
@@ -48,7 +46,7 @@ fn sampler_overhead(c: &mut Criterion) {
 }
 
 fn onnx_step(c: &mut Criterion) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../tests/fixtures/models/tiny-test");
+    let dir = duodance_test_support::fixtures().join("models/tiny-test");
     let library = resolve_library(None);
     let (Ok(model), Ok(environment)) = (Model::open(&dir), init_runtime(&library)) else {
         eprintln!("skipping the ONNX bench: no tiny-test model or no ONNX Runtime at {}", library.display());

@@ -6,7 +6,7 @@ use duodance_audio::FeatureSet;
 use duodance_motion::{DuetSkeleton, SkeletonError};
 
 use crate::manifest::{Manifest, ManifestError};
-use crate::onnx::{GraphFiles, OnnxDenoiser, OnnxError, SessionThreads};
+use crate::onnx::{GraphFiles, OnnxDenoiser, OnnxError, OnnxRuntime, SessionThreads};
 
 pub const MANIFEST_FILE: &str = "manifest.json";
 
@@ -110,13 +110,9 @@ impl Model {
     }
 
     /// New ONNX Runtime sessions for this model's two graphs.
-    pub fn open_denoiser(
-        &self,
-        environment: &ort::environment::Environment,
-        threads: SessionThreads,
-    ) -> Result<OnnxDenoiser, ModelError> {
+    pub fn open_denoiser(&self, runtime: OnnxRuntime, threads: SessionThreads) -> Result<OnnxDenoiser, ModelError> {
         let (dims, context) = (self.manifest.features.dims, self.manifest.context_tensors());
-        Ok(OnnxDenoiser::open(environment, &self.graph_files(), dims, context, threads)?)
+        Ok(OnnxDenoiser::open(runtime, &self.graph_files(), dims, context, threads)?)
     }
 }
 

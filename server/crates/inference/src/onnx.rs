@@ -50,16 +50,24 @@ struct Runtime {
 
 static RUNTIME: OnceLock<Runtime> = OnceLock::new();
 
+/// ONNX Runtime, opened: the handle [`Model::open_denoiser`](crate::Model::open_denoiser) opens
+/// sessions with, so that no `ort` type reaches a caller.
+#[derive(Clone, Copy)]
+pub struct OnnxRuntime {
+    environment: &'static ort::environment::Environment,
+}
+
 /// Opens ONNX Runtime from `library` (once per process; later calls must name the same file).
 /// A missing file, a file that is not ONNX Runtime, or a version older than 1.31 is an error,
 /// not a panic.
-pub fn init_runtime(library: &Path) -> Result<&'static ort::environment::Environment, OnnxError> {
+pub fn init_runtime(library: &Path) -> Result<OnnxRuntime, OnnxError> {
     let runtime =
         RUNTIME.get_or_init(|| Runtime { library: library.to_path_buf(), environment: open_environment(library) });
     if runtime.library != library {
         return Err(OnnxError::AlreadyInitialised { first: runtime.library.clone(), requested: library.to_path_buf() });
     }
-    runtime.environment.as_ref().map_err(Clone::clone)
+    let environment = runtime.environment.as_ref().map_err(Clone::clone)?;
+    Ok(OnnxRuntime { environment })
 }
 
 fn open_environment(library: &Path) -> Result<ort::environment::Environment, OnnxError> {
@@ -117,7 +125,7 @@ impl OnnxDenoiser {
     /// Opens both graphs with `threads` and checks their inputs and outputs against the contract
     /// (§4) and the manifest's context tensors.
     pub fn open(
-        environment: &ort::environment::Environment,
+        runtime: OnnxRuntime,
         graphs: &GraphFiles,
         audio_dims: usize,
         context: Vec<ContextTensor>,
@@ -131,6 +139,7 @@ impl OnnxDenoiser {
             })
             .collect();
         let audio_inputs = [("audio", vec![-1, window, audio_dims as i64]), ("audio_mask", vec![-1])];
+        let environment = runtime.environment;
         let audio_context =
             open_session(environment, &graphs.audio_context, threads, false, &audio_inputs, &context_outputs)?;
         let mut step_inputs = vec![("x_t", vec![-1, window, PAIR_DIMS as i64]), ("timestep", vec![-1])];

@@ -5,12 +5,10 @@
 //! Needs ONNX Runtime (`scripts/fetch-onnxruntime.sh`; `ORT_DYLIB_PATH` is set by
 //! `.cargo/config.toml`).
 
-mod support;
-
 use duodance_inference::noise::RecordedNoise;
 use duodance_inference::onnx::{init_runtime, resolve_library, SessionThreads};
 use duodance_inference::{sample_song, Constraints, EarlyGuidance, Model, SamplerSettings, StepHooks};
-use support::{read_npy, relative_error, repo_root};
+use duodance_test_support::{read_npy, relative_error, repo_root};
 
 const TOLERANCE: f64 = 1e-3;
 

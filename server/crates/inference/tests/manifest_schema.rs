@@ -2,11 +2,9 @@
 //! passes both, and a manifest broken in a field both check is refused by both (model-export
 //! validates every manifest it writes against the same schema).
 
-mod support;
-
 use duodance_inference::manifest::Manifest;
+use duodance_test_support::repo_root;
 use serde_json::{json, Value};
-use support::repo_root;
 
 fn schema() -> jsonschema::Validator {
     let text = std::fs::read_to_string(repo_root().join("docs/manifest.schema.json")).unwrap();

@@ -5,18 +5,15 @@
 //!
 //! `cargo bench -p duodance-motion --bench cleanup`
 
-#[path = "../../inference/tests/support/mod.rs"]
-#[allow(dead_code)]
-mod support;
-
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use duodance_motion::representation::{decode_dancer, DANCER_DIMS, PAIR_DIMS};
 use duodance_motion::{Dance, DancerMotion, DuetSkeleton, GenerationInfo, MusicInfo, RotationSource};
+use duodance_test_support::{fixtures, read_npy};
 
 /// The fixture take, looped (there and back, so the loop has no jump) to `frames` frames.
 fn duet(frames: usize) -> Dance {
-    let dir = support::repo_root().join("tests/fixtures/motion");
-    let (_, take) = support::read_npy(&dir.join("take12_10s.npy"));
+    let dir = fixtures().join("motion");
+    let (_, take) = read_npy(&dir.join("take12_10s.npy"));
     let skeletons = DuetSkeleton::load(&dir.join("skeleton.json")).expect("fixture skeleton");
     let take_frames = take.len() / PAIR_DIMS;
     let looped: Vec<f32> = (0..frames)

@@ -3,15 +3,12 @@
 //! forward kinematics must match the stored ones within 1 cm, bone lengths must stay constant,
 //! and the canonical transform must match the Python reference.
 
-#[path = "../../inference/tests/support/mod.rs"]
-mod support;
-
 use duodance_motion::representation::{
     decode_dancer, encode_dancer, position_error, RotationSource, CONTACTS, DANCER_DIMS, PAIR_DIMS, POSITIONS,
     ROTATIONS_6D, VELOCITIES,
 };
 use duodance_motion::{DuetSkeleton, PlanarTransform};
-use support::{read_npy, relative_error, repo_root};
+use duodance_test_support::{read_npy, relative_error, repo_root};
 
 fn fixture() -> (Vec<f32>, DuetSkeleton) {
     let dir = repo_root().join("tests/fixtures/motion");

@@ -23,8 +23,8 @@ use crate::http::output::OutputSpec;
 use crate::http::problem::ApiError;
 use crate::http::results::{self, StoredResult};
 use crate::http::state::AppState;
-use crate::pipeline::{CancellationToken, GivenMotion};
 use crate::store::{StoreError, StoreKey};
+use duodance_engine::{CancellationToken, GivenMotion};
 use duodance_error_code::ErrorCode;
 
 /// Links of a job, relative to the service root.
@@ -135,7 +135,7 @@ pub async fn create_job(
         format: query.format.clone().unwrap_or_else(|| "json".into()),
         dancer: query.dancer.clone(),
     };
-    let options = query.options()?;
+    let options = query.options();
     let motion = generation::read_motion(&state, upload.lead.take(), upload.prefix.take()).await?;
     // The given dances are hashed into the key like the audio, so an `Idempotency-Key` reused
     // with another lead or prefix is a conflict.
@@ -175,9 +175,9 @@ async fn start_job(
     let mut record = JobRegistry::new_record(
         prepared.key.clone(),
         format,
-        prepared.model.name.clone(),
-        prepared.model.version.clone(),
-        prepared.options.clone(),
+        prepared.request.model().name.clone(),
+        prepared.request.model().version.clone(),
+        prepared.request.options().clone(),
     );
     // A damaged result is generated again, like a missing one; the new one replaces it.
     if let StoredResult::Found { sum, .. } = results::load_checked(state, &prepared.key, None).await? {
