@@ -10,16 +10,9 @@ MODELS_DIR=${1:-tests/fixtures/models}
 BIN=${2:-target/release/duodance}
 SONGS=(short_6s_22k_mono_chromium-bsu_music-game.wav swing_openmsx_moo-moo-boogie_48k_30s.wav
   slow_lmms_alf42red-mauiwowi_48k_60s.ogg waltz34_openmsx_boogi-marabi_48k.flac)
-work=$(mktemp -d)
-server=
-cleanup() {
-  [ -z "$server" ] || kill "$server" 2>/dev/null || true
-  rm -rf "$work"
-}
-trap cleanup EXIT
-
 # shellcheck source=docker/tests/lib.sh
 . docker/tests/lib.sh
+scratch_with_server
 port=$(free_port)
 base="http://127.0.0.1:$port"
 "$BIN" serve --listen "127.0.0.1:$port" --models-dir "$MODELS_DIR" --data-dir "$work/data" --workers 1 \

@@ -6,16 +6,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.." || exit 1
 BIN=$(realpath "${1:-target/release/duodance}")
-work=$(mktemp -d)
-server=
-cleanup() {
-  [ -z "$server" ] || kill "$server" 2>/dev/null || true
-  rm -rf "$work"
-}
-trap cleanup EXIT
-
 # shellcheck source=docker/tests/lib.sh
 . docker/tests/lib.sh
+scratch_with_server
 port=$(free_port)
 export DUODANCE_LISTEN="127.0.0.1:$port" DUODANCE_LOG_FORMAT=json
 DUODANCE_BIN="$BIN" DUODANCE_MODELS_DIR=tests/fixtures/models DUODANCE_DATA_DIR="$work/data" \

@@ -84,12 +84,7 @@ fn smooth_over_time(chroma: &Features) -> Features {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::constants::SAMPLE_RATE;
-
-    fn sine(freq: f64, seconds: f64) -> Vec<f32> {
-        let n = (SAMPLE_RATE as f64 * seconds) as usize;
-        (0..n).map(|i| (TAU * freq * i as f64 / SAMPLE_RATE as f64).sin() as f32 * 0.5).collect()
-    }
+    use crate::constant_q::tests::sine;
 
     #[test]
     fn pitch_classes_are_centred_on_their_notes() {

@@ -332,10 +332,11 @@ fn decimate_by_two(signal: &[f32]) -> Vec<f32> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn sine(freq: f64, seconds: f64) -> Vec<f32> {
+    /// `seconds` of a sine at `freq` Hz, amplitude 0.5, at the feature rate.
+    pub(crate) fn sine(freq: f64, seconds: f64) -> Vec<f32> {
         let n = (SAMPLE_RATE as f64 * seconds) as usize;
         (0..n).map(|i| (TAU * freq * i as f64 / SAMPLE_RATE as f64).sin() as f32 * 0.5).collect()
     }
