@@ -218,7 +218,8 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
         f"- sampling: DDIM {s.steps} steps (manifest default {sampler.get('steps', '?')}), eta "
         f"{sampler.get('eta', '?')}, guidances {', '.join(f'{g:g}' for g in s.guidances)}"
         + (f" (guidance {sampler['guidance']:g} with its early guidance: {sampler['early_guidance']['weight']:g} at the steps "
-           f"with t ≥ {sampler['early_guidance']['min_t']})" if "early_guidance" in sampler else "") + "; "
+           f"with t ≥ {sampler['early_guidance']['min_t']})"
+           if "early_guidance" in sampler and float(sampler["guidance"]) in s.guidances else "") + "; "
         f"{s.seeds} seed(s) per song" + (f" from noise {s.noise_offset}" if s.noise_offset else "") + f"; songs cut to {s.song_seconds:g} s, scored in 5-s clips",
         "- songs: " + ", ".join(f"{sum(1 for x in result.songs if x.source == src)} {src}"
                                  for src in sorted({x.source for x in result.songs})),
