@@ -6,7 +6,7 @@ use axum::extract::State;
 use axum::http::{header, HeaderMap};
 use axum::response::Response;
 
-use super::extract::{ApiQuery, GenerationQuery, Upload};
+use super::extract::{GenerationQuery, Upload};
 use super::generation;
 use super::metrics::Metrics;
 use super::output::OutputSpec;
@@ -51,12 +51,14 @@ fn asks_for_any(headers: &HeaderMap) -> bool {
 
 pub async fn create_dance(
     State(state): State<AppState>,
-    ApiQuery(query): ApiQuery<GenerationQuery>,
+    query: GenerationQuery,
     headers: HeaderMap,
     mut upload: Upload,
 ) -> Result<Response, ApiError> {
-    let spec = OutputSpec::choose(query.format.as_deref(), query.dancer.as_deref(), query.in_place, &headers, "json")?;
-    let mut options = query.options();
+    let output = &query.output;
+    let spec =
+        OutputSpec::choose(output.format.as_deref(), output.dancer.as_deref(), output.in_place, &headers, "json")?;
+    let mut options = query.options;
     let cap = state.limits.max_sync_audio_s;
     match options.duration_s {
         Some(requested) if requested > cap => {

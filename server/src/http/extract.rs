@@ -1,6 +1,7 @@
 //! Request extractors whose every rejection is an [`ApiError`], so malformed input gets the same
 //! problem+json answer as everything else: the upload (audio, dance documents) and the query.
 
+use std::borrow::Cow;
 use std::net::SocketAddr;
 
 use axum::body::Body;
@@ -9,7 +10,8 @@ use axum::extract::{ConnectInfo, FromRequest, FromRequestParts, Multipart, Path,
 use axum::http::header;
 use bytes::{Bytes, BytesMut};
 use futures_util::StreamExt;
-use serde::Deserialize;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
 
 use super::admission::UploadSlot;
 use super::problem::ApiError;
@@ -51,50 +53,61 @@ impl From<PathRejection> for ApiError {
     }
 }
 
-/// Query of `POST /v1/dances` and `POST /v1/jobs`: generation options and the output encoding.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GenerationQuery {
-    pub format: Option<String>,
-    pub dancer: Option<String>,
-    pub in_place: Option<bool>,
-    pub model: Option<String>,
-    pub seed: Option<u64>,
-    pub steps: Option<u32>,
-    pub guidance: Option<f32>,
-    pub eta: Option<f32>,
-    pub start_s: Option<f32>,
-    pub duration_s: Option<f32>,
-    pub prefix_s: Option<f32>,
-    pub cleanup: Option<bool>,
-}
-
-impl GenerationQuery {
-    /// The generation options as asked; the engine's request resolution fills in the model's
-    /// defaults and checks every range (`duodance_engine::ResolvedRequest`).
-    pub fn options(&self) -> GenerateOptions {
-        GenerateOptions {
-            model: self.model.clone(),
-            // An absent seed is 0: the same upload then maps to the same stored result.
-            seed: self.seed.unwrap_or(0),
-            steps: self.steps,
-            guidance: self.guidance,
-            eta: self.eta,
-            start_s: self.start_s,
-            duration_s: self.duration_s,
-            prefix_s: self.prefix_s,
-            cleanup: self.cleanup,
-        }
-    }
-}
-
 /// Query of `GET /v1/jobs/{id}/result`: the encoding only.
-#[derive(Debug, Default, Deserialize)]
+#[derive(Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ResultQuery {
     pub format: Option<String>,
     pub dancer: Option<String>,
     pub in_place: Option<bool>,
+}
+
+/// Query of `POST /v1/dances` and `POST /v1/jobs`: the result's encoding (the keys of
+/// [`ResultQuery`]) and the generation options (the fields of [`GenerateOptions`]; an absent
+/// `seed` is 0, so the same upload maps to the same stored result). Any other key is refused
+/// with `invalid_parameter`; the engine checks the ranges (`ResolvedRequest::resolve`).
+#[derive(Debug, Default)]
+pub struct GenerationQuery {
+    pub output: ResultQuery,
+    pub options: GenerateOptions,
+}
+
+impl<S: Send + Sync> FromRequestParts<S> for GenerationQuery {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut axum::http::request::Parts, _state: &S) -> Result<Self, ApiError> {
+        GenerationQuery::parse(parts.uri.query().unwrap_or(""))
+    }
+}
+
+impl GenerationQuery {
+    /// Splits the query's pairs between the two types by their field names, then reads each part
+    /// as `Query<T>` would read a whole query.
+    fn parse(query: &str) -> Result<Self, ApiError> {
+        let output_keys = field_names(&ResultQuery::default());
+        let (output, options): (Vec<_>, Vec<_>) =
+            form_urlencoded::parse(query.as_bytes()).partition(|(key, _)| output_keys.iter().any(|k| k == key));
+        let option_keys = field_names(&GenerateOptions::default());
+        if let Some((unknown, _)) = options.iter().find(|(key, _)| !option_keys.iter().any(|k| k == key)) {
+            return Err(ApiError::invalid("query", format!("unknown parameter `{}`", shown(unknown))));
+        }
+        Ok(GenerationQuery { output: from_pairs(&output)?, options: from_pairs(&options)? })
+    }
+}
+
+/// The field names `value` serialises with: the keys a query may use for its type.
+fn field_names<T: Serialize>(value: &T) -> Vec<String> {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::Object(fields)) => fields.into_iter().map(|(name, _)| name).collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// `T` from query pairs (already percent-decoded), encoded again and read by the same
+/// deserializer as `Query<T>`.
+fn from_pairs<T: DeserializeOwned>(pairs: &[(Cow<'_, str>, Cow<'_, str>)]) -> Result<T, ApiError> {
+    let encoded = form_urlencoded::Serializer::new(String::new()).extend_pairs(pairs).finish();
+    serde_urlencoded::from_str(&encoded).map_err(|e| ApiError::invalid("query", shown(&e.to_string())))
 }
 
 /// What a generation request uploads: the audio file, as the raw body (`audio/*`,
@@ -264,14 +277,16 @@ fn multipart_error(error: axum::extract::multipart::MultipartError, limit: usize
 mod tests {
     use super::*;
 
-    fn query(s: &str) -> Result<GenerationQuery, QueryRejection> {
-        let uri: axum::http::Uri = format!("/v1/dances?{s}").parse().unwrap();
-        Query::try_from_uri(&uri).map(|Query(q)| q)
+    fn query(s: &str) -> Result<GenerationQuery, ApiError> {
+        GenerationQuery::parse(s)
     }
 
     #[test]
     fn options_take_the_query_values_and_default_the_seed_to_zero() {
-        let options = query("steps=4&guidance=1.5&start_s=2&duration_s=8&model=tiny-test").unwrap().options();
+        let query =
+            query("steps=4&guidance=1.5&start_s=2&duration_s=8&model=tiny-test&format=glb&in_place=true").unwrap();
+        assert_eq!((query.output.format.as_deref(), query.output.in_place), (Some("glb"), Some(true)));
+        let options = query.options;
         assert_eq!(options.steps, Some(4));
         assert_eq!(options.guidance, Some(1.5));
         assert_eq!(options.duration_s, Some(8.0));
@@ -280,15 +295,20 @@ mod tests {
     }
 
     #[test]
-    fn unknown_parameters_are_rejected() {
-        assert!(query("stpes=4").is_err());
+    fn unknown_or_malformed_parameters_are_rejected() {
+        for bad in ["stpes=4", "steps=four", "seed=-1", "in_place=maybe", "steps=1&steps=2", "format=json&format=glb"] {
+            let error = query(bad).unwrap_err();
+            assert_eq!(error.code(), duodance_error_code::ErrorCode::InvalidParameter, "{bad}");
+        }
+        assert!(query("").is_ok());
+        assert_eq!(query("seed=7&model=a%2Db").unwrap().options.model.as_deref(), Some("a-b"));
     }
 
     #[test]
     fn client_input_quoted_in_errors_is_cut_short() {
         // As long as a URI may be (hyper refuses longer ones before the router).
         let long_name = "x".repeat(60 * 1024);
-        let error = ApiError::from(query(&format!("{long_name}=1")).unwrap_err());
+        let error = query(&format!("{long_name}=1")).unwrap_err();
         assert!(error.to_string().len() < 1024, "{} bytes", error.to_string().len());
         assert_eq!(shown("lead"), "lead");
         // Never splits a character: 79 ASCII bytes then a 2-byte one straddling the cut.

@@ -52,6 +52,14 @@ pub(crate) struct JobInput<'a> {
     pub cancel: &'a CancellationToken,
 }
 
+impl JobInput<'_> {
+    /// Frames of the prefix dance the new dance starts with (0 without one): kept by the
+    /// sampler and left alone by the clean-up.
+    fn prefix_frames(&self) -> usize {
+        self.motion.prefix_frames(self.request.options().prefix_s)
+    }
+}
+
 /// One generation, on a worker thread: decode → crop → features → [`sample_dance`] → clean-up.
 pub(crate) fn generate(worker: Worker<'_>, job: JobInput<'_>) -> Result<Dance, GenerateError> {
     let limits = DecodeLimits { max_duration_s: worker.max_audio_s, ..DecodeLimits::default() };
@@ -66,10 +74,9 @@ pub(crate) fn generate(worker: Worker<'_>, job: JobInput<'_>) -> Result<Dance, G
         beats_s: beats.beats_s.iter().map(|&b| b as f32).collect(),
         duration_s: samples.len() as f32 / SAMPLE_RATE as f32,
     };
-    let prefix_frames = job.motion.prefix_frames(job.request.options().prefix_s);
     let mut dance = Dance { warnings: decoded.warnings, ..sample_dance(worker.denoiser, &features.data, music, &job)? };
     if job.request.cleanup() {
-        duodance_motion::cleanup::clean(&mut dance, job.motion.lead.is_some(), prefix_frames);
+        duodance_motion::cleanup::clean(&mut dance, job.motion.lead.is_some(), job.prefix_frames());
     }
     (job.progress)(Progress::Done);
     Ok(dance)
@@ -87,14 +94,13 @@ pub(crate) fn sample_dance(
     let (model, request) = (job.model, job.request);
     let on_step = |step, of| (job.progress)(Progress::Denoising { step, of });
     let is_canceled = || job.cancel.is_cancelled();
-    let prefix_frames = job.motion.prefix_frames(request.options().prefix_s);
     let output = sample_song(
         denoiser,
         features,
         &model.normalizer,
         &model.manifest.diffusion.alphas_cumprod,
         &request.settings,
-        &job.motion.constraints(prefix_frames),
+        &job.motion.constraints(job.prefix_frames()),
         &mut SeededNoise::new(request.options().seed),
         &StepHooks { on_step: &on_step, is_canceled: &is_canceled },
     )

@@ -20,8 +20,10 @@ pub const MAX_GUIDANCE: f32 = 20.0;
 /// Shortest stretch of audio a request may ask for, seconds (the decoder needs one second).
 const MIN_DURATION_S: f32 = 1.0;
 
-/// What a caller may choose per request. `None` = the model manifest's default.
+/// What a caller may choose per request. `None` = the model manifest's default; an absent seed
+/// is 0.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct GenerateOptions {
     /// Model name (a directory under the models dir); `None` = the default model.
     pub model: Option<String>,

@@ -125,17 +125,14 @@ async fn earlier_job(
 /// `POST /v1/jobs`.
 pub async fn create_job(
     State(state): State<AppState>,
-    ApiQuery(query): ApiQuery<GenerationQuery>,
+    query: GenerationQuery,
     headers: HeaderMap,
     mut upload: Upload,
 ) -> Result<Response, ApiError> {
     // Checked now so a job never ends with a result nobody can fetch in its default format.
-    OutputSpec::choose(query.format.as_deref(), query.dancer.as_deref(), query.in_place, &headers, "json")?;
-    let format = super::ResultFormat {
-        format: query.format.clone().unwrap_or_else(|| "json".into()),
-        dancer: query.dancer.clone(),
-    };
-    let options = query.options();
+    let GenerationQuery { output, options } = query;
+    OutputSpec::choose(output.format.as_deref(), output.dancer.as_deref(), output.in_place, &headers, "json")?;
+    let format = super::ResultFormat { format: output.format.unwrap_or_else(|| "json".into()), dancer: output.dancer };
     let motion = generation::read_motion(&state, upload.lead.take(), upload.prefix.take()).await?;
     // The given dances are hashed into the key like the audio, so an `Idempotency-Key` reused
     // with another lead or prefix is a conflict.
