@@ -53,7 +53,8 @@ impl From<PathRejection> for ApiError {
     }
 }
 
-/// Query of `GET /v1/jobs/{id}/result`: the encoding only.
+/// The result's encoding: the whole query of `GET /v1/jobs/{id}/result`, and a part of
+/// [`GenerationQuery`].
 #[derive(Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ResultQuery {
