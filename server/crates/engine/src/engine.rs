@@ -17,7 +17,7 @@ use tokio_util::sync::CancellationToken;
 use crate::error::GenerateError;
 use crate::given::GivenMotion;
 use crate::job::{generate, JobInput, ProgressFn, Worker};
-use crate::models::{choose_default, find_model, load_models, ModelInfo};
+use crate::models::{choose_default, load_models, ModelInfo};
 use crate::request::{GenerateOptions, ResolvedRequest};
 
 /// Engine configuration (a part of the server's clap config).
@@ -104,11 +104,6 @@ impl Engine {
 
     pub fn models(&self) -> &[ModelInfo] {
         &self.models
-    }
-
-    /// The model `name` names, `None` = the default ([`find_model`]).
-    pub fn model(&self, name: Option<&str>) -> Result<&ModelInfo, GenerateError> {
-        find_model(&self.models, name)
     }
 
     /// [`ResolvedRequest::resolve`] against this engine's models.
@@ -217,7 +212,7 @@ mod tests {
     #[test]
     fn generates_a_deterministic_dance_of_the_song_length() {
         let engine = Engine::start(engine_config(1, 2)).unwrap();
-        assert_eq!(engine.model(None).unwrap().name, "tiny-test");
+        assert_eq!(crate::find_model(engine.models(), None).unwrap().name, "tiny-test");
         let options = GenerateOptions { seed: 5, steps: Some(3), ..Default::default() };
         let steps_seen = Arc::new(std::sync::Mutex::new(Vec::new()));
         let seen = steps_seen.clone();
@@ -312,6 +307,6 @@ mod tests {
         let named =
             Engine::start(EngineConfig { single_model: true, default_model: Some(other.clone()), ..shipped }).unwrap();
         assert_eq!(named.models().iter().map(|m| m.name.as_str()).collect::<Vec<_>>(), [other.as_str()]);
-        assert!(named.model(Some(&default)).is_err());
+        assert!(crate::find_model(named.models(), Some(&default)).is_err());
     }
 }
