@@ -41,6 +41,8 @@ paths:
         - $ref: "#/components/parameters/format"
         - $ref: "#/components/parameters/dancer"
         - $ref: "#/components/parameters/in_place"
+        - $ref: "#/components/parameters/rig"
+        - $ref: "#/components/parameters/root_bone"
         - $ref: "#/components/parameters/model"
         - $ref: "#/components/parameters/seed"
         - $ref: "#/components/parameters/steps"
@@ -92,6 +94,8 @@ paths:
         - $ref: "#/components/parameters/format"
         - $ref: "#/components/parameters/dancer"
         - $ref: "#/components/parameters/in_place"
+        - $ref: "#/components/parameters/rig"
+        - $ref: "#/components/parameters/root_bone"
         - $ref: "#/components/parameters/model"
         - $ref: "#/components/parameters/seed"
         - $ref: "#/components/parameters/steps"
@@ -219,6 +223,8 @@ paths:
         - $ref: "#/components/parameters/format"
         - $ref: "#/components/parameters/dancer"
         - $ref: "#/components/parameters/in_place"
+        - $ref: "#/components/parameters/rig"
+        - $ref: "#/components/parameters/root_bone"
         - name: If-None-Match
           in: header
           schema: { type: string }
@@ -321,12 +327,33 @@ components:
     dancer:
       name: dancer
       in: query
-      description: BVH only; one dancer's BVH. Without it `bvh` is a zip of both.
+      description: >-
+        One dancer: `bvh` with it is that dancer's BVH (without it, a zip of both); `gltf`/`glb`
+        with it hold that dancer's character alone, its bones named without the `lead_`/`follow_`
+        prefix. `json` always holds both and refuses it (400 `invalid_parameter`).
       schema: { type: string, enum: [lead, follow] }
     in_place:
       name: in_place
       in: query
       description: Remove the couple's travel across the floor.
+      schema: { type: boolean }
+    rig:
+      name: rig
+      in: query
+      description: >-
+        The skeleton `gltf`/`glb`/`bvh` name and pose their bones on (docs/rigs.md has the bone
+        maps): `smpl` (default, ours), `vrm` (VRM 1.0 humanoid bone names, T-pose rest) or
+        `mixamo` (Mixamo names, which Unity's Humanoid and most retargeters map by themselves;
+        T-pose rest). The joints' world positions are the same on every rig. `json` is always
+        `smpl` and refuses another (400 `invalid_parameter`).
+      schema: { type: string, enum: [smpl, vrm, mixamo] }
+    root_bone:
+      name: root_bone
+      in: query
+      description: >-
+        `gltf`/`glb` only (400 `invalid_parameter` otherwise): a ground-plane `root` bone above
+        each pelvis carries the character's travel and heading (the pelvis' floor projection and
+        yaw), for engines that drive characters by root motion.
       schema: { type: boolean }
     model:
       name: model
@@ -508,10 +535,17 @@ components:
         result_key: { type: string, pattern: "^[0-9a-f]{64}$", description: The result's content address. }
         format:
           type: object
+          description: >-
+            The result encoding the creating request named; `GET …/result` without a `format`
+            uses it, with the options the fetch names on top. Options the request left out are
+            absent.
           required: [format, dancer]
           properties:
             format: { type: string }
             dancer: { type: [string, "null"] }
+            in_place: { type: boolean }
+            rig: { type: string, enum: [smpl, vrm, mixamo] }
+            root_bone: { type: boolean }
         model: { type: string }
         model_version: { type: string }
         options: { $ref: "#/components/schemas/GenerateOptions" }

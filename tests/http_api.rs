@@ -354,3 +354,58 @@ async fn a_job_on_the_tiny_model_reports_progress_and_serves_every_format() {
     }
     server.stop().await.unwrap();
 }
+
+/// The JSON chunk of a GLB (the first chunk, after the 12-byte header and its 8-byte chunk header).
+fn glb_json(glb: &[u8]) -> Value {
+    let length = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    serde_json::from_slice(&glb[20..20 + length]).unwrap()
+}
+
+fn node_names(document: &Value) -> Vec<String> {
+    document["nodes"].as_array().unwrap().iter().filter_map(|n| n["name"].as_str().map(String::from)).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn game_asset_options_shape_the_file_and_stay_with_the_job() {
+    let engine = FakeEngine::new(1, 4, Duration::from_millis(1));
+    let data = tempfile::tempdir().unwrap();
+    let server = TestServer::start(engine, data.path(), &[]).await;
+
+    // One character on the Mixamo rig with a root bone: bare bone names, the follow absent.
+    let lead = post(&server, "/v1/dances?seed=7&format=glb&dancer=lead&rig=mixamo&root_bone=true", clip()).await;
+    assert_eq!(lead.status(), 200);
+    let document = glb_json(&lead.bytes().await.unwrap());
+    let names = node_names(&document);
+    for expected in ["lead", "root", "mixamorig:Hips", "mixamorig:LeftForeArm", "lead_body"] {
+        assert!(names.iter().any(|n| n == expected), "{expected} missing from {names:?}");
+    }
+    assert!(!names.iter().any(|n| n.starts_with("follow") || n.starts_with("lead_mixamorig")), "{names:?}");
+    let animations: Vec<&str> =
+        document["animations"].as_array().unwrap().iter().map(|a| a["name"].as_str().unwrap()).collect();
+    assert_eq!(animations, ["lead"]);
+
+    // Options a format cannot carry are refused by name.
+    for bad in ["format=json&rig=vrm", "format=bvh&root_bone=true", "format=glb&rig=unreal", "format=json&dancer=lead"]
+    {
+        let refused = post(&server, format!("/v1/dances?seed=7&{bad}"), clip()).await;
+        assert_eq!(problem_code(refused).await, (400, "invalid_parameter".into()), "{bad}");
+    }
+
+    // A job keeps its encoding: its result comes on the VRM rig unless the fetch names a format.
+    let created: Value = post(&server, "/v1/jobs?seed=7&format=glb&rig=vrm", clip()).await.json().await.unwrap();
+    let id = created["id"].as_str().unwrap();
+    assert_eq!(created["format"]["rig"], "vrm");
+    assert_eq!(wait_for_end(&server, id).await["state"], "succeeded");
+    let result = server.client.get(server.url(&format!("/v1/jobs/{id}/result"))).send().await.unwrap();
+    let names = node_names(&glb_json(&result.bytes().await.unwrap()));
+    assert!(names.iter().any(|n| n == "lead_leftUpperArm") && names.iter().any(|n| n == "follow_hips"), "{names:?}");
+    let mixamo = server.client.get(server.url(&format!("/v1/jobs/{id}/result?rig=mixamo"))).send().await.unwrap();
+    assert!(node_names(&glb_json(&mixamo.bytes().await.unwrap())).iter().any(|n| n == "follow_mixamorig:Hips"));
+    let bvh =
+        server.client.get(server.url(&format!("/v1/jobs/{id}/result?format=bvh&dancer=follow"))).send().await.unwrap();
+    assert!(
+        bvh.text().await.unwrap().starts_with("HIERARCHY\nROOT pelvis"),
+        "a fetch naming its format uses its own options"
+    );
+    server.stop().await.unwrap();
+}

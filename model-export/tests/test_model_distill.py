@@ -44,6 +44,7 @@ def test_the_schedule_weights_the_early_steps_and_round_trips():
     assert GuidanceSchedule.from_dict(SCHEDULE.to_dict()) == SCHEDULE
     plain = GuidanceSchedule(2.0, None, 50)
     assert GuidanceSchedule.from_dict(plain.to_dict()) == plain
+    assert "early_guidance" not in plain.to_dict()  # the manifest schema has no null for it
 
 
 def test_the_teacher_target_is_the_guided_combination(teacher_path):

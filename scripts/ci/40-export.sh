@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # CI step: real clients of the export formats.
-#   1. sample files of a procedural duet (every format) from the export crate's example;
-#   2. the Khronos glTF-Validator: 0 errors and 0 warnings on the .gltf and both .glb files;
+#   1. sample files of a procedural duet (every format, rig and option) from the export crate's
+#      example, with index.json saying what each holds (45-blender.sh checks them against it);
+#   2. the Khronos glTF-Validator: 0 errors and 0 warnings on every .gltf and .glb sample;
 #   3. the JSON document against openapi.yaml's `Dance` schema (ajv, JSON Schema 2020-12);
 #   4. three.js GLTFLoader in headless Debian Chromium (playwright-core) loads the GLB, plays the
 #      animation, checks that both dancers move and are visible, and saves a screenshot.
-# Artifacts: target/ci-artifacts/export/ (samples, preview.png), target/ci-artifacts/three-playback.png.
+# Artifacts: target/ci-artifacts/export/ (samples, index.json, preview.png), target/ci-artifacts/three-playback*.png.
 # Idempotent: installs Debian chromium and the pinned npm packages only when missing.
-# Blender is not checked: Debian's blender pulls ~185 packages, too slow for this step.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 CLIENTS=tests/export
@@ -36,10 +36,12 @@ check() { # check NAME SECONDS COMMAND…
   fi
 }
 check "glTF-Validator: 0 errors, 0 warnings" 120 \
-  node "$CLIENTS/validate.mjs" "$SAMPLES/duet.gltf" "$SAMPLES/duet.glb" "$SAMPLES/duet-in-place.glb"
+  node "$CLIENTS/validate.mjs" "$SAMPLES"/*.gltf "$SAMPLES"/*.glb
 check "JSON document matches openapi.yaml#/components/schemas/Dance" 60 \
   node "$CLIENTS/check-schema.mjs" openapi.yaml "$SAMPLES/duet.json"
 check "three.js GLTFLoader plays the GLB in Chromium" 300 \
   node "$CLIENTS/three-playback.mjs" "$SAMPLES/duet.glb" "$ARTIFACTS/three-playback.png"
+check "three.js plays the Mixamo-named GLB with root bones" 300 \
+  node "$CLIENTS/three-playback.mjs" "$SAMPLES/duet-mixamo-root-bone.glb" "$ARTIFACTS/three-playback-mixamo.png"
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]

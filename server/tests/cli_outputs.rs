@@ -70,6 +70,11 @@ fn a_file_holds_what_its_extension_says() {
     let zip = dir.join("both.zip");
     assert!(cleanup(&zip, &[]).status.success());
     assert_eq!(&std::fs::read(&zip).unwrap()[..2], b"PK");
+    // One character on the Mixamo rig: bare Mixamo bone names, no follow.
+    let lead = dir.join("lead.glb");
+    assert!(cleanup(&lead, &["--dancer", "lead", "--rig", "mixamo", "--root-bone"]).status.success());
+    let glb = String::from_utf8_lossy(&std::fs::read(&lead).unwrap()).into_owned();
+    assert!(glb.contains("\"mixamorig:Hips\"") && glb.contains("\"root\"") && !glb.contains("follow"));
     let in_place = dir.join("in-place.json");
     assert!(cleanup(&in_place, &["--in-place"]).status.success());
     let document: serde_json::Value = serde_json::from_slice(&std::fs::read(&in_place).unwrap()).unwrap();
@@ -82,10 +87,13 @@ fn impossible_outputs_are_refused_before_any_work() {
     let dir = workdir("refused");
     for (out, extra, message) in [
         ("both.bvh", &[][..], "holds one dancer"),
-        ("lead.glb", &["--dancer", "lead"][..], "--dancer is for .bvh"),
+        ("dance.json", &["--dancer", "lead"][..], "--dancer is for .bvh, .gltf and .glb"),
         ("both.zip", &["--dancer", "lead"][..], "--dancer is for .bvh"),
+        ("dance.json", &["--rig", "vrm"][..], "`rig` does not apply to format `json`"),
+        ("lead.bvh", &["--dancer", "lead", "--root-bone"][..], "`root_bone` does not apply to format `bvh`"),
         ("dance.txt", &[][..], "unknown output extension"),
-        ("world.npy", &["--in-place"][..], "--in-place is for the animation formats"),
+        ("world.npy", &["--in-place"][..], "are for the animation formats"),
+        ("world.npy", &["--rig", "mixamo"][..], "are for the animation formats"),
     ] {
         let done = cleanup(&dir.join(out), extra);
         assert!(!done.status.success() && stderr(&done).contains(message), "{out}: {}", stderr(&done));

@@ -130,7 +130,9 @@ try {
                 `tempo ${result.userData.tempo_bpm} bpm, ${result.userData.beats_s?.length} beats`);
     const expected = (result.userData.frame_count - 1) / result.userData.fps;
     if (!(Math.abs(result.duration - expected) < 1e-3)) failures.push(`clip lasts ${result.duration} s, expected ${expected} s`);
-    if (result.tracks !== 2 * 23) failures.push(`expected 46 tracks (22 rotations + 1 translation per dancer), got ${result.tracks}`);
+    // 22 rotations + the pelvis translation per dancer, and a root bone's translation and rotation.
+    const perDancer = 23 + (result.userData.root_bone ? 2 : 0);
+    if (result.tracks !== 2 * perDancer) failures.push(`expected ${2 * perDancer} tracks per the scene's root_bone, got ${result.tracks}`);
     for (const role of ["lead", "follow"]) {
       const centres = result.boxes.map((b) => b[role].min.map((v, i) => (v + b[role].max[i]) / 2));
       const heights = result.boxes.map((b) => b[role].max[1] - b[role].min[1]);

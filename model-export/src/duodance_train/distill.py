@@ -61,8 +61,12 @@ class GuidanceSchedule:
         return w
 
     def to_dict(self) -> dict:
-        early = None if self.early is None else {"min_t": self.early.min_t, "weight": self.early.weight}
-        return {"guidance": self.guidance, "early_guidance": early, "steps": self.steps}
+        """The manifest's `training.distillation` record: `early_guidance` only when the schedule has one
+        (the schema has no null for it)."""
+        values = {"guidance": self.guidance, "steps": self.steps}
+        if self.early is not None:
+            values["early_guidance"] = {"min_t": self.early.min_t, "weight": self.early.weight}
+        return values
 
     @staticmethod
     def from_dict(values: dict) -> "GuidanceSchedule":

@@ -194,7 +194,8 @@ def build_manifest(
         },
     }
     if card.distillation is not None:
-        manifest["training"]["distillation"] = card.distillation
+        # A constant schedule has no early guidance; a checkpoint may store it as null, the schema omits it.
+        manifest["training"]["distillation"] = {k: v for k, v in card.distillation.items() if v is not None}
     if default:
         manifest["default"] = True
     check_manifest_schema(manifest)

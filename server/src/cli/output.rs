@@ -1,28 +1,39 @@
 //! Where and how the commands that make a dance (`generate`, `cleanup`) write it: the format
 //! follows the file's extension, and a file holds exactly what its extension says (a `.bvh` is
-//! one dancer's BVH, both dancers' BVH come as a `.zip` only when a `.zip` is asked for).
+//! one dancer's BVH, both dancers' BVH come as a `.zip` only when a `.zip` is asked for). The
+//! options are the HTTP query's: `--dancer`, `--in-place`, `--rig`, `--root-bone`.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _};
-use duodance_export::{ExportOptions, Format, RootMotion};
+use duodance_export::{ExportOptions, Format, Rig, RootMotion};
 use duodance_motion::Dance;
 
 #[derive(Debug, clap::Args)]
 pub struct Output {
     /// Where to write the dance; the extension picks the format: `.json` (the dance document),
-    /// `.gltf` / `.glb` (both dancers in one scene), `.bvh` (one dancer: --dancer), `.zip` (both
+    /// `.gltf` / `.glb` (both dancers in one scene, or one with --dancer), `.bvh` (one dancer: --dancer), `.zip` (both
     /// dancers' BVH), `.npy` (world joint positions, float32 [frames, 2, 22, 3]: lead, follow;
     /// metres, SMPL joint order).
     #[arg(long)]
     pub out: PathBuf,
-    /// The dancer a `.bvh` holds (required for `.bvh`; the other formats hold both).
+    /// The dancer a `.bvh` holds (required for `.bvh`), or the one character a `.gltf` / `.glb`
+    /// holds (both without it; its bones then carry no `lead_`/`follow_` prefix). As HTTP `dancer`.
     #[arg(long, value_parser = ["lead", "follow"])]
     pub dancer: Option<String>,
     /// Keep the couple over the origin: the travel is taken out of the pelvis, as HTTP
     /// `in_place=true` (not for `.npy`, which is the world motion).
     #[arg(long)]
     pub in_place: bool,
+    /// The skeleton `.gltf` / `.glb` / `.bvh` name and pose their bones on: `smpl` (ours), `vrm`
+    /// (VRM 1.0 humanoid bone names, T-pose rest) or `mixamo` (Mixamo names, T-pose rest); bone
+    /// maps in docs/rigs.md. As HTTP `rig`.
+    #[arg(long, default_value = "smpl", value_parser = Rig::NAMES)]
+    pub rig: String,
+    /// `.gltf` / `.glb`: a ground-plane `root` bone above each pelvis carries the travel and the
+    /// heading, for engines that drive characters by root motion. As HTTP `root_bone=true`.
+    #[arg(long)]
+    pub root_bone: bool,
 }
 
 /// What the extension asks for.
@@ -37,15 +48,16 @@ impl Output {
         let dancer = self.dancer.as_deref();
         let refuse_dancer = |format: &str| -> anyhow::Result<()> {
             match dancer {
-                Some(_) => bail!("--dancer is for .bvh files; a .{format} holds both dancers"),
+                Some(_) => bail!("--dancer is for .bvh, .gltf and .glb files; a .{format} holds both dancers"),
                 None => Ok(()),
             }
         };
-        Ok(match extension.as_str() {
-            "json" | "gltf" | "glb" => {
-                refuse_dancer(&extension)?;
-                Target::Encoded(Format::parse(&extension, None)?)
+        let target = match extension.as_str() {
+            "json" => {
+                refuse_dancer("json")?;
+                Target::Encoded(Format::Json)
             }
+            "gltf" | "glb" => Target::Encoded(Format::parse(&extension, dancer)?),
             "bvh" => match dancer {
                 Some(dancer) => Target::Encoded(Format::parse("bvh", Some(dancer))?),
                 None => bail!(
@@ -58,15 +70,24 @@ impl Output {
             }
             "npy" => {
                 refuse_dancer("npy")?;
-                if self.in_place {
-                    bail!("--in-place is for the animation formats; a .npy holds the world positions");
+                if self.in_place || self.rig != Rig::Smpl.name() || self.root_bone {
+                    bail!("--in-place, --rig and --root-bone are for the animation formats; a .npy holds the world positions");
                 }
                 Target::Positions
             }
             other => {
                 bail!("{}: unknown output extension {other:?} (json, gltf, glb, bvh, zip, npy)", self.out.display())
             }
-        })
+        };
+        if let Target::Encoded(format) = target {
+            self.options()?.check(format)?;
+        }
+        Ok(target)
+    }
+
+    fn options(&self) -> anyhow::Result<ExportOptions> {
+        let root_motion = if self.in_place { RootMotion::InPlace } else { RootMotion::World };
+        Ok(ExportOptions { root_motion, rig: self.rig.parse()?, root_bone: self.root_bone })
     }
 
     /// Refuses an output this command could not write, before any work is done.
@@ -77,10 +98,7 @@ impl Output {
     /// Writes `dance` to `--out` in the format its extension names.
     pub fn write(&self, dance: &Dance) -> anyhow::Result<()> {
         let bytes = match self.target()? {
-            Target::Encoded(format) => {
-                let root_motion = if self.in_place { RootMotion::InPlace } else { RootMotion::World };
-                duodance_export::encode(dance, format, &ExportOptions { root_motion })?
-            }
+            Target::Encoded(format) => duodance_export::encode(dance, format, &self.options()?)?,
             Target::Positions => positions_npy(dance)?,
         };
         write_file(&self.out, &bytes)

@@ -55,9 +55,7 @@ pub async fn create_dance(
     headers: HeaderMap,
     mut upload: Upload,
 ) -> Result<Response, ApiError> {
-    let output = &query.output;
-    let spec =
-        OutputSpec::choose(output.format.as_deref(), output.dancer.as_deref(), output.in_place, &headers, "json")?;
+    let spec = OutputSpec::choose(&query.output, &headers, "json")?;
     let mut options = query.options;
     let cap = state.limits.max_sync_audio_s;
     match options.duration_s {

@@ -61,6 +61,8 @@ pub struct ResultQuery {
     pub format: Option<String>,
     pub dancer: Option<String>,
     pub in_place: Option<bool>,
+    pub rig: Option<String>,
+    pub root_bone: Option<bool>,
 }
 
 /// Query of `POST /v1/dances` and `POST /v1/jobs`: the result's encoding (the keys of

@@ -1,15 +1,17 @@
-//! What a client gets back: the export format (`format` + `dancer` query, or `Accept`) and the
-//! in-place option, and the one call that encodes a [`Dance`] (the export crate does the work).
+//! What a client gets back: the export format (`format` + `dancer` query, or `Accept`), the
+//! in-place, rig and root-bone options, and the one call that encodes a [`Dance`] (the export
+//! crate does the work).
 
 use axum::http::{header, HeaderMap};
 use bytes::Bytes;
-use duodance_export::{encode, ExportOptions, Format, RootMotion};
+use duodance_export::{encode, ExportOptions, Format, Rig, RootMotion};
 use duodance_motion::Dance;
 
+use super::extract::ResultQuery;
 use super::problem::ApiError;
 
 /// Media types a client may name in `Accept` instead of `format=`, and the format name each
-/// stands for. (Single-dancer BVH needs `dancer=`, so it is reached through the query only.)
+/// stands for. (Single-dancer files need `dancer=`, so they are reached through the query only.)
 const ACCEPTED_MEDIA_TYPES: [(&str, &str); 4] = [
     ("application/json", "json"),
     ("model/gltf+json", "gltf"),
@@ -22,40 +24,51 @@ const ACCEPTED_MEDIA_TYPES: [(&str, &str); 4] = [
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct OutputSpec {
     pub format: Format,
-    /// Remove the couple's travel (root motion) so they dance around the origin.
-    pub in_place: bool,
+    pub options: ExportOptions,
 }
 
 impl OutputSpec {
     /// From the query (which wins), else the first `Accept` type that names a format, else
-    /// `default_format` (browsers and curl send `*/*` and get that).
-    pub fn choose(
-        format: Option<&str>,
-        dancer: Option<&str>,
-        in_place: Option<bool>,
-        headers: &HeaderMap,
-        default_format: &str,
-    ) -> Result<Self, ApiError> {
-        let name = format.or_else(|| format_from_accept(headers)).unwrap_or(default_format);
-        let format = Format::parse(name, dancer)?;
-        Ok(Self { format, in_place: in_place.unwrap_or(false) })
+    /// `default_format` (browsers and curl send `*/*` and get that). An option the format cannot
+    /// carry (a rig for JSON, a root bone outside glTF) is refused here, before any work.
+    pub fn choose(query: &ResultQuery, headers: &HeaderMap, default_format: &str) -> Result<Self, ApiError> {
+        let name = query.format.as_deref().or_else(|| format_from_accept(headers)).unwrap_or(default_format);
+        let format = Format::parse(name, query.dancer.as_deref())?;
+        let rig = query.rig.as_deref().map(str::parse::<Rig>).transpose()?.unwrap_or_default();
+        let root_motion = if query.in_place.unwrap_or(false) { RootMotion::InPlace } else { RootMotion::World };
+        let options = ExportOptions { root_motion, rig, root_bone: query.root_bone.unwrap_or(false) };
+        options.check(format)?;
+        Ok(Self { format, options })
     }
 
-    /// A short stable label of this encoding, e.g. `glb.world` or `bvh-lead.in-place`.
+    /// A short stable label of this encoding, e.g. `glb.world`, `bvh-lead.in-place` or
+    /// `glb-follow.world.mixamo.root-bone` (the rig and root bone only where they are not the
+    /// default, so the labels of earlier encodings stay as they were).
     pub fn label(&self) -> String {
         let format = match self.format {
-            Format::Bvh(dancer) => format!("bvh-{}", dancer.name()),
+            Format::Bvh(dancer) | Format::Gltf(Some(dancer)) | Format::Glb(Some(dancer)) => {
+                format!("{}-{}", self.format.extension(), dancer.name())
+            }
             Format::BvhZip => "bvh-both".to_owned(),
             other => other.extension().to_owned(),
         };
-        let placement = if self.in_place { "in-place" } else { "world" };
-        format!("{format}.{placement}")
+        let placement = match self.options.root_motion {
+            RootMotion::InPlace => "in-place",
+            RootMotion::World => "world",
+        };
+        let mut label = format!("{format}.{placement}");
+        if self.options.rig != Rig::Smpl {
+            label = format!("{label}.{}", self.options.rig.name());
+        }
+        if self.options.root_bone {
+            label.push_str(".root-bone");
+        }
+        label
     }
 
     /// The encoded bytes.
     pub fn encode(&self, dance: &Dance) -> Result<Bytes, ApiError> {
-        let root_motion = if self.in_place { RootMotion::InPlace } else { RootMotion::World };
-        Ok(Bytes::from(encode(dance, self.format, &ExportOptions { root_motion })?))
+        Ok(Bytes::from(encode(dance, self.format, &self.options)?))
     }
 }
 
@@ -79,39 +92,67 @@ mod tests {
         headers
     }
 
+    fn query(format: Option<&str>, dancer: Option<&str>) -> ResultQuery {
+        ResultQuery { format: format.map(Into::into), dancer: dancer.map(Into::into), ..Default::default() }
+    }
+
     #[test]
     fn query_wins_over_accept_and_accept_over_the_default() {
         let glb = accept("model/gltf-binary;q=0.9, */*");
-        let spec = OutputSpec::choose(Some("bvh"), Some("lead"), None, &glb, "json").unwrap();
+        let spec = OutputSpec::choose(&query(Some("bvh"), Some("lead")), &glb, "json").unwrap();
         assert_eq!(spec.format, Format::Bvh(Dancer::Lead));
-        assert_eq!(OutputSpec::choose(None, None, None, &glb, "json").unwrap().format, Format::Glb);
-        assert_eq!(OutputSpec::choose(None, None, None, &accept("*/*"), "gltf").unwrap().format, Format::Gltf);
+        assert_eq!(OutputSpec::choose(&query(None, None), &glb, "json").unwrap().format, Format::Glb(None));
+        let gltf = OutputSpec::choose(&query(None, None), &accept("*/*"), "gltf").unwrap();
+        assert_eq!(gltf.format, Format::Gltf(None));
+        let one = OutputSpec::choose(&query(Some("glb"), Some("follow")), &glb, "json").unwrap();
+        assert_eq!(one.format, Format::Glb(Some(Dancer::Follow)));
     }
 
     #[test]
-    fn unknown_values_are_invalid_parameters() {
+    fn unknown_values_and_options_a_format_cannot_carry_are_invalid_parameters() {
         let none = HeaderMap::new();
-        for (format, dancer) in [(Some("fbx"), None), (Some("bvh"), Some("both2")), (Some("glb"), Some("lead"))] {
-            let error = OutputSpec::choose(format, dancer, None, &none, "json").unwrap_err();
-            assert_eq!(error.code(), duodance_error_code::ErrorCode::InvalidParameter, "{format:?} {dancer:?}");
+        let rig = |format: &str, rig: &str| ResultQuery { rig: Some(rig.into()), ..query(Some(format), None) };
+        let root_bone = |format: &str| ResultQuery { root_bone: Some(true), ..query(Some(format), None) };
+        for bad in [
+            query(Some("fbx"), None),
+            query(Some("bvh"), Some("both2")),
+            query(Some("json"), Some("lead")),
+            rig("glb", "unreal"),
+            rig("json", "vrm"),
+            root_bone("bvh"),
+            root_bone("json"),
+        ] {
+            let error = OutputSpec::choose(&bad, &none, "json").unwrap_err();
+            assert_eq!(error.code(), duodance_error_code::ErrorCode::InvalidParameter, "{bad:?}");
         }
+        assert!(OutputSpec::choose(&rig("bvh", "mixamo"), &none, "json").is_ok());
+        assert!(OutputSpec::choose(&root_bone("gltf"), &none, "json").is_ok());
     }
 
     #[test]
-    fn labels_differ_for_every_choice() {
+    fn labels_differ_for_every_choice_and_the_defaults_keep_their_old_labels() {
         let formats = [
             Format::Json,
-            Format::Gltf,
-            Format::Glb,
+            Format::Gltf(None),
+            Format::Glb(None),
+            Format::Glb(Some(Dancer::Lead)),
+            Format::Gltf(Some(Dancer::Follow)),
             Format::Bvh(Dancer::Lead),
             Format::Bvh(Dancer::Follow),
             Format::BvhZip,
         ];
         let mut labels = std::collections::HashSet::new();
         for format in formats {
-            for in_place in [false, true] {
-                assert!(labels.insert(OutputSpec { format, in_place }.label()));
+            for root_motion in [RootMotion::World, RootMotion::InPlace] {
+                for rig in [Rig::Smpl, Rig::Vrm, Rig::Mixamo] {
+                    for root_bone in [false, true] {
+                        let spec = OutputSpec { format, options: ExportOptions { root_motion, rig, root_bone } };
+                        assert!(labels.insert(spec.label()), "{}", spec.label());
+                    }
+                }
             }
         }
+        let plain = OutputSpec { format: Format::Glb(None), options: ExportOptions::default() };
+        assert_eq!(plain.label(), "glb.world");
     }
 }

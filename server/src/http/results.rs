@@ -381,8 +381,8 @@ mod tests {
     #[test]
     fn if_none_match_matches_only_the_same_encoding() {
         let key = key(b"a", "1", &GenerateOptions::default(), &GivenMotion::default());
-        let json = OutputSpec { format: Format::Json, in_place: false };
-        let glb = OutputSpec { format: Format::Glb, ..json };
+        let json = OutputSpec { format: Format::Json, options: Default::default() };
+        let glb = OutputSpec { format: Format::Glb(None), ..json };
         let mut headers = HeaderMap::new();
         headers.insert(header::IF_NONE_MATCH, HeaderValue::from_str(&format!("\"x\", W/{}", key.etag(&json))).unwrap());
         assert!(client_has(&headers, &key, &json));

@@ -21,11 +21,12 @@ fn main() -> Result<(), ExportError> {
     let dance = synthetic_duet((seconds * 30.0).round() as usize);
     println!("{} frames ({seconds} s), {repeats} repeats; median / fastest ms, size", dance.frame_count());
     let world = ExportOptions::default();
+    let in_place = ExportOptions { root_motion: RootMotion::InPlace, ..world };
     let cases: [(&str, Encoder); 8] = [
         ("json", Box::new(|| encode(&dance, Format::Json, &world))),
-        ("gltf", Box::new(|| encode(&dance, Format::Gltf, &world))),
-        ("glb", Box::new(|| encode(&dance, Format::Glb, &world))),
-        ("glb in_place", Box::new(|| encode(&dance, Format::Glb, &ExportOptions { root_motion: RootMotion::InPlace }))),
+        ("gltf", Box::new(|| encode(&dance, Format::Gltf(None), &world))),
+        ("glb", Box::new(|| encode(&dance, Format::Glb(None), &world))),
+        ("glb in_place", Box::new(|| encode(&dance, Format::Glb(None), &in_place))),
         ("bvh lead", Box::new(|| encode(&dance, Format::Bvh(Dancer::Lead), &world))),
         ("bvh zip", Box::new(|| encode(&dance, Format::BvhZip, &world))),
         ("png 6×240", Box::new(|| render_preview_png(&dance, &PreviewOptions::default()))),

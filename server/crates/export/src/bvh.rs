@@ -15,6 +15,7 @@ use std::io::{Cursor, Write as _};
 use duodance_motion::{Dance, DancerMotion};
 
 use crate::error::ExportError;
+use crate::rig::{on_rig, Rig};
 use crate::Dancer;
 
 /// Decimal places of positions and offsets (metres): 1 µm.
@@ -22,28 +23,29 @@ const POSITION_DECIMALS: usize = 6;
 /// Decimal places of Euler angles (degrees): 1e-4° moves a point 1 m away by 2 µm.
 const ANGLE_DECIMALS: usize = 4;
 
-/// One dancer's BVH text.
-pub fn encode(dance: &Dance, dancer: Dancer) -> Vec<u8> {
+/// One dancer's BVH text, its joints named and posed at rest as `rig` says.
+pub fn encode(dance: &Dance, dancer: Dancer, rig: Rig) -> Result<Vec<u8>, ExportError> {
     let motion = match dancer {
         Dancer::Lead => &dance.lead,
         Dancer::Follow => &dance.follow,
     };
+    let motion = on_rig(motion, rig)?;
     let mut text = String::new();
-    let channel_order = write_hierarchy(&mut text, motion);
-    write_motion(&mut text, motion, dance.fps, &channel_order);
-    text.into_bytes()
+    let channel_order = write_hierarchy(&mut text, &motion);
+    write_motion(&mut text, &motion, dance.fps, &channel_order);
+    Ok(text.into_bytes())
 }
 
 /// `lead.bvh` and `follow.bvh`, deflated. The entries carry the zip epoch (1980-01-01) as their
 /// time so that the same dance always gives the same bytes (responses are cached by content).
-pub fn encode_zip(dance: &Dance) -> Result<Vec<u8>, ExportError> {
+pub fn encode_zip(dance: &Dance, rig: Rig) -> Result<Vec<u8>, ExportError> {
     let mut archive = zip::ZipWriter::new(Cursor::new(Vec::new()));
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
         .last_modified_time(zip::DateTime::default());
     for dancer in [Dancer::Lead, Dancer::Follow] {
         archive.start_file(format!("{}.bvh", dancer.name()), options)?;
-        archive.write_all(&encode(dance, dancer)).map_err(zip::result::ZipError::Io)?;
+        archive.write_all(&encode(dance, dancer, rig)?).map_err(zip::result::ZipError::Io)?;
     }
     Ok(archive.finish()?.into_inner())
 }

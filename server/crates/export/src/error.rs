@@ -11,9 +11,13 @@ pub enum ExportError {
     /// The requested dancer is neither `lead` nor `follow`.
     #[error("unknown dancer `{0}` (expected lead or follow)")]
     UnknownDancer(String),
-    /// A dancer was chosen for a format that always holds both dancers.
-    #[error("format `{format}` always holds both dancers; `dancer` applies to bvh only")]
-    DancerNotApplicable { format: &'static str },
+    /// The requested rig is not one of [`crate::Rig::NAMES`].
+    #[error("unknown rig `{0}` (expected one of {names})", names = crate::Rig::NAMES.join(", "))]
+    UnknownRig(String),
+    /// An option the requested format cannot carry (`dancer` for json, which always holds both;
+    /// `rig` for json, which is always SMPL; `root_bone` outside glTF).
+    #[error("`{option}` does not apply to format `{format}`")]
+    OptionNotApplicable { option: &'static str, format: &'static str },
     /// A preview option is out of its documented range.
     #[error("invalid preview option `{name}`: {message}")]
     InvalidPreviewOption { name: &'static str, message: String },
@@ -39,7 +43,8 @@ impl ExportError {
         match self {
             ExportError::UnknownFormat(_)
             | ExportError::UnknownDancer(_)
-            | ExportError::DancerNotApplicable { .. }
+            | ExportError::UnknownRig(_)
+            | ExportError::OptionNotApplicable { .. }
             | ExportError::InvalidPreviewOption { .. } => ErrorCode::InvalidParameter,
             ExportError::InvalidDance(_)
             | ExportError::TooLarge { .. }

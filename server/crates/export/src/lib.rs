@@ -9,6 +9,7 @@
 //! - [`encode`], [`Format`], [`ExportOptions`]: the API of the HTTP layer and the CLI.
 //! - `validate`: the dance's invariants, checked once before any encoder runs.
 //! - `root_motion`: the in-place option (the couple's travel removed).
+//! - `rig`: named humanoid rigs ([`Rig`]: SMPL, VRM 1.0, Mixamo) and their T-pose rest.
 //! - `json/` (the document's one layout, its writer; `read`: [`read_json`], [`ReadError`]),
 //!   `gltf/` (document, binary buffer, body mesh, GLB container), `bvh`, `preview`.
 //! - [`synthetic`]: a procedural duet for tests and samples. Rotations and vectors come from
@@ -19,6 +20,7 @@ mod error;
 mod gltf;
 mod json;
 mod preview;
+mod rig;
 mod root_motion;
 pub mod synthetic;
 mod validate;
@@ -30,6 +32,7 @@ pub use duodance_motion::Dance;
 pub use error::ExportError;
 pub use json::read::{decode as read_json, ReadError};
 pub use preview::PreviewOptions;
+pub use rig::Rig;
 
 /// One of the two partners.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -58,14 +61,16 @@ impl FromStr for Dancer {
     }
 }
 
-/// An output file type. BVH holds one skeleton, hence one dancer; [`Format::BvhZip`] holds both.
+/// An output file type. glTF holds both dancers, or one when a dancer is named (a character of
+/// its own for engines that import characters one by one); BVH holds one skeleton, hence one
+/// dancer; [`Format::BvhZip`] holds both.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Format {
     Json,
     /// glTF 2.0 JSON with the buffer embedded as a base64 data URI.
-    Gltf,
+    Gltf(Option<Dancer>),
     /// Binary glTF 2.0 (one JSON chunk, one BIN chunk).
-    Glb,
+    Glb(Option<Dancer>),
     Bvh(Dancer),
     /// `lead.bvh` and `follow.bvh` in one zip archive (deflate).
     BvhZip,
@@ -75,18 +80,18 @@ impl Format {
     /// The format names accepted by [`Format::parse`].
     pub const NAMES: [&'static str; 4] = ["json", "gltf", "glb", "bvh"];
 
-    /// Parses a request's `format` and optional `dancer`: `bvh` with a dancer is that dancer's
-    /// BVH, `bvh` without one is the zip of both; other formats refuse a dancer.
+    /// Parses a request's `format` and optional `dancer`: `gltf`/`glb` with a dancer hold that
+    /// dancer alone, `bvh` with a dancer is that dancer's BVH, `bvh` without one is the zip of
+    /// both; `json` always holds both and refuses a dancer.
     pub fn parse(format: &str, dancer: Option<&str>) -> Result<Format, ExportError> {
         let dancer = dancer.map(Dancer::from_str).transpose()?;
-        let both = |format: Format, name: &'static str| match dancer {
-            None => Ok(format),
-            Some(_) => Err(ExportError::DancerNotApplicable { format: name }),
-        };
         match format {
-            "json" => both(Format::Json, "json"),
-            "gltf" => both(Format::Gltf, "gltf"),
-            "glb" => both(Format::Glb, "glb"),
+            "json" => match dancer {
+                None => Ok(Format::Json),
+                Some(_) => Err(ExportError::OptionNotApplicable { option: "dancer", format: "json" }),
+            },
+            "gltf" => Ok(Format::Gltf(dancer)),
+            "glb" => Ok(Format::Glb(dancer)),
             "bvh" => Ok(dancer.map_or(Format::BvhZip, Format::Bvh)),
             other => Err(ExportError::UnknownFormat(other.to_string())),
         }
@@ -96,8 +101,8 @@ impl Format {
     pub fn content_type(self) -> &'static str {
         match self {
             Format::Json => "application/json",
-            Format::Gltf => "model/gltf+json",
-            Format::Glb => "model/gltf-binary",
+            Format::Gltf(_) => "model/gltf+json",
+            Format::Glb(_) => "model/gltf-binary",
             // BVH has no registered media type; it is plain ASCII text.
             Format::Bvh(_) => "text/plain; charset=utf-8",
             Format::BvhZip => "application/zip",
@@ -108,8 +113,8 @@ impl Format {
     pub fn extension(self) -> &'static str {
         match self {
             Format::Json => "json",
-            Format::Gltf => "gltf",
-            Format::Glb => "glb",
+            Format::Gltf(_) => "gltf",
+            Format::Glb(_) => "glb",
             Format::Bvh(_) => "bvh",
             Format::BvhZip => "zip",
         }
@@ -128,26 +133,48 @@ pub enum RootMotion {
     InPlace,
 }
 
-/// Options that apply to every format.
+/// How the dance is laid out in the file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ExportOptions {
+    /// Every format.
     pub root_motion: RootMotion,
+    /// The animation formats (glTF/GLB, BVH); JSON is our document and always SMPL.
+    pub rig: Rig,
+    /// glTF/GLB: a ground-plane `root` bone above each pelvis carries the character's travel and
+    /// heading (its pelvis projected on the floor, and the pelvis' yaw), as engines that drive a
+    /// character by root motion expect; the pelvis keeps the rest of its motion beneath it.
+    pub root_bone: bool,
+}
+
+impl ExportOptions {
+    /// Refuses an option the format cannot carry, so a request never silently loses one.
+    pub fn check(&self, format: Format) -> Result<(), ExportError> {
+        let name = format.extension();
+        if self.rig != Rig::Smpl && format == Format::Json {
+            return Err(ExportError::OptionNotApplicable { option: "rig", format: name });
+        }
+        if self.root_bone && !matches!(format, Format::Gltf(_) | Format::Glb(_)) {
+            return Err(ExportError::OptionNotApplicable { option: "root_bone", format: name });
+        }
+        Ok(())
+    }
 }
 
 /// Encodes `dance` as `format`. Fails only on a malformed dance (a bug upstream) or an I/O-free
 /// encoder error; never panics on bad input.
 pub fn encode(dance: &Dance, format: Format, options: &ExportOptions) -> Result<Vec<u8>, ExportError> {
     validate::check_dance(dance)?;
+    options.check(format)?;
     let dance = match options.root_motion {
         RootMotion::World => Cow::Borrowed(dance),
         RootMotion::InPlace => Cow::Owned(root_motion::in_place(dance)),
     };
     match format {
         Format::Json => json::encode(&dance, options.root_motion),
-        Format::Gltf => gltf::encode_gltf(&dance, options.root_motion),
-        Format::Glb => gltf::encode_glb(&dance, options.root_motion),
-        Format::Bvh(dancer) => Ok(bvh::encode(&dance, dancer)),
-        Format::BvhZip => bvh::encode_zip(&dance),
+        Format::Gltf(dancer) => gltf::encode_gltf(&dance, dancer, options),
+        Format::Glb(dancer) => gltf::encode_glb(&dance, dancer, options),
+        Format::Bvh(dancer) => bvh::encode(&dance, dancer, options.rig),
+        Format::BvhZip => bvh::encode_zip(&dance, options.rig),
     }
 }
 

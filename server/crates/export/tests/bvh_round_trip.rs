@@ -8,7 +8,7 @@ use std::io::Read;
 
 use common::{json_joint_names, json_positions, max_error, Rigid, ROUND_TRIP_TOLERANCE_M};
 use duodance_export::synthetic::synthetic_duet;
-use duodance_export::{encode, Dancer, ExportOptions, Format, RootMotion};
+use duodance_export::{encode, Dancer, ExportOptions, Format, Rig, RootMotion};
 
 const FRAMES: usize = 95;
 
@@ -110,10 +110,12 @@ impl Bvh {
     }
 }
 
-fn check_round_trip(root_motion: RootMotion) {
+fn check_round_trip(root_motion: RootMotion, rig: Rig) {
     let dance = synthetic_duet(FRAMES);
-    let options = ExportOptions { root_motion };
-    let document: serde_json::Value = serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
+    let json_options = ExportOptions { root_motion, ..Default::default() };
+    let document: serde_json::Value =
+        serde_json::from_slice(&encode(&dance, Format::Json, &json_options).unwrap()).unwrap();
+    let options = ExportOptions { rig, ..json_options };
     for dancer in [Dancer::Lead, Dancer::Follow] {
         let text = String::from_utf8(encode(&dance, Format::Bvh(dancer), &options).unwrap()).unwrap();
         let bvh = parse(&text);
@@ -121,7 +123,9 @@ fn check_round_trip(root_motion: RootMotion) {
         // a tool that takes the rate as 1 / frame time reads 30 fps to 1e-7, not 30.00003
         assert!((1.0 / bvh.frame_time - 30.0).abs() < 1e-7, "frame time {}", bvh.frame_time);
         assert_eq!(bvh.joints[0].channels.len(), 6, "the root has position channels");
-        let joints = json_joint_names(&document, dancer.name());
+        // The JSON document's joints are SMPL's, in the order of every rig's bone map.
+        assert_eq!(json_joint_names(&document, dancer.name()), Rig::Smpl.bone_names());
+        let joints: Vec<String> = rig.bone_names().iter().map(|name| name.to_string()).collect();
         let (error, frame, joint) = max_error(&bvh.positions(&joints), &json_positions(&document, dancer.name()));
         assert!(error < ROUND_TRIP_TOLERANCE_M, "{dancer:?}: {error} m at frame {frame} joint {joint}");
         println!("BVH {root_motion:?} {dancer:?}: largest joint error {error:.2e} m (frame {frame}, joint {joint})");
@@ -130,12 +134,14 @@ fn check_round_trip(root_motion: RootMotion) {
 
 #[test]
 fn bvh_forward_kinematics_reproduces_the_json_positions() {
-    check_round_trip(RootMotion::World);
+    check_round_trip(RootMotion::World, Rig::Smpl);
+    check_round_trip(RootMotion::World, Rig::Mixamo);
 }
 
 #[test]
 fn in_place_bvh_reproduces_the_in_place_json() {
-    check_round_trip(RootMotion::InPlace);
+    check_round_trip(RootMotion::InPlace, Rig::Smpl);
+    check_round_trip(RootMotion::InPlace, Rig::Vrm);
 }
 
 #[test]

@@ -9,15 +9,16 @@ use serde_json::Value;
 
 #[test]
 fn formats_parse_from_request_parameters() {
-    assert_eq!(Format::parse("glb", None).unwrap(), Format::Glb);
+    assert_eq!(Format::parse("glb", None).unwrap(), Format::Glb(None));
+    assert_eq!(Format::parse("gltf", Some("lead")).unwrap(), Format::Gltf(Some(Dancer::Lead)));
     assert_eq!(Format::parse("bvh", Some("follow")).unwrap(), Format::Bvh(Dancer::Follow));
     assert_eq!(Format::parse("bvh", None).unwrap(), Format::BvhZip);
     assert!(matches!(Format::parse("fbx", None), Err(ExportError::UnknownFormat(_))));
     assert!(matches!(Format::parse("bvh", Some("both")), Err(ExportError::UnknownDancer(_))));
-    let refused = Format::parse("gltf", Some("lead")).unwrap_err();
-    assert!(matches!(refused, ExportError::DancerNotApplicable { .. }));
+    let refused = Format::parse("json", Some("lead")).unwrap_err();
+    assert!(matches!(refused, ExportError::OptionNotApplicable { option: "dancer", .. }));
     assert_eq!(refused.code(), duodance_error_code::ErrorCode::InvalidParameter);
-    assert_eq!(Format::Glb.content_type(), "model/gltf-binary");
+    assert_eq!(Format::Glb(Some(Dancer::Follow)).content_type(), "model/gltf-binary");
     assert_eq!(Format::BvhZip.extension(), "zip");
 }
 
@@ -65,19 +66,26 @@ fn the_json_document_holds_everything_the_dance_has() {
 #[test]
 fn in_place_json_says_so() {
     let dance = synthetic_duet(10);
-    let options = ExportOptions { root_motion: RootMotion::InPlace };
+    let options = ExportOptions { root_motion: RootMotion::InPlace, ..Default::default() };
     let document: Value = serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
     assert_eq!(document["root_motion"], "in_place");
 }
 
-const ALL_FORMATS: [Format; 5] = [Format::Json, Format::Gltf, Format::Glb, Format::Bvh(Dancer::Lead), Format::BvhZip];
+const ALL_FORMATS: [Format; 6] = [
+    Format::Json,
+    Format::Gltf(None),
+    Format::Glb(None),
+    Format::Glb(Some(Dancer::Follow)),
+    Format::Bvh(Dancer::Lead),
+    Format::BvhZip,
+];
 
 #[test]
 fn encoding_is_deterministic_and_a_single_frame_is_enough() {
     // Results are cached and tagged by content: the same dance must give the same bytes.
     let dance = synthetic_duet(45);
     for format in ALL_FORMATS {
-        let options = ExportOptions { root_motion: RootMotion::InPlace };
+        let options = ExportOptions { root_motion: RootMotion::InPlace, ..Default::default() };
         assert_eq!(encode(&dance, format, &options).unwrap(), encode(&dance, format, &options).unwrap(), "{format:?}");
     }
     let still = synthetic_duet(1);
@@ -147,7 +155,7 @@ fn json_and_gltf_give_the_animation_the_same_length() {
     let json: Value =
         serde_json::from_slice(&encode(&dance, Format::Json, &ExportOptions::default()).unwrap()).unwrap();
     let gltf: Value =
-        serde_json::from_slice(&encode(&dance, Format::Gltf, &ExportOptions::default()).unwrap()).unwrap();
+        serde_json::from_slice(&encode(&dance, Format::Gltf(None), &ExportOptions::default()).unwrap()).unwrap();
     let extras = &gltf["scenes"][0]["extras"];
     assert_eq!(json["duration_s"].as_f64().unwrap(), 20.0);
     assert_eq!(extras["duration_s"], json["duration_s"]);

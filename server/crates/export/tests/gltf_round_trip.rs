@@ -8,7 +8,7 @@ use std::collections::HashMap;
 
 use common::{json_joint_names, json_positions, max_error, Rigid, ROUND_TRIP_TOLERANCE_M};
 use duodance_export::synthetic::synthetic_duet;
-use duodance_export::{encode, ExportOptions, Format, RootMotion};
+use duodance_export::{encode, Dancer, ExportOptions, Format, Rig, RootMotion};
 use gltf::animation::util::ReadOutputs;
 
 const FRAMES: usize = 95;
@@ -22,7 +22,8 @@ struct Asset {
     key_times: Vec<f32>,
 }
 
-fn read(bytes: &[u8]) -> Asset {
+/// The asset with the keyframes of its animation `animation`.
+fn read(bytes: &[u8], animation: &str) -> Asset {
     let (document, buffers, _) = gltf::import_slice(bytes).expect("the gltf crate reads the asset");
     let mut parent = HashMap::new();
     for node in document.nodes() {
@@ -30,8 +31,7 @@ fn read(bytes: &[u8]) -> Asset {
             parent.insert(child.index(), node.index());
         }
     }
-    let animation = document.animations().next().expect("one animation");
-    assert_eq!(document.animations().count(), 1);
+    let animation = document.animations().find(|a| a.name() == Some(animation)).expect("the animation");
     let mut translations = HashMap::new();
     let mut rotations = HashMap::new();
     let mut key_times = Vec::new();
@@ -72,44 +72,108 @@ impl Asset {
         }
     }
 
-    fn joint_positions(&self, role: &str, joints: &[String], frames: usize) -> Vec<Vec<[f64; 3]>> {
-        let nodes: Vec<usize> = joints.iter().map(|j| self.node(&format!("{role}_{j}")).index()).collect();
+    fn joint_positions(&self, names: &[String], frames: usize) -> Vec<Vec<[f64; 3]>> {
+        let nodes: Vec<usize> = names.iter().map(|name| self.node(name).index()).collect();
         (0..frames).map(|f| nodes.iter().map(|&n| self.world(n, f).translation).collect()).collect()
     }
 }
 
-fn check_round_trip(format: Format, root_motion: RootMotion) {
+/// The node names of `role`'s joints in SMPL order: the rig's bones, prefixed with the role
+/// where the file holds both dancers.
+fn bone_names(rig: Rig, role: &str, both: bool) -> Vec<String> {
+    let prefix = if both { format!("{role}_") } else { String::new() };
+    rig.bone_names().iter().map(|bone| format!("{prefix}{bone}")).collect()
+}
+
+/// Every joint of every frame of the file's characters, through the animation that moves each
+/// (`dance` with both dancers, and each character's own), against the JSON document's positions.
+fn check_round_trip(format: Format, options: ExportOptions) {
     let dance = synthetic_duet(FRAMES);
-    let options = ExportOptions { root_motion };
-    let document: serde_json::Value = serde_json::from_slice(&encode(&dance, Format::Json, &options).unwrap()).unwrap();
-    let asset = read(&encode(&dance, format, &options).unwrap());
-    assert_eq!(asset.key_times.len(), FRAMES);
-    assert!((asset.key_times[30] - 1.0).abs() < 1e-6, "30 fps keyframes");
-    for role in ["lead", "follow"] {
-        let joints = json_joint_names(&document, role);
-        let (error, frame, joint) =
-            max_error(&asset.joint_positions(role, &joints, FRAMES), &json_positions(&document, role));
-        assert!(error < ROUND_TRIP_TOLERANCE_M, "{format:?} {role}: {error} m at frame {frame} joint {joint}");
-        println!("{format:?} {root_motion:?} {role}: largest joint error {error:.2e} m (frame {frame}, joint {joint})");
+    let json_options = ExportOptions { root_motion: options.root_motion, ..Default::default() };
+    let document: serde_json::Value =
+        serde_json::from_slice(&encode(&dance, Format::Json, &json_options).unwrap()).unwrap();
+    let bytes = encode(&dance, format, &options).unwrap();
+    let roles: Vec<&str> = match format {
+        Format::Gltf(Some(dancer)) | Format::Glb(Some(dancer)) => vec![dancer.name()],
+        _ => vec!["lead", "follow"],
+    };
+    let both = roles.len() == 2;
+    let (document_gltf, _, _) = gltf::import_slice(&bytes).unwrap();
+    let animations: Vec<&str> = document_gltf.animations().filter_map(|a| a.name()).collect();
+    assert_eq!(animations, if both { vec!["dance", "lead", "follow"] } else { roles.clone() });
+    for &role in &roles {
+        assert_eq!(json_joint_names(&document, role), Rig::Smpl.bone_names());
+        for animation in if both { vec!["dance", role] } else { vec![role] } {
+            let asset = read(&bytes, animation);
+            assert_eq!(asset.key_times.len(), FRAMES);
+            assert!((asset.key_times[30] - 1.0).abs() < 1e-6, "30 fps keyframes");
+            let names = bone_names(options.rig, role, both);
+            let (error, frame, joint) =
+                max_error(&asset.joint_positions(&names, FRAMES), &json_positions(&document, role));
+            assert!(
+                error < ROUND_TRIP_TOLERANCE_M,
+                "{format:?} {options:?} {role} in `{animation}`: {error} m at frame {frame} joint {joint}"
+            );
+            println!("{format:?} {options:?} {role} `{animation}`: largest joint error {error:.2e} m (frame {frame}, joint {joint})");
+        }
     }
 }
 
 #[test]
 fn gltf_forward_kinematics_reproduces_the_json_positions() {
-    check_round_trip(Format::Gltf, RootMotion::World);
+    check_round_trip(Format::Gltf(None), ExportOptions::default());
 }
 
 #[test]
 fn glb_forward_kinematics_reproduces_the_json_positions_in_place_too() {
-    check_round_trip(Format::Glb, RootMotion::World);
-    check_round_trip(Format::Glb, RootMotion::InPlace);
+    check_round_trip(Format::Glb(None), ExportOptions::default());
+    check_round_trip(Format::Glb(None), ExportOptions { root_motion: RootMotion::InPlace, ..Default::default() });
+}
+
+#[test]
+fn every_rig_one_dancer_and_the_root_bone_reproduce_the_json_positions() {
+    for rig in [Rig::Vrm, Rig::Mixamo] {
+        check_round_trip(Format::Glb(None), ExportOptions { rig, ..Default::default() });
+        check_round_trip(Format::Gltf(Some(Dancer::Follow)), ExportOptions { rig, ..Default::default() });
+    }
+    for root_motion in [RootMotion::World, RootMotion::InPlace] {
+        let options = ExportOptions { root_motion, rig: Rig::Mixamo, root_bone: true };
+        check_round_trip(Format::Glb(None), options);
+        check_round_trip(Format::Glb(Some(Dancer::Lead)), options);
+    }
+}
+
+#[test]
+fn the_root_bone_stands_on_the_floor_under_the_pelvis_facing_its_way() {
+    let dance = synthetic_duet(FRAMES);
+    let options = ExportOptions { root_bone: true, ..Default::default() };
+    let asset = read(&encode(&dance, Format::Glb(Some(Dancer::Lead)), &options).unwrap(), "lead");
+    let root = asset.node("root");
+    assert_eq!(asset.node("pelvis").index(), root.children().next().expect("the pelvis under the root").index());
+    for frame in [0, 40, FRAMES - 1] {
+        let world = asset.world(root.index(), frame);
+        let pelvis = dance.lead.root_translation[frame];
+        assert!(world.translation[1].abs() < 1e-9, "the root is on the floor");
+        assert!((world.translation[0] - f64::from(pelvis[0])).abs() < 1e-6);
+        assert!((world.translation[2] - f64::from(pelvis[2])).abs() < 1e-6);
+        // The root turns about +Y only, and its forward (+Z) points where the hips face.
+        let forward = [world.rotation[0][2], world.rotation[1][2], world.rotation[2][2]];
+        assert!(forward[1].abs() < 1e-6 && world.rotation[1][1] > 1.0 - 1e-6);
+        let hips = dance.lead.frame_positions(frame);
+        let across = [hips[1][0] - hips[2][0], hips[1][2] - hips[2][2]]; // right → left hip, +X at rest
+        let hip_forward = [-across[1], across[0]]; // left × up, on the floor
+        let cosine = (forward[0] * f64::from(hip_forward[0]) + forward[2] * f64::from(hip_forward[1]))
+            / f64::from(hip_forward[0].hypot(hip_forward[1]));
+        assert!(cosine > 0.9, "frame {frame}: root forward {forward:?}, hips face {hip_forward:?}");
+    }
 }
 
 #[test]
 fn the_skins_bind_the_rest_pose_and_the_scene_carries_the_music() {
     let dance = synthetic_duet(FRAMES);
-    let asset = read(&encode(&dance, Format::Glb, &ExportOptions::default()).unwrap());
-    let (_, buffers, _) = gltf::import_slice(encode(&dance, Format::Glb, &ExportOptions::default()).unwrap()).unwrap();
+    let bytes = encode(&dance, Format::Glb(None), &ExportOptions::default()).unwrap();
+    let asset = read(&bytes, "dance");
+    let (_, buffers, _) = gltf::import_slice(&bytes).unwrap();
     let scene = asset.document.default_scene().expect("a default scene");
     let roots: Vec<&str> = scene.nodes().filter_map(|n| n.name()).collect();
     assert_eq!(roots, ["lead", "lead_body", "follow", "follow_body"]);

@@ -5,6 +5,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
 
+use crate::http::extract::ResultQuery;
 use crate::http::problem::is_retryable;
 use crate::http::results::{ResultKey, ResultSum};
 use duodance_engine::{GenerateOptions, Progress};
@@ -51,11 +52,42 @@ impl JobError {
     }
 }
 
-/// A job's default result encoding, as the request named it (`format`, `dancer` query).
+/// A job's default result encoding, as the request named it (the `format`, `dancer`,
+/// `in_place`, `rig` and `root_bone` query). The options the request left out are not written,
+/// so records of jobs that had none read the same.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResultFormat {
     pub format: String,
     pub dancer: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub in_place: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rig: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_bone: Option<bool>,
+}
+
+impl ResultFormat {
+    /// The encoding a job's creating query names (`json` when it names no format).
+    pub fn of(query: ResultQuery) -> Self {
+        let ResultQuery { format, dancer, in_place, rig, root_bone } = query;
+        Self { format: format.unwrap_or_else(|| "json".into()), dancer, in_place, rig, root_bone }
+    }
+
+    /// The encoding of a result fetch: the fetch's own query when it names a format, else this
+    /// job's encoding with whatever options the fetch adds or changes.
+    pub fn fetched_with(&self, query: ResultQuery) -> ResultQuery {
+        if query.format.is_some() {
+            return query;
+        }
+        ResultQuery {
+            format: Some(self.format.clone()),
+            dancer: query.dancer.or_else(|| self.dancer.clone()),
+            in_place: query.in_place.or(self.in_place),
+            rig: query.rig.or_else(|| self.rig.clone()),
+            root_bone: query.root_bone.or(self.root_bone),
+        }
+    }
 }
 
 /// A job as stored and as answered by `GET /v1/jobs/{id}` (plus `queue_position` and links).

@@ -447,7 +447,7 @@ mod tests {
 
     fn queued_record() -> JobRecord {
         let key = ResultKey::parse(&"ab".repeat(32)).expect("a 64-digit hex key");
-        let format = ResultFormat { format: "json".into(), dancer: None };
+        let format = ResultFormat::of(Default::default());
         JobRegistry::new_record(key, format, "tiny".into(), "1".into(), GenerateOptions::default())
     }
 

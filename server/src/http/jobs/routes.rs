@@ -131,8 +131,8 @@ pub async fn create_job(
 ) -> Result<Response, ApiError> {
     // Checked now so a job never ends with a result nobody can fetch in its default format.
     let GenerationQuery { output, options } = query;
-    OutputSpec::choose(output.format.as_deref(), output.dancer.as_deref(), output.in_place, &headers, "json")?;
-    let format = super::ResultFormat { format: output.format.unwrap_or_else(|| "json".into()), dancer: output.dancer };
+    OutputSpec::choose(&output, &headers, "json")?;
+    let format = super::ResultFormat::of(output);
     let motion = generation::read_motion(&state, upload.lead.take(), upload.prefix.take()).await?;
     // The given dances are hashed into the key like the audio, so an `Idempotency-Key` reused
     // with another lead or prefix is a conflict.
@@ -335,12 +335,7 @@ pub async fn job_result(
         JobState::Failed | JobState::Canceled => return Err(ApiError::JobFailed { state: record.state.name() }),
         JobState::Succeeded => {}
     }
-    // The job's own format and dancer apply unless the query names a format of its own.
-    let (format, dancer) = match &query.format {
-        Some(format) => (format.as_str(), query.dancer.as_deref()),
-        None => (record.format.format.as_str(), query.dancer.as_deref().or(record.format.dancer.as_deref())),
-    };
-    let spec = OutputSpec::choose(Some(format), dancer, query.in_place, &headers, "json")?;
+    let spec = OutputSpec::choose(&record.format.fetched_with(query), &headers, "json")?;
     if results::client_has(&headers, &record.result_key, &spec) {
         return Ok(results::not_modified(&record.result_key, &spec));
     }

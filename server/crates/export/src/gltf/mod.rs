@@ -1,22 +1,29 @@
 //! glTF 2.0 of the duet, written with `gltf-json`.
 //!
-//! Scene roots per dancer (`lead`, then `follow`):
-//! - `lead`: the character node (identity), parent of the joint hierarchy `lead_pelvis`, … named
-//!   `<role>_<joint>`. Joint nodes carry the rest offsets as translations and frame 0's pose;
-//!   the bind pose of the skin is the rest pose (all rotations identity).
-//! - `lead_body`: the skinned box mesh. glTF ignores a skinned mesh node's own transform, so it is
-//!   a scene root (the validator warns otherwise).
+//! Scene roots per character (`lead`, then `follow`; or the one dancer asked for):
+//! - `lead`: the character node (identity), parent of the joint hierarchy. Bones are named by the
+//!   rig ([`crate::Rig`]): `<role>_<bone>` (`lead_pelvis`, `lead_hips`, `lead_mixamorig:Hips`)
+//!   when the file holds both dancers, the bare bone name when it holds one. Joint nodes carry the
+//!   rest offsets as translations and frame 0's pose; the bind pose of the skin is the rest pose
+//!   (all rotations identity). With the root-bone option a `root` node (`lead_root`) sits between
+//!   the character and the pelvis, on the floor.
+//! - `lead_body`: the skinned mesh. glTF ignores a skinned mesh node's own transform, so it is a
+//!   scene root (the validator warns otherwise).
 //!
-//! One animation `dance`, LINEAR, keyframes at `frame / fps` s for the whole song: a rotation
-//! channel per joint and a translation channel for each pelvis. The scene's `extras` carry the
-//! music's tempo and beat times, the root-motion mode and the generation settings.
+//! Animations, LINEAR, keyframes at `frame / fps` s for the whole song: a rotation channel per
+//! joint and a translation channel for each pelvis (and root). With both dancers, `dance` moves
+//! the couple and `lead` / `follow` each move one character (engines that play a clip per
+//! character); they share their keyframe data. The scene's `extras` carry the music's tempo and
+//! beat times, the root-motion mode, the rig and the generation settings.
 
 mod body;
 mod buffer;
 mod glb;
 
 use base64::Engine as _;
-use duodance_motion::rotation::{normalize_quat, scale, Quat, QUAT_IDENTITY};
+use duodance_motion::rotation::{
+    normalize_quat, quat_from_axis_angle, quat_mul, scale, Mat3, Quat, Vec3, QUAT_IDENTITY,
+};
 use duodance_motion::{Dance, DancerMotion};
 use gltf_json::accessor::Type;
 use gltf_json::animation::{Channel, Interpolation, Property, Sampler, Target};
@@ -27,29 +34,31 @@ use gltf_json::validation::{Checked, USize64};
 use gltf_json::{Accessor, Animation, Index, Material, Mesh, Node, Root, Scene, Skin};
 
 use crate::error::ExportError;
-use crate::RootMotion;
+use crate::rig::on_rig;
+use crate::{Dancer, ExportOptions};
 use buffer::{BufferBuilder, Usage};
 
 /// Linear RGBA base colours: blue for the lead, orange for the follow.
 const COLOURS: [[f32; 4]; 2] = [[0.10, 0.30, 0.85, 1.0], [0.95, 0.40, 0.10, 1.0]];
 
-/// `.gltf`: the document with its buffer as a base64 data URI.
-pub fn encode_gltf(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportError> {
-    let (mut root, bin) = build(dance, root_motion)?;
+/// `.gltf`: the document with its buffer as a base64 data URI; one dancer's character when
+/// `dancer` names one, else both.
+pub fn encode_gltf(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Result<Vec<u8>, ExportError> {
+    let (mut root, bin) = build(dance, dancer, options)?;
     let encoded = base64::engine::general_purpose::STANDARD.encode(&bin);
     root.buffers[0].uri = Some(format!("data:application/octet-stream;base64,{encoded}"));
     Ok(root.to_vec()?)
 }
 
 /// `.glb`: the document and its buffer in one binary container.
-pub fn encode_glb(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportError> {
-    let (root, bin) = build(dance, root_motion)?;
+pub fn encode_glb(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Result<Vec<u8>, ExportError> {
+    let (root, bin) = build(dance, dancer, options)?;
     glb::container(&root.to_vec()?, &bin)
 }
 
-/// The document (buffer 0 without a URI) and the bytes of buffer 0. `root_motion` only labels
-/// the scene's extras: the caller has already applied it to `dance`.
-fn build(dance: &Dance, root_motion: RootMotion) -> Result<(Root, Vec<u8>), ExportError> {
+/// The document (buffer 0 without a URI) and the bytes of buffer 0. `options.root_motion` only
+/// labels the scene's extras: the caller has already applied it to `dance`.
+fn build(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Result<(Root, Vec<u8>), ExportError> {
     let mut root = Root {
         asset: gltf_json::Asset {
             generator: Some(format!("DuoDance {}", env!("CARGO_PKG_VERSION"))),
@@ -62,25 +71,39 @@ fn build(dance: &Dance, root_motion: RootMotion) -> Result<(Root, Vec<u8>), Expo
     let times: Vec<f32> = (0..frames).map(|f| f as f32 / dance.fps).collect();
     let time_input = buffer.push_f32(&mut root, &times, Type::Scalar, Usage::Other, true);
 
-    let mut animation = Animation {
-        name: Some("dance".into()),
-        channels: Vec::new(),
-        samplers: Vec::new(),
-        extensions: None,
-        extras: Default::default(),
-    };
+    let characters: Vec<(&str, &DancerMotion, [f32; 4])> = dance
+        .dancers()
+        .into_iter()
+        .zip(COLOURS)
+        .filter(|((role, _), _)| dancer.is_none_or(|d| d.name() == *role))
+        .map(|((role, motion), colour)| (role, motion, colour))
+        .collect();
+    // Bone names carry the role only where two characters share the file.
+    let prefixed = characters.len() > 1;
     let mut scene_nodes = Vec::new();
-    for ((role, motion), colour) in dance.dancers().into_iter().zip(COLOURS) {
-        let character = add_character(&mut root, &mut buffer, role, motion, colour)?;
-        animate(&mut root, &mut buffer, &mut animation, time_input, motion, &character.joints);
+    let mut tracks = Vec::new();
+    for (role, motion, colour) in characters {
+        let motion = on_rig(motion, options.rig)?;
+        let prefix = if prefixed { format!("{role}_") } else { String::new() };
+        let look = Look { role, prefix: &prefix, colour, root_bone: options.root_bone };
+        let character = add_character(&mut root, &mut buffer, &look, &motion)?;
+        tracks.push((role, keyframes(&mut root, &mut buffer, &motion, &character)));
         scene_nodes.extend([character.node, character.body]);
     }
-    root.push(animation);
+    if tracks.len() > 1 {
+        let all: Vec<Track> = tracks.iter().flat_map(|(_, t)| t.iter().copied()).collect();
+        root.push(animation("dance", time_input, &all));
+    }
+    for (role, track) in &tracks {
+        root.push(animation(role, time_input, track));
+    }
 
     let extras = serde_json::json!({
         "fps": dance.fps,
         "frame_count": frames,
-        "root_motion": root_motion,
+        "root_motion": options.root_motion,
+        "rig": options.rig,
+        "root_bone": options.root_bone,
         "tempo_bpm": dance.music.tempo_bpm,
         "beats_s": dance.music.beats_s,
         "duration_s": crate::json::animation_seconds(dance),
@@ -112,52 +135,135 @@ fn build(dance: &Dance, root_motion: RootMotion) -> Result<(Root, Vec<u8>), Expo
     Ok((root, buffer.bytes))
 }
 
+/// How one character is named and dressed.
+struct Look<'a> {
+    /// `lead` / `follow`: the character node's and the material's name.
+    role: &'a str,
+    /// Put before every bone name: `lead_` when both dancers share the file, else empty.
+    prefix: &'a str,
+    /// Linear RGBA base colour of the body.
+    colour: [f32; 4],
+    /// A ground-plane `root` bone above the pelvis ([`ExportOptions::root_bone`]).
+    root_bone: bool,
+}
+
 /// The nodes of one character.
 struct Character {
-    /// The character's root node (`lead` / `follow`).
+    /// The character's node (`lead` / `follow`).
     node: Index<Node>,
     /// The skinned mesh node (`lead_body`).
     body: Index<Node>,
     /// Joint nodes in skeleton order.
     joints: Vec<Index<Node>>,
+    /// The ground-plane root bone and the motion it carries, when asked for.
+    root_bone: Option<(Index<Node>, RootBoneMotion)>,
+}
+
+/// The split of the pelvis' world motion between a root bone on the floor and the pelvis below
+/// it, per frame: the root stands at the pelvis' floor projection turned by its heading (yaw), so
+/// the pelvis' local translation is only its height.
+struct RootBoneMotion {
+    /// Root bone translation, metres: `(pelvis x, 0, pelvis z)`.
+    root_translation: Vec<Vec3>,
+    /// Root bone rotation about +Y: the pelvis' heading.
+    root_rotation: Vec<Quat>,
+    /// Pelvis translation relative to the root, metres: `(0, pelvis height, 0)`.
+    pelvis_translation: Vec<Vec3>,
+    /// Pelvis rotation relative to the root: the heading taken out.
+    pelvis_rotation: Vec<Quat>,
+}
+
+impl RootBoneMotion {
+    fn of(motion: &DancerMotion) -> Self {
+        let joints = motion.skeleton.joint_count();
+        let mut split = RootBoneMotion {
+            root_translation: Vec::new(),
+            root_rotation: Vec::new(),
+            pelvis_translation: Vec::new(),
+            pelvis_rotation: Vec::new(),
+        };
+        for (frame, pelvis) in motion.root_translation.iter().enumerate() {
+            let rotation = normalize_quat(motion.local_rotations[frame * joints]);
+            let yaw = heading(rotation);
+            let unturn = quat_from_axis_angle([0.0, 1.0, 0.0], -yaw);
+            split.root_translation.push([pelvis[0], 0.0, pelvis[2]]);
+            split.root_rotation.push(quat_from_axis_angle([0.0, 1.0, 0.0], yaw));
+            split.pelvis_translation.push([0.0, pelvis[1], 0.0]);
+            split.pelvis_rotation.push(normalize_quat(quat_mul(unturn, rotation)));
+        }
+        split
+    }
+}
+
+/// The yaw (radians about +Y, 0 facing +Z) of a pelvis rotation: the direction of its forward
+/// axis and of the forward that its left-right axis implies, summed on the floor, so that a
+/// pelvis tipped far forward or sideways still has a steady heading.
+fn heading(pelvis: Quat) -> f32 {
+    let rotation = Mat3::from_unit_quat(pelvis);
+    let forward = rotation.apply([0.0, 0.0, 1.0]);
+    let left = rotation.apply([1.0, 0.0, 0.0]);
+    // left × up = forward for an upright pelvis.
+    (forward[0] - left[2]).atan2(forward[2] + left[0])
 }
 
 fn add_character(
     root: &mut Root,
     buffer: &mut BufferBuilder,
-    role: &str,
+    look: &Look,
     motion: &DancerMotion,
-    colour: [f32; 4],
 ) -> Result<Character, ExportError> {
+    let (role, prefix) = (look.role, look.prefix);
     let skeleton = &motion.skeleton;
     let joint_count = skeleton.joint_count();
+    let root_motion = look.root_bone.then(|| RootBoneMotion::of(motion));
     // Nodes are pushed in skeleton order; children are filled in once every index is known.
     let first = root.nodes.len();
     let joints: Vec<Index<Node>> = (0..joint_count).map(|j| Index::new((first + j) as u32)).collect();
     for joint in 0..joint_count {
         let children: Vec<Index<Node>> =
             (joint + 1..joint_count).filter(|&c| skeleton.parents[c] == Some(joint)).map(|c| joints[c]).collect();
-        let translation = if joint == 0 { motion.root_translation[0] } else { skeleton.offsets[joint] };
+        let (translation, rotation) = match (joint, &root_motion) {
+            (0, Some(split)) => (split.pelvis_translation[0], split.pelvis_rotation[0]),
+            (0, None) => (motion.root_translation[0], motion.frame_rotations(0)[0]),
+            _ => (skeleton.offsets[joint], motion.frame_rotations(0)[joint]),
+        };
         root.push(Node {
-            name: Some(format!("{role}_{}", skeleton.joint_names[joint])),
+            name: Some(format!("{prefix}{}", skeleton.joint_names[joint])),
             translation: Some(translation),
-            rotation: Some(UnitQuaternion(normalize_quat(motion.frame_rotations(0)[joint]))),
+            rotation: Some(UnitQuaternion(normalize_quat(rotation))),
             children: (!children.is_empty()).then_some(children),
             ..Default::default()
         });
     }
-    let node = root.push(Node { name: Some(role.to_string()), children: Some(vec![joints[0]]), ..Default::default() });
+    let root_bone = root_motion.map(|split| {
+        let node = root.push(Node {
+            name: Some(format!("{prefix}root")),
+            translation: Some(split.root_translation[0]),
+            rotation: Some(UnitQuaternion(split.root_rotation[0])),
+            children: Some(vec![joints[0]]),
+            ..Default::default()
+        });
+        (node, split)
+    });
+    let top = root_bone.as_ref().map_or(joints[0], |(node, _)| *node);
+    let node = root.push(Node { name: Some(role.to_string()), children: Some(vec![top]), ..Default::default() });
 
-    // Bind pose = rest pose: joint j sits at its rest position with identity rotation.
-    let inverse_bind: Vec<f32> = body::rest_positions(skeleton)
+    // Bind pose = rest pose: joint j sits at its rest position with identity rotation; the root
+    // bone, last of the skin's joints so the mesh's joint indices stay the skeleton's, at the origin.
+    let mut inverse_bind: Vec<f32> = body::rest_positions(skeleton)
         .into_iter()
         .flat_map(|p| translation_matrix_column_major(scale(p, -1.0)))
         .collect();
+    let mut skin_joints = joints.clone();
+    if let Some((node, _)) = &root_bone {
+        inverse_bind.extend(translation_matrix_column_major([0.0; 3]));
+        skin_joints.push(*node);
+    }
     let inverse_bind_matrices = buffer.push_f32(root, &inverse_bind, Type::Mat4, Usage::Other, false);
     let skin = root.push(Skin {
         name: Some(format!("{role}_skin")),
         inverse_bind_matrices: Some(inverse_bind_matrices),
-        joints: joints.clone(),
+        joints: skin_joints,
         skeleton: Some(node),
         extensions: None,
         extras: Default::default(),
@@ -171,6 +277,7 @@ fn add_character(
     let attributes = [
         (Semantic::Positions, buffer.push_f32(root, &flat(&mesh.positions), Type::Vec3, Usage::Vertex, true)),
         (Semantic::Normals, buffer.push_f32(root, &flat(&mesh.normals), Type::Vec3, Usage::Vertex, false)),
+        (Semantic::TexCoords(0), buffer.push_f32(root, mesh.uvs.as_flattened(), Type::Vec2, Usage::Vertex, false)),
         (Semantic::Joints(0), buffer.push_joints(root, &mesh.joints)),
         (Semantic::Weights(0), buffer.push_f32(root, &weights, Type::Vec4, Usage::Vertex, false)),
     ];
@@ -178,7 +285,7 @@ fn add_character(
     let material = root.push(Material {
         name: Some(role.to_string()),
         pbr_metallic_roughness: PbrMetallicRoughness {
-            base_color_factor: PbrBaseColorFactor(colour),
+            base_color_factor: PbrBaseColorFactor(look.colour),
             metallic_factor: StrengthFactor(0.0),
             roughness_factor: StrengthFactor(0.8),
             ..Default::default()
@@ -206,46 +313,79 @@ fn add_character(
         skin: Some(skin),
         ..Default::default()
     });
-    Ok(Character { node, body, joints })
+    Ok(Character { node, body, joints, root_bone })
 }
 
-/// Adds the rotation channel of every joint and the translation channel of the root.
-fn animate(
-    root: &mut Root,
-    buffer: &mut BufferBuilder,
-    animation: &mut Animation,
-    time_input: Index<Accessor>,
-    motion: &DancerMotion,
-    joints: &[Index<Node>],
-) {
-    let joint_count = joints.len();
+/// One animated property of one node and the accessor of its values (one per keyframe).
+#[derive(Clone, Copy)]
+struct Track {
+    node: Index<Node>,
+    path: Property,
+    output: Index<Accessor>,
+}
+
+/// The keyframe data of one character: a rotation per joint, the pelvis' translation, and the
+/// root bone's translation and rotation when it has one.
+fn keyframes(root: &mut Root, buffer: &mut BufferBuilder, motion: &DancerMotion, character: &Character) -> Vec<Track> {
+    let joint_count = character.joints.len();
     let frames = motion.frame_count();
-    let mut add_channel = |node: Index<Node>, path: Property, output: Index<Accessor>| {
-        let sampler = Index::push(
-            &mut animation.samplers,
-            Sampler {
-                input: time_input,
-                interpolation: Checked::Valid(Interpolation::Linear),
-                output,
+    let mut push = |values: Vec<f32>, kind: Type| buffer.push_f32(root, &values, kind, Usage::Other, false);
+    let flat = |values: &[Vec3]| values.iter().flatten().copied().collect::<Vec<f32>>();
+    let split = character.root_bone.as_ref().map(|(_, split)| split);
+    let mut tracks = Vec::new();
+    for (joint, &node) in character.joints.iter().enumerate() {
+        let rotations = match (joint, split) {
+            (0, Some(split)) => hemisphere_continuous(split.pelvis_rotation.iter().copied()),
+            _ => hemisphere_continuous((0..frames).map(|f| motion.local_rotations[f * joint_count + joint])),
+        };
+        tracks.push(Track { node, path: Property::Rotation, output: push(rotations, Type::Vec4) });
+    }
+    let pelvis = split.map_or(&motion.root_translation, |split| &split.pelvis_translation);
+    tracks.push(Track {
+        node: character.joints[0],
+        path: Property::Translation,
+        output: push(flat(pelvis), Type::Vec3),
+    });
+    if let Some((node, split)) = &character.root_bone {
+        let rotations = hemisphere_continuous(split.root_rotation.iter().copied());
+        tracks.push(Track {
+            node: *node,
+            path: Property::Translation,
+            output: push(flat(&split.root_translation), Type::Vec3),
+        });
+        tracks.push(Track { node: *node, path: Property::Rotation, output: push(rotations, Type::Vec4) });
+    }
+    tracks
+}
+
+/// An animation named `name` playing `tracks` on the keyframe times `time_input` (LINEAR).
+fn animation(name: &str, time_input: Index<Accessor>, tracks: &[Track]) -> Animation {
+    let samplers = tracks
+        .iter()
+        .map(|track| Sampler {
+            input: time_input,
+            interpolation: Checked::Valid(Interpolation::Linear),
+            output: track.output,
+            extensions: None,
+            extras: Default::default(),
+        })
+        .collect();
+    let channels = tracks
+        .iter()
+        .enumerate()
+        .map(|(sampler, track)| Channel {
+            sampler: Index::new(sampler as u32),
+            target: Target {
+                node: track.node,
+                path: Checked::Valid(track.path),
                 extensions: None,
                 extras: Default::default(),
             },
-        );
-        animation.channels.push(Channel {
-            sampler,
-            target: Target { node, path: Checked::Valid(path), extensions: None, extras: Default::default() },
             extensions: None,
             extras: Default::default(),
-        });
-    };
-    for (joint, &node) in joints.iter().enumerate() {
-        let rotations = hemisphere_continuous((0..frames).map(|f| motion.local_rotations[f * joint_count + joint]));
-        let output = buffer.push_f32(root, &rotations, Type::Vec4, Usage::Other, false);
-        add_channel(node, Property::Rotation, output);
-    }
-    let translations: Vec<f32> = motion.root_translation.iter().flatten().copied().collect();
-    let output = buffer.push_f32(root, &translations, Type::Vec3, Usage::Other, false);
-    add_channel(joints[0], Property::Translation, output);
+        })
+        .collect();
+    Animation { name: Some(name.to_string()), channels, samplers, extensions: None, extras: Default::default() }
 }
 
 /// Column-major 4×4 matrix of a pure translation, as glTF stores matrices.
