@@ -56,9 +56,9 @@ spec:
           # Memory: ~41 MiB + ~1.2 MiB per second of audio per worker (tiny model), plus one
           # upload per queued request: 2 × 600 s songs + 4 queued 64 MiB uploads ≈ 1.7 GiB at
           # worst (limit), two typical songs ≈ 0.6 GiB (request). The shipped default model, one
-          # song at a time (BENCHMARKS.md): 642 MiB peak for a 10-minute song with the contact
-          # clean-up (the previous default: 333 MiB for 3 min, 716 MiB for 10 min); two 10-minute
-          # songs at once were not measured and may pass the 2 GiB limit.
+          # song at a time (BENCHMARKS.md): 703 MiB peak for a 10-minute song with the contact
+          # clean-up (the previous default: 642 MiB); two 10-minute songs at once were not
+          # measured and may pass the 2 GiB limit.
           resources:
             requests:
               cpu: "2"
