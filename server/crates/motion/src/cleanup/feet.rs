@@ -11,9 +11,13 @@
 //!    than the ankle's flat-foot height) and one foot orientation (the mean over the plant).
 //! 3. Outside plants the ankle follows its own path, raised to flat-foot height where it sinks
 //!    and smoothed over ±[`SMOOTHING_RADIUS`] frames (the sampler's jitter out, landings kept in
-//!    time). The hold eases in over the plant's first [`LANDING_FRAMES`] frames and out over
-//!    [`BLEND_FRAMES`] after it (smoothstep), so the foot lands when the model lands it and
-//!    constraints switching on and off do not pop.
+//!    time), moved by a correction that carries the foot from one plant's hold to the next: what
+//!    the hold changes at a plant's last frame eases into what the next one changes at its first
+//!    over the whole swing between them (smoothstep), and in or out over [`SWING_EASE_FRAMES`] before
+//!    the first plant and after the last. So the foot keeps its own speed profile and lands when
+//!    the model lands it, and a foot that slid while planted does not catch up its slide in a few
+//!    frames after the plant (which added acceleration). The hold itself eases in over the
+//!    plant's first [`LANDING_FRAMES`] frames.
 //! 4. The sole (the glTF body's foot, [`crate::body`]) is kept above the floor: a sinking tip
 //!    turns the foot up about the ankle, then a sinking heel raises the ankle, by amounts ramped
 //!    over ±[`LIFT_RADIUS`] frames (no snap).
@@ -34,8 +38,9 @@ use crate::rotation::{add, nlerp, norm, scale, sub, Mat3};
 pub const PLANT_MAX_SPEED_M_S: f32 = 1.2;
 /// Shortest footplant, frames (0.1 s at 30 fps): a single flagged frame is noise.
 pub const MIN_PLANT_FRAMES: usize = 3;
-/// Frames after a plant over which the leg blends from locked back to free.
-pub const BLEND_FRAMES: usize = 5;
+/// Frames over which a plant's correction of the free leg eases in before the first plant and
+/// out after the last (between two plants it eases over the whole swing).
+pub const SWING_EASE_FRAMES: usize = 15;
 /// Frames at the start of a plant over which the foot comes to rest: it lands when the model
 /// lands it (a hold blended in before the plant would stop the foot early and move every landing
 /// ahead of the beat), and keeps its own deceleration for these frames.
@@ -196,8 +201,15 @@ fn footplants(motion: &DancerMotion, leg: Leg, fps: f32) -> Vec<std::ops::Range<
     runs
 }
 
-/// The ankle position and foot rotation of every frame: held during plants, the leg's own
-/// (smoothed, raised to the floor) elsewhere, blended between the two near each plant.
+/// The ankle position and foot rotation of every frame: held during plants, the leg's own path
+/// (smoothed, raised to the floor) moved by a correction elsewhere. The correction is what a plant
+/// changes at its ends (its anchor minus the free path at its first and last frame, for the
+/// position; the hold turned off the free foot, for the rotation), eased from one plant's end to
+/// the next plant's start over the whole swing between them (smoothstep, zero slope at both ends),
+/// and from or to nothing over at most [`SWING_EASE_FRAMES`] before the first plant and after the
+/// last. The foot keeps its own speed profile, so it lands when the model lands it; a correction
+/// spread over the swing changes its acceleration far less than one caught up in a few frames.
+/// Over a plant's first [`LANDING_FRAMES`] the corrected path eases into the anchor.
 fn leg_targets(
     motion: &DancerMotion,
     global: &[Vec<Mat3>],
@@ -206,49 +218,99 @@ fn leg_targets(
     flat_ankle_height: f32,
     kept_frames: usize,
 ) -> LegTargets {
+    let frames = motion.frame_count();
     let joints = motion.skeleton.joint_count();
     let ankle_joint = leg.chain.end;
     let ankle = |f: usize| motion.positions[f * joints + ankle_joint];
-    let free_path: Vec<[f32; 3]> = (0..motion.frame_count())
+    let free_path: Vec<[f32; 3]> = (0..frames)
         .map(|f| {
             let mut p = ankle(f);
             p[1] = p[1].max(flat_ankle_height);
             p
         })
         .collect();
-    let mut targets = LegTargets {
+    let free = LegTargets {
         ankle: triangle(&free_path, SMOOTHING_RADIUS),
         foot: global.iter().map(|frame| frame[ankle_joint]).collect(),
     };
-    // (weight of the strongest hold, its ankle, its foot) per frame.
-    let mut strongest: Vec<Option<(f32, [f32; 3], Mat3)>> = vec![None; targets.ankle.len()];
-    for plant in plants {
-        let n = plant.len() as f32;
-        let continued = plant.start == kept_frames && kept_frames > 0;
-        let (anchor, foot) = if continued {
-            // A plant at the first cleaned frame: the foot stays where the kept frames leave it.
-            (ankle(kept_frames - 1), global[kept_frames - 1][ankle_joint])
-        } else {
-            let mean = plant.clone().map(ankle).fold([0.0; 3], add);
-            let position = [mean[0] / n, (mean[1] / n).max(flat_ankle_height), mean[2] / n];
-            (position, Mat3::mean(plant.clone().map(|f| global[f][ankle_joint])))
-        };
-        for f in plant.start..(plant.end + BLEND_FRAMES).min(targets.ankle.len()) {
-            let landed = (f - plant.start + 1) as f32 / (LANDING_FRAMES + 1) as f32;
-            let released = 1.0 - (f + 1).saturating_sub(plant.end) as f32 / (BLEND_FRAMES + 1) as f32;
-            let w = smoothstep(if continued { 1.0 } else { landed }.min(released));
-            if strongest[f].is_none_or(|(strength, _, _)| w > strength) {
-                strongest[f] = Some((w, anchor, foot));
+    let mut targets = LegTargets { ankle: free.ankle.clone(), foot: free.foot.clone() };
+    // Each plant's anchor, and its corrections at its first and last frame.
+    let holds: Vec<Hold> = plants
+        .iter()
+        .map(|plant| {
+            let continued = plant.start == kept_frames && kept_frames > 0;
+            let (anchor, foot) = if continued {
+                // A plant at the first cleaned frame: the foot stays where the kept frames leave it.
+                (ankle(kept_frames - 1), global[kept_frames - 1][ankle_joint])
+            } else {
+                let n = plant.len() as f32;
+                let mean = plant.clone().map(ankle).fold([0.0; 3], add);
+                let position = [mean[0] / n, (mean[1] / n).max(flat_ankle_height), mean[2] / n];
+                (position, Mat3::mean(plant.clone().map(|f| global[f][ankle_joint])))
+            };
+            let correction =
+                |f: usize| Correction { shift: sub(anchor, free.ankle[f]), turn: foot.mul(&free.foot[f].transpose()) };
+            Hold {
+                plant: plant.clone(),
+                continued,
+                anchor,
+                foot,
+                first: correction(plant.start),
+                last: correction(plant.end - 1),
             }
+        })
+        .collect();
+    // The swings: from the previous plant's last frame (or nothing) to the next plant's first (or nothing).
+    let none = Correction { shift: [0.0; 3], turn: Mat3::IDENTITY };
+    let mut swings = Vec::new();
+    let mut from = (kept_frames.saturating_sub(1), none, true);
+    for hold in &holds {
+        swings.push((from, (hold.plant.start, hold.first, false)));
+        from = (hold.plant.end - 1, hold.last, false);
+    }
+    swings.push((from, (frames, none, true)));
+    for ((start, before, free_before), (end, after, free_after)) in swings {
+        // An end with no plant is reached SWING_EASE_FRAMES away from the plant at the other end.
+        let start = if free_before { start.max(end.saturating_sub(SWING_EASE_FRAMES + 1)) } else { start };
+        let end = if free_after { end.min(start + SWING_EASE_FRAMES + 1) } else { end };
+        for f in start.max(kept_frames)..end.min(frames) {
+            let x = smoothstep((f - start) as f32 / (end - start) as f32);
+            let shift = add(scale(before.shift, 1.0 - x), scale(after.shift, x));
+            targets.ankle[f] = add(free.ankle[f], shift);
+            targets.foot[f] = nlerp(&before.turn, &after.turn, x).mul(&free.foot[f]);
         }
     }
-    for (f, hold) in strongest.into_iter().enumerate() {
-        if let Some((w, anchor, foot)) = hold {
-            targets.ankle[f] = add(scale(anchor, w), scale(targets.ankle[f], 1.0 - w));
-            targets.foot[f] = nlerp(&targets.foot[f], &foot, w);
+    for hold in &holds {
+        for f in hold.plant.clone() {
+            let landed =
+                if hold.continued { 1.0 } else { (f - hold.plant.start + 1) as f32 / (LANDING_FRAMES + 1) as f32 };
+            let w = smoothstep(landed);
+            let landing = (add(free.ankle[f], hold.first.shift), hold.first.turn.mul(&free.foot[f]));
+            targets.ankle[f] = add(scale(hold.anchor, w), scale(landing.0, 1.0 - w));
+            targets.foot[f] = nlerp(&landing.1, &hold.foot, w);
         }
     }
     targets
+}
+
+/// A footplant and where it holds the foot.
+struct Hold {
+    plant: std::ops::Range<usize>,
+    /// It starts where the kept frames end, and holds the foot where they leave it.
+    continued: bool,
+    anchor: [f32; 3],
+    foot: Mat3,
+    /// The correction of the free leg at the plant's first and last frame.
+    first: Correction,
+    last: Correction,
+}
+
+/// What a target changes of the free leg: the ankle moved by `shift` (metres), the foot turned by
+/// `turn` (global, applied before the free foot's rotation).
+#[derive(Clone, Copy)]
+struct Correction {
+    shift: [f32; 3],
+    turn: Mat3,
 }
 
 /// `3x² − 2x³` of `x` clamped to [0, 1]: an ease with zero slope at both ends.

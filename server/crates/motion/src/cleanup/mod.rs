@@ -16,7 +16,9 @@ mod filter;
 mod limb;
 mod partners;
 
-pub use feet::{BLEND_FRAMES, LANDING_FRAMES, LIFT_RADIUS, MIN_PLANT_FRAMES, PLANT_MAX_SPEED_M_S, SMOOTHING_RADIUS};
+pub use feet::{
+    LANDING_FRAMES, LIFT_RADIUS, MIN_PLANT_FRAMES, PLANT_MAX_SPEED_M_S, SMOOTHING_RADIUS, SWING_EASE_FRAMES,
+};
 pub use partners::{PartnerReport, RESOLVED_M, SPREAD_FRAMES, SPREAD_PASSES};
 
 use crate::dance::DancerMotion;
