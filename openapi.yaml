@@ -322,15 +322,19 @@ components:
     format:
       name: format
       in: query
-      description: Output format (default json, or the format `Accept` names).
-      schema: { type: string, enum: [json, gltf, glb, bvh] }
+      description: >-
+        Output format (default json, or the format `Accept` names). `vrma` is one dancer's VRM
+        animation (binary glTF with `VRMC_vrm_animation` 1.0, served as `model/gltf-binary`) on the
+        VRM rig's T-pose: it needs `dancer`, takes `rig` `vrm` (or the default) and refuses
+        `mixamo` and `root_bone` (400 `invalid_parameter`); docs/rigs.md.
+      schema: { type: string, enum: [json, gltf, glb, bvh, vrma] }
     dancer:
       name: dancer
       in: query
       description: >-
         One dancer: `bvh` with it is that dancer's BVH (without it, a zip of both); `gltf`/`glb`
         with it hold that dancer's character alone, its bones named without the `lead_`/`follow_`
-        prefix. `json` always holds both and refuses it (400 `invalid_parameter`).
+        prefix; `vrma` requires it. `json` always holds both and refuses it (400 `invalid_parameter`).
       schema: { type: string, enum: [lead, follow] }
     in_place:
       name: in_place

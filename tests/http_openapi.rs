@@ -160,7 +160,8 @@ fn sample(schema: &Value) -> String {
 async fn every_documented_query_parameter_is_accepted_and_errors_are_documented_problems() {
     let doc = openapi();
     let data = tempfile::tempdir().unwrap();
-    let server = TestServer::start(FakeEngine::new(1, 8, Duration::from_millis(1)), data.path(), &[]).await;
+    // A queue long enough for every documented parameter's job (each is submitted at once).
+    let server = TestServer::start(FakeEngine::new(1, 32, Duration::from_millis(1)), data.path(), &[]).await;
     let mut failures = Vec::new();
     for (path, method) in [("/v1/dances", "post"), ("/v1/jobs", "post")] {
         let operation = &doc["paths"][path][method];
@@ -171,8 +172,10 @@ async fn every_documented_query_parameter_is_accepted_and_errors_are_documented_
             }
             let name = parameter["name"].as_str().unwrap();
             let mut query = format!("{name}={}", sample(&parameter["schema"]));
-            if name == "dancer" {
-                query.push_str("&format=bvh"); // a dancer applies to BVH only
+            match name {
+                "dancer" => query.push_str("&format=bvh"), // json, the default, holds both dancers
+                "root_bone" => query.push_str("&format=glb"), // a glTF option
+                _ => {}
             }
             let label = format!("{method} {path}?{query}");
             let request = server.client.post(server.url(&format!("{path}?{query}")));

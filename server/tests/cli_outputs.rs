@@ -87,7 +87,7 @@ fn impossible_outputs_are_refused_before_any_work() {
     let dir = workdir("refused");
     for (out, extra, message) in [
         ("both.bvh", &[][..], "holds one dancer"),
-        ("dance.json", &["--dancer", "lead"][..], "--dancer is for .bvh, .gltf and .glb"),
+        ("dance.json", &["--dancer", "lead"][..], "a .json holds both dancers"),
         ("both.zip", &["--dancer", "lead"][..], "--dancer is for .bvh"),
         ("dance.json", &["--rig", "vrm"][..], "`rig` does not apply to format `json`"),
         ("lead.bvh", &["--dancer", "lead", "--root-bone"][..], "`root_bone` does not apply to format `bvh`"),

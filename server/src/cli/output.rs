@@ -13,11 +13,11 @@ use duodance_motion::Dance;
 pub struct Output {
     /// Where to write the dance; the extension picks the format: `.json` (the dance document),
     /// `.gltf` / `.glb` (both dancers in one scene, or one with --dancer), `.bvh` (one dancer: --dancer), `.zip` (both
-    /// dancers' BVH), `.npy` (world joint positions, float32 [frames, 2, 22, 3]: lead, follow;
+    /// dancers' BVH), `.vrma` (one dancer's VRM animation, on the VRM rig: --dancer), `.npy` (world joint positions, float32 [frames, 2, 22, 3]: lead, follow;
     /// metres, SMPL joint order).
     #[arg(long)]
     pub out: PathBuf,
-    /// The dancer a `.bvh` holds (required for `.bvh`), or the one character a `.gltf` / `.glb`
+    /// The dancer a `.bvh` or `.vrma` holds (required for them), or the one character a `.gltf` / `.glb`
     /// holds (both without it; its bones then carry no `lead_`/`follow_` prefix). As HTTP `dancer`.
     #[arg(long, value_parser = ["lead", "follow"])]
     pub dancer: Option<String>,
@@ -27,7 +27,7 @@ pub struct Output {
     pub in_place: bool,
     /// The skeleton `.gltf` / `.glb` / `.bvh` name and pose their bones on: `smpl` (ours), `vrm`
     /// (VRM 1.0 humanoid bone names, T-pose rest) or `mixamo` (Mixamo names, T-pose rest); bone
-    /// maps in docs/rigs.md. As HTTP `rig`.
+    /// maps in docs/rigs.md. A `.vrma` is always `vrm` (and refuses `mixamo`). As HTTP `rig`.
     #[arg(long, default_value = "smpl", value_parser = Rig::NAMES)]
     pub rig: String,
     /// `.gltf` / `.glb`: a ground-plane `root` bone above each pelvis carries the travel and the
@@ -48,7 +48,7 @@ impl Output {
         let dancer = self.dancer.as_deref();
         let refuse_dancer = |format: &str| -> anyhow::Result<()> {
             match dancer {
-                Some(_) => bail!("--dancer is for .bvh, .gltf and .glb files; a .{format} holds both dancers"),
+                Some(_) => bail!("--dancer is for .bvh, .vrma, .gltf and .glb files; a .{format} holds both dancers"),
                 None => Ok(()),
             }
         };
@@ -64,6 +64,10 @@ impl Output {
                     "a .bvh file holds one dancer: pass --dancer lead or --dancer follow, or name a .zip for both"
                 ),
             },
+            "vrma" => match dancer {
+                Some(dancer) => Target::Encoded(Format::parse("vrma", Some(dancer))?),
+                None => bail!("a .vrma file holds one dancer: pass --dancer lead or --dancer follow"),
+            },
             "zip" => {
                 refuse_dancer("zip")?;
                 Target::Encoded(Format::BvhZip)
@@ -76,7 +80,10 @@ impl Output {
                 Target::Positions
             }
             other => {
-                bail!("{}: unknown output extension {other:?} (json, gltf, glb, bvh, zip, npy)", self.out.display())
+                bail!(
+                    "{}: unknown output extension {other:?} (json, gltf, glb, bvh, vrma, zip, npy)",
+                    self.out.display()
+                )
             }
         };
         if let Target::Encoded(format) = target {

@@ -46,7 +46,7 @@ impl OutputSpec {
     /// default, so the labels of earlier encodings stay as they were).
     pub fn label(&self) -> String {
         let format = match self.format {
-            Format::Bvh(dancer) | Format::Gltf(Some(dancer)) | Format::Glb(Some(dancer)) => {
+            Format::Bvh(dancer) | Format::Gltf(Some(dancer)) | Format::Glb(Some(dancer)) | Format::Vrma(dancer) => {
                 format!("{}-{}", self.format.extension(), dancer.name())
             }
             Format::BvhZip => "bvh-both".to_owned(),
@@ -119,6 +119,9 @@ mod tests {
             query(Some("json"), Some("lead")),
             rig("glb", "unreal"),
             rig("json", "vrm"),
+            query(Some("vrma"), None),
+            ResultQuery { rig: Some("mixamo".into()), ..query(Some("vrma"), Some("lead")) },
+            ResultQuery { root_bone: Some(true), ..query(Some("vrma"), Some("lead")) },
             root_bone("bvh"),
             root_bone("json"),
         ] {
@@ -127,6 +130,8 @@ mod tests {
         }
         assert!(OutputSpec::choose(&rig("bvh", "mixamo"), &none, "json").is_ok());
         assert!(OutputSpec::choose(&root_bone("gltf"), &none, "json").is_ok());
+        let vrma = ResultQuery { rig: Some("vrm".into()), ..query(Some("vrma"), Some("follow")) };
+        assert_eq!(OutputSpec::choose(&vrma, &none, "json").unwrap().format, Format::Vrma(Dancer::Follow));
     }
 
     #[test]
@@ -140,6 +145,8 @@ mod tests {
             Format::Bvh(Dancer::Lead),
             Format::Bvh(Dancer::Follow),
             Format::BvhZip,
+            Format::Vrma(Dancer::Lead),
+            Format::Vrma(Dancer::Follow),
         ];
         let mut labels = std::collections::HashSet::new();
         for format in formats {

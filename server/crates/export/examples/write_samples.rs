@@ -1,7 +1,9 @@
 //! Writes every export format, rig and option of a procedural duet into a directory, with
 //! `index.json` saying what each file must hold, for the real-client checks of
-//! `scripts/ci/40-export.sh` (glTF-Validator, three.js in Chromium) and `45-blender.sh` (Blender
-//! imports every glTF and BVH and compares it with the index), and for looking at by hand.
+//! `scripts/ci/40-export.sh` (glTF-Validator, three.js and three-vrm in Chromium) and
+//! `45-blender.sh` (Blender imports every glTF and BVH and compares it with the index), and for
+//! looking at by hand. Also each dancer's mannequin as a VRM 1.0 model (`mannequin-lead.vrm`),
+//! which the `.vrma` samples play on.
 //!
 //! `cargo run -p duodance-export --example write_samples -- OUT_DIR [SECONDS]` (default 10 s).
 
@@ -10,7 +12,8 @@ use std::process::ExitCode;
 
 use duodance_export::synthetic::synthetic_duet;
 use duodance_export::{
-    encode, render_preview_png, Dance, Dancer, ExportError, ExportOptions, Format, PreviewOptions, Rig, RootMotion,
+    encode, render_preview_png, vrm_model, Dance, Dancer, ExportError, ExportOptions, Format, PreviewOptions, Rig,
+    RootMotion,
 };
 use duodance_motion::cleanup::clean;
 use duodance_motion::skeleton::JOINT_COUNT;
@@ -71,6 +74,8 @@ fn write_all(out_dir: &Path, seconds: f32) -> Result<(), Box<dyn std::error::Err
         sample("follow", Format::Bvh(Dancer::Follow), world),
         sample("lead-mixamo", Format::Bvh(Dancer::Lead), mixamo),
         sample("duet-bvh", Format::BvhZip, world),
+        sample("lead", Format::Vrma(Dancer::Lead), world),
+        sample("follow", Format::Vrma(Dancer::Follow), world),
         Sample { stem: "duet-cleaned", format: Format::Glb(None), options: world, cleaned: true },
     ];
     let mut entries = Vec::new();
@@ -82,6 +87,11 @@ fn write_all(out_dir: &Path, seconds: f32) -> Result<(), Box<dyn std::error::Err
         if let Some(entry) = index_entry(source, sample, &file)? {
             entries.push(entry);
         }
+    }
+    for dancer in [Dancer::Lead, Dancer::Follow] {
+        let path = out_dir.join(format!("mannequin-{}.vrm", dancer.name()));
+        std::fs::write(&path, vrm_model(&dance, dancer)?)?;
+        println!("{}", path.display());
     }
     let index = serde_json::json!({ "fps": dance.fps, "entries": entries });
     std::fs::write(out_dir.join("index.json"), serde_json::to_vec_pretty(&index)?)?;
@@ -98,13 +108,14 @@ const CHECKED_JOINTS: [usize; 5] = [20, 21, 7, 8, 15];
 /// What `tests/export/blender_import.py` checks of one animation file: its characters and their
 /// bone names (the rig's, with the role in front where the file holds both), its frames, and the
 /// world positions of a few joints at a few frames, taken from the JSON document of the same
-/// dance and placement (the reference every format must match). `None` for JSON and the zip.
+/// dance and placement (the reference every format must match). `None` for JSON, the zip and
+/// the VRM animations (no armature for Blender: `tests/export/three-vrm.mjs` checks them).
 fn index_entry(dance: &Dance, sample: &Sample, file: &str) -> Result<Option<serde_json::Value>, ExportError> {
     let (kind, mesh, roles): (_, _, Vec<&str>) = match sample.format {
         Format::Gltf(None) | Format::Glb(None) => ("gltf", true, vec!["lead", "follow"]),
         Format::Gltf(Some(dancer)) | Format::Glb(Some(dancer)) => ("gltf", true, vec![dancer.name()]),
         Format::Bvh(dancer) => ("bvh", false, vec![dancer.name()]),
-        Format::Json | Format::BvhZip => return Ok(None),
+        Format::Json | Format::BvhZip | Format::Vrma(_) => return Ok(None),
     };
     let placement = ExportOptions { root_motion: sample.options.root_motion, ..Default::default() };
     let document: serde_json::Value = serde_json::from_slice(&encode(dance, Format::Json, &placement)?)?;

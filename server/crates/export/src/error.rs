@@ -15,9 +15,13 @@ pub enum ExportError {
     #[error("unknown rig `{0}` (expected one of {names})", names = crate::Rig::NAMES.join(", "))]
     UnknownRig(String),
     /// An option the requested format cannot carry (`dancer` for json, which always holds both;
-    /// `rig` for json, which is always SMPL; `root_bone` outside glTF).
+    /// `rig` for json, which is always SMPL, and a rig other than VRM for vrma; `root_bone`
+    /// outside glTF/GLB).
     #[error("`{option}` does not apply to format `{format}`")]
     OptionNotApplicable { option: &'static str, format: &'static str },
+    /// The format holds one dancer and the request named none (`vrma`).
+    #[error("format `{format}` holds one dancer: name it with `dancer` (lead or follow)")]
+    DancerRequired { format: &'static str },
     /// A preview option is out of its documented range.
     #[error("invalid preview option `{name}`: {message}")]
     InvalidPreviewOption { name: &'static str, message: String },
@@ -45,6 +49,7 @@ impl ExportError {
             | ExportError::UnknownDancer(_)
             | ExportError::UnknownRig(_)
             | ExportError::OptionNotApplicable { .. }
+            | ExportError::DancerRequired { .. }
             | ExportError::InvalidPreviewOption { .. } => ErrorCode::InvalidParameter,
             ExportError::InvalidDance(_)
             | ExportError::TooLarge { .. }

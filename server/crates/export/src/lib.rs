@@ -11,7 +11,8 @@
 //! - `root_motion`: the in-place option (the couple's travel removed).
 //! - `rig`: named humanoid rigs ([`Rig`]: SMPL, VRM 1.0, Mixamo) and their T-pose rest.
 //! - `json/` (the document's one layout, its writer; `read`: [`read_json`], [`ReadError`]),
-//!   `gltf/` (document, binary buffer, body mesh, GLB container), `bvh`, `preview`.
+//!   `gltf/` (document, binary buffer, body mesh, GLB container; `vrm`: the `.vrma` animation
+//!   and the mannequin as a VRM 1.0 model, [`vrm_model`]), `bvh`, `preview`.
 //! - [`synthetic`]: a procedural duet for tests and samples. Rotations and vectors come from
 //!   `duodance_motion::rotation`, the one rotation module.
 
@@ -63,7 +64,7 @@ impl FromStr for Dancer {
 
 /// An output file type. glTF holds both dancers, or one when a dancer is named (a character of
 /// its own for engines that import characters one by one); BVH holds one skeleton, hence one
-/// dancer; [`Format::BvhZip`] holds both.
+/// dancer; [`Format::BvhZip`] holds both; a VRM animation holds one dancer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Format {
     Json,
@@ -74,15 +75,21 @@ pub enum Format {
     Bvh(Dancer),
     /// `lead.bvh` and `follow.bvh` in one zip archive (deflate).
     BvhZip,
+    /// A VRM animation (`.vrma`: binary glTF with the `VRMC_vrm_animation` 1.0 extension) of one
+    /// dancer on the VRM rig's T-pose, for VRM avatars (three-vrm, UniVRM). Always the VRM rig:
+    /// [`ExportOptions::rig`] may be `smpl` (the default, read as "not named") or `vrm`, and
+    /// another standard rig is refused.
+    Vrma(Dancer),
 }
 
 impl Format {
     /// The format names accepted by [`Format::parse`].
-    pub const NAMES: [&'static str; 4] = ["json", "gltf", "glb", "bvh"];
+    pub const NAMES: [&'static str; 5] = ["json", "gltf", "glb", "bvh", "vrma"];
 
     /// Parses a request's `format` and optional `dancer`: `gltf`/`glb` with a dancer hold that
     /// dancer alone, `bvh` with a dancer is that dancer's BVH, `bvh` without one is the zip of
-    /// both; `json` always holds both and refuses a dancer.
+    /// both; `vrma` needs a dancer ([`ExportError::DancerRequired`] without one); `json` always
+    /// holds both and refuses a dancer.
     pub fn parse(format: &str, dancer: Option<&str>) -> Result<Format, ExportError> {
         let dancer = dancer.map(Dancer::from_str).transpose()?;
         match format {
@@ -93,6 +100,7 @@ impl Format {
             "gltf" => Ok(Format::Gltf(dancer)),
             "glb" => Ok(Format::Glb(dancer)),
             "bvh" => Ok(dancer.map_or(Format::BvhZip, Format::Bvh)),
+            "vrma" => dancer.map(Format::Vrma).ok_or(ExportError::DancerRequired { format: "vrma" }),
             other => Err(ExportError::UnknownFormat(other.to_string())),
         }
     }
@@ -106,6 +114,8 @@ impl Format {
             // BVH has no registered media type; it is plain ASCII text.
             Format::Bvh(_) => "text/plain; charset=utf-8",
             Format::BvhZip => "application/zip",
+            // No media type is registered for VRM; a `.vrma` is a GLB, and is served as one.
+            Format::Vrma(_) => "model/gltf-binary",
         }
     }
 
@@ -117,6 +127,7 @@ impl Format {
             Format::Glb(_) => "glb",
             Format::Bvh(_) => "bvh",
             Format::BvhZip => "zip",
+            Format::Vrma(_) => "vrma",
         }
     }
 }
@@ -138,7 +149,8 @@ pub enum RootMotion {
 pub struct ExportOptions {
     /// Every format.
     pub root_motion: RootMotion,
-    /// The animation formats (glTF/GLB, BVH); JSON is our document and always SMPL.
+    /// The animation formats (glTF/GLB, BVH); JSON is our document and always SMPL; a VRM
+    /// animation is always on the VRM rig (`smpl`, the default, or `vrm`; `mixamo` is refused).
     pub rig: Rig,
     /// glTF/GLB: a ground-plane `root` bone above each pelvis carries the character's travel and
     /// heading (its pelvis projected on the floor, and the pelvis' yaw), as engines that drive a
@@ -150,7 +162,12 @@ impl ExportOptions {
     /// Refuses an option the format cannot carry, so a request never silently loses one.
     pub fn check(&self, format: Format) -> Result<(), ExportError> {
         let name = format.extension();
-        if self.rig != Rig::Smpl && format == Format::Json {
+        let rig_refused = match format {
+            Format::Json => self.rig != Rig::Smpl,
+            Format::Vrma(_) => !matches!(self.rig, Rig::Smpl | Rig::Vrm),
+            _ => false,
+        };
+        if rig_refused {
             return Err(ExportError::OptionNotApplicable { option: "rig", format: name });
         }
         if self.root_bone && !matches!(format, Format::Gltf(_) | Format::Glb(_)) {
@@ -175,7 +192,18 @@ pub fn encode(dance: &Dance, format: Format, options: &ExportOptions) -> Result<
         Format::Glb(dancer) => gltf::encode_glb(&dance, dancer, options),
         Format::Bvh(dancer) => bvh::encode(&dance, dancer, options.rig),
         Format::BvhZip => bvh::encode_zip(&dance, options.rig),
+        Format::Vrma(dancer) => gltf::vrm::encode_vrma(&dance, dancer, options),
     }
+}
+
+/// The mannequin of `dancer` as a VRM 1.0 model (`.vrm`: binary glTF with the `VRMC_vrm` 1.0
+/// extension): the dancer's skeleton on the VRM rig in its T-pose rest, skinned with the body
+/// mesh of the glTF output, no animation. A [`Format::Vrma`] of the same dance and dancer plays on
+/// it joint for joint; any other VRM 1.0 avatar plays that animation too. The mesh is procedural;
+/// the model is released under CC0 1.0 (its `meta`).
+pub fn vrm_model(dance: &Dance, dancer: Dancer) -> Result<Vec<u8>, ExportError> {
+    validate::check_dance(dance)?;
+    gltf::vrm::encode_vrm_model(dance, dancer)
 }
 
 /// A PNG contact sheet of both dancers as stick figures at a few instants (front and top views).

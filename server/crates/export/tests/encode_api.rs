@@ -3,7 +3,7 @@
 
 use duodance_export::synthetic::synthetic_duet;
 use duodance_export::{
-    encode, render_preview_png, Dancer, ExportError, ExportOptions, Format, PreviewOptions, RootMotion,
+    encode, render_preview_png, Dancer, ExportError, ExportOptions, Format, PreviewOptions, Rig, RootMotion,
 };
 use serde_json::Value;
 
@@ -20,6 +20,32 @@ fn formats_parse_from_request_parameters() {
     assert_eq!(refused.code(), duodance_error_code::ErrorCode::InvalidParameter);
     assert_eq!(Format::Glb(Some(Dancer::Follow)).content_type(), "model/gltf-binary");
     assert_eq!(Format::BvhZip.extension(), "zip");
+}
+
+#[test]
+fn a_vrm_animation_needs_a_dancer_and_takes_only_the_vrm_rig() {
+    assert_eq!(Format::parse("vrma", Some("lead")).unwrap(), Format::Vrma(Dancer::Lead));
+    let missing = Format::parse("vrma", None).unwrap_err();
+    assert!(matches!(missing, ExportError::DancerRequired { format: "vrma" }), "{missing:?}");
+    assert_eq!(missing.code(), duodance_error_code::ErrorCode::InvalidParameter);
+    assert!(Format::NAMES.contains(&"vrma"));
+    let vrma = Format::Vrma(Dancer::Follow);
+    assert_eq!((vrma.extension(), vrma.content_type()), ("vrma", "model/gltf-binary"));
+    for rig in [Rig::Smpl, Rig::Vrm] {
+        assert!(ExportOptions { rig, ..Default::default() }.check(vrma).is_ok(), "{rig:?}");
+    }
+    let refused = [
+        ExportOptions { rig: Rig::Mixamo, ..Default::default() },
+        ExportOptions { root_bone: true, rig: Rig::Vrm, ..Default::default() },
+    ];
+    for options in refused {
+        let error = encode(&synthetic_duet(3), vrma, &options).unwrap_err();
+        assert!(matches!(error, ExportError::OptionNotApplicable { format: "vrma", .. }), "{error:?}");
+    }
+    // `smpl` (the default) and `vrm` give the same file: a .vrma is always on the VRM rig.
+    let dance = synthetic_duet(12);
+    let vrm = ExportOptions { rig: Rig::Vrm, ..Default::default() };
+    assert_eq!(encode(&dance, vrma, &ExportOptions::default()).unwrap(), encode(&dance, vrma, &vrm).unwrap());
 }
 
 #[test]
@@ -71,13 +97,14 @@ fn in_place_json_says_so() {
     assert_eq!(document["root_motion"], "in_place");
 }
 
-const ALL_FORMATS: [Format; 6] = [
+const ALL_FORMATS: [Format; 7] = [
     Format::Json,
     Format::Gltf(None),
     Format::Glb(None),
     Format::Glb(Some(Dancer::Follow)),
     Format::Bvh(Dancer::Lead),
     Format::BvhZip,
+    Format::Vrma(Dancer::Lead),
 ];
 
 #[test]

@@ -15,16 +15,20 @@
 //! the couple and `lead` / `follow` each move one character (engines that play a clip per
 //! character); they share their keyframe data. The scene's `extras` carry the music's tempo and
 //! beat times, the root-motion mode, the rig and the generation settings.
+//!
+//! `vrm` builds the `.vrma` animation and the VRM mannequin from the same pieces ([`add_skeleton`]
+//! at rest, [`add_body`], [`keyframes`], [`animation`]).
 
 mod body;
 mod buffer;
 mod glb;
+pub mod vrm;
 
 use base64::Engine as _;
 use duodance_motion::rotation::{
     normalize_quat, quat_from_axis_angle, quat_mul, scale, Mat3, Quat, Vec3, QUAT_IDENTITY,
 };
-use duodance_motion::{Dance, DancerMotion};
+use duodance_motion::{Dance, DancerMotion, Skeleton};
 use gltf_json::accessor::Type;
 use gltf_json::animation::{Channel, Interpolation, Property, Sampler, Target};
 use gltf_json::material::{PbrBaseColorFactor, PbrMetallicRoughness, StrengthFactor};
@@ -59,17 +63,9 @@ pub fn encode_glb(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions
 /// The document (buffer 0 without a URI) and the bytes of buffer 0. `options.root_motion` only
 /// labels the scene's extras: the caller has already applied it to `dance`.
 fn build(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Result<(Root, Vec<u8>), ExportError> {
-    let mut root = Root {
-        asset: gltf_json::Asset {
-            generator: Some(format!("DuoDance {}", env!("CARGO_PKG_VERSION"))),
-            ..Default::default()
-        },
-        ..Default::default()
-    };
+    let mut root = new_root();
     let mut buffer = BufferBuilder::default();
-    let frames = dance.frame_count();
-    let times: Vec<f32> = (0..frames).map(|f| f as f32 / dance.fps).collect();
-    let time_input = buffer.push_f32(&mut root, &times, Type::Scalar, Usage::Other, true);
+    let time_input = push_key_times(&mut root, &mut buffer, dance);
 
     let characters: Vec<(&str, &DancerMotion, [f32; 4])> = dance
         .dancers()
@@ -86,9 +82,10 @@ fn build(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Resu
         let motion = on_rig(motion, options.rig)?;
         let prefix = if prefixed { format!("{role}_") } else { String::new() };
         let look = Look { role, prefix: &prefix, colour, root_bone: options.root_bone };
-        let character = add_character(&mut root, &mut buffer, &look, &motion)?;
+        let character = add_skeleton(&mut root, &look, &motion, NodePose::FirstFrame);
+        let body = add_body(&mut root, &mut buffer, &look, &motion.skeleton, &character)?;
         tracks.push((role, keyframes(&mut root, &mut buffer, &motion, &character)));
-        scene_nodes.extend([character.node, character.body]);
+        scene_nodes.extend([character.node, body]);
     }
     if tracks.len() > 1 {
         let all: Vec<Track> = tracks.iter().flat_map(|(_, t)| t.iter().copied()).collect();
@@ -97,10 +94,33 @@ fn build(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Resu
     for (role, track) in &tracks {
         root.push(animation(role, time_input, track));
     }
+    push_scene(&mut root, scene_nodes, Some(scene_extras(dance, options)))?;
+    let bin = finish_buffer(&mut root, buffer)?;
+    Ok((root, bin))
+}
 
-    let extras = serde_json::json!({
+/// An empty document naming its generator.
+fn new_root() -> Root {
+    Root {
+        asset: gltf_json::Asset {
+            generator: Some(format!("DuoDance {}", env!("CARGO_PKG_VERSION"))),
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
+/// The keyframe times of the animations: one per frame, `frame / fps` s.
+fn push_key_times(root: &mut Root, buffer: &mut BufferBuilder, dance: &Dance) -> Index<Accessor> {
+    let times: Vec<f32> = (0..dance.frame_count()).map(|f| f as f32 / dance.fps).collect();
+    buffer.push_f32(root, &times, Type::Scalar, Usage::Other, true)
+}
+
+/// The scene's `extras`: the music's tempo and beats, the placement, rig and generation settings.
+fn scene_extras(dance: &Dance, options: &ExportOptions) -> serde_json::Value {
+    serde_json::json!({
         "fps": dance.fps,
-        "frame_count": frames,
+        "frame_count": dance.frame_count(),
         "root_motion": options.root_motion,
         "rig": options.rig,
         "root_bone": options.root_bone,
@@ -112,15 +132,23 @@ fn build(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Resu
         "model_version": dance.generation.model_version,
         "seed": dance.generation.seed,
         "warnings": dance.warnings,
-    });
+    })
+}
+
+/// The default scene `duet` with `nodes` as its roots.
+fn push_scene(root: &mut Root, nodes: Vec<Index<Node>>, extras: Option<serde_json::Value>) -> Result<(), ExportError> {
     let scene = root.push(Scene {
         name: Some("duet".into()),
-        nodes: scene_nodes,
+        nodes,
         extensions: None,
-        extras: Some(serde_json::value::to_raw_value(&extras)?),
+        extras: extras.map(|e| serde_json::value::to_raw_value(&e)).transpose()?,
     });
     root.scene = Some(scene);
+    Ok(())
+}
 
+/// Closes buffer 0: pads it, declares it in the document (without a URI) and returns its bytes.
+fn finish_buffer(root: &mut Root, mut buffer: BufferBuilder) -> Result<Vec<u8>, ExportError> {
     buffer.pad_to(4);
     if u32::try_from(buffer.bytes.len()).is_err() {
         return Err(ExportError::TooLarge { bytes: buffer.bytes.len() });
@@ -132,7 +160,7 @@ fn build(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Resu
         extensions: None,
         extras: Default::default(),
     });
-    Ok((root, buffer.bytes))
+    Ok(buffer.bytes)
 }
 
 /// How one character is named and dressed.
@@ -147,12 +175,20 @@ struct Look<'a> {
     root_bone: bool,
 }
 
+/// The transforms the joint nodes hold outside the animation.
+#[derive(Clone, Copy, PartialEq)]
+enum NodePose {
+    /// Frame 0's pose, so a viewer that does not play the animation shows the dance's start.
+    FirstFrame,
+    /// The rest pose: every rotation identity, the pelvis at its rest offset (the root bone, if
+    /// any, at the origin). VRM requires its humanoid nodes to rest so, in the T-pose.
+    Rest,
+}
+
 /// The nodes of one character.
 struct Character {
     /// The character's node (`lead` / `follow`).
     node: Index<Node>,
-    /// The skinned mesh node (`lead_body`).
-    body: Index<Node>,
     /// Joint nodes in skeleton order.
     joints: Vec<Index<Node>>,
     /// The ground-plane root bone and the motion it carries, when asked for.
@@ -206,12 +242,8 @@ fn heading(pelvis: Quat) -> f32 {
     (forward[0] - left[2]).atan2(forward[2] + left[0])
 }
 
-fn add_character(
-    root: &mut Root,
-    buffer: &mut BufferBuilder,
-    look: &Look,
-    motion: &DancerMotion,
-) -> Result<Character, ExportError> {
+/// The joint hierarchy of one character under its character node, the joints posed `pose`.
+fn add_skeleton(root: &mut Root, look: &Look, motion: &DancerMotion, pose: NodePose) -> Character {
     let (role, prefix) = (look.role, look.prefix);
     let skeleton = &motion.skeleton;
     let joint_count = skeleton.joint_count();
@@ -222,10 +254,11 @@ fn add_character(
     for joint in 0..joint_count {
         let children: Vec<Index<Node>> =
             (joint + 1..joint_count).filter(|&c| skeleton.parents[c] == Some(joint)).map(|c| joints[c]).collect();
-        let (translation, rotation) = match (joint, &root_motion) {
-            (0, Some(split)) => (split.pelvis_translation[0], split.pelvis_rotation[0]),
-            (0, None) => (motion.root_translation[0], motion.frame_rotations(0)[0]),
-            _ => (skeleton.offsets[joint], motion.frame_rotations(0)[joint]),
+        let (translation, rotation) = match (pose, joint, &root_motion) {
+            (NodePose::Rest, _, _) => (skeleton.offsets[joint], QUAT_IDENTITY),
+            (NodePose::FirstFrame, 0, Some(split)) => (split.pelvis_translation[0], split.pelvis_rotation[0]),
+            (NodePose::FirstFrame, 0, None) => (motion.root_translation[0], motion.frame_rotations(0)[0]),
+            (NodePose::FirstFrame, _, _) => (skeleton.offsets[joint], motion.frame_rotations(0)[joint]),
         };
         root.push(Node {
             name: Some(format!("{prefix}{}", skeleton.joint_names[joint])),
@@ -236,10 +269,14 @@ fn add_character(
         });
     }
     let root_bone = root_motion.map(|split| {
+        let (translation, rotation) = match pose {
+            NodePose::Rest => ([0.0; 3], QUAT_IDENTITY),
+            NodePose::FirstFrame => (split.root_translation[0], split.root_rotation[0]),
+        };
         let node = root.push(Node {
             name: Some(format!("{prefix}root")),
-            translation: Some(split.root_translation[0]),
-            rotation: Some(UnitQuaternion(split.root_rotation[0])),
+            translation: Some(translation),
+            rotation: Some(UnitQuaternion(rotation)),
             children: Some(vec![joints[0]]),
             ..Default::default()
         });
@@ -247,15 +284,28 @@ fn add_character(
     });
     let top = root_bone.as_ref().map_or(joints[0], |(node, _)| *node);
     let node = root.push(Node { name: Some(role.to_string()), children: Some(vec![top]), ..Default::default() });
+    Character { node, joints, root_bone }
+}
 
+/// The skinned body of `character` (`lead_body`: its skin, mesh and material); returns its node,
+/// which must be a scene root.
+fn add_body(
+    root: &mut Root,
+    buffer: &mut BufferBuilder,
+    look: &Look,
+    skeleton: &Skeleton,
+    character: &Character,
+) -> Result<Index<Node>, ExportError> {
+    let role = look.role;
+    let joint_count = skeleton.joint_count();
     // Bind pose = rest pose: joint j sits at its rest position with identity rotation; the root
     // bone, last of the skin's joints so the mesh's joint indices stay the skeleton's, at the origin.
     let mut inverse_bind: Vec<f32> = body::rest_positions(skeleton)
         .into_iter()
         .flat_map(|p| translation_matrix_column_major(scale(p, -1.0)))
         .collect();
-    let mut skin_joints = joints.clone();
-    if let Some((node, _)) = &root_bone {
+    let mut skin_joints = character.joints.clone();
+    if let Some((node, _)) = &character.root_bone {
         inverse_bind.extend(translation_matrix_column_major([0.0; 3]));
         skin_joints.push(*node);
     }
@@ -264,7 +314,7 @@ fn add_character(
         name: Some(format!("{role}_skin")),
         inverse_bind_matrices: Some(inverse_bind_matrices),
         joints: skin_joints,
-        skeleton: Some(node),
+        skeleton: Some(character.node),
         extensions: None,
         extras: Default::default(),
     });
@@ -313,7 +363,7 @@ fn add_character(
         skin: Some(skin),
         ..Default::default()
     });
-    Ok(Character { node, body, joints, root_bone })
+    Ok(body)
 }
 
 /// One animated property of one node and the accessor of its values (one per keyframe).

@@ -5,6 +5,8 @@
 
 use serde_json::Value;
 
+pub mod gltf_asset;
+
 /// Tolerance of the round trips: 1 mm, far below what a viewer shows.
 pub const ROUND_TRIP_TOLERANCE_M: f64 = 1e-3;
 
