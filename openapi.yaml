@@ -431,9 +431,9 @@ components:
         most as many frames as the longest accepted song (`--max-audio-s`), and at most
         `--max-motion-bytes` (48 MiB by default, 413 beyond). The JSON export takes about 2.3 KB
         per frame, so the default holds a 10-minute dance (18,000 frames, about 42 MB) beside
-        the audio. The new dance starts where the song does, at the given motion's first kept
-        frame moved to the origin facing +Z (the lead's pelvis at x = z = 0). Any other part is
-        refused (400).
+        the audio. The new dance starts where the song does, in the given motion's own frame
+        (its first kept frame where it was, facing where it faced), and a given `lead` comes back
+        exactly as it was sent, frame for frame. Any other part is refused (400).
       content:
         audio/*:
           schema: { type: string, format: binary }

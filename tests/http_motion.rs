@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use duodance_e2e::{shared_music, tiny_model_engine, FakeEngine, TestServer};
 use duodance_export::{read_json, synthetic::synthetic_duet, ExportOptions, Format};
-use duodance_motion::{Dance, DancerMotion, PlanarTransform};
+use duodance_motion::Dance;
 use reqwest::multipart::{Form, Part};
 use serde_json::{json, Value};
 
@@ -37,16 +37,6 @@ async fn problem(response: reqwest::Response) -> (u16, String, String) {
 
 fn read(bytes: &[u8]) -> Dance {
     read_json(bytes, 100_000).expect("the service writes readable dances")
-}
-
-/// Positions of `frames` of `motion` with the lead's frame `at` made canonical (the lead's
-/// pelvis at x = z = 0, facing +Z; docs/contracts.md §3): `[frames × 22]`.
-fn canonical(motion: &DancerMotion, frames: std::ops::Range<usize>, lead: &DancerMotion, at: usize) -> Vec<[f32; 3]> {
-    let pose: Vec<f32> = lead.frame_positions(at).iter().flatten().copied().collect();
-    let transform = PlanarTransform::canonical_of_frame(&pose);
-    frames
-        .flat_map(|f| motion.frame_positions(f).iter().map(|&p| transform.apply_point(p)).collect::<Vec<_>>())
-        .collect()
 }
 
 /// The largest distance between corresponding points, metres.
@@ -81,11 +71,11 @@ async fn reactive_mode_dances_the_given_lead_and_generates_a_follow() {
     assert_eq!(a.headers()["x-duodance-cache"], "miss");
     let a_bytes = a.bytes().await.unwrap();
     let (a, b) = (read(&a_bytes), read(&reactive(3).await.bytes().await.unwrap()));
-    let want = canonical(&given.lead, 0..181, &given.lead, 0);
     for dance in [&a, &b] {
         assert_eq!(dance.frame_count(), 181);
-        let moved = farthest(&dance.lead.positions, &want);
-        assert!(moved < 1e-3, "the given lead moved by {moved} m");
+        // Exactly as sent, in the caller's frame (the JSON's 1e-5 m rounding aside).
+        let moved = farthest(&dance.lead.positions, &given.lead.positions);
+        assert!(moved < 2e-5, "the given lead moved by {moved} m");
     }
     let apart = farthest(&a.follow.positions, &b.follow.positions);
     assert!(apart > 0.01, "the follow must depend on the seed (differs by {apart} m)");
@@ -133,9 +123,9 @@ async fn a_job_continues_a_dance_from_its_last_seconds() {
     let after = server.client.get(server.url(&format!("{location}/result?format=json"))).send().await.unwrap();
     let (before, after) = (read(&before), read(&after.bytes().await.unwrap()));
     assert_eq!(after.frame_count(), 121);
-    // 0.5 s = the last 15 of the 91 frames, canonical at their first, start the new dance.
+    // 0.5 s = the last 15 of the 91 frames start the new dance, where they were.
     for (kept, continued) in [(&before.lead, &after.lead), (&before.follow, &after.follow)] {
-        let moved = farthest(&continued.positions[..15 * 22], &canonical(kept, 76..91, &before.lead, 76));
+        let moved = farthest(&continued.positions[..15 * 22], &kept.positions[76 * 22..91 * 22]);
         assert!(moved < 1e-3, "the prefix moved by {moved} m");
     }
     server.stop().await.unwrap();

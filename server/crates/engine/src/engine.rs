@@ -188,7 +188,7 @@ mod tests {
 
     use super::*;
     use crate::job::Progress;
-    use crate::testing::{canonical_positions, engine_config, farthest, given, no_progress, wav};
+    use crate::testing::{elsewhere, engine_config, given, no_progress, wav};
 
     impl Engine {
         /// Resolves and submits in one, then waits.
@@ -259,14 +259,12 @@ mod tests {
         let free = engine
             .run(wav(3.0), GenerateOptions { seed: 1, steps: Some(2), ..Default::default() }, GivenMotion::default())
             .unwrap();
-        let motion = GivenMotion { lead: Some(given(&free)), prefix: None };
+        let motion = GivenMotion { lead: Some(given(&elsewhere(&free))), prefix: None };
         let options = GenerateOptions { seed: 9, steps: Some(2), ..Default::default() };
         let reactive = || engine.run(wav(3.0), options.clone(), motion.clone()).unwrap();
         let (a, b) = (reactive(), reactive());
         assert_eq!(serde_json::to_vec(&a).unwrap(), serde_json::to_vec(&b).unwrap());
-        let given_lead = &motion.lead.as_ref().unwrap().dance.lead;
-        let want = canonical_positions(given_lead, 0..free.frame_count(), given_lead, 0);
-        assert!(farthest(&a.lead.positions, &want) < 1e-3);
+        assert!(a.lead == motion.lead.as_ref().unwrap().dance.lead, "the given lead comes back as it was sent");
         let both = GivenMotion { prefix: motion.lead.clone(), ..motion };
         let refused = engine.resolve(options, &both);
         assert!(matches!(refused, Err(GenerateError::InvalidParameter { name: "prefix", .. })));

@@ -2,9 +2,11 @@
 //! dance documents and turned into the sampler's constraints (inpainting, docs/contracts.md §5).
 
 use duodance_inference::Constraints;
+use duodance_motion::kinematics::forward_kinematics;
 use duodance_motion::representation::{encode_dancer, DANCER_DIMS, PAIR_DIMS};
+use duodance_motion::rotation::Mat3;
 use duodance_motion::skeleton::FPS;
-use duodance_motion::{Dance, PlanarTransform};
+use duodance_motion::{Dance, DancerMotion, PlanarTransform};
 use sha2::{Digest, Sha256};
 
 use crate::error::GenerateError;
@@ -128,6 +130,53 @@ impl GivenMotion {
         });
         Constraints { prefix, lead }
     }
+}
+
+impl GivenMotion {
+    /// Puts a generated dance into the given motion's frame, the caller's. The sampler works
+    /// canonical at the given motion's first kept frame ([`constraints`](Self::constraints)), so
+    /// both dancers are moved back by the inverse of that frame's canonical transform; then a
+    /// given lead replaces the generated one exactly as it was sent, for as many frames as it
+    /// has (after a shorter lead the generated lead goes on, posed on the given lead's skeleton).
+    /// Without given motion the dance stays where the sampler put it (canonical at frame 0).
+    pub(crate) fn restore(&self, dance: &mut Dance, prefix_frames: usize) {
+        let (reference, frame) = match (&self.lead, &self.prefix) {
+            (Some(lead), _) => (&lead.dance.lead, 0),
+            (None, Some(prefix)) => (&prefix.dance.lead, prefix.dance.frame_count() - prefix_frames),
+            (None, None) => return,
+        };
+        let pose: Vec<f32> = reference.frame_positions(frame).iter().flatten().copied().collect();
+        let back = PlanarTransform::canonical_of_frame(&pose).inverse();
+        back.apply_to_motion(&mut dance.lead);
+        back.apply_to_motion(&mut dance.follow);
+        if let Some(lead) = &self.lead {
+            dance.lead = given_lead_then_generated(&lead.dance.lead, &dance.lead);
+        }
+    }
+}
+
+/// The given lead's frames as they are, then the generated lead's frames past its end, the
+/// generated rotations and root posed on the given skeleton (forward kinematics).
+fn given_lead_then_generated(given: &DancerMotion, generated: &DancerMotion) -> DancerMotion {
+    let joints = given.skeleton.joint_count();
+    let kept = given.frame_count().min(generated.frame_count());
+    let mut lead = DancerMotion {
+        skeleton: given.skeleton.clone(),
+        positions: given.positions[..kept * joints].to_vec(),
+        local_rotations: given.local_rotations[..kept * joints].to_vec(),
+        root_translation: given.root_translation[..kept].to_vec(),
+        foot_contacts: given.foot_contacts[..kept].to_vec(),
+    };
+    for f in kept..generated.frame_count() {
+        let rotations = generated.frame_rotations(f);
+        let local: Vec<Mat3> = rotations.iter().map(|&q| Mat3::from_quat(q)).collect();
+        let root = generated.root_translation[f];
+        lead.positions.extend(forward_kinematics(&lead.skeleton, root, &local).position);
+        lead.local_rotations.extend_from_slice(rotations);
+        lead.root_translation.push(root);
+        lead.foot_contacts.push(generated.foot_contacts[f]);
+    }
+    lead
 }
 
 /// `frames` (whole 262-value dancer frames, lead first) moved by the canonical transform of

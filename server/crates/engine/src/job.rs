@@ -83,7 +83,7 @@ pub(crate) fn generate(worker: Worker<'_>, job: JobInput<'_>) -> Result<Dance, G
 }
 
 /// Audio features (raw `[F, A]`) → the dance: the sampler with the given motion kept, then
-/// both dancers decoded. Everything of a generation after the audio front end, on any
+/// both dancers decoded and put in the given motion's frame (a given lead exactly as sent). Everything of a generation after the audio front end, on any
 /// [`Denoiser`].
 pub(crate) fn sample_dance(
     denoiser: &mut dyn Denoiser,
@@ -113,7 +113,7 @@ pub(crate) fn sample_dance(
         decode_dancer(&output.motion, PAIR_DIMS, offset, skeleton, RotationSource::default())
             .map_err(|e| GenerateError::Internal(format!("decoding the motion: {e}")))
     };
-    Ok(Dance {
+    let mut dance = Dance {
         fps: model.manifest.motion.fps as f32,
         lead: decode(0, &model.skeleton.lead)?,
         follow: decode(DANCER_DIMS, &model.skeleton.follow)?,
@@ -129,7 +129,9 @@ pub(crate) fn sample_dance(
             cleanup: None,
         },
         warnings: Vec::new(),
-    })
+    };
+    job.motion.restore(&mut dance, job.prefix_frames());
+    Ok(dance)
 }
 
 /// The samples of `[start_s, start_s + duration_s)`; at least one second must remain.
@@ -162,19 +164,20 @@ fn crop<'a>(samples: &'a [f32], request: &ResolvedRequest) -> Result<&'a [f32], 
 mod tests {
     use crate::given::GivenMotion;
     use crate::request::GenerateOptions;
-    use crate::testing::{canonical_positions, farthest, given, FakeRun};
+    use crate::testing::{elsewhere, farthest, given, FakeRun};
 
     #[test]
-    fn a_given_lead_is_danced_from_the_first_frame_and_only_the_follow_is_generated() {
+    fn a_given_lead_comes_back_exactly_and_only_the_follow_is_generated_beside_it() {
         let run = FakeRun::new();
         let free = run.dance_with(1, &GivenMotion::default(), None);
-        let lead = given(&free);
+        let lead = given(&elsewhere(&free));
         let motion = GivenMotion { lead: Some(lead.clone()), prefix: None };
         let (a, b) = (run.dance_with(2, &motion, None), run.dance_with(3, &motion, None));
-        let want = canonical_positions(&lead.dance.lead, 0..211, &lead.dance.lead, 0);
         for reactive in [&a, &b] {
-            let worst = farthest(&reactive.lead.positions, &want);
-            assert!(worst < 1e-3, "the lead moved by {worst} m");
+            assert!(reactive.lead == lead.dance.lead, "the lead must come back as it was sent");
+            // The follow dances in the caller's frame, beside the lead (4.7 m from the origin).
+            let apart = farthest(&reactive.follow.positions[..1], &reactive.lead.positions[..1]);
+            assert!(apart < 2.0, "the follow's pelvis is {apart} m from the lead's");
         }
         assert!(farthest(&a.follow.positions, &b.follow.positions) > 0.05, "the follow must depend on the seed");
         let again = run.dance_with(2, &motion, None);
@@ -182,20 +185,19 @@ mod tests {
     }
 
     #[test]
-    fn a_prefix_reappears_canonical_at_the_start_of_the_continuation() {
+    fn a_prefix_reappears_where_it_was_at_the_start_of_the_continuation() {
         let run = FakeRun::new();
-        let before = run.dance_with(1, &GivenMotion::default(), None);
+        let before = elsewhere(&run.dance_with(1, &GivenMotion::default(), None));
         let motion = GivenMotion { lead: None, prefix: Some(given(&before)) };
         let after = run.dance_with(4, &motion, Some(2.0));
-        // The last 2 s = 60 frames of the 211, canonical at their first frame (150).
+        // The last 2 s = 60 frames of the 211, where the given dance has them.
         for (kept, continued) in [(&before.lead, &after.lead), (&before.follow, &after.follow)] {
-            let want = canonical_positions(kept, 151..211, &before.lead, 151);
-            let worst = farthest(&continued.positions[..60 * 22], &want);
+            let worst = farthest(&continued.positions[..60 * 22], &kept.positions[151 * 22..]);
             assert!(worst < 1e-3, "the prefix moved by {worst} m");
         }
         let after_default = run.dance_with(4, &motion, None);
-        let want = canonical_positions(&before.lead, 181..211, &before.lead, 181);
-        assert!(farthest(&after_default.lead.positions[..30 * 22], &want) < 1e-3, "the default keeps the last second");
+        let worst = farthest(&after_default.lead.positions[..30 * 22], &before.lead.positions[181 * 22..]);
+        assert!(worst < 1e-3, "the default keeps the last second");
         assert!(
             farthest(&after_default.lead.positions[30 * 22..60 * 22], &after.lead.positions[30 * 22..60 * 22]) > 0.01
         );

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use duodance_audio::{constants::SAMPLE_RATE, Decoder};
 use duodance_inference::{FakeDenoiser, Model};
-use duodance_motion::{Dance, DancerMotion, MusicInfo, PlanarTransform};
+use duodance_motion::{Dance, MusicInfo, PlanarTransform};
 use tokio_util::sync::CancellationToken;
 
 use duodance_test_support::{wav_bytes, WavFormat};
@@ -101,19 +101,14 @@ pub fn given(dance: &Dance) -> GivenDance {
     GivenDance::read(MotionPart::Lead, &document, 600.0).unwrap()
 }
 
-/// Joint positions of frames `frames` of a dancer, moved so that `reference` (a frame of
-/// the lead) is canonical (docs/contracts.md §3): `[frames][22]`.
-pub fn canonical_positions(
-    motion: &DancerMotion,
-    frames: std::ops::Range<usize>,
-    reference: &DancerMotion,
-    at: usize,
-) -> Vec<[f32; 3]> {
-    let pose: Vec<f32> = reference.frame_positions(at).iter().flatten().copied().collect();
-    let canonical = PlanarTransform::canonical_of_frame(&pose);
-    frames
-        .flat_map(|f| motion.frame_positions(f).iter().map(|&p| canonical.apply_point(p)).collect::<Vec<_>>())
-        .collect()
+/// `dance` moved off the origin and turned, as a caller's own scene would have it: a given
+/// motion comes back in this frame, not the sampler's canonical one.
+pub fn elsewhere(dance: &Dance) -> Dance {
+    let mut moved = dance.clone();
+    let transform = PlanarTransform { angle: 1.3, tx: 4.0, tz: -2.5 };
+    transform.apply_to_motion(&mut moved.lead);
+    transform.apply_to_motion(&mut moved.follow);
+    moved
 }
 
 pub fn farthest(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {

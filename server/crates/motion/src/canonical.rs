@@ -1,6 +1,7 @@
 //! Heading and the canonical transform of a pair frame (docs/contracts.md §3), and the planar
 //! rigid transforms (rotation about +Y, translation in x–z) that relate stitched windows.
 
+use crate::dance::DancerMotion;
 use crate::representation::{DANCER_DIMS, POSITIONS, VELOCITIES};
 use crate::rotation::{sub, Mat3};
 use crate::skeleton::{JOINT_COUNT, LEFT_HIP, LEFT_SHOULDER, RIGHT_HIP, RIGHT_SHOULDER};
@@ -74,6 +75,20 @@ impl PlanarTransform {
     pub fn rotation(&self) -> Mat3 {
         Mat3::rotation_y(self.angle)
     }
+
+    /// Moves a decoded dancer: its positions and root translation, and its root's rotation
+    /// turned by the yaw (the other local rotations are relative to their parents), so its
+    /// positions stay the forward kinematics of its rotations.
+    pub fn apply_to_motion(&self, motion: &mut DancerMotion) {
+        let joints = motion.skeleton.joint_count();
+        let turn = self.rotation();
+        for p in motion.positions.iter_mut().chain(motion.root_translation.iter_mut()) {
+            *p = self.apply_point(*p);
+        }
+        for root in motion.local_rotations.iter_mut().step_by(joints.max(1)) {
+            *root = turn.mul(&Mat3::from_quat(*root)).to_quat();
+        }
+    }
 }
 
 /// `R_y(a)` on `(x, z)`: `(x cos a + z sin a, −x sin a + z cos a)`.
@@ -103,6 +118,43 @@ pub fn heading(positions: &[f32]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kinematics::forward_kinematics;
+    use crate::rotation::quat_from_axis_angle;
+    use crate::skeleton::smpl_skeleton;
+
+    #[test]
+    fn a_moved_dancer_is_still_the_forward_kinematics_of_its_rotations() {
+        let offsets = (0..JOINT_COUNT).map(|j| [0.02 * j as f32, if j == 0 { 0.9 } else { -0.1 }, 0.01]).collect();
+        let skeleton = smpl_skeleton(offsets);
+        let mut motion = DancerMotion {
+            skeleton,
+            positions: Vec::new(),
+            local_rotations: Vec::new(),
+            root_translation: Vec::new(),
+            foot_contacts: Vec::new(),
+        };
+        for f in 0..4 {
+            let rotations: Vec<[f32; 4]> =
+                (0..JOINT_COUNT).map(|j| quat_from_axis_angle([0.3, 1.0, 0.2], 0.1 * (f + j) as f32)).collect();
+            let local: Vec<Mat3> = rotations.iter().map(|&q| Mat3::from_quat(q)).collect();
+            let root = [0.5 * f as f32, 0.9, -0.2];
+            motion.positions.extend(forward_kinematics(&motion.skeleton, root, &local).position);
+            motion.local_rotations.extend(rotations);
+            motion.root_translation.push(root);
+            motion.foot_contacts.push([false; 4]);
+        }
+        let before = motion.clone();
+        let transform = PlanarTransform { angle: 2.1, tx: -3.0, tz: 0.7 };
+        transform.apply_to_motion(&mut motion);
+        for f in 0..4 {
+            let local: Vec<Mat3> = motion.frame_rotations(f).iter().map(|&q| Mat3::from_quat(q)).collect();
+            let posed = forward_kinematics(&motion.skeleton, motion.root_translation[f], &local);
+            for (j, p) in posed.position.iter().enumerate() {
+                assert!(close(*p, motion.frame_positions(f)[j]), "frame {f} joint {j}");
+                assert!(close(*p, transform.apply_point(before.frame_positions(f)[j])));
+            }
+        }
+    }
 
     fn close(a: [f32; 3], b: [f32; 3]) -> bool {
         (0..3).all(|k| (a[k] - b[k]).abs() < 1e-5)
