@@ -43,6 +43,7 @@ paths:
         - $ref: "#/components/parameters/in_place"
         - $ref: "#/components/parameters/rig"
         - $ref: "#/components/parameters/root_bone"
+        - $ref: "#/components/parameters/skeleton_only"
         - $ref: "#/components/parameters/model"
         - $ref: "#/components/parameters/seed"
         - $ref: "#/components/parameters/steps"
@@ -96,6 +97,7 @@ paths:
         - $ref: "#/components/parameters/in_place"
         - $ref: "#/components/parameters/rig"
         - $ref: "#/components/parameters/root_bone"
+        - $ref: "#/components/parameters/skeleton_only"
         - $ref: "#/components/parameters/model"
         - $ref: "#/components/parameters/seed"
         - $ref: "#/components/parameters/steps"
@@ -225,6 +227,7 @@ paths:
         - $ref: "#/components/parameters/in_place"
         - $ref: "#/components/parameters/rig"
         - $ref: "#/components/parameters/root_bone"
+        - $ref: "#/components/parameters/skeleton_only"
         - name: If-None-Match
           in: header
           schema: { type: string }
@@ -358,6 +361,14 @@ components:
         `gltf`/`glb` only (400 `invalid_parameter` otherwise): a ground-plane `root` bone above
         each pelvis carries the character's travel and heading (the pelvis' floor projection and
         yaw), for engines that drive characters by root motion.
+      schema: { type: boolean }
+    skeleton_only:
+      name: skeleton_only
+      in: query
+      description: >-
+        `gltf`/`glb`: the skeletons (their skins, so importers build armatures) and animations
+        without the body meshes, for engines that bring their own characters. The other formats
+        hold no mesh anyway.
       schema: { type: boolean }
     model:
       name: model
@@ -550,6 +561,7 @@ components:
             in_place: { type: boolean }
             rig: { type: string, enum: [smpl, vrm, mixamo] }
             root_bone: { type: boolean }
+            skeleton_only: { type: boolean }
         model: { type: string }
         model_version: { type: string }
         options: { $ref: "#/components/schemas/GenerateOptions" }

@@ -34,6 +34,10 @@ pub struct Output {
     /// heading, for engines that drive characters by root motion. As HTTP `root_bone=true`.
     #[arg(long)]
     pub root_bone: bool,
+    /// `.gltf` / `.glb`: the skeletons and their animations without the body meshes, for engines
+    /// that bring their own characters. As HTTP `skeleton_only=true`.
+    #[arg(long)]
+    pub skeleton_only: bool,
 }
 
 /// What the extension asks for.
@@ -94,7 +98,12 @@ impl Output {
 
     fn options(&self) -> anyhow::Result<ExportOptions> {
         let root_motion = if self.in_place { RootMotion::InPlace } else { RootMotion::World };
-        Ok(ExportOptions { root_motion, rig: self.rig.parse()?, root_bone: self.root_bone })
+        Ok(ExportOptions {
+            root_motion,
+            rig: self.rig.parse()?,
+            root_bone: self.root_bone,
+            skeleton_only: self.skeleton_only,
+        })
     }
 
     /// Refuses an output this command could not write, before any work is done.

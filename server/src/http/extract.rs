@@ -63,6 +63,7 @@ pub struct ResultQuery {
     pub in_place: Option<bool>,
     pub rig: Option<String>,
     pub root_bone: Option<bool>,
+    pub skeleton_only: Option<bool>,
 }
 
 /// Query of `POST /v1/dances` and `POST /v1/jobs`: the result's encoding (the keys of

@@ -36,7 +36,12 @@ impl OutputSpec {
         let format = Format::parse(name, query.dancer.as_deref())?;
         let rig = query.rig.as_deref().map(str::parse::<Rig>).transpose()?.unwrap_or_default();
         let root_motion = if query.in_place.unwrap_or(false) { RootMotion::InPlace } else { RootMotion::World };
-        let options = ExportOptions { root_motion, rig, root_bone: query.root_bone.unwrap_or(false) };
+        let options = ExportOptions {
+            root_motion,
+            rig,
+            root_bone: query.root_bone.unwrap_or(false),
+            skeleton_only: query.skeleton_only.unwrap_or(false),
+        };
         options.check(format)?;
         Ok(Self { format, options })
     }
@@ -62,6 +67,9 @@ impl OutputSpec {
         }
         if self.options.root_bone {
             label.push_str(".root-bone");
+        }
+        if self.options.skeleton_only {
+            label.push_str(".skeleton");
         }
         label
     }
@@ -152,8 +160,9 @@ mod tests {
         for format in formats {
             for root_motion in [RootMotion::World, RootMotion::InPlace] {
                 for rig in [Rig::Smpl, Rig::Vrm, Rig::Mixamo] {
-                    for root_bone in [false, true] {
-                        let spec = OutputSpec { format, options: ExportOptions { root_motion, rig, root_bone } };
+                    for (root_bone, skeleton_only) in [(false, false), (true, false), (false, true), (true, true)] {
+                        let options = ExportOptions { root_motion, rig, root_bone, skeleton_only };
+                        let spec = OutputSpec { format, options };
                         assert!(labels.insert(spec.label()), "{}", spec.label());
                     }
                 }

@@ -70,6 +70,7 @@ fn write_all(out_dir: &Path, seconds: f32) -> Result<(), Box<dyn std::error::Err
         sample("duet-mixamo-root-bone", Format::Glb(None), ExportOptions { root_bone: true, ..mixamo }),
         sample("lead-mixamo", Format::Glb(Some(Dancer::Lead)), mixamo),
         sample("follow-vrm", Format::Gltf(Some(Dancer::Follow)), vrm),
+        sample("duet-mixamo-skeleton", Format::Glb(None), ExportOptions { skeleton_only: true, ..mixamo }),
         sample("lead", Format::Bvh(Dancer::Lead), world),
         sample("follow", Format::Bvh(Dancer::Follow), world),
         sample("lead-mixamo", Format::Bvh(Dancer::Lead), mixamo),
@@ -112,8 +113,10 @@ const CHECKED_JOINTS: [usize; 5] = [20, 21, 7, 8, 15];
 /// the VRM animations (no armature for Blender: `tests/export/three-vrm.mjs` checks them).
 fn index_entry(dance: &Dance, sample: &Sample, file: &str) -> Result<Option<serde_json::Value>, ExportError> {
     let (kind, mesh, roles): (_, _, Vec<&str>) = match sample.format {
-        Format::Gltf(None) | Format::Glb(None) => ("gltf", true, vec!["lead", "follow"]),
-        Format::Gltf(Some(dancer)) | Format::Glb(Some(dancer)) => ("gltf", true, vec![dancer.name()]),
+        Format::Gltf(None) | Format::Glb(None) => ("gltf", !sample.options.skeleton_only, vec!["lead", "follow"]),
+        Format::Gltf(Some(dancer)) | Format::Glb(Some(dancer)) => {
+            ("gltf", !sample.options.skeleton_only, vec![dancer.name()])
+        }
         Format::Bvh(dancer) => ("bvh", false, vec![dancer.name()]),
         Format::Json | Format::BvhZip | Format::Vrma(_) => return Ok(None),
     };

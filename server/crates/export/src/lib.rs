@@ -156,6 +156,10 @@ pub struct ExportOptions {
     /// heading (its pelvis projected on the floor, and the pelvis' yaw), as engines that drive a
     /// character by root motion expect; the pelvis keeps the rest of its motion beneath it.
     pub root_bone: bool,
+    /// glTF/GLB: the skeletons and their animations without the body meshes, for engines that
+    /// bring their own characters (the skins stay, so importers still build armatures). The other
+    /// formats hold no mesh anyway.
+    pub skeleton_only: bool,
 }
 
 impl ExportOptions {

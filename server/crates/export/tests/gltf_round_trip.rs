@@ -70,7 +70,12 @@ fn every_rig_one_dancer_and_the_root_bone_reproduce_the_json_positions() {
         check_round_trip(Format::Gltf(Some(Dancer::Follow)), ExportOptions { rig, ..Default::default() });
     }
     for root_motion in [RootMotion::World, RootMotion::InPlace] {
-        let options = ExportOptions { root_motion, rig: Rig::Mixamo, root_bone: true };
+        let options = ExportOptions {
+            root_motion,
+            rig: Rig::Mixamo,
+            root_bone: true,
+            skeleton_only: root_motion == RootMotion::InPlace,
+        };
         check_round_trip(Format::Glb(None), options);
         check_round_trip(Format::Glb(Some(Dancer::Lead)), options);
     }
@@ -132,4 +137,16 @@ fn the_skins_bind_the_rest_pose_and_the_scene_carries_the_music() {
     assert_eq!(extras["tempo_bpm"], 120.0);
     assert_eq!(extras["root_motion"], "world");
     assert_eq!(extras["beats_s"].as_array().unwrap().len(), dance.music.beats_s.len());
+}
+
+#[test]
+fn a_skeleton_only_file_has_skins_and_animations_but_no_mesh() {
+    let dance = synthetic_duet(FRAMES);
+    let options = ExportOptions { skeleton_only: true, ..Default::default() };
+    let (document, _, _) = gltf::import_slice(encode(&dance, Format::Glb(None), &options).unwrap()).unwrap();
+    assert_eq!(document.meshes().count(), 0);
+    assert_eq!(document.skins().map(|skin| skin.joints().count()).collect::<Vec<_>>(), [22, 22]);
+    assert_eq!(document.animations().count(), 3);
+    let roots: Vec<&str> = document.default_scene().unwrap().nodes().filter_map(|n| n.name()).collect();
+    assert_eq!(roots, ["lead", "follow"]);
 }

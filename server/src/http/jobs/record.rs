@@ -53,7 +53,7 @@ impl JobError {
 }
 
 /// A job's default result encoding, as the request named it (the `format`, `dancer`,
-/// `in_place`, `rig` and `root_bone` query). The options the request left out are not written,
+/// `in_place`, `rig`, `root_bone` and `skeleton_only` query). The options the request left out are not written,
 /// so records of jobs that had none read the same.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResultFormat {
@@ -65,13 +65,15 @@ pub struct ResultFormat {
     pub rig: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_bone: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skeleton_only: Option<bool>,
 }
 
 impl ResultFormat {
     /// The encoding a job's creating query names (`json` when it names no format).
     pub fn of(query: ResultQuery) -> Self {
-        let ResultQuery { format, dancer, in_place, rig, root_bone } = query;
-        Self { format: format.unwrap_or_else(|| "json".into()), dancer, in_place, rig, root_bone }
+        let ResultQuery { format, dancer, in_place, rig, root_bone, skeleton_only } = query;
+        Self { format: format.unwrap_or_else(|| "json".into()), dancer, in_place, rig, root_bone, skeleton_only }
     }
 
     /// The encoding of a result fetch: the fetch's own query when it names a format, else this
@@ -86,6 +88,7 @@ impl ResultFormat {
             in_place: query.in_place.or(self.in_place),
             rig: query.rig.or_else(|| self.rig.clone()),
             root_bone: query.root_bone.or(self.root_bone),
+            skeleton_only: query.skeleton_only.or(self.skeleton_only),
         }
     }
 }

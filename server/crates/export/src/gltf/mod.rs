@@ -8,7 +8,8 @@
 //!   (all rotations identity). With the root-bone option a `root` node (`lead_root`) sits between
 //!   the character and the pelvis, on the floor.
 //! - `lead_body`: the skinned mesh. glTF ignores a skinned mesh node's own transform, so it is a
-//!   scene root (the validator warns otherwise).
+//!   scene root (the validator warns otherwise). With the skeleton-only option there is no body,
+//!   only the skin (`lead_skin`), for engines that bring their own characters.
 //!
 //! Animations, LINEAR, keyframes at `frame / fps` s for the whole song: a rotation channel per
 //! joint and a translation channel for each pelvis (and root). With both dancers, `dance` moves
@@ -83,9 +84,13 @@ fn build(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Resu
         let prefix = if prefixed { format!("{role}_") } else { String::new() };
         let look = Look { role, prefix: &prefix, colour, root_bone: options.root_bone };
         let character = add_skeleton(&mut root, &look, &motion, NodePose::FirstFrame);
-        let body = add_body(&mut root, &mut buffer, &look, &motion.skeleton, &character)?;
+        scene_nodes.push(character.node);
+        if options.skeleton_only {
+            add_skin(&mut root, &mut buffer, role, &motion.skeleton, &character);
+        } else {
+            scene_nodes.push(add_body(&mut root, &mut buffer, &look, &motion.skeleton, &character)?);
+        }
         tracks.push((role, keyframes(&mut root, &mut buffer, &motion, &character)));
-        scene_nodes.extend([character.node, body]);
     }
     if tracks.len() > 1 {
         let all: Vec<Track> = tracks.iter().flat_map(|(_, t)| t.iter().copied()).collect();
@@ -124,6 +129,7 @@ fn scene_extras(dance: &Dance, options: &ExportOptions) -> serde_json::Value {
         "root_motion": options.root_motion,
         "rig": options.rig,
         "root_bone": options.root_bone,
+        "skeleton_only": options.skeleton_only,
         "tempo_bpm": dance.music.tempo_bpm,
         "beats_s": dance.music.beats_s,
         "duration_s": crate::json::animation_seconds(dance),
@@ -287,17 +293,15 @@ fn add_skeleton(root: &mut Root, look: &Look, motion: &DancerMotion, pose: NodeP
     Character { node, joints, root_bone }
 }
 
-/// The skinned body of `character` (`lead_body`: its skin, mesh and material); returns its node,
-/// which must be a scene root.
-fn add_body(
+/// The skin of `character` (`lead_skin`: its joints and their bind pose). Without a body it is
+/// what importers build an armature from (Blender's glTF importer makes bones of a skin's joints).
+fn add_skin(
     root: &mut Root,
     buffer: &mut BufferBuilder,
-    look: &Look,
+    role: &str,
     skeleton: &Skeleton,
     character: &Character,
-) -> Result<Index<Node>, ExportError> {
-    let role = look.role;
-    let joint_count = skeleton.joint_count();
+) -> Index<Skin> {
     // Bind pose = rest pose: joint j sits at its rest position with identity rotation; the root
     // bone, last of the skin's joints so the mesh's joint indices stay the skeleton's, at the origin.
     let mut inverse_bind: Vec<f32> = body::rest_positions(skeleton)
@@ -310,15 +314,28 @@ fn add_body(
         skin_joints.push(*node);
     }
     let inverse_bind_matrices = buffer.push_f32(root, &inverse_bind, Type::Mat4, Usage::Other, false);
-    let skin = root.push(Skin {
+    root.push(Skin {
         name: Some(format!("{role}_skin")),
         inverse_bind_matrices: Some(inverse_bind_matrices),
         joints: skin_joints,
         skeleton: Some(character.node),
         extensions: None,
         extras: Default::default(),
-    });
+    })
+}
 
+/// The skinned body of `character` (`lead_body`: its skin, mesh and material); returns its node,
+/// which must be a scene root.
+fn add_body(
+    root: &mut Root,
+    buffer: &mut BufferBuilder,
+    look: &Look,
+    skeleton: &Skeleton,
+    character: &Character,
+) -> Result<Index<Node>, ExportError> {
+    let role = look.role;
+    let joint_count = skeleton.joint_count();
+    let skin = add_skin(root, buffer, role, skeleton, character);
     let mesh = body::build(skeleton).ok_or_else(|| {
         ExportError::InvalidDance(format!("{role}: {joint_count} joints are too many for the body mesh"))
     })?;
