@@ -3,11 +3,9 @@
 // skinned bounding boxes move and that both body colours reach the screen, and saves a
 // screenshot.
 //   node three-playback.mjs FILE.glb SCREENSHOT.png
-import { createServer } from "node:http";
-import { readFile, mkdir } from "node:fs/promises";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
-import { chromium } from "playwright-core";
+import { runPage } from "./headless-page.mjs";
 
 const [glbPath, screenshotPath] = process.argv.slice(2);
 if (!glbPath || !screenshotPath) {
@@ -16,7 +14,6 @@ if (!glbPath || !screenshotPath) {
 }
 const here = path.dirname(fileURLToPath(import.meta.url));
 const threeRoot = path.join(here, "node_modules", "three");
-const MIME = { ".html": "text/html", ".js": "text/javascript", ".glb": "model/gltf-binary" };
 
 // The page: loads /asset.glb, samples the animation at a few times, renders one frame.
 const PAGE = `<!doctype html><html><body style="margin:0;background:#fff">
@@ -82,72 +79,33 @@ try {
 }
 </script></body></html>`;
 
-const server = createServer(async (req, res) => {
-  try {
-    const url = new URL(req.url, "http://localhost");
-    let file = null;
-    if (url.pathname === "/") {
-      res.writeHead(200, { "content-type": MIME[".html"] });
-      return res.end(PAGE);
-    } else if (url.pathname === "/asset.glb") {
-      file = glbPath;
-    } else if (url.pathname.startsWith("/three/")) {
-      file = path.join(threeRoot, path.normalize(url.pathname.slice("/three/".length)));
-      if (!file.startsWith(threeRoot)) throw new Error("outside three");
-    }
-    if (!file) throw new Error("not found");
-    const body = await readFile(file);
-    res.writeHead(200, { "content-type": MIME[path.extname(file)] ?? "application/octet-stream" });
-    res.end(body);
-  } catch {
-    res.writeHead(404);
-    res.end();
-  }
+const { result, failures } = await runPage({
+  page: PAGE,
+  files: { "/asset.glb": glbPath },
+  folders: { "/three/": threeRoot },
+  screenshotPath,
 });
-await new Promise((resolve) => server.listen(0, "127.0.0.1", resolve));
-const port = server.address().port;
-
-const failures = [];
-const browser = await chromium.launch({
-  executablePath: "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--no-first-run", "--disable-sync",
-         // WebGL without a GPU runs on SwiftShader, which Chromium only enables when asked.
-         "--enable-unsafe-swiftshader"],
-});
-try {
-  const page = await browser.newPage({ viewport: { width: 800, height: 600 } });
-  page.on("pageerror", (e) => failures.push(`page error: ${e.message}`));
-  await page.goto(`http://127.0.0.1:${port}/`);
-  await page.waitForFunction(() => window.result !== undefined, null, { timeout: 120_000 });
-  const result = await page.evaluate(() => window.result);
-  await mkdir(path.dirname(screenshotPath), { recursive: true });
-  await page.screenshot({ path: screenshotPath });
-  if (!result.ok) {
-    failures.push(result.error);
-  } else {
-    console.log(`animation: ${result.duration.toFixed(3)} s, ${result.tracks} tracks; ` +
-                `tempo ${result.userData.tempo_bpm} bpm, ${result.userData.beats_s?.length} beats`);
-    const expected = (result.userData.frame_count - 1) / result.userData.fps;
-    if (!(Math.abs(result.duration - expected) < 1e-3)) failures.push(`clip lasts ${result.duration} s, expected ${expected} s`);
-    // 22 rotations + the pelvis translation per dancer, and a root bone's translation and rotation.
-    const perDancer = 23 + (result.userData.root_bone ? 2 : 0);
-    if (result.tracks !== 2 * perDancer) failures.push(`expected ${2 * perDancer} tracks per the scene's root_bone, got ${result.tracks}`);
-    for (const role of ["lead", "follow"]) {
-      const centres = result.boxes.map((b) => b[role].min.map((v, i) => (v + b[role].max[i]) / 2));
-      const heights = result.boxes.map((b) => b[role].max[1] - b[role].min[1]);
-      const moved = Math.max(...centres.map((c) => Math.hypot(...c.map((v, i) => v - centres[0][i]))));
-      console.log(`${role}: box centres ${centres.map((c) => c.map((v) => v.toFixed(2)).join(",")).join(" → ")}; ` +
-                  `heights ${heights.map((h) => h.toFixed(2)).join(", ")} m; moved ${moved.toFixed(2)} m`);
-      if (!(moved > 0.1)) failures.push(`${role}'s bounding box did not move (${moved} m)`);
-      if (!heights.every((h) => h > 1.0 && h < 2.5)) failures.push(`${role}'s height is implausible: ${heights}`);
-    }
-    console.log(`rendered pixels: ${result.bluish} lead-blue, ${result.orangish} follow-orange`);
-    if (result.bluish < 500 || result.orangish < 500) failures.push("a dancer is not visible in the rendered frame");
+if (!result.ok) {
+  failures.push(result.error);
+} else {
+  console.log(`animation: ${result.duration.toFixed(3)} s, ${result.tracks} tracks; ` +
+              `tempo ${result.userData.tempo_bpm} bpm, ${result.userData.beats_s?.length} beats`);
+  const expected = (result.userData.frame_count - 1) / result.userData.fps;
+  if (!(Math.abs(result.duration - expected) < 1e-3)) failures.push(`clip lasts ${result.duration} s, expected ${expected} s`);
+  // 22 rotations + the pelvis translation per dancer, and a root bone's translation and rotation.
+  const perDancer = 23 + (result.userData.root_bone ? 2 : 0);
+  if (result.tracks !== 2 * perDancer) failures.push(`expected ${2 * perDancer} tracks per the scene's root_bone, got ${result.tracks}`);
+  for (const role of ["lead", "follow"]) {
+    const centres = result.boxes.map((b) => b[role].min.map((v, i) => (v + b[role].max[i]) / 2));
+    const heights = result.boxes.map((b) => b[role].max[1] - b[role].min[1]);
+    const moved = Math.max(...centres.map((c) => Math.hypot(...c.map((v, i) => v - centres[0][i]))));
+    console.log(`${role}: box centres ${centres.map((c) => c.map((v) => v.toFixed(2)).join(",")).join(" → ")}; ` +
+                `heights ${heights.map((h) => h.toFixed(2)).join(", ")} m; moved ${moved.toFixed(2)} m`);
+    if (!(moved > 0.1)) failures.push(`${role}'s bounding box did not move (${moved} m)`);
+    if (!heights.every((h) => h > 1.0 && h < 2.5)) failures.push(`${role}'s height is implausible: ${heights}`);
   }
-} finally {
-  await browser.close();
-  server.close();
+  console.log(`rendered pixels: ${result.bluish} lead-blue, ${result.orangish} follow-orange`);
+  if (result.bluish < 500 || result.orangish < 500) failures.push("a dancer is not visible in the rendered frame");
 }
 console.log(`screenshot: ${screenshotPath}`);
 if (failures.length > 0) {

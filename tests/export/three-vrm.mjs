@@ -6,11 +6,9 @@
 // after vrm.update) at several times with the dancer's joint positions in `duet.json` (frame =
 // time × fps). Then renders both dancers and saves a screenshot.
 //   node three-vrm.mjs SAMPLES_DIR SCREENSHOT.png
-import { createServer } from "node:http";
-import { readFile, mkdir } from "node:fs/promises";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
-import { chromium } from "playwright-core";
+import { runPage } from "./headless-page.mjs";
 
 // Largest distance allowed between a bone and its JSON joint, metres. The avatar is the same
 // skeleton as the animation, so three-vrm's hips scale is exactly 1, and what is left is the JSON
@@ -27,8 +25,6 @@ if (!samples || !screenshotPath) {
 }
 const here = path.dirname(fileURLToPath(import.meta.url));
 const modules = path.join(here, "node_modules");
-const MIME = { ".html": "text/html", ".js": "text/javascript", ".json": "application/json",
-               ".vrm": "model/gltf-binary", ".vrma": "model/gltf-binary" };
 // What the page may fetch: the samples and these packages, nothing else.
 const SERVED = {
   "/samples/": path.resolve(samples),
@@ -145,85 +141,39 @@ try {
 }
 </script></body></html>`;
 
-const server = createServer(async (req, res) => {
-  try {
-    const url = new URL(req.url, "http://localhost");
-    if (url.pathname === "/") {
-      res.writeHead(200, { "content-type": MIME[".html"] });
-      return res.end(PAGE);
+// three-vrm reports a file it reads against the specification (a rest pose that is not the
+// T-pose, translation outside the hips, an unknown spec version) as console warnings.
+const onConsole = (m, failures) => {
+  if (m.type() !== "warning" && m.type() !== "error") return;
+  console.log(`     [console ${m.type()}] ${m.text()}`);
+  if (/T-pose|not permitted|spec version|specVersion|Unknown/.test(m.text())) failures.push(`three-vrm: ${m.text()}`);
+};
+const { result, failures } = await runPage({ page: PAGE, folders: SERVED, screenshotPath, onConsole });
+if (!result.ok) {
+  failures.push(result.error);
+} else {
+  for (const [role, d] of Object.entries(result.dancers)) {
+    console.log(`${role}: "${d.name}" (VRM ${d.metaVersion}, ${d.humanBones} human bones, ${d.licenseUrl}); ` +
+                `clip ${d.clipDuration.toFixed(3)} s, ${d.tracks} tracks; rest hips height: avatar ` +
+                `${d.avatarHipsY.toFixed(4)} m, animation ${d.animationHipsY.toFixed(4)} m`);
+    const bones = Object.entries(d.perBone).map(([b, e]) => `${b} ${(e * 1000).toFixed(4)}`).join(", ");
+    console.log(`  largest bone error over frames ${d.checkFrames.join(",")}: ` +
+                `${(d.worst.error * 1000).toFixed(4)} mm (${d.worst.bone}, frame ${d.worst.frame}); per bone, mm: ${bones}`);
+    if (d.missing.length > 0) failures.push(`${role}: the VRM lacks the human bones ${d.missing}`);
+    if (d.metaVersion !== "1") failures.push(`${role}: meta version ${d.metaVersion}, expected VRM 1.0`);
+    if (d.name !== `DuoDance mannequin (${role})`) failures.push(`${role}: meta name ${d.name}`);
+    if (d.humanBones < 22) failures.push(`${role}: ${d.humanBones} human bones, expected 22`);
+    // 22 rotations and the hips' translation.
+    if (d.tracks !== 23) failures.push(`${role}: ${d.tracks} tracks, expected 23`);
+    const expected = (d.frames - 1) / d.fps;
+    if (!(Math.abs(d.clipDuration - expected) < 1e-3)) failures.push(`${role}: clip lasts ${d.clipDuration} s, expected ${expected} s`);
+    if (!(Math.abs(d.avatarHipsY / d.animationHipsY - 1) < 1e-6)) failures.push(`${role}: hips scale ${d.avatarHipsY / d.animationHipsY}, expected 1`);
+    if (!(d.worst.error < TOLERANCE_M)) {
+      failures.push(`${role}: ${d.worst.bone} is ${d.worst.error} m from the JSON joint at frame ${d.worst.frame} (tolerance ${TOLERANCE_M} m)`);
     }
-    if (url.pathname === "/favicon.ico") {
-      res.writeHead(204);
-      return res.end();
-    }
-    const prefix = Object.keys(SERVED).find((p) => url.pathname.startsWith(p));
-    if (!prefix) throw new Error("not found");
-    const base = SERVED[prefix];
-    const file = path.join(base, path.normalize(decodeURIComponent(url.pathname.slice(prefix.length))));
-    if (!file.startsWith(base + path.sep)) throw new Error("outside the served folder");
-    const body = await readFile(file);
-    res.writeHead(200, { "content-type": MIME[path.extname(file)] ?? "application/octet-stream" });
-    res.end(body);
-  } catch {
-    res.writeHead(404);
-    res.end();
   }
-});
-await new Promise((resolve) => server.listen(0, "127.0.0.1", resolve));
-const port = server.address().port;
-
-const failures = [];
-const browser = await chromium.launch({
-  executablePath: "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--no-first-run", "--disable-sync",
-         // WebGL without a GPU runs on SwiftShader, which Chromium only enables when asked.
-         "--enable-unsafe-swiftshader"],
-});
-try {
-  const page = await browser.newPage({ viewport: { width: 800, height: 600 } });
-  page.on("pageerror", (e) => failures.push(`page error: ${e.message}`));
-  // three-vrm reports a file it reads against the specification (a rest pose that is not the
-  // T-pose, translation outside the hips, an unknown spec version) as console warnings.
-  page.on("console", (m) => {
-    if (m.type() !== "warning" && m.type() !== "error") return;
-    console.log(`     [console ${m.type()}] ${m.text()}`);
-    if (/T-pose|not permitted|spec version|specVersion|Unknown/.test(m.text())) failures.push(`three-vrm: ${m.text()}`);
-  });
-  await page.goto(`http://127.0.0.1:${port}/`);
-  await page.waitForFunction(() => window.result !== undefined, null, { timeout: 120_000 });
-  const result = await page.evaluate(() => window.result);
-  await mkdir(path.dirname(screenshotPath), { recursive: true });
-  await page.screenshot({ path: screenshotPath });
-  if (!result.ok) {
-    failures.push(result.error);
-  } else {
-    for (const [role, d] of Object.entries(result.dancers)) {
-      console.log(`${role}: "${d.name}" (VRM ${d.metaVersion}, ${d.humanBones} human bones, ${d.licenseUrl}); ` +
-                  `clip ${d.clipDuration.toFixed(3)} s, ${d.tracks} tracks; rest hips height: avatar ` +
-                  `${d.avatarHipsY.toFixed(4)} m, animation ${d.animationHipsY.toFixed(4)} m`);
-      const bones = Object.entries(d.perBone).map(([b, e]) => `${b} ${(e * 1000).toFixed(4)}`).join(", ");
-      console.log(`  largest bone error over frames ${d.checkFrames.join(",")}: ` +
-                  `${(d.worst.error * 1000).toFixed(4)} mm (${d.worst.bone}, frame ${d.worst.frame}); per bone, mm: ${bones}`);
-      if (d.missing.length > 0) failures.push(`${role}: the VRM lacks the human bones ${d.missing}`);
-      if (d.metaVersion !== "1") failures.push(`${role}: meta version ${d.metaVersion}, expected VRM 1.0`);
-      if (d.name !== `DuoDance mannequin (${role})`) failures.push(`${role}: meta name ${d.name}`);
-      if (d.humanBones < 22) failures.push(`${role}: ${d.humanBones} human bones, expected 22`);
-      // 22 rotations and the hips' translation.
-      if (d.tracks !== 23) failures.push(`${role}: ${d.tracks} tracks, expected 23`);
-      const expected = (d.frames - 1) / d.fps;
-      if (!(Math.abs(d.clipDuration - expected) < 1e-3)) failures.push(`${role}: clip lasts ${d.clipDuration} s, expected ${expected} s`);
-      if (!(Math.abs(d.avatarHipsY / d.animationHipsY - 1) < 1e-6)) failures.push(`${role}: hips scale ${d.avatarHipsY / d.animationHipsY}, expected 1`);
-      if (!(d.worst.error < TOLERANCE_M)) {
-        failures.push(`${role}: ${d.worst.bone} is ${d.worst.error} m from the JSON joint at frame ${d.worst.frame} (tolerance ${TOLERANCE_M} m)`);
-      }
-    }
-    console.log(`rendered pixels: ${result.bluish} lead-blue, ${result.orangish} follow-orange`);
-    if (result.bluish < 500 || result.orangish < 500) failures.push("a dancer is not visible in the rendered frame");
-  }
-} finally {
-  await browser.close();
-  server.close();
+  console.log(`rendered pixels: ${result.bluish} lead-blue, ${result.orangish} follow-orange`);
+  if (result.bluish < 500 || result.orangish < 500) failures.push("a dancer is not visible in the rendered frame");
 }
 console.log(`screenshot: ${screenshotPath}`);
 if (failures.length > 0) {
