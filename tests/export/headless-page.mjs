@@ -1,11 +1,15 @@
-// The harness of the browser checks (three-playback.mjs, three-vrm.mjs): serves one page and the
-// files it may fetch from 127.0.0.1, opens it in headless Debian Chromium (playwright-core, WebGL
-// on SwiftShader), waits until the page sets `window.result`, saves a screenshot and returns the
-// result with the page's errors.
+// The harness of the browser checks (three-playback.mjs, three-vrm.mjs): serves one page, the
+// files it may fetch and the page-side helpers of browser/ (at /harness/) from 127.0.0.1, opens it
+// in headless Debian Chromium (playwright-core, WebGL on SwiftShader), waits until the page sets
+// `window.result`, saves a screenshot and returns the result with the page's errors.
 import { createServer } from "node:http";
 import { readFile, mkdir } from "node:fs/promises";
 import path from "node:path";
+import { fileURLToPath } from "node:url";
 import { chromium } from "playwright-core";
+
+// The page-side helpers every check may import from `/harness/` (browser/render.js).
+const HARNESS = path.join(path.dirname(fileURLToPath(import.meta.url)), "browser");
 
 const MIME = {
   ".html": "text/html", ".js": "text/javascript", ".json": "application/json",
@@ -29,9 +33,10 @@ export async function runPage({ page: html, files = {}, folders = {}, screenshot
         return res.end();
       }
       let file = files[url.pathname];
-      const prefix = file ? undefined : Object.keys(folders).find((p) => url.pathname.startsWith(p));
+      const served = { "/harness/": HARNESS, ...folders };
+      const prefix = file ? undefined : Object.keys(served).find((p) => url.pathname.startsWith(p));
       if (prefix) {
-        const base = folders[prefix];
+        const base = served[prefix];
         file = path.join(base, path.normalize(decodeURIComponent(url.pathname.slice(prefix.length))));
         if (!file.startsWith(base + path.sep)) throw new Error("outside the served folder");
       }
