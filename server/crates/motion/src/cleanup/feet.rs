@@ -1,6 +1,7 @@
 //! Feet on the floor and locked while planted, the legs solved by two-bone IK so the pelvis and
 //! the upper body keep their motion (after Kovar, Schreiner and Gleicher, "Footskate cleanup for
-//! motion capture editing", SCA 2002, without moving the root).
+//! motion capture editing", SCA 2002), the pelvis lowered only where a stretched leg cannot reach
+//! its locked foot.
 //!
 //! Per leg (hip → knee → ankle → toe joint):
 //! 1. **Footplants** are runs of frames where the model marks the ankle or toe in contact, or
@@ -20,8 +21,13 @@
 //!    plant's first [`LANDING_FRAMES`] frames.
 //! 4. The sole (the glTF body's foot, [`crate::body`]) is kept above the floor: a sinking tip
 //!    turns the foot up about the ankle, then a sinking heel raises the ankle, by amounts ramped
-//!    over ±[`LIFT_RADIUS`] frames (no snap).
-//! 5. **Two-bone IK** ([`limb::reach`]) places the knee on the side the leg bends to (smoothed
+//!    over ±[`LIFT_RADIUS`] frames (no snap), never into a landed plant's frames.
+//! 5. **Reach**: where a hold is beyond the leg's reach from its hip (the pelvis rose or moved on
+//!    during a long plant), the pelvis comes down by the least amount that lets the leg reach,
+//!    eased over ±[`PELVIS_EASE_FRAMES`] ([`pelvis_sink`]); a hold that would need more than
+//!    [`MAX_PELVIS_SINK_M`] is let go there (the plant split, [`plan_legs`]): the foot was sliding
+//!    with the body, and holding it would only drag it.
+//! 6. **Two-bone IK** ([`limb::reach`]) places the knee on the side the leg bends to (smoothed
 //!    over the same frames as the ankle, so no knee flips or flutters).
 
 use super::filter::{smooth_envelope, triangle};
@@ -84,28 +90,153 @@ pub(super) fn find_plants(motion: &DancerMotion, fps: f32, kept_frames: usize) -
     })
 }
 
-/// Cleans both legs of one dancer in `global` (per frame, global joint rotations; `positions`
-/// are those of `motion` before), holding the feet over `plants`. Frames before `kept_frames`
+/// What both legs of one dancer are asked to do (left, right): the ankle targets and foot
+/// rotations of every frame, the soles already kept above the floor, and the footplants that
+/// hold them.
+pub(super) struct LegPlan {
+    legs: [LegTargets; 2],
+    /// The footplants held: those found, less the frames no leg could reach (see [`plan_legs`]).
+    pub plants: Plants,
+    /// Leg-frames whose ankle or toe joint was under the floor before the clean-up.
+    floor_lifts: usize,
+}
+
+/// Plans both legs of one dancer: holds over `plants`, the free paths elsewhere, soles above the
+/// floor (see the module doc). `global`: per frame, the dancer's global joint rotations.
+///
+/// A plant frame whose hold is out of the leg's reach even with the pelvis down by
+/// [`MAX_PELVIS_SINK_M`] is let go (the plant split there, pieces shorter than
+/// [`MIN_PLANT_FRAMES`] dropped), and the legs planned again: a flagged foot the body has left
+/// far behind was sliding with it, not planted, and holding it would drag it anyway.
+pub(super) fn plan_legs(motion: &DancerMotion, global: &[Vec<Mat3>], plants: &Plants, kept_frames: usize) -> LegPlan {
+    let rest = body::rest_positions(&motion.skeleton);
+    let plan_leg = |side: usize, plants: &[std::ops::Range<usize>]| {
+        let leg = LEGS[side];
+        let (ankle, toe) = (leg.chain.end, leg.toe);
+        let flat_ankle_height = (rest[ankle][1] - rest[toe][1]).max(0.0);
+        let mut targets = leg_targets(motion, global, leg, plants, flat_ankle_height, kept_frames);
+        let mut held = vec![false; motion.frame_count()];
+        for plant in plants {
+            held[(plant.start + LANDING_FRAMES).min(plant.end)..plant.end].fill(true);
+        }
+        lift_soles(&mut targets, &body::sole(&rest, ankle, toe), motion.skeleton.offsets[toe], &held);
+        targets
+    };
+    let plants = [0, 1].map(|side| {
+        // Each split moves the anchors of the pieces (the mean over fewer frames), so a piece
+        // may again hold out of reach: split until none does.
+        // A piece that still holds out of reach after the last pass is let go whole.
+        let mut plants = plants[side].clone();
+        for pass in 0..=MAX_SPLIT_PASSES {
+            let targets = plan_leg(side, &plants);
+            let reachable = |f: usize| sink_needed(motion, LEGS[side], &targets, f) <= MAX_PELVIS_SINK_M;
+            let holds = |plant: &std::ops::Range<usize>, f: usize| f < plant.start + LANDING_FRAMES || reachable(f);
+            let split: Vec<_> = if pass < MAX_SPLIT_PASSES {
+                plants.iter().flat_map(|plant| runs(plant.clone().filter(|&f| holds(plant, f)))).collect()
+            } else {
+                plants.iter().filter(|plant| (plant.start..plant.end).all(|f| holds(plant, f))).cloned().collect()
+            };
+            if split == plants {
+                break;
+            }
+            plants = split;
+        }
+        plants
+    });
+    LegPlan {
+        legs: [0, 1].map(|side| plan_leg(side, &plants[side])),
+        floor_lifts: (kept_frames..motion.frame_count())
+            .flat_map(|f| {
+                LEGS.map(|leg| [leg.chain.end, leg.toe].iter().any(|&j| motion.frame_positions(f)[j][1] < 0.0))
+            })
+            .filter(|&under| under)
+            .count(),
+        plants,
+    }
+}
+
+/// Most times a leg's plants are split where their holds are out of reach. A split moves the
+/// piece's anchor a little, so the frame next to the cut can fall out of reach in turn: on the
+/// 70 dances of the cleaned evaluation a leg needed up to 9 passes.
+const MAX_SPLIT_PASSES: usize = 16;
+
+/// The runs of consecutive frames in `frames` (ascending) at least [`MIN_PLANT_FRAMES`] long.
+fn runs(frames: impl Iterator<Item = usize>) -> Vec<std::ops::Range<usize>> {
+    let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+    for f in frames {
+        match runs.last_mut() {
+            Some(run) if run.end == f => run.end = f + 1,
+            _ => runs.push(f..f + 1),
+        }
+    }
+    runs.retain(|run| run.len() >= MIN_PLANT_FRAMES);
+    runs
+}
+
+/// How far the pelvis must come down in frame `f` for `leg` to reach its target ankle (metres,
+/// less [`SINK_SLACK_M`]; ≤ 0 where it reaches). A target further across than the leg is long
+/// needs the hip at its height.
+fn sink_needed(motion: &DancerMotion, leg: Leg, targets: &LegTargets, f: usize) -> f32 {
+    let offsets = &motion.skeleton.offsets;
+    let chain = leg.chain;
+    let reach = (norm(offsets[chain.middle]) + norm(offsets[chain.end])) * limb::MAX_REACH;
+    let hip = motion.frame_positions(f)[chain.root];
+    let target = targets.ankle[f];
+    let across = (hip[0] - target[0]).hypot(hip[2] - target[2]).min(reach);
+    (hip[1] - target[1]) - (reach * reach - across * across).sqrt() - SINK_SLACK_M
+}
+
+/// How far the pelvis sinks in each frame (metres, ≥ 0) so that every locked ankle of `plan` is
+/// within the leg's reach of its hip: the least drop that does it, eased in and out over
+/// ±[`PELVIS_EASE_FRAMES`]. Zero wherever the legs reach (almost every frame). Without it a
+/// pelvis that rises during a long plant drags the stretched leg's foot along the floor after it.
+/// Frames before `kept_frames` do not sink.
+pub(super) fn pelvis_sink(motion: &DancerMotion, plan: &LegPlan, kept_frames: usize) -> Vec<f32> {
+    let mut need = vec![0.0f32; motion.frame_count()];
+    for ((&leg, targets), plants) in LEGS.iter().zip(&plan.legs).zip(&plan.plants) {
+        for f in plants.iter().flat_map(|plant| plant.start + LANDING_FRAMES..plant.end) {
+            need[f] = need[f].max(sink_needed(motion, leg, targets, f).min(MAX_PELVIS_SINK_M));
+        }
+    }
+    let mut sink = smooth_envelope(&need, PELVIS_EASE_FRAMES);
+    let kept = kept_frames.min(sink.len());
+    sink[..kept].fill(0.0);
+    sink
+}
+
+/// The deepest the pelvis sinks for a locked foot, metres: a hold that needs more is let go
+/// rather than the body crouch visibly.
+pub const MAX_PELVIS_SINK_M: f32 = 0.08;
+/// Frames over which a pelvis sink eases in and out (0.2 s at 30 fps).
+pub const PELVIS_EASE_FRAMES: usize = 6;
+/// A locked ankle this close beyond the leg's reach keeps the pelvis where it is, metres: a
+/// standing leg is often straight (a millimetre past the IK's longest reach, which keeps a little
+/// bend), and lowering the hips for it would bend the knee by centimetres. The foot lags by at
+/// most this.
+const SINK_SLACK_M: f32 = 0.001;
+
+/// Solves both legs of one dancer in `global` (per frame, global joint rotations; `positions`
+/// are those of `motion`, moved by any pelvis sink) to `plan`. Frames before `kept_frames`
 /// are left as they are, and a plant they end in stays where they leave the foot.
 pub(super) fn clean_feet(
     motion: &DancerMotion,
     global: &mut [Vec<Mat3>],
-    plants: &Plants,
+    plan: &LegPlan,
     kept_frames: usize,
 ) -> CleanupReport {
     let frames = motion.frame_count();
     let offsets = &motion.skeleton.offsets;
     let rest = body::rest_positions(&motion.skeleton);
-    let mut report = CleanupReport::default();
-    for (leg, plants) in LEGS.into_iter().zip(plants) {
+    let report = CleanupReport {
+        plants: plan.plants.iter().map(Vec::len).sum(),
+        locked_leg_frames: plan.plants.iter().flatten().map(|run| run.len()).sum(),
+        floor_lifts: plan.floor_lifts,
+        ..CleanupReport::default()
+    };
+    for (leg, targets) in LEGS.into_iter().zip(&plan.legs) {
         let (ankle, toe) = (leg.chain.end, leg.toe);
-        let flat_ankle_height = (rest[ankle][1] - rest[toe][1]).max(0.0);
-        report.plants += plants.len();
-        report.locked_leg_frames += plants.iter().map(|run| run.len()).sum::<usize>();
-        let mut targets = leg_targets(motion, global, leg, plants, flat_ankle_height, kept_frames);
         let sole = body::sole(&rest, ankle, toe);
         let toe_local: Vec<Mat3> = global.iter().map(|frame| frame[ankle].transpose().mul(&frame[toe])).collect();
-        lift_soles(&mut targets, &sole, offsets[toe]);
         let poles: Vec<[f32; 3]> = (0..frames)
             .map(|f| {
                 let positions = motion.frame_positions(f);
@@ -115,7 +246,6 @@ pub(super) fn clean_feet(
         let poles = triangle(&poles, SMOOTHING_RADIUS);
         for f in kept_frames..frames {
             let positions = motion.frame_positions(f);
-            report.floor_lifts += usize::from(positions[ankle][1] < 0.0 || positions[toe][1] < 0.0);
             let unchanged = norm(sub(targets.ankle[f], positions[ankle])) < 1e-5 && targets.foot[f] == global[f][ankle];
             if unchanged {
                 continue; // a free leg above the floor keeps its exact pose
@@ -321,20 +451,25 @@ fn smoothstep(x: f32) -> f32 {
 
 /// Keeps the target soles above the floor: a toe that would sink turns the foot up about the
 /// ankle, then a heel that would sink raises the ankle, each by as much as needed, ramped over
-/// ±[`LIFT_RADIUS`] frames.
-fn lift_soles(targets: &mut LegTargets, sole: &Sole, toe_offset: [f32; 3]) {
-    // The toe first: turning the foot up lowers the heel, raising the ankle lifts every corner.
+/// ±[`LIFT_RADIUS`] frames. The ramps stay out of the frames where `held` (a landed foot): a
+/// lift the swing next to a plant needs does not move the locked foot.
+fn lift_soles(targets: &mut LegTargets, sole: &Sole, toe_offset: [f32; 3], held: &[bool]) {
     let frames = targets.ankle.len();
-    let toe_need: Vec<f32> =
+    let rises = |need: Vec<f32>| {
+        let envelope = smooth_envelope(&need, LIFT_RADIUS);
+        (0..frames).map(move |f| if held[f] { need[f] } else { envelope[f] })
+    };
+    // The toe first: turning the foot up lowers the heel, raising the ankle lifts every corner.
+    let toe_need =
         (0..frames).map(|f| (-body::lowest_corners(sole, targets.ankle[f], &targets.foot[f]).1).max(0.0)).collect();
-    for (rotation, rise) in targets.foot.iter_mut().zip(smooth_envelope(&toe_need, LIFT_RADIUS)) {
+    for (rotation, rise) in targets.foot.iter_mut().zip(rises(toe_need)) {
         if rise > 0.0 {
             *rotation = raise_tip(rotation, sole, toe_offset, rise);
         }
     }
-    let heel_need: Vec<f32> =
+    let heel_need =
         (0..frames).map(|f| (-body::lowest_corners(sole, targets.ankle[f], &targets.foot[f]).0).max(0.0)).collect();
-    for (ankle, rise) in targets.ankle.iter_mut().zip(smooth_envelope(&heel_need, LIFT_RADIUS)) {
+    for (ankle, rise) in targets.ankle.iter_mut().zip(rises(heel_need)) {
         ankle[1] += rise;
     }
 }

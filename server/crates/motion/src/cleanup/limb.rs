@@ -16,7 +16,7 @@ pub(super) struct Chain {
 const STRAIGHT_M: f32 = 1e-3;
 /// The chain never straightens beyond this share of its length: a fully straight chain has no
 /// bend direction and pops.
-const MAX_REACH: f32 = 0.999;
+pub(super) const MAX_REACH: f32 = 0.999;
 
 /// The side the chain bends to in a frame (unit): the middle joint's offset from the root–end
 /// line, else `fallback` (for a leg, the toes; for an arm, forward).

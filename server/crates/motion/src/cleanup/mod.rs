@@ -4,8 +4,10 @@
 //! # Stages, in order
 //! 1. [`partners`]: the two bodies' capsules are pushed apart by moving the dancers
 //!    horizontally, spread over neighbouring frames; held hands reach back to their holds.
-//! 2. [`feet`]: footplants locked, feet and toes kept above the floor, legs by two-bone IK, the
-//!    pelvis and upper body untouched.
+//! 2. [`feet`]: footplants locked, feet and toes kept above the floor, legs by two-bone IK; the
+//!    upper body keeps its pose, and the pelvis its motion except where it must come down (at
+//!    most [`MAX_PELVIS_SINK_M`]) for a stretched leg to reach its locked foot (held hands reach
+//!    back up by the same amount).
 //!
 //! Both work on global joint rotations; local rotations and positions are rebuilt once at the end
 //! by forward kinematics, so `DancerMotion`'s invariant (positions = FK of rotations) holds.
@@ -17,7 +19,8 @@ mod limb;
 mod partners;
 
 pub use feet::{
-    LANDING_FRAMES, LIFT_RADIUS, MIN_PLANT_FRAMES, PLANT_MAX_SPEED_M_S, SMOOTHING_RADIUS, SWING_EASE_FRAMES,
+    LANDING_FRAMES, LIFT_RADIUS, MAX_PELVIS_SINK_M, MIN_PLANT_FRAMES, PELVIS_EASE_FRAMES, PLANT_MAX_SPEED_M_S,
+    SMOOTHING_RADIUS, SWING_EASE_FRAMES,
 };
 pub use partners::{PartnerReport, RESOLVED_M, SPREAD_FRAMES, SPREAD_PASSES};
 
@@ -41,6 +44,12 @@ pub struct CleanupReport {
     /// Share of those frame steps where it moves at most 2 cm/s (1 with no locked frames).
     #[serde(default)]
     pub locked_still: f32,
+    /// The deepest the pelvis was lowered for a locked foot the leg could not reach, metres.
+    #[serde(default)]
+    pub pelvis_sink_max_m: f32,
+    /// Frames where the pelvis was lowered (by more than 1 mm).
+    #[serde(default)]
+    pub sunk_frames: usize,
 }
 
 /// The clean-up of a duet, as the dance documents record it.
@@ -75,7 +84,7 @@ pub fn clean(dance: &mut crate::Dance, lead_given: bool, kept_frames: usize) {
     let holds = partners::hold_weights(&raw.0, &raw.1);
     let mut push = vec![[0.0f32; 3]; dance.frame_count()];
     let mut held_wrist_frames = 0;
-    let mut reports = (None, CleanupReport::default());
+    let mut reports = (None, (CleanupReport::default(), feet::Plants::default()));
     for _ in 0..ROUNDS {
         let more = partners::push_apart(&dance.lead, &dance.follow, kept_frames);
         for (total, more) in push.iter_mut().zip(more) {
@@ -87,24 +96,36 @@ pub fn clean(dance: &mut crate::Dance, lead_given: bool, kept_frames: usize) {
         let mut clean_one = |motion: &mut DancerMotion, side: usize| {
             partners::translate(motion, &shifts[side]);
             let mut global = global_rotations(motion);
-            held_wrist_frames += partners::keep_holds(motion, &mut global, &holds[side], &shifts[side]);
-            let report = feet::clean_feet(motion, &mut global, &plants[side], kept_frames);
+            let legs = feet::plan_legs(motion, &global, &plants[side], kept_frames);
+            // A pelvis sink moves the whole body down, and the holding hands reach back up.
+            let sink = feet::pelvis_sink(motion, &legs, kept_frames);
+            let (pelvis_sink_max_m, sunk_frames) =
+                (sink.iter().copied().fold(0.0, f32::max), sink.iter().filter(|&&d| d > 1e-3).count());
+            let sink: Vec<[f32; 3]> = sink.into_iter().map(|d| [0.0, -d, 0.0]).collect();
+            partners::translate(motion, &sink);
+            let moved: Vec<[f32; 3]> =
+                shifts[side].iter().zip(&sink).map(|(&a, &b)| crate::rotation::add(a, b)).collect();
+            held_wrist_frames += partners::keep_holds(motion, &mut global, &holds[side], &moved);
+            let report = CleanupReport {
+                pelvis_sink_max_m,
+                sunk_frames,
+                ..feet::clean_feet(motion, &mut global, &legs, kept_frames)
+            };
             rebuild(motion, &global);
-            report
+            (report, legs.plants)
         };
         let lead = (!lead_given).then(|| clean_one(&mut dance.lead, 0));
         reports = (lead, clean_one(&mut dance.follow, 1));
     }
     // How still the locked feet are, measured once on the final motion.
-    for (report, motion, plants) in
-        [(reports.0.as_mut(), &dance.lead, &plants[0]), (Some(&mut reports.1), &dance.follow, &plants[1])]
-    {
-        if let Some(report) = report {
+    let (mut lead, mut follow) = reports;
+    for (held, motion) in [(lead.as_mut(), &dance.lead), (Some(&mut follow), &dance.follow)] {
+        if let Some((report, plants)) = held {
             (report.locked_speed_max_m_s, report.locked_still) = feet::locked_speeds(motion, plants, fps);
         }
     }
     let partners = PartnerReport::of(&push, held_wrist_frames);
-    dance.generation.cleanup = Some(Cleanup { lead: reports.0, follow: reports.1, partners });
+    dance.generation.cleanup = Some(Cleanup { lead: lead.map(|(report, _)| report), follow: follow.0, partners });
 }
 
 /// Rounds of separation and feet (see [`clean`]).
@@ -141,6 +162,7 @@ mod tests {
     use crate::rotation::{add, dot, norm, scale, sub};
     use crate::skeleton::{smpl_skeleton, JOINT_COUNT};
     use crate::{Dance, GenerationInfo, MusicInfo};
+    use feet::STILL_M_S;
 
     /// A figure 1.7 m tall with 0.84 m legs, upper arms down and forearms forward; `pose(f)` gives frame f's
     /// root translation, heading (radians about +Y) and local rotations to change.
@@ -252,6 +274,50 @@ mod tests {
                 assert!(speed < 0.02, "frame {f}: joint {j} moves at {speed} m/s");
             }
         }
+    }
+
+    #[test]
+    fn a_rising_pelvis_sinks_as_little_as_a_locked_foot_needs() {
+        // Standing with slightly bent legs (the raw ankles 5 cm low, held at flat-foot height),
+        // then the pelvis rises 10 cm over the plant: the straight legs fall 1–2 cm short of the
+        // held feet, which would drag them up and along.
+        let frames = 40;
+        let lead = dancer(
+            frames,
+            |f| ([0.0, 0.90 + 0.1 * (f.saturating_sub(10).min(20) as f32 / 20.0), 0.0], 0.0, Vec::new()),
+            true,
+        );
+        let mut dance = duet(lead, far_partner(frames));
+        let raw = dance.clone();
+        clean(&mut dance, false, 0);
+        let report = dance.generation.cleanup.unwrap().lead.unwrap();
+        assert_eq!(report.plants, 2, "{report:?}");
+        assert!(report.locked_speed_max_m_s <= STILL_M_S && report.locked_still == 1.0, "{report:?}");
+        let mut deepest = 0.0f32;
+        for f in 0..frames {
+            let moved = sub(dance.lead.root_translation[f], raw.lead.root_translation[f]);
+            assert!(moved[0] == 0.0 && moved[2] == 0.0 && moved[1] <= 0.0, "frame {f}: the pelvis moved {moved:?}");
+            deepest = deepest.max(-moved[1]);
+            if f < 5 {
+                assert_eq!(moved[1], 0.0, "frame {f}: legs that reach keep the pelvis");
+            }
+        }
+        // Hips at 0.95 m over ankles held at 6 cm need 0.89 m of leg, the legs are 0.84 m.
+        assert!(deepest > 0.04 && deepest < 0.06, "the pelvis sank {deepest} m");
+    }
+
+    #[test]
+    fn a_foot_the_body_leaves_behind_is_let_go_not_dragged() {
+        // Flagged in contact the whole time while the body glides 1.2 m forward at 0.9 m/s (under
+        // the plant speed bound): one hold cannot be reached, so the plant splits, and every held
+        // piece is still.
+        let frames = 40;
+        let lead = dancer(frames, |f| ([0.0, 0.93, 0.03 * f as f32], 0.0, Vec::new()), true);
+        let mut dance = duet(lead, far_partner(frames));
+        clean(&mut dance, false, 0);
+        let report = dance.generation.cleanup.unwrap().lead.unwrap();
+        assert!(report.plants > 2, "{report:?}");
+        assert!(report.locked_speed_max_m_s <= STILL_M_S, "{report:?}");
     }
 
     #[test]
