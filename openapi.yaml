@@ -53,6 +53,7 @@ paths:
         - $ref: "#/components/parameters/duration_s"
         - $ref: "#/components/parameters/prefix_s"
         - $ref: "#/components/parameters/cleanup"
+        - $ref: "#/components/parameters/loop"
         - name: If-None-Match
           in: header
           description: An `ETag` of an earlier answer; 304 when this request would give it again.
@@ -107,6 +108,7 @@ paths:
         - $ref: "#/components/parameters/duration_s"
         - $ref: "#/components/parameters/prefix_s"
         - $ref: "#/components/parameters/cleanup"
+        - $ref: "#/components/parameters/loop"
         - name: Idempotency-Key
           in: header
           schema: { type: string, minLength: 1, maxLength: 255 }
@@ -423,9 +425,25 @@ components:
         Contact clean-up of the generated dancers (default true): partners whose bodies pass
         through each other moved apart horizontally (hands that hold kept holding), feet raised
         to the floor where they sink and held still while planted, the legs solved by two-bone IK
-        so the pelvis and the upper body keep their motion (a given `lead` is never changed).
+        so the pelvis and the upper body keep their motion, except that the pelvis comes down (at
+        most 8 cm, eased) where a stretched leg could not reach its locked foot (a given `lead` is
+        never changed).
         `false` returns the sampler's raw motion. What it changed is recorded in the dance's
         `generation.cleanup`.
+      schema: { type: boolean }
+    loop:
+      name: loop
+      in: query
+      description: >-
+        Close the dance into a loop, for clips a game repeats (default false): the couple's travel
+        and turn from the first frame to the last are taken back, spread evenly over the clip,
+        and over the last second every joint eases into the first frame's pose; that closing
+        frame is dropped, so the dance comes back one frame shorter and the step from its last
+        frame to its first is like the steps before it. Done before the clean-up, which then
+        cleans the closed motion; what it did differently at the two ends (a foot planted across
+        the seam) is eased in again over the last second. The seam is measured and recorded in
+        `generation.loop`. 400 `invalid_parameter` with a given `lead` or `prefix` (their frames
+        come back as sent).
       schema: { type: boolean }
 
   requestBodies:
@@ -469,9 +487,28 @@ components:
                 description: >-
                   Continuation: a `Dance` document (schema `Dance`) whose last `prefix_s`
                   seconds (both dancers) become the new dance's first frames.
+              lead_character:
+                type: string
+                format: binary
+                description: >-
+                  `POST /v1/dances` only (a job refuses it: 400): a humanoid character (GLB,
+                  VRM, or glTF JSON with embedded buffers; at most `--max-motion-bytes`, which
+                  the whole body shares) to dance the lead on. With `format=glb` (no `dancer`,
+                  `rig`, `in_place`, `root_bone` or `skeleton_only`: 400 otherwise) the answer is
+                  one GLB holding both characters (a dancer without one is our mannequin), their
+                  meshes, skins and materials kept, with the animations `dance`, `lead` and
+                  `follow` (docs/characters.md). A character without usable humanoid bones, or
+                  that is not glTF, is a 422 `invalid_character` naming the dancer and what is
+                  wrong (the missing bones by name).
+              follow_character:
+                type: string
+                format: binary
+                description: As `lead_character`, for the follow.
           encoding:
             lead: { contentType: application/json }
             prefix: { contentType: application/json }
+            lead_character: { contentType: "model/gltf-binary, model/gltf+json, application/octet-stream" }
+            follow_character: { contentType: "model/gltf-binary, model/gltf+json, application/octet-stream" }
 
   headers:
     Location:
@@ -533,7 +570,7 @@ components:
                  invalid_parameter, model_not_found, overloaded, canceled, internal,
                  payload_too_large, unsupported_media_type, not_found, unauthorized, timeout,
                  method_not_allowed, job_not_ready, job_failed, idempotency_conflict, not_ready,
-                 upload_timeout, invalid_motion, storage_unavailable, job_record_damaged,
+                 upload_timeout, invalid_motion, invalid_character, storage_unavailable, job_record_damaged,
                  uri_too_long, headers_too_large]
         detail: { type: string }
 
@@ -594,7 +631,7 @@ components:
                  invalid_parameter, model_not_found, overloaded, canceled, internal,
                  payload_too_large, unsupported_media_type, not_found, unauthorized, timeout,
                  method_not_allowed, job_not_ready, job_failed, idempotency_conflict, not_ready,
-                 upload_timeout, invalid_motion, storage_unavailable, job_record_damaged,
+                 upload_timeout, invalid_motion, invalid_character, storage_unavailable, job_record_damaged,
                  uri_too_long, headers_too_large, interrupted, result_damaged]
         detail: { type: string }
         retryable: { type: boolean }
@@ -616,6 +653,9 @@ components:
         cleanup:
           type: [boolean, "null"]
           description: The contact clean-up as asked; null = on (the default).
+        loop:
+          type: boolean
+          description: Present (true) only when the dance was asked to loop.
 
     Model:
       type: object
@@ -685,7 +725,7 @@ components:
         frame_count: { type: integer, minimum: 1 }
         duration_s:
           type: number
-          description: "`(frame_count − 1) / fps`: seconds from the first frame to the last (the glTF animation's length; for a whole song, its duration)."
+          description: "`(frame_count − 1) / fps`: seconds from the first frame to the last (the glTF animation's length; for a whole song, its duration). For a looped dance (`generation.loop`) `frame_count / fps`, the loop's period: its glTF animations end with a closing key, the first frame again."
         root_motion:
           type: string
           enum: [world, in_place]
@@ -749,16 +789,32 @@ components:
                 - { type: "null", description: "The lead was given with the request and kept exactly." }
             follow: { $ref: "#/components/schemas/CleanupReport" }
             partners: { $ref: "#/components/schemas/PartnerReport" }
+        loop: { $ref: "#/components/schemas/LoopReport" }
+
+    LoopReport:
+      type: object
+      description: >-
+        Present when the dance was closed into a loop (`loop=true`); measured on the final
+        motion, after the clean-up. Displacements are of any joint of either dancer.
+      required: [seam_m, largest_step_m, blend_frames, travel_m, turn_rad]
+      properties:
+        seam_m: { type: number, minimum: 0, description: "The largest displacement from the last frame to the first: the step the played loop takes at its seam, metres." }
+        largest_step_m: { type: number, minimum: 0, description: The largest displacement between consecutive frames inside the clip, metres. }
+        blend_frames: { type: integer, minimum: 0, description: Frames at the end over which the pose eased into the first frame's (30 at 30 fps). }
+        travel_m: { type: number, minimum: 0, description: "How far the couple's midpoint had travelled on the floor from the first frame to the last (taken back over the clip), metres." }
+        turn_rad: { type: number, description: "The turn about +Y that brings the lead's heading at the last frame back to the first frame's (spread over the clip), radians in (−π, π]." }
 
     CleanupReport:
       type: object
-      required: [locked_leg_frames, plants, floor_lifts, locked_speed_max_m_s, locked_still]
+      required: [locked_leg_frames, plants, floor_lifts, locked_speed_max_m_s, locked_still, pelvis_sink_max_m, sunk_frames]
       properties:
         locked_leg_frames: { type: integer, minimum: 0, description: Leg-frames held by a footplant (both legs). }
         plants: { type: integer, minimum: 0, description: Footplants found (both legs). }
         floor_lifts: { type: integer, minimum: 0, description: Leg-frames whose raw ankle or toe joint was under the floor. }
         locked_speed_max_m_s: { type: number, minimum: 0, description: "The fastest a locked foot (ankle or toe joint, after its landing frames) moves horizontally, m/s." }
         locked_still: { type: number, minimum: 0, maximum: 1, description: "Share of those frame steps where it moves at most 2 cm/s." }
+        pelvis_sink_max_m: { type: number, minimum: 0, description: "The deepest the pelvis was lowered so a stretched leg reaches its locked foot, metres (at most 0.08; a hold needing more is let go)." }
+        sunk_frames: { type: integer, minimum: 0, description: Frames where the pelvis was lowered by more than 1 mm. }
 
     PartnerReport:
       type: object

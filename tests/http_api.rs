@@ -5,13 +5,9 @@
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{job, problem_code, shared_music, wait_for_end, FakeEngine, TestServer};
+use duodance_e2e::{job, problem_code, short_clip, wait_for_end, FakeEngine, TestServer};
 use futures_util::StreamExt;
 use serde_json::Value;
-
-fn clip() -> Vec<u8> {
-    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
-}
 
 async fn post(server: &TestServer, path: impl AsRef<str>, body: Vec<u8>) -> reqwest::Response {
     server.client.post(server.url(path.as_ref())).header("content-type", "audio/wav").body(body).send().await.unwrap()
@@ -23,14 +19,14 @@ async fn a_repeated_request_is_served_from_the_store_with_an_etag() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(engine.clone(), data.path(), &[]).await;
 
-    let first = post(&server, "/v1/dances?seed=7", clip()).await;
+    let first = post(&server, "/v1/dances?seed=7", short_clip()).await;
     assert_eq!(first.status(), 200);
     assert_eq!(first.headers()["x-duodance-cache"], "miss");
     assert!(first.headers()["cache-control"].to_str().unwrap().contains("immutable"));
     let etag = first.headers()["etag"].to_str().unwrap().to_owned();
     let first_body = first.bytes().await.unwrap();
 
-    let second = post(&server, "/v1/dances?seed=7", clip()).await;
+    let second = post(&server, "/v1/dances?seed=7", short_clip()).await;
     assert_eq!(second.headers()["x-duodance-cache"], "hit");
     assert_eq!(second.headers()["etag"].to_str().unwrap(), etag);
     assert_eq!(second.bytes().await.unwrap(), first_body);
@@ -41,16 +37,16 @@ async fn a_repeated_request_is_served_from_the_store_with_an_etag() {
         .post(server.url("/v1/dances?seed=7"))
         .header("content-type", "audio/wav")
         .header("if-none-match", &etag)
-        .body(clip())
+        .body(short_clip())
         .send()
         .await
         .unwrap();
     assert_eq!(conditional.status(), 304);
 
     // Another seed is another dance; another format of the same dance is another entity.
-    let other_seed = post(&server, "/v1/dances?seed=8", clip()).await;
+    let other_seed = post(&server, "/v1/dances?seed=8", short_clip()).await;
     assert_ne!(other_seed.headers()["etag"].to_str().unwrap(), etag);
-    let glb = post(&server, "/v1/dances?seed=7&format=glb", clip()).await;
+    let glb = post(&server, "/v1/dances?seed=7&format=glb", short_clip()).await;
     assert_eq!(glb.status(), 200);
     assert_eq!(glb.headers()["content-type"], "model/gltf-binary");
     assert_eq!(glb.headers()["x-duodance-cache"], "hit");
@@ -65,7 +61,7 @@ async fn a_job_reports_progress_over_sse_and_serves_its_result() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(engine, data.path(), &[]).await;
 
-    let created = post(&server, "/v1/jobs?steps=6&format=bvh&dancer=lead", clip()).await;
+    let created = post(&server, "/v1/jobs?steps=6&format=bvh&dancer=lead", short_clip()).await;
     assert_eq!(created.status(), 202);
     let location = created.headers()["location"].to_str().unwrap().to_owned();
     let created: Value = created.json().await.unwrap();
@@ -108,7 +104,7 @@ async fn a_canceled_job_stops_and_has_no_result() {
     let engine = FakeEngine::new(1, 4, Duration::from_millis(200));
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(engine.clone(), data.path(), &[]).await;
-    let created: Value = post(&server, "/v1/jobs?steps=50", clip()).await.json().await.unwrap();
+    let created: Value = post(&server, "/v1/jobs?steps=50", short_clip()).await.json().await.unwrap();
     let id = created["id"].as_str().unwrap();
 
     let not_yet = server.client.get(server.url(&format!("/v1/jobs/{id}/result"))).send().await.unwrap();
@@ -140,7 +136,7 @@ async fn an_idempotency_key_returns_the_first_job_and_refuses_another_request() 
             .post(server.url(&format!("/v1/jobs?seed={seed}")))
             .header("content-type", "audio/wav")
             .header("idempotency-key", "order-42")
-            .body(clip())
+            .body(short_clip())
             .send()
     };
     let first = submit(1).await.unwrap();
@@ -160,7 +156,7 @@ async fn beyond_workers_and_queue_requests_are_refused_at_once() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(engine, data.path(), &[]).await;
     let started = Instant::now();
-    let requests = (0..4).map(|seed| post(&server, format!("/v1/dances?seed={seed}&steps=2"), clip()));
+    let requests = (0..4).map(|seed| post(&server, format!("/v1/dances?seed={seed}&steps=2"), short_clip()));
     let responses = futures_util::future::join_all(requests).await;
     let mut refused = 0;
     for response in responses {
@@ -177,7 +173,7 @@ async fn beyond_workers_and_queue_requests_are_refused_at_once() {
     assert_eq!(refused, 2);
     assert!(started.elapsed() < Duration::from_secs(5));
     // Recovers at once: with the queue empty again a request succeeds.
-    assert_eq!(post(&server, "/v1/dances?seed=99&steps=1", clip()).await.status(), 200);
+    assert_eq!(post(&server, "/v1/dances?seed=99&steps=1", short_clip()).await.status(), 200);
     server.stop().await.unwrap();
 }
 
@@ -186,7 +182,7 @@ async fn a_client_that_disconnects_cancels_its_generation() {
     let engine = FakeEngine::new(1, 4, Duration::from_millis(100));
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(engine.clone(), data.path(), &[]).await;
-    let impatient = post(&server, "/v1/dances?steps=100", clip());
+    let impatient = post(&server, "/v1/dances?steps=100", short_clip());
     assert!(tokio::time::timeout(Duration::from_millis(400), impatient).await.is_err());
     let deadline = Instant::now() + Duration::from_secs(2);
     while duodance::http::DanceService::in_flight(&*engine) > 0 && Instant::now() < deadline {
@@ -201,7 +197,7 @@ async fn a_synchronous_request_past_its_timeout_gets_504() {
     let engine = FakeEngine::new(1, 4, Duration::from_millis(200));
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(engine, data.path(), &["--request-timeout-s", "1"]).await;
-    let response = post(&server, "/v1/dances?steps=50", clip()).await;
+    let response = post(&server, "/v1/dances?steps=50", short_clip()).await;
     assert_eq!(problem_code(response).await, (504, "timeout".into()));
     server.stop().await.unwrap();
 }
@@ -210,14 +206,14 @@ async fn a_synchronous_request_past_its_timeout_gets_504() {
 async fn finished_jobs_survive_a_restart_and_interrupted_ones_are_failed_and_retryable() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(1)), data.path(), &[]).await;
-    let done: Value = post(&server, "/v1/jobs?seed=1", clip()).await.json().await.unwrap();
+    let done: Value = post(&server, "/v1/jobs?seed=1", short_clip()).await.json().await.unwrap();
     let done_id = done["id"].as_str().unwrap().to_owned();
     assert_eq!(wait_for_end(&server, &done_id).await["state"], "succeeded");
     server.stop().await.unwrap();
 
     // A job still running at shutdown (grace 2 s, the job needs 60 s).
     let server = TestServer::start(FakeEngine::new(1, 4, Duration::from_secs(1)), data.path(), &[]).await;
-    let slow: Value = post(&server, "/v1/jobs?seed=2&steps=60", clip()).await.json().await.unwrap();
+    let slow: Value = post(&server, "/v1/jobs?seed=2&steps=60", short_clip()).await.json().await.unwrap();
     let slow_id = slow["id"].as_str().unwrap().to_owned();
     server.stop().await.unwrap();
 
@@ -238,7 +234,7 @@ async fn a_replica_that_starts_leaves_another_replicas_running_job_alone_and_rep
     // Two servers on one data directory stand for two replicas on one bucket.
     let data = tempfile::tempdir().unwrap();
     let owner = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(100)), data.path(), &[]).await;
-    let created: Value = post(&owner, "/v1/jobs?seed=3&steps=40", clip()).await.json().await.unwrap();
+    let created: Value = post(&owner, "/v1/jobs?seed=3&steps=40", short_clip()).await.json().await.unwrap();
     let id = created["id"].as_str().unwrap().to_owned();
     let deadline = Instant::now() + Duration::from_secs(10);
     while job(&owner, &id).await["state"] != "running" {
@@ -279,7 +275,7 @@ async fn a_stalled_upload_gets_408_and_frees_its_upload_slot() {
     let args = ["--upload-timeout-s", "1", "--max-concurrent-uploads", "1"];
     let server = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(1)), data.path(), &args).await;
     // The first kilobyte, then nothing more, ever.
-    let head = clip()[..1024].to_vec();
+    let head = short_clip()[..1024].to_vec();
     let stalled =
         futures_util::stream::once(async move { Ok::<_, std::io::Error>(head) }).chain(futures_util::stream::pending());
     let response = server
@@ -292,7 +288,7 @@ async fn a_stalled_upload_gets_408_and_frees_its_upload_slot() {
         .unwrap();
     assert_eq!(problem_code(response).await, (408, "upload_timeout".into()));
     // The only upload slot is free again.
-    assert_eq!(post(&server, "/v1/dances", clip()).await.status(), 200);
+    assert_eq!(post(&server, "/v1/dances", short_clip()).await.status(), 200);
     server.stop().await.unwrap();
 }
 
@@ -300,7 +296,7 @@ async fn a_stalled_upload_gets_408_and_frees_its_upload_slot() {
 async fn metrics_count_requests_stages_and_the_queue() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(FakeEngine::new(1, 4, Duration::from_millis(1)), data.path(), &[]).await;
-    assert_eq!(post(&server, "/v1/dances", clip()).await.status(), 200);
+    assert_eq!(post(&server, "/v1/dances", short_clip()).await.status(), 200);
     let _ = server.client.get(server.url("/v1/jobs/0123456789abcdef0123456789abcdef")).send().await.unwrap();
     let text = server.client.get(server.url("/metrics")).send().await.unwrap().text().await.unwrap();
     for expected in [
@@ -334,7 +330,7 @@ async fn health_readiness_and_models_answer() {
 async fn a_job_on_the_tiny_model_reports_progress_and_serves_every_format() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(duodance_e2e::tiny_model_engine(1, 4), data.path(), &[]).await;
-    let created = post(&server, "/v1/jobs?steps=3&duration_s=3", clip()).await;
+    let created = post(&server, "/v1/jobs?steps=3&duration_s=3", short_clip()).await;
     assert_eq!(created.status(), 202);
     let location = created.headers()["location"].to_str().unwrap().to_owned();
     let events =
@@ -372,7 +368,7 @@ async fn game_asset_options_shape_the_file_and_stay_with_the_job() {
     let server = TestServer::start(engine, data.path(), &[]).await;
 
     // One character on the Mixamo rig with a root bone: bare bone names, the follow absent.
-    let lead = post(&server, "/v1/dances?seed=7&format=glb&dancer=lead&rig=mixamo&root_bone=true", clip()).await;
+    let lead = post(&server, "/v1/dances?seed=7&format=glb&dancer=lead&rig=mixamo&root_bone=true", short_clip()).await;
     assert_eq!(lead.status(), 200);
     let document = glb_json(&lead.bytes().await.unwrap());
     let names = node_names(&document);
@@ -387,12 +383,12 @@ async fn game_asset_options_shape_the_file_and_stay_with_the_job() {
     // Options a format cannot carry are refused by name.
     for bad in ["format=json&rig=vrm", "format=bvh&root_bone=true", "format=glb&rig=unreal", "format=json&dancer=lead"]
     {
-        let refused = post(&server, format!("/v1/dances?seed=7&{bad}"), clip()).await;
+        let refused = post(&server, format!("/v1/dances?seed=7&{bad}"), short_clip()).await;
         assert_eq!(problem_code(refused).await, (400, "invalid_parameter".into()), "{bad}");
     }
 
     // A job keeps its encoding: its result comes on the VRM rig unless the fetch names a format.
-    let created: Value = post(&server, "/v1/jobs?seed=7&format=glb&rig=vrm", clip()).await.json().await.unwrap();
+    let created: Value = post(&server, "/v1/jobs?seed=7&format=glb&rig=vrm", short_clip()).await.json().await.unwrap();
     let id = created["id"].as_str().unwrap();
     assert_eq!(created["format"]["rig"], "vrm");
     assert_eq!(wait_for_end(&server, id).await["state"], "succeeded");

@@ -1,28 +1,18 @@
 //! The contact clean-up over HTTP, on the real engine (tiny test model): on by default and
 //! recorded in the document, `cleanup=false` for the sampler's raw motion, a given lead kept.
 
-use duodance_e2e::{shared_music, tiny_model_engine, TestServer};
+use duodance_e2e::{post_dance, short_clip, tiny_model_engine, TestServer};
 use duodance_export::read_json;
 use duodance_motion::contact_metrics::{measure, FLOOR_TOLERANCE_M};
 use reqwest::multipart::{Form, Part};
 use serde_json::Value;
 
-fn clip() -> Vec<u8> {
-    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
-}
-
-async fn dance(server: &TestServer, query: &str) -> Vec<u8> {
-    let answer = server.client.post(server.url(&format!("/v1/dances?{query}"))).body(clip()).send().await.unwrap();
-    assert_eq!(answer.status(), 200);
-    answer.bytes().await.unwrap().to_vec()
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_cleanup_puts_feet_on_the_floor_by_default_and_can_be_turned_off() {
     let data = tempfile::tempdir().unwrap();
     let server = TestServer::start(tiny_model_engine(1, 4), data.path(), &[]).await;
-    let cleaned = dance(&server, "steps=2&seed=4").await;
-    let raw = dance(&server, "steps=2&seed=4&cleanup=false").await;
+    let cleaned = post_dance(&server, "steps=2&seed=4").await;
+    let raw = post_dance(&server, "steps=2&seed=4&cleanup=false").await;
 
     let document: Value = serde_json::from_slice(&cleaned).unwrap();
     let record = &document["generation"]["cleanup"];
@@ -59,7 +49,7 @@ async fn the_cleanup_puts_feet_on_the_floor_by_default_and_can_be_turned_off() {
 
     // Reactive mode: the given lead is not cleaned (it comes back as the engine keeps it).
     let form = Form::new()
-        .part("audio", Part::bytes(clip()).file_name("clip.wav"))
+        .part("audio", Part::bytes(short_clip()).file_name("clip.wav"))
         .part("lead", Part::bytes(serde_json::to_vec(&raw_document).unwrap()).file_name("lead.json"));
     let reactive = server.client.post(server.url("/v1/dances?steps=2&seed=5")).multipart(form).send().await.unwrap();
     assert_eq!(reactive.status(), 200);

@@ -4,19 +4,15 @@
 
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{shared_music, tiny_model_engine, FakeEngine, TestServer};
+use duodance_e2e::{short_clip, tiny_model_engine, FakeEngine, TestServer};
 use duodance_export::{read_json, synthetic::synthetic_duet, ExportOptions, Format};
 use duodance_motion::Dance;
 use reqwest::multipart::{Form, Part};
 use serde_json::{json, Value};
 
-fn clip() -> Vec<u8> {
-    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
-}
-
 /// A multipart form: the clip as `audio`, then `parts` (name, JSON bytes).
 fn form(parts: &[(&str, &[u8])]) -> Form {
-    let audio = Part::bytes(clip()).file_name("clip.wav").mime_str("audio/wav").unwrap();
+    let audio = Part::bytes(short_clip()).file_name("clip.wav").mime_str("audio/wav").unwrap();
     parts.iter().fold(Form::new().part("audio", audio), |form, (name, bytes)| {
         let part = Part::bytes(bytes.to_vec()).file_name(format!("{name}.json")).mime_str("application/json").unwrap();
         form.part(name.to_string(), part)
@@ -54,7 +50,7 @@ async fn reactive_mode_dances_the_given_lead_and_generates_a_follow() {
         .client
         .post(server.url("/v1/dances?seed=1&steps=2&duration_s=6"))
         .header("content-type", "audio/wav")
-        .body(clip())
+        .body(short_clip())
         .send()
         .await
         .unwrap();
@@ -106,7 +102,7 @@ async fn a_job_continues_a_dance_from_its_last_seconds() {
         .client
         .post(server.url("/v1/dances?seed=5&steps=2&duration_s=3"))
         .header("content-type", "audio/wav")
-        .body(clip())
+        .body(short_clip())
         .send()
         .await
         .unwrap()
@@ -146,7 +142,7 @@ async fn every_unusable_dance_is_a_422_that_names_the_problem() {
     let server =
         TestServer::start(FakeEngine::new(1, 8, Duration::from_millis(1)), data.path(), &["--max-audio-s", "2"]).await;
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
-        ("not JSON", clip(), "not JSON"),
+        ("not JSON", short_clip(), "not JSON"),
         ("another JSON document", br#"{"asset": {"version": "2.0"}}"#.to_vec(), "not a dance document"),
         ("another format", document(10, |d| d["format"] = json!("bvh")), "`format`"),
         ("a newer version", document(10, |d| d["format_version"] = json!(2)), "format_version"),

@@ -5,7 +5,7 @@
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{repo_root, shared_music, FakeEngine, TestServer};
+use duodance_e2e::{repo_root, short_clip, FakeEngine, TestServer};
 use duodance_error_code::ErrorCode;
 use serde_json::{json, Value};
 
@@ -42,16 +42,12 @@ fn validate(doc: &Value, schema: &Value, instance: &Value) -> Result<(), String>
     }
 }
 
-fn clip() -> Vec<u8> {
-    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
-}
-
 /// The clip as the multipart part `audio` and a short dance as the part `prefix`.
 fn form_with_prefix() -> reqwest::multipart::Form {
     let dance = duodance_export::synthetic::synthetic_duet(30);
     let document = duodance_export::encode(&dance, duodance_export::Format::Json, &Default::default()).unwrap();
     reqwest::multipart::Form::new()
-        .part("audio", reqwest::multipart::Part::bytes(clip()).file_name("clip.wav"))
+        .part("audio", reqwest::multipart::Part::bytes(short_clip()).file_name("clip.wav"))
         .part("prefix", reqwest::multipart::Part::bytes(document).file_name("prefix.json"))
 }
 
@@ -94,7 +90,7 @@ async fn every_documented_operation_is_routed_and_answers_as_documented() {
         .client
         .post(server.url("/v1/jobs"))
         .header("content-type", "audio/wav")
-        .body(clip())
+        .body(short_clip())
         .send()
         .await
         .unwrap()
@@ -124,7 +120,7 @@ async fn every_documented_operation_is_routed_and_answers_as_documented() {
             let url = server.url(&path.replace("{id}", &id));
             let mut request = server.client.request(method.to_uppercase().parse().unwrap(), url);
             if operation.get("requestBody").is_some() {
-                request = request.header("content-type", "audio/wav").body(clip());
+                request = request.header("content-type", "audio/wav").body(short_clip());
             }
             let response = request.send().await.unwrap();
             match check_response(&doc, operation, &label, response).await {
@@ -183,7 +179,7 @@ async fn every_documented_query_parameter_is_accepted_and_errors_are_documented_
                 // It applies to a dance given as the part `prefix` only.
                 request.multipart(form_with_prefix()).send().await.unwrap()
             } else {
-                request.header("content-type", "audio/wav").body(clip()).send().await.unwrap()
+                request.header("content-type", "audio/wav").body(short_clip()).send().await.unwrap()
             };
             match check_response(&doc, operation, &label, response).await {
                 Ok(status) if (200..300).contains(&status) => {}
@@ -197,7 +193,7 @@ async fn every_documented_query_parameter_is_accepted_and_errors_are_documented_
             .client
             .post(server.url(&format!("{path}?steps=0")))
             .header("content-type", "audio/wav")
-            .body(clip())
+            .body(short_clip())
             .send()
             .await
             .unwrap();

@@ -6,20 +6,16 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{problem_code, shared_music, FakeEngine, TestServer};
+use duodance_e2e::{problem_code, short_clip, FakeEngine, TestServer};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
-
-fn clip() -> Vec<u8> {
-    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
-}
 
 fn address(server: &TestServer) -> SocketAddr {
     server.base.trim_start_matches("http://").parse().unwrap()
 }
 
 async fn post(server: &TestServer, path: &str) -> reqwest::Response {
-    server.client.post(server.url(path)).header("content-type", "audio/wav").body(clip()).send().await.unwrap()
+    server.client.post(server.url(path)).header("content-type", "audio/wav").body(short_clip()).send().await.unwrap()
 }
 
 async fn metric(server: &TestServer, name: &str) -> f64 {
@@ -97,7 +93,7 @@ async fn trickling_uploads_are_cut_off_while_normal_uploads_keep_succeeding() {
         let started = Instant::now();
         let path = format!("/v1/dances?seed={seed}");
         assert_eq!(post(&server, &path).await.status(), 200, "an upload beside the trickling ones");
-        let response = other.post(server.url(&path)).header("content-type", "audio/wav").body(clip());
+        let response = other.post(server.url(&path)).header("content-type", "audio/wav").body(short_clip());
         assert_eq!(response.send().await.unwrap().status(), 200, "an upload from another address");
         assert!(started.elapsed() < Duration::from_secs(1));
         tokio::time::sleep(Duration::from_millis(200)).await;
@@ -190,7 +186,8 @@ async fn oversized_request_heads_and_part_names_get_short_problem_answers() {
 
     // A 1 MB part name is not echoed back.
     let name = "n".repeat(1024 * 1024);
-    let form = reqwest::multipart::Form::new().part(name, reqwest::multipart::Part::bytes(clip()).file_name("a.wav"));
+    let form =
+        reqwest::multipart::Form::new().part(name, reqwest::multipart::Part::bytes(short_clip()).file_name("a.wav"));
     let response = server.client.post(server.url("/v1/dances")).multipart(form).send().await.unwrap();
     assert_eq!(response.status(), 400);
     assert!(response.bytes().await.unwrap().len() < 1024);
@@ -207,7 +204,7 @@ async fn if_none_match_star_is_not_modified_only_once_the_result_exists() {
             .post(server.url("/v1/dances?seed=5"))
             .header("content-type", "audio/wav")
             .header("if-none-match", "*")
-            .body(clip())
+            .body(short_clip())
             .send()
     };
     let first = conditional().await.unwrap();

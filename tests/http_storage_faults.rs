@@ -8,15 +8,11 @@ use std::process::Command;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use duodance_e2e::{problem_code, shared_music, wait_for_end, FakeEngine, TestServer};
+use duodance_e2e::{problem_code, short_clip, wait_for_end, FakeEngine, TestServer};
 use serde_json::Value;
 
-fn clip() -> Vec<u8> {
-    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).unwrap()
-}
-
 fn post(server: &TestServer, path: &str) -> reqwest::RequestBuilder {
-    server.client.post(server.url(path)).header("content-type", "audio/wav").body(clip())
+    server.client.post(server.url(path)).header("content-type", "audio/wav").body(short_clip())
 }
 
 async fn get(server: &TestServer, path: &str) -> reqwest::Response {

@@ -6,7 +6,8 @@
 #      sample (it does not know the VRMC_ extensions: it reports them as infos);
 #   3. the JSON document against openapi.yaml's `Dance` schema (ajv, JSON Schema 2020-12);
 #   4. three.js GLTFLoader in headless Debian Chromium (playwright-core) loads the GLB, plays the
-#      animation, checks that both dancers move and are visible, and saves a screenshot;
+#      animation, checks that both dancers move and are visible, and saves a screenshot (our duet,
+#      the Mixamo-named one with root bones, and the duet retargeted onto two characters);
 #   5. three-vrm in the same Chromium plays each dancer's .vrma on its .vrm mannequin and checks
 #      every humanoid bone against the JSON document's joint positions (1 mm).
 # Artifacts: target/ci-artifacts/export/ (samples, index.json, preview.png),
@@ -47,6 +48,8 @@ check "three.js GLTFLoader plays the GLB in Chromium" 300 \
   node "$CLIENTS/three-playback.mjs" "$SAMPLES/duet.glb" "$ARTIFACTS/three-playback.png"
 check "three.js plays the Mixamo-named GLB with root bones" 300 \
   node "$CLIENTS/three-playback.mjs" "$SAMPLES/duet-mixamo-root-bone.glb" "$ARTIFACTS/three-playback-mixamo.png"
+check "three.js plays the duet retargeted onto two characters (Mixamo GLB, VRM)" 300 \
+  node "$CLIENTS/three-playback.mjs" "$SAMPLES/duet-on-characters.glb" "$ARTIFACTS/three-playback-characters.png"
 check "three-vrm plays each dancer's .vrma on its .vrm mannequin at the JSON positions" 300 \
   node "$CLIENTS/three-vrm.mjs" "$SAMPLES" "$ARTIFACTS/three-vrm.png"
 echo "$passed passed, $failed failed"

@@ -3,14 +3,23 @@
 # 40-export.sh wrote to target/ci-artifacts/export/, as listed in its index.json, and
 # tests/export/blender_import.py checks each file in a fresh empty scene:
 #   1. the glTF importer takes every .gltf/.glb (both dancers or one, each rig, in place, with a
-#      root bone, cleaned), the BVH importer every .bvh (a zip passed off as BVH fails by name);
-#   2. one armature per character, whose bone names are exactly the rig's (docs/rigs.md);
+#      root bone, cleaned), each dancer's .vrma and .vrm (read by content, as they are named), the
+#      BVH importer every .bvh (a zip passed off as BVH fails by name);
+#   2. one armature per character, whose bone names are exactly the rig's (docs/rigs.md); for a
+#      .vrma, which has no skin, one empty per VRM humanoid bone, named by it, and no armature;
 #   3. the animation covers every frame at 30 fps (BVH: the scene's fps comes from the file);
 #   4. the posed world positions of the check bones (wrists, ankles, head, ...) match the
 #      expected joint positions within 2 mm, after Blender's Y-up to Z-up conversion;
 #   5. the skinned body's lowest vertex, evaluated through the Armature modifier, is not below
 #      the floor by more than 1 cm on the listed frames (those of the dance the contact clean-up
-#      has been through).
+#      has been through);
+#   6. hand holds, in every file of both dancers: on up to 8 frames where the JSON document has a
+#      lead wrist within the hand-hold distance (15 cm) of a follow wrist, the posed wrists are
+#      within it too, and within 2 mm of the JSON distance (a file without such frames fails,
+#      and so does write_samples);
+#   7. each .vrm mannequin is a static model (no animation) with the VRM humanoid bone names,
+#      joint rest positions within 2 mm of the dancer's skeleton in the VRM T-pose, and its
+#      skinned body's lowest vertex at rest on the floor within 1 cm.
 # Artifacts: target/ci-artifacts/blender-report.json (every check's result).
 # Idempotent: makes target/blender-venv with Debian's Python 3.11 (bpy 4.5 wheels are cp311 only)
 # and installs tests/export/blender-requirements.txt only when the venv lacks that exact file.

@@ -15,7 +15,7 @@ use duodance_engine::{Engine, EngineConfig, GenerateError, Generation, ModelInfo
 use duodance_motion::GenerationInfo;
 use tokio::sync::{oneshot, Semaphore};
 
-pub use duodance_test_support::{repo_root, shared_music};
+pub use duodance_test_support::{repo_root, shared_music, UNREAL_BONE_NAMES};
 
 /// The small model the model work exports for tests.
 pub fn tiny_model_dir() -> PathBuf {
@@ -145,6 +145,7 @@ impl DanceService for FakeEngine {
                     guidance: options.guidance.unwrap_or(2.0),
                     early_guidance: None,
                     cleanup: None,
+                    looped: None,
                 };
                 Ok(dance)
             }
@@ -242,4 +243,19 @@ pub async fn problem_code(response: reqwest::Response) -> (u16, String) {
     assert_eq!(content_type, "application/problem+json", "status {status}, body {body}");
     let problem: serde_json::Value = serde_json::from_str(&body).expect("problem JSON");
     (status, problem["code"].as_str().expect("code").to_owned())
+}
+
+/// The 7-s house clip most HTTP tests post (8-bit mono WAV at 11 kHz: small, and decoded through
+/// the resampler).
+pub fn short_clip() -> Vec<u8> {
+    std::fs::read(shared_music().join("tracks/short_7s_u8_11k_mono_pygame_house-lo.wav")).expect("the shared clip")
+}
+
+/// `POST /v1/dances?{query}` with [`short_clip`] as the body: the answer's bytes (panics unless
+/// it is a 200).
+pub async fn post_dance(server: &TestServer, query: &str) -> Vec<u8> {
+    let answer =
+        server.client.post(server.url(&format!("/v1/dances?{query}"))).body(short_clip()).send().await.expect("answer");
+    assert_eq!(answer.status(), 200);
+    answer.bytes().await.expect("body").to_vec()
 }

@@ -11,6 +11,7 @@ use anyhow::{bail, Context as _};
 use duodance_export::PreviewOptions;
 use duodance_motion::cleanup::clean;
 use duodance_motion::contact_metrics::{deepest_overlap, measure};
+use duodance_motion::looping::{seam_and_largest_step, LoopReport};
 use duodance_motion::representation::{DANCER_DIMS, PAIR_DIMS};
 use duodance_motion::skeleton::{DuetSkeleton, FPS};
 use duodance_motion::{decode_dancer, Dance, DancerMotion, GenerationInfo, MusicInfo, RotationSource};
@@ -56,6 +57,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     clean(&mut dance, args.keep_lead, 0);
     let seconds = started.elapsed().as_secs_f64();
+    // A looped document's seam is what the played loop shows: measured again on the cleaned motion.
+    if dance.generation.looped.is_some() {
+        let (seam_m, largest_step_m) = seam_and_largest_step(&dance);
+        dance.generation.looped = dance.generation.looped.map(|l| LoopReport { seam_m, largest_step_m, ..l });
+    }
     let after = measure(&dance);
     args.output.write(&dance)?;
     let worst = worst_frame(&raw);

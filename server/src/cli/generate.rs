@@ -62,10 +62,18 @@ pub struct Args {
     /// floor and locked while planted), which is on by default.
     #[arg(long)]
     pub no_cleanup: bool,
+    /// Close the dance into a loop, for clips a game repeats: it ends in the pose and place it
+    /// began (one frame shorter), its seam measured in `generation.loop`. Not with --lead or
+    /// --prefix.
+    #[arg(long = "loop", conflicts_with_all = ["lead", "prefix"])]
+    pub loop_dance: bool,
+    #[command(flatten)]
+    pub characters: super::characters::Characters,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     args.output.check()?;
+    let characters = args.characters.read(&args.output)?;
     let audio = std::fs::read(&args.audio).with_context(|| format!("cannot read {}", args.audio.display()))?;
     let config = EngineConfig {
         models_dir: args.models_dir.clone(),
@@ -97,6 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         duration_s: None,
         prefix_s: args.prefix_s,
         cleanup: args.no_cleanup.then_some(false),
+        loop_dance: args.loop_dance.then_some(true),
     };
     // Checked before the song is decoded, as the service does.
     let request = engine.resolve(options, &motion)?;
@@ -131,7 +140,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let dance = engine.submit(generation)?.wait_blocking()?;
     bar.finish();
     let generated = started.elapsed().as_secs_f64();
-    args.output.write(&dance)?;
+    match &characters {
+        Some(characters) => characters.write(&dance, &args.output)?,
+        None => args.output.write(&dance)?,
+    }
     let seconds = started.elapsed().as_secs_f64();
     let [features_s, denoised_s] = *stages.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     eprintln!(

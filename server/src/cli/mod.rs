@@ -1,6 +1,7 @@
 //! The `duodance` command line: one binary, one subcommand per job.
 
 pub mod beats;
+pub mod characters;
 pub mod cleanup;
 pub mod decode_worker;
 pub mod features;

@@ -6,6 +6,7 @@ use axum::extract::State;
 use axum::http::{header, HeaderMap};
 use axum::response::Response;
 
+use super::characters;
 use super::extract::{GenerationQuery, Upload};
 use super::generation;
 use super::metrics::Metrics;
@@ -69,9 +70,18 @@ pub async fn create_dance(
         Some(_) => {}
         None => options.duration_s = Some(cap),
     }
+    let characters = characters::read(std::mem::take(&mut upload.characters), &spec).await?;
     let motion = generation::read_motion(&state, upload.lead.take(), upload.prefix.take()).await?;
     let prepared = generation::prepare(&state, &upload.audio, options, &motion)?;
     let any = asks_for_any(&headers);
+    if let Some(characters) = characters {
+        // The dance (cached as usual), then the characters, which are not.
+        let dance = match results::load(&state, &prepared.key).await? {
+            Some(dance) => dance,
+            None => generate(&state, upload, motion, &prepared).await?,
+        };
+        return characters::response(dance, characters, &prepared.key).await;
+    }
     // A named entity tag is our content address: the client can only have it from us.
     if !any && results::client_has(&headers, &prepared.key, &spec) {
         return Ok(results::not_modified(&prepared.key, &spec));
@@ -83,12 +93,23 @@ pub async fn create_dance(
         state.metrics.count_cache_hit();
         return results::dance_response(&state, &dance, &prepared.key, &spec, true);
     }
+    let dance = generate(&state, upload, motion, &prepared).await?;
+    results::dance_response(&state, &dance, &prepared.key, &spec, false)
+}
+
+/// Generates (and stores) the dance while the client waits, canceled if it disconnects.
+async fn generate(
+    state: &AppState,
+    mut upload: Upload,
+    motion: duodance_engine::GivenMotion,
+    prepared: &generation::Prepared,
+) -> Result<duodance_motion::Dance, ApiError> {
     // A result that could not be stored would be generated for nothing (and a sync dance is
     // always stored): refused before the generation while the store takes no writes.
     state.store_health.check_without_waiting(&*state.store).await.map_err(ApiError::StoreUnwritable)?;
     let cancel = CancellationToken::new();
     let audio = Vec::from(std::mem::take(&mut upload.audio));
-    let submitted = generation::submit(&state, audio, motion, &prepared, Arc::new(|_| {}), cancel.clone())?;
+    let submitted = generation::submit(state, audio, motion, prepared, Arc::new(|_| {}), cancel.clone())?;
     let mut on_disconnect = CancelOnDisconnect {
         armed: Some((cancel.clone(), state.metrics.clone())),
         result: prepared.key.as_str().to_owned(),
@@ -96,14 +117,13 @@ pub async fn create_dance(
     // The engine's queue now bounds this upload; its slot can take the next one.
     drop(upload);
     let timeout = state.limits.request_timeout;
-    let outcome = tokio::time::timeout(timeout, generation::finish(&state, &prepared, submitted)).await;
+    let outcome = tokio::time::timeout(timeout, generation::finish(state, prepared, submitted)).await;
     on_disconnect.disarm();
-    let dance = match outcome {
-        Ok(outcome) => outcome?,
+    match outcome {
+        Ok(outcome) => outcome,
         Err(_elapsed) => {
             cancel.cancel();
-            return Err(ApiError::Timeout { limit_s: timeout.as_secs() });
+            Err(ApiError::Timeout { limit_s: timeout.as_secs() })
         }
-    };
-    results::dance_response(&state, &dance, &prepared.key, &spec, false)
+    }
 }

@@ -91,7 +91,8 @@ impl GenerationQuery {
         let output_keys = field_names(&ResultQuery::default());
         let (output, options): (Vec<_>, Vec<_>) =
             form_urlencoded::parse(query.as_bytes()).partition(|(key, _)| output_keys.iter().any(|k| k == key));
-        let option_keys = field_names(&GenerateOptions::default());
+        // `loop` is written only when set (so unlooped dances keep their result keys).
+        let option_keys = field_names(&GenerateOptions { loop_dance: Some(true), ..Default::default() });
         if let Some((unknown, _)) = options.iter().find(|(key, _)| !option_keys.iter().any(|k| k == key)) {
             return Err(ApiError::invalid("query", format!("unknown parameter `{}`", shown(unknown))));
         }
@@ -126,6 +127,9 @@ pub struct Upload {
     pub audio: Bytes,
     pub lead: Option<Bytes>,
     pub prefix: Option<Bytes>,
+    /// The parts `lead_character` and `follow_character`: humanoid glTF/GLB/VRM characters to
+    /// dance on (`POST /v1/dances` only; docs/characters.md).
+    pub characters: [Option<Bytes>; 2],
     _slot: UploadSlot,
 }
 
@@ -138,6 +142,8 @@ struct Parts {
     audio: Option<Bytes>,
     lead: Option<Bytes>,
     prefix: Option<Bytes>,
+    lead_character: Option<Bytes>,
+    follow_character: Option<Bytes>,
 }
 
 impl FromRequest<AppState> for Upload {
@@ -214,7 +220,8 @@ impl FromRequest<AppState> for Upload {
         let audio = parts
             .audio
             .ok_or_else(|| ApiError::invalid("audio", "multipart/form-data without a part named `audio`"))?;
-        Ok(Self { audio, lead: parts.lead, prefix: parts.prefix, _slot: slot })
+        let characters = [parts.lead_character, parts.follow_character];
+        Ok(Self { audio, lead: parts.lead, prefix: parts.prefix, characters, _slot: slot })
     }
 }
 
@@ -235,8 +242,9 @@ where
     Ok(collected.freeze())
 }
 
-/// The parts `audio` (at most `max_body_bytes`), `lead` and `prefix` (at most `max_motion_bytes`
-/// each). Any other part, or a part sent twice, is refused: a misspelt part is not ignored.
+/// The parts `audio` (at most `max_body_bytes`), `lead`, `prefix`, `lead_character` and
+/// `follow_character` (at most `max_motion_bytes` each). Any other part, or a part sent twice,
+/// is refused: a misspelt part is not ignored.
 async fn read_multipart(mut multipart: Multipart, limits: &Limits) -> Result<Parts, ApiError> {
     // axum refuses a body beyond the whole request's limit (the `DefaultBodyLimit` layer).
     let body_error = |e| multipart_error(e, limits.max_request_bytes());
@@ -247,10 +255,16 @@ async fn read_multipart(mut multipart: Multipart, limits: &Limits) -> Result<Par
             "audio" => (&mut parts.audio, limits.max_body_bytes),
             "lead" => (&mut parts.lead, limits.max_motion_bytes),
             "prefix" => (&mut parts.prefix, limits.max_motion_bytes),
+            // A character shares the dance documents' limit (and the body's).
+            "lead_character" => (&mut parts.lead_character, limits.max_motion_bytes),
+            "follow_character" => (&mut parts.follow_character, limits.max_motion_bytes),
             _ => {
                 return Err(ApiError::invalid(
                     "body",
-                    format!("unknown part `{}` (expected audio, lead, prefix)", shown(&name)),
+                    format!(
+                        "unknown part `{}` (expected audio, lead, prefix, lead_character, follow_character)",
+                        shown(&name)
+                    ),
                 ))
             }
         };
@@ -296,6 +310,10 @@ mod tests {
         assert_eq!(options.duration_s, Some(8.0));
         assert_eq!(options.model.as_deref(), Some("tiny-test"));
         assert_eq!(options.seed, 0);
+        assert_eq!(options.loop_dance, None);
+        let looped = self::query("loop=true&cleanup=false").unwrap().options;
+        assert_eq!((looped.loop_dance, looped.cleanup), (Some(true), Some(false)));
+        assert!(self::query("loop=maybe").is_err());
     }
 
     #[test]

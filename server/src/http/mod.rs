@@ -13,6 +13,7 @@
 
 mod admission;
 mod auth;
+mod characters;
 mod connections;
 mod dances;
 mod extract;

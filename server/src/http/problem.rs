@@ -147,7 +147,8 @@ pub fn status_of(code: ErrorCode) -> StatusCode {
         | ErrorCode::TooLong
         | ErrorCode::Silent
         | ErrorCode::Corrupt
-        | ErrorCode::InvalidMotion => StatusCode::UNPROCESSABLE_ENTITY,
+        | ErrorCode::InvalidMotion
+        | ErrorCode::InvalidCharacter => StatusCode::UNPROCESSABLE_ENTITY,
         ErrorCode::Overloaded | ErrorCode::NotReady | ErrorCode::StorageUnavailable => StatusCode::SERVICE_UNAVAILABLE,
         ErrorCode::JobRecordDamaged => StatusCode::GONE,
         ErrorCode::Timeout => StatusCode::GATEWAY_TIMEOUT,

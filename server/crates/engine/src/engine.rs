@@ -271,6 +271,33 @@ mod tests {
     }
 
     #[test]
+    fn a_looped_dance_ends_where_it_began_with_a_seam_no_larger_than_a_step() {
+        let engine = Engine::start(engine_config(1, 2)).unwrap();
+        let options = GenerateOptions { seed: 2, steps: Some(2), ..Default::default() };
+        let none = GivenMotion::default;
+        let free = engine.run(wav(4.0), options.clone(), none()).unwrap();
+        let looped = engine.run(wav(4.0), GenerateOptions { loop_dance: Some(true), ..options }, none()).unwrap();
+        assert!(free.generation.looped.is_none());
+        // One frame shorter: the dropped last frame was the first one's pose.
+        assert_eq!(looped.frame_count(), free.frame_count() - 1);
+        let report = looped.generation.looped.expect("the loop is recorded");
+        println!("{report:?}");
+        assert_eq!((report.seam_m, report.largest_step_m), duodance_motion::looping::seam_and_largest_step(&looped));
+        assert!(report.seam_m <= report.largest_step_m, "{report:?}");
+        assert!(looped.generation.cleanup.is_some(), "the closed motion is cleaned");
+        // The glTF animation spans the loop's period: every frame, then the closing key.
+        let glb = duodance_export::encode(&looped, duodance_export::Format::Glb(None), &Default::default()).unwrap();
+        let duration = looped.frame_count() as f32 / looped.fps;
+        let json_len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+        let document: serde_json::Value = serde_json::from_slice(&glb[20..20 + json_len]).unwrap();
+        assert_eq!(document["scenes"][0]["extras"]["frame_count"], looped.frame_count());
+        let times =
+            &document["accessors"][document["animations"][0]["samplers"][0]["input"].as_u64().unwrap() as usize];
+        assert!((times["max"][0].as_f64().unwrap() as f32 - duration).abs() < 1e-5, "{times}");
+        assert_eq!(times["count"], looped.frame_count() + 1);
+    }
+
+    #[test]
     fn the_engine_can_be_shared_across_async_tasks() {
         fn shareable<T: Send + Sync + 'static>() {}
         shareable::<Engine>();

@@ -1,5 +1,5 @@
 //! One generation on a worker thread: decode → crop → features → sampler → motion decode →
-//! contact clean-up, reporting [`Progress`] as it goes.
+//! loop (when asked) → contact clean-up, reporting [`Progress`] as it goes.
 
 use std::sync::Arc;
 
@@ -75,9 +75,15 @@ pub(crate) fn generate(worker: Worker<'_>, job: JobInput<'_>) -> Result<Dance, G
         duration_s: samples.len() as f32 / SAMPLE_RATE as f32,
     };
     let mut dance = Dance { warnings: decoded.warnings, ..sample_dance(worker.denoiser, &features.data, music, &job)? };
+    // Closed before the clean-up, which then cleans the closed motion; the seam is eased again
+    // for what the clean-up changed, and measured, after it.
+    if job.request.loop_dance() {
+        duodance_motion::looping::prepare_loop(&mut dance);
+    }
     if job.request.cleanup() {
         duodance_motion::cleanup::clean(&mut dance, job.motion.lead.is_some(), job.prefix_frames());
     }
+    duodance_motion::looping::finish_loop(&mut dance);
     (job.progress)(Progress::Done);
     Ok(dance)
 }
@@ -127,6 +133,7 @@ pub(crate) fn sample_dance(
             guidance: request.settings.guidance,
             early_guidance: request.settings.early_guidance,
             cleanup: None,
+            looped: None,
         },
         warnings: Vec::new(),
     };

@@ -50,6 +50,13 @@ pub struct GenerateOptions {
     /// sampler's raw motion.
     #[serde(default)]
     pub cleanup: Option<bool>,
+    /// Close the dance into a loop (`duodance_motion::looping`), for clips a game repeats: it
+    /// ends in the pose and place it began, one frame shorter, its seam measured in
+    /// `generation.loop`. `None` = off (resolved to `None` when off, and then left out of what
+    /// result keys hash, so unlooped dances keep their keys). Not with a given lead or prefix,
+    /// whose frames come back as they were sent.
+    #[serde(default, rename = "loop", skip_serializing_if = "Option::is_none")]
+    pub loop_dance: Option<bool>,
 }
 
 /// A request resolved against its model: every option checked and every default filled in.
@@ -100,12 +107,25 @@ impl ResolvedRequest {
             }
         }
         let prefix_s = motion.resolve_prefix_s(options.prefix_s)?;
+        let loop_dance = options.loop_dance.filter(|&looped| looped);
+        if loop_dance.is_some() {
+            if let Some(part) = [(motion.lead.is_some(), "lead"), (motion.prefix.is_some(), "prefix")]
+                .into_iter()
+                .find_map(|(given, part)| given.then_some(part))
+            {
+                return Err(GenerateError::invalid(
+                    "loop",
+                    format!("cannot be combined with a given `{part}` (its frames come back as they were sent)"),
+                ));
+            }
+        }
         let options = GenerateOptions {
             model: Some(model.name.clone()),
             steps: Some(steps),
             eta: Some(eta),
             start_s: Some(start_s),
             prefix_s,
+            loop_dance,
             ..options
         };
         let settings = SamplerSettings { steps, guidance, early_guidance, eta, max_batch: MAX_BATCH_ROWS };
@@ -131,6 +151,11 @@ impl ResolvedRequest {
     /// Whether the contact clean-up runs (on unless asked off).
     pub(crate) fn cleanup(&self) -> bool {
         self.options.cleanup.unwrap_or(true)
+    }
+
+    /// Whether the dance is closed into a loop (off unless asked for).
+    pub(crate) fn loop_dance(&self) -> bool {
+        self.options.loop_dance == Some(true)
     }
 }
 
@@ -187,6 +212,34 @@ mod tests {
         let prefix = GivenMotion { lead: None, prefix: Some(given(&duodance_export::synthetic::synthetic_duet(40))) };
         let continued = ResolvedRequest::resolve(&[run.info.clone()], GenerateOptions::default(), &prefix).unwrap();
         assert_eq!(continued.options().prefix_s, Some(crate::DEFAULT_PREFIX_S));
+    }
+
+    #[test]
+    fn a_loop_is_refused_with_given_motion_and_off_is_the_default_written_out() {
+        let run = FakeRun::new();
+        let looped = GenerateOptions { loop_dance: Some(true), ..Default::default() };
+        let request = resolve(&run.info, looped.clone()).unwrap();
+        assert!(request.loop_dance());
+        assert_eq!(serde_json::to_value(request.options()).unwrap()["loop"], true);
+        // Off, written out or left out, is one request, and hashes as before looping existed.
+        let off = resolve(&run.info, GenerateOptions { loop_dance: Some(false), ..Default::default() }).unwrap();
+        assert_eq!(off, resolve(&run.info, GenerateOptions::default()).unwrap());
+        assert!(!off.loop_dance());
+        assert!(serde_json::to_value(off.options()).unwrap().get("loop").is_none());
+        let parsed: GenerateOptions = serde_json::from_str(r#"{"loop": true}"#).unwrap();
+        assert_eq!(parsed.loop_dance, Some(true));
+        let dance = given(&duodance_export::synthetic::synthetic_duet(40));
+        for (motion, part) in [
+            (GivenMotion { lead: Some(dance.clone()), prefix: None }, "`lead`"),
+            (GivenMotion { lead: None, prefix: Some(dance) }, "`prefix`"),
+        ] {
+            match ResolvedRequest::resolve(&[run.info.clone()], looped.clone(), &motion) {
+                Err(GenerateError::InvalidParameter { name: "loop", message }) => {
+                    assert!(message.contains(part), "{message}")
+                }
+                other => panic!("{other:?}"),
+            }
+        }
     }
 
     #[test]

@@ -50,6 +50,8 @@ error_codes! {
     // Given motion (duodance_export::ReadError).
     /// A dance document given as the lead or prefix that cannot be kept.
     InvalidMotion = "invalid_motion",
+    /// A character file (glTF/GLB/VRM) given to dance on that cannot be used.
+    InvalidCharacter = "invalid_character",
     // The engine's own refusals.
     /// A query, header, body part or option out of its documented range.
     InvalidParameter = "invalid_parameter",

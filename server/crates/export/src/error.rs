@@ -38,6 +38,9 @@ pub enum ExportError {
     Zip(#[from] zip::result::ZipError),
     #[error("encoding the PNG failed: {0}")]
     Png(String),
+    /// A user character (`lead` or `follow`) that cannot carry the dance.
+    #[error("{dancer} character: {error}")]
+    Character { dancer: &'static str, error: crate::character::CharacterError },
 }
 
 impl ExportError {
@@ -56,6 +59,7 @@ impl ExportError {
             | ExportError::Json(_)
             | ExportError::Zip(_)
             | ExportError::Png(_) => ErrorCode::Internal,
+            ExportError::Character { error, .. } => error.code(),
         }
     }
 }

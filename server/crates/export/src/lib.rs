@@ -13,10 +13,12 @@
 //! - `json/` (the document's one layout, its writer; `read`: [`read_json`], [`ReadError`]),
 //!   `gltf/` (document, binary buffer, body mesh, GLB container; `vrm`: the `.vrma` animation
 //!   and the mannequin as a VRM 1.0 model, [`vrm_model`]), `bvh`, `preview`.
+//! - [`character`]: the dance retargeted onto the user's own humanoid characters, one GLB of both.
 //! - [`synthetic`]: a procedural duet for tests and samples. Rotations and vectors come from
 //!   `duodance_motion::rotation`, the one rotation module.
 
 mod bvh;
+pub mod character;
 mod error;
 mod gltf;
 mod json;
@@ -29,6 +31,7 @@ mod validate;
 use std::borrow::Cow;
 use std::str::FromStr;
 
+pub use character::{encode_on_characters, Character, CharacterError};
 pub use duodance_motion::Dance;
 pub use error::ExportError;
 pub use json::read::{decode as read_json, ReadError};

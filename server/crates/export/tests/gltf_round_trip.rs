@@ -150,3 +150,36 @@ fn a_skeleton_only_file_has_skins_and_animations_but_no_mesh() {
     let roots: Vec<&str> = document.default_scene().unwrap().nodes().filter_map(|n| n.name()).collect();
     assert_eq!(roots, ["lead", "follow"]);
 }
+
+#[test]
+fn a_looped_dance_closes_its_animations_with_the_first_frame_again() {
+    let mut dance = synthetic_duet(FRAMES);
+    dance.generation.looped = Some(duodance_motion::looping::LoopReport::default());
+    let bytes = encode(&dance, Format::Glb(None), &ExportOptions::default()).unwrap();
+    for animation in ["dance", "lead", "follow"] {
+        let asset = read(&bytes, animation);
+        assert_eq!(asset.key_times.len(), FRAMES + 1, "`{animation}`: every frame and the closing key");
+        assert!((asset.key_times[FRAMES] - FRAMES as f32 / 30.0).abs() < 1e-5);
+        for role in ["lead", "follow"] {
+            let positions = asset.joint_positions(&bone_names(Rig::Smpl, role, true), FRAMES + 1);
+            let (first, closing) = (&positions[0], &positions[FRAMES]);
+            let apart = first.iter().zip(closing).map(|(a, b)| (0..3).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max));
+            assert!(apart.fold(0.0, f64::max) < 1e-5, "`{animation}` {role}: the closing key is the first frame");
+        }
+    }
+    // The document and the file agree on the loop's length: its period, frame_count / fps.
+    let extras = read(&bytes, "dance").document.default_scene().unwrap().extras().as_ref().unwrap().get().to_owned();
+    let extras: serde_json::Value = serde_json::from_str(&extras).unwrap();
+    let document: serde_json::Value =
+        serde_json::from_slice(&encode(&dance, Format::Json, &ExportOptions::default()).unwrap()).unwrap();
+    assert_eq!(extras["frame_count"], FRAMES);
+    for duration in [&extras["duration_s"], &document["duration_s"]] {
+        assert!((duration.as_f64().unwrap() - FRAMES as f64 / 30.0).abs() < 1e-5, "{duration}");
+    }
+    let vrma = encode(&dance, Format::Vrma(Dancer::Lead), &ExportOptions::default()).unwrap();
+    assert_eq!(read(&vrma, "lead").key_times.len(), FRAMES + 1);
+    // Unlooped, one key per frame.
+    dance.generation.looped = None;
+    let bytes = encode(&dance, Format::Glb(None), &ExportOptions::default()).unwrap();
+    assert_eq!(read(&bytes, "dance").key_times.len(), FRAMES);
+}

@@ -80,6 +80,10 @@ pub struct GenerationInfo {
     pub early_guidance: Option<EarlyGuidance>,
     /// What the contact clean-up changed, per dancer; `None` when it did not run.
     pub cleanup: Option<crate::cleanup::Cleanup>,
+    /// How the dance was closed into a loop (its seam measured on the final motion); `None`
+    /// when it was not looped. Absent from documents written before looping existed.
+    #[serde(default, rename = "loop")]
+    pub looped: Option<crate::looping::LoopReport>,
 }
 
 /// A guidance weight for the DDIM steps whose diffusion time is `t ≥ min_t` (the model

@@ -8,6 +8,7 @@
 //! - [`kinematics`]: forward kinematics;
 //! - [`representation`]: the 262-d layout, decoding (rotations from 6D or fitted to positions), encoding;
 //! - [`cleanup`]: partners pushed apart, feet on the floor and locked while planted (two-bone IK), after the sampler;
+//! - [`looping`]: a duet closed into a loop (its travel taken back, its end eased into its start), before the clean-up;
 //! - [`contact_metrics`]: floor, sliding, body-volume overlap and smoothness of a duet;
 //! - [`body`]: the feet's soles, shared by the glTF body, the clean-up and the floor measure;
 //! - [`canonical`]: heading and the canonical (yaw + floor translation) transform of pair frames.
@@ -18,6 +19,7 @@ pub mod cleanup;
 pub mod contact_metrics;
 pub mod dance;
 pub mod kinematics;
+pub mod looping;
 pub mod representation;
 pub mod rotation;
 pub mod skeleton;

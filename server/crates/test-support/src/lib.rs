@@ -15,6 +15,8 @@
 //!   samples in −1…1, encoded as u8, s16, s24, s32 or f32.
 //! - [`relative_error`]`(&[f32], &[f32]) -> f64`: `max |got − want| / max |want|`, the parity
 //!   metric of `tests/fixtures/golden/README.md`.
+//! - [`UNREAL_BONE_NAMES`]: Unreal's mannequin bone names in SMPL joint order, for characters
+//!   named the way a user's Unreal export is.
 //!
 //! ```no_run
 //! use duodance_test_support::{fixtures, read_npy, relative_error, wav_bytes, WavFormat};
@@ -35,3 +37,30 @@ pub use metrics::relative_error;
 pub use npy::read_npy;
 pub use paths::{fixtures, repo_root, shared_music};
 pub use wav::{wav_bytes, WavFormat};
+
+/// Unreal's mannequin bone names, in SMPL joint order (22 joints): how a character exported from
+/// Unreal names its bones (the tests name our mannequin's bones so).
+pub const UNREAL_BONE_NAMES: [&str; 22] = [
+    "pelvis",
+    "thigh_l",
+    "thigh_r",
+    "spine_01",
+    "calf_l",
+    "calf_r",
+    "spine_02",
+    "foot_l",
+    "foot_r",
+    "spine_03",
+    "ball_l",
+    "ball_r",
+    "neck_01",
+    "clavicle_l",
+    "clavicle_r",
+    "head",
+    "upperarm_l",
+    "upperarm_r",
+    "lowerarm_l",
+    "lowerarm_r",
+    "hand_l",
+    "hand_r",
+];

@@ -132,6 +132,9 @@ pub async fn create_job(
     // Checked now so a job never ends with a result nobody can fetch in its default format.
     let GenerationQuery { output, options } = query;
     OutputSpec::choose(&output, &headers, "json")?;
+    if upload.characters.iter().any(Option::is_some) {
+        return Err(ApiError::invalid("lead_character", "characters are danced on by POST /v1/dances only"));
+    }
     let format = super::ResultFormat::of(output);
     let motion = generation::read_motion(&state, upload.lead.take(), upload.prefix.take()).await?;
     // The given dances are hashed into the key like the audio, so an `Idempotency-Key` reused

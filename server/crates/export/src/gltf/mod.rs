@@ -12,7 +12,10 @@
 //!   only the skin (`lead_skin`), for engines that bring their own characters.
 //!
 //! Animations, LINEAR, keyframes at `frame / fps` s for the whole song: a rotation channel per
-//! joint and a translation channel for each pelvis (and root). With both dancers, `dance` moves
+//! joint and a translation channel for each pelvis (and root). A looped dance
+//! (`generation.loop`) has one more key, the first frame again at `frame_count / fps`
+//! ([`key_frames`]), so a player looping the clip steps across the seam in one frame time like
+//! across any other step. With both dancers, `dance` moves
 //! the couple and `lead` / `follow` each move one character (engines that play a clip per
 //! character); they share their keyframe data. The scene's `extras` carry the music's tempo and
 //! beat times, the root-motion mode, the rig and the generation settings.
@@ -66,7 +69,8 @@ pub fn encode_glb(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions
 fn build(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Result<(Root, Vec<u8>), ExportError> {
     let mut root = new_root();
     let mut buffer = BufferBuilder::default();
-    let time_input = push_key_times(&mut root, &mut buffer, dance);
+    let keys = key_frames(dance);
+    let time_input = push_key_times(&mut root, &mut buffer, &keys, dance.fps);
 
     let characters: Vec<(&str, &DancerMotion, [f32; 4])> = dance
         .dancers()
@@ -90,7 +94,7 @@ fn build(dance: &Dance, dancer: Option<Dancer>, options: &ExportOptions) -> Resu
         } else {
             scene_nodes.push(add_body(&mut root, &mut buffer, &look, &motion.skeleton, &character)?);
         }
-        tracks.push((role, keyframes(&mut root, &mut buffer, &motion, &character)));
+        tracks.push((role, keyframes(&mut root, &mut buffer, &motion, &character, &keys)));
     }
     if tracks.len() > 1 {
         let all: Vec<Track> = tracks.iter().flat_map(|(_, t)| t.iter().copied()).collect();
@@ -115,9 +119,18 @@ fn new_root() -> Root {
     }
 }
 
-/// The keyframe times of the animations: one per frame, `frame / fps` s.
-fn push_key_times(root: &mut Root, buffer: &mut BufferBuilder, dance: &Dance) -> Index<Accessor> {
-    let times: Vec<f32> = (0..dance.frame_count()).map(|f| f as f32 / dance.fps).collect();
+/// The frame each keyframe shows: every frame in order, and for a looped dance
+/// (`generation.loop`) frame 0 once more, the closing key at `frame_count / fps` s. Without it a
+/// player looping the clip would jump from the last frame to the first at the wrap, in no time.
+pub(crate) fn key_frames(dance: &Dance) -> Vec<usize> {
+    let frames = dance.frame_count();
+    let closing = dance.generation.looped.is_some() && frames > 1;
+    (0..frames).chain(closing.then_some(0)).collect()
+}
+
+/// The keyframe times of the animations: key `k` at `k / fps` s (`keys` from [`key_frames`]).
+fn push_key_times(root: &mut Root, buffer: &mut BufferBuilder, keys: &[usize], fps: f32) -> Index<Accessor> {
+    let times: Vec<f32> = (0..keys.len()).map(|k| k as f32 / fps).collect();
     buffer.push_f32(root, &times, Type::Scalar, Usage::Other, true)
 }
 
@@ -391,19 +404,24 @@ struct Track {
     output: Index<Accessor>,
 }
 
-/// The keyframe data of one character: a rotation per joint, the pelvis' translation, and the
-/// root bone's translation and rotation when it has one.
-fn keyframes(root: &mut Root, buffer: &mut BufferBuilder, motion: &DancerMotion, character: &Character) -> Vec<Track> {
+/// The keyframe data of one character at the frames `keys` ([`key_frames`]): a rotation per
+/// joint, the pelvis' translation, and the root bone's translation and rotation when it has one.
+fn keyframes(
+    root: &mut Root,
+    buffer: &mut BufferBuilder,
+    motion: &DancerMotion,
+    character: &Character,
+    keys: &[usize],
+) -> Vec<Track> {
     let joint_count = character.joints.len();
-    let frames = motion.frame_count();
     let mut push = |values: Vec<f32>, kind: Type| buffer.push_f32(root, &values, kind, Usage::Other, false);
-    let flat = |values: &[Vec3]| values.iter().flatten().copied().collect::<Vec<f32>>();
+    let flat = |values: &[Vec3]| keys.iter().flat_map(|&f| values[f]).collect::<Vec<f32>>();
     let split = character.root_bone.as_ref().map(|(_, split)| split);
     let mut tracks = Vec::new();
     for (joint, &node) in character.joints.iter().enumerate() {
         let rotations = match (joint, split) {
-            (0, Some(split)) => hemisphere_continuous(split.pelvis_rotation.iter().copied()),
-            _ => hemisphere_continuous((0..frames).map(|f| motion.local_rotations[f * joint_count + joint])),
+            (0, Some(split)) => hemisphere_continuous(keys.iter().map(|&f| split.pelvis_rotation[f])),
+            _ => hemisphere_continuous(keys.iter().map(|&f| motion.local_rotations[f * joint_count + joint])),
         };
         tracks.push(Track { node, path: Property::Rotation, output: push(rotations, Type::Vec4) });
     }
@@ -414,7 +432,7 @@ fn keyframes(root: &mut Root, buffer: &mut BufferBuilder, motion: &DancerMotion,
         output: push(flat(pelvis), Type::Vec3),
     });
     if let Some((node, split)) = &character.root_bone {
-        let rotations = hemisphere_continuous(split.root_rotation.iter().copied());
+        let rotations = hemisphere_continuous(keys.iter().map(|&f| split.root_rotation[f]));
         tracks.push(Track {
             node: *node,
             path: Property::Translation,
@@ -462,7 +480,7 @@ fn translation_matrix_column_major(t: [f32; 3]) -> [f32; 16] {
 
 /// Unit quaternions, each negated where needed to lie in the hemisphere of the previous one:
 /// the same rotations, but linear/slerp interpolation between keyframes takes the short way.
-fn hemisphere_continuous(rotations: impl Iterator<Item = Quat>) -> Vec<f32> {
+pub(crate) fn hemisphere_continuous(rotations: impl Iterator<Item = Quat>) -> Vec<f32> {
     let mut previous = QUAT_IDENTITY;
     let mut flat = Vec::new();
     for q in rotations {

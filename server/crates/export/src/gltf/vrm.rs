@@ -31,7 +31,7 @@ use gltf_json::{Index, Node, Root};
 use serde_json::{json, Map, Value};
 
 use super::{
-    add_body, add_skeleton, animation, finish_buffer, glb, keyframes, new_root, push_key_times, push_scene,
+    add_body, add_skeleton, animation, finish_buffer, glb, key_frames, keyframes, new_root, push_key_times, push_scene,
     scene_extras, BufferBuilder, Character, Look, NodePose, COLOURS,
 };
 use crate::error::ExportError;
@@ -52,10 +52,11 @@ pub fn encode_vrma(dance: &Dance, dancer: Dancer, options: &ExportOptions) -> Re
     let motion = on_rig(motion_of(dance, dancer), Rig::Vrm)?;
     let mut root = new_root();
     let mut buffer = BufferBuilder::default();
-    let time_input = push_key_times(&mut root, &mut buffer, dance);
+    let keys = key_frames(dance);
+    let time_input = push_key_times(&mut root, &mut buffer, &keys, dance.fps);
     let look = look(dancer);
     let character = add_skeleton(&mut root, &look, &motion, NodePose::Rest);
-    let tracks = keyframes(&mut root, &mut buffer, &motion, &character);
+    let tracks = keyframes(&mut root, &mut buffer, &motion, &character, &keys);
     root.push(animation(dancer.name(), time_input, &tracks));
     push_scene(&mut root, vec![character.node], Some(scene_extras(dance, &options)))?;
     add_extension(

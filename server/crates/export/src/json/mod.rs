@@ -17,6 +17,7 @@ pub mod read;
 use std::borrow::Cow;
 
 use duodance_motion::cleanup::Cleanup;
+use duodance_motion::looping::LoopReport;
 use duodance_motion::{Dance, DancerMotion, EarlyGuidance};
 use serde::ser::{SerializeSeq, Serializer};
 use serde::{Deserialize, Serialize};
@@ -35,10 +36,11 @@ const ROTATION_DECIMALS: i32 = 6;
 /// Names of the foot-contact columns (docs/contracts.md §2).
 const CONTACT_JOINTS: [&str; 4] = ["left_ankle", "left_foot", "right_ankle", "right_foot"];
 
-/// Seconds from the first frame to the last, `(frame_count − 1) / fps`: the length of the
-/// animation (what glTF's keyframe times span), which for a whole song is its duration.
+/// The length of the animation, what glTF's keyframe times span: from the first frame to the
+/// last, `(frame_count − 1) / fps` (for a whole song its duration), and for a looped dance to
+/// the return to the first frame, `frame_count / fps` (the loop's period).
 pub(crate) fn animation_seconds(dance: &Dance) -> f32 {
-    dance.frame_count().saturating_sub(1) as f32 / dance.fps
+    crate::gltf::key_frames(dance).len().saturating_sub(1) as f32 / dance.fps
 }
 
 pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportError> {
@@ -66,6 +68,7 @@ pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportE
                 early_guidance: dance.generation.early_guidance,
             },
             cleanup: dance.generation.cleanup,
+            looped: dance.generation.looped,
         },
         warnings: Cow::Borrowed(&dance.warnings),
         dancers: Dancers { lead: written_dancer(&dance.lead), follow: written_dancer(&dance.follow) },
@@ -111,6 +114,9 @@ struct Generation<'a> {
     /// Written only when the contact clean-up ran (documents without it are raw sampler output).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     cleanup: Option<Cleanup>,
+    /// Written only when the dance was closed into a loop.
+    #[serde(default, rename = "loop", skip_serializing_if = "Option::is_none")]
+    looped: Option<LoopReport>,
 }
 
 #[derive(Serialize, Deserialize)]

@@ -267,6 +267,7 @@ pub fn decode(bytes: &[u8], max_frames: usize) -> Result<Dance, ReadError> {
             guidance: generation.sampler.guidance,
             early_guidance: generation.sampler.early_guidance,
             cleanup: generation.cleanup,
+            looped: generation.looped,
         },
         warnings: document.warnings.into_owned(),
     };
@@ -390,6 +391,13 @@ mod tests {
     fn what_the_writer_writes_the_reader_reads_back_within_the_rounding() {
         let mut dance = synthetic_duet(40);
         dance.generation.early_guidance = Some(duodance_motion::EarlyGuidance { min_t: 832, weight: 5.75 });
+        dance.generation.looped = Some(duodance_motion::looping::LoopReport {
+            seam_m: 0.021,
+            largest_step_m: 0.083,
+            blend_frames: 30,
+            travel_m: 1.7,
+            turn_rad: -0.4,
+        });
         let bytes = super::super::encode(&dance, RootMotion::World).unwrap();
         let back = decode(&bytes, MAX_FRAMES).unwrap();
         assert_eq!(back.frame_count(), 40);
