@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from duodance_train import audio_cli
 from duodance_train import evaluate as ev
 from duodance_train import memorisation
 from duodance_train.constants import FPS
@@ -81,6 +82,27 @@ def test_quick_evaluation_scores_every_row_and_writes_the_report(tiny_model, tmp
     assert "## What makes FID_g" in text
     assert (tmp_path / "docs" / "eval" / "tempo.png").stat().st_size > 1000
     assert (tmp_path / "docs" / "eval" / "frames.png").stat().st_size > 1000
+
+
+@pytest.mark.skipif(not audio_cli.available(audio_cli.DEFAULT_BINARY), reason="`duodance` release binary not built")
+def test_with_the_clean_up_the_report_compares_the_served_dances_before_and_after_it(tiny_model, tmp_path):
+    dims = len(tiny_model.normalizer.audio_mean)
+    songs = [_song("take-a", 120.0, 10.0, dims, 1, "test-take music"),
+             _song("take-b", 150.0, 10.0, dims, 2, "test-take music")]
+    reference = cut_clips(Performance("train", songs[0].real_motion, songs[0].beats_s, "train"))
+    settings = ev.Settings(steps=2, guidances=(2.0,), seeds=1, song_seconds=10.0)
+    result = ev.run_evaluation(tiny_model, songs, reference, settings, progress=lambda _: None,
+                               cleanup=lambda motion: audio_cli.cleanup(motion, TINY_MODEL / "skeleton.json", tmp_path))
+    change = result.cleanup_change
+    assert change.clips == result.tables[ev.HELD_OUT_TABLE][1].clips == 4
+    # The cleaned side is what the model row scored; the decoded side is the same dance unclean.
+    assert change.acceleration[1] == pytest.approx(result.tables[ev.HELD_OUT_TABLE][1].acceleration)
+    assert change.acceleration[0] != change.acceleration[1]
+    assert len(result.cleanup_reports) == 2
+    write_report(result, tmp_path / "EVALUATION.md", tmp_path / "plots", command="pytest", commit="test", machine="test")
+    text = (tmp_path / "EVALUATION.md").read_text()
+    assert "## Contact clean-up: rhythm and smoothness as served, without → with it (4 clips" in text
+    assert "| tempo within 5% |" in text and "| mean joint acceleration, m/s² |" in text
 
 
 def test_a_noise_offset_draws_the_later_noises_of_each_song(tiny_model):

@@ -93,3 +93,21 @@ def test_a_couple_that_never_lands_has_an_undefined_plv_not_a_crash():
     assert np.isnan(mt.pooled_plv(clips))
     gap = mt.paired_bootstrap_difference(clips, clips, mt.pooled_plv, resamples=50)
     assert not gap.excludes_zero() and np.isnan(gap.low)
+
+
+def test_rhythm_change_of_the_same_clips_is_zero_and_a_frozen_couple_loses_the_tempo():
+    from duodance_train.evaluation_scoring import EvaluationError, cut_couple, rhythm_change
+
+    stepping = [stepping_couple(bpm, frames=300) for bpm in (100, 120, 150, 180)]
+    before = [c for i, (couple, beats) in enumerate(stepping) for c in cut_couple(f"s{i}", couple, beats / 30.0)]
+    same = rhythm_change(before, before, resamples=200)
+    assert same.clips == len(before) == 8
+    assert same.tempo[0] == same.tempo[1] == 1.0 and same.tempo[2].estimate == 0.0
+    assert same.acceleration[2].low == same.acceleration[2].high == 0.0
+    # The same clips with the feet held still: no step tempo, no landings, less acceleration.
+    frozen = [type(c)(c.performance, c.start_frame, facing_pair(c.couple.shape[1]), c.beat_frames) for c in before]
+    change = rhythm_change(before, frozen, resamples=200)
+    assert change.tempo[1] == 0.0 and change.tempo[2].high < 0.0
+    assert change.acceleration[1] == 0.0 and change.acceleration[2].high < 0.0
+    with pytest.raises(EvaluationError):
+        rhythm_change(before, before[::-1])

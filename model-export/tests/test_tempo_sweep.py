@@ -86,6 +86,7 @@ def test_the_quick_sweep_writes_a_report(tmp_path):
     assert tempo_sweep.main([str(model), "--quick", "--cleanup", "--threads", "1", "--out", str(out)]) == 0
     text = out.read_text()
     assert "## real" in text and "## model" in text and "## model, cleaned" in text and "## Rust contact measures" in text
+    assert "## model, decoded" in text
     assert "| 90–99 |" in text and "| 120–129 |" in text
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -96,12 +97,18 @@ def test_the_evaluation_cleans_dances_with_the_services_own_stage(tmp_path):
 
     motion = np.load(REPO / "tests" / "fixtures" / "golden" / "song_20s" / "motion.npy")
     skeleton = REPO / "tests" / "fixtures" / "models" / "tiny-test" / "skeleton.json"
-    positions, report = audio_cli.cleanup(motion, skeleton, tmp_path)
-    assert positions.shape == (2, len(motion), 22, 3)
+    result = audio_cli.cleanup(motion, skeleton, tmp_path)
+    report = result.report
+    assert result.decoded.shape == result.cleaned.shape == (2, len(motion), 22, 3)
     assert report["frames"] == len(motion) and report["cleaned"]["under_floor"] == 0.0
-    assert positions[:, :, [7, 8, 10, 11], 1].min() >= -0.01  # the feet the report says are above the floor
+    assert result.cleaned[:, :, [7, 8, 10, 11], 1].min() >= -0.01  # the feet the report says are above the floor
+    # The decoded dance is the clean-up's input: its floor measure is the report's raw one.
+    feet_low = (result.decoded[:, :, [7, 8, 10, 11], 1] < -0.01).any(axis=2)
+    assert report["raw"]["under_floor"] > 0.0 and feet_low.any()
+    assert np.abs(result.decoded - result.cleaned).max() > 0.01
     table = "\n".join(_cleanup_table([report, report]))
     assert "| frames with partner capsules overlapping > 1 cm |" in table
+    assert "Locked feet (the clean-up's own footplants" in table
 
 
 @needs_binary

@@ -17,15 +17,15 @@ import numpy as np
 
 from duodance_train import metrics
 from duodance_train import motion_tempo as tempo
-from duodance_train.evaluation_scoring import cut_couple
+from duodance_train.evaluation_scoring import cut_couple, rhythm_change
 
 
-def clips_of(path: str):
+def clips_of(path: str, name: str):
     with open(path) as f:
         document = json.load(f)
     couple = np.stack([np.asarray(document["dancers"][role]["positions"], dtype=np.float64).reshape(-1, 22, 3)
                        for role in ("lead", "follow")])
-    return cut_couple(path, couple, np.asarray(document["music"]["beats_s"]))
+    return cut_couple(name, couple, np.asarray(document["music"]["beats_s"]))
 
 
 def scores(clips) -> dict:
@@ -47,18 +47,17 @@ def main(paths: list[str]) -> int:
         return 2
     pooled = {"raw": [], "cleaned": []}
     for raw, cleaned in zip(paths[::2], paths[1::2]):
-        pair = {"raw": clips_of(raw), "cleaned": clips_of(cleaned)}
+        pair = {"raw": clips_of(raw, raw), "cleaned": clips_of(cleaned, raw)}
         for kind, clips in pair.items():
             pooled[kind] += clips
         print(json.dumps({"song": raw, **{k: scores(v) for k, v in pair.items()}}))
     print(json.dumps({"song": "all, pooled", **{k: {key: value for key, value in scores(v).items() if key != "step_bpm"}
                                                for k, v in pooled.items()}}))
     # Cleaned minus raw on the same clips, with the evaluation's paired bootstrap interval.
-    rhythm = {k: [tempo.clip_rhythm(c.couple, c.beat_frames, c.music_bpm) for c in v] for k, v in pooled.items()}
-    difference = {}
-    for name, statistic in (("tempo_fraction", tempo.tempo_fraction), ("plv", tempo.pooled_plv)):
-        interval = tempo.paired_bootstrap_difference(rhythm["cleaned"], rhythm["raw"], statistic)
-        difference[name] = [round(interval.estimate, 3), round(interval.low, 3), round(interval.high, 3)]
+    change = rhythm_change(pooled["raw"], pooled["cleaned"])
+    difference = {name: [round(d.estimate, 3), round(d.low, 3), round(d.high, 3)]
+                  for name, (_, _, d) in (("tempo_fraction", change.tempo), ("plv", change.plv),
+                                          ("acceleration_m_s2", change.acceleration))}
     print(json.dumps({"cleaned minus raw [estimate, 95% low, high]": difference}))
     return 0
 

@@ -61,6 +61,35 @@ fn cleanup_reads_raw_motion_and_writes_world_positions_as_npy() {
 }
 
 #[test]
+fn cleanup_writes_the_motion_it_cleaned_beside_the_cleaned_one() {
+    let dir = workdir("raw-out");
+    let (out, raw) = (dir.join("clean.npy"), dir.join("raw.npy"));
+    let done = cleanup(&out, &["--raw-out", raw.to_str().unwrap()]);
+    assert!(done.status.success(), "{}", stderr(&done));
+    let report: serde_json::Value = serde_json::from_slice(&done.stdout).unwrap();
+    let read = |path: &Path| duodance_audio::npy::read_f32(&std::fs::read(path).unwrap()).unwrap();
+    let ((raw_shape, raw), (shape, cleaned)) = (read(&raw), read(&out));
+    assert_eq!(raw_shape, shape);
+    // The raw side is the decoded dance the report measured before: feet under the floor that the
+    // cleaned side lifts (ankles and toes, joints 7, 8, 10, 11, of either dancer).
+    let lowest = |positions: &[f32]| {
+        positions
+            .chunks(3)
+            .enumerate()
+            .filter(|(i, _)| [7, 8, 10, 11].contains(&(i % 22)))
+            .map(|(_, p)| p[1])
+            .fold(f32::MAX, f32::min)
+    };
+    assert!(report["raw"]["under_floor"].as_f64().unwrap() > 0.0, "{report}");
+    assert!(lowest(&raw) < -0.01 && lowest(&cleaned) >= -0.01, "{} {}", lowest(&raw), lowest(&cleaned));
+    // A raw output that could not be written is refused before any work, like --out.
+    let refused = cleanup(&dir.join("clean2.npy"), &["--raw-out", dir.join("raw.txt").to_str().unwrap()]);
+    assert!(!refused.status.success() && stderr(&refused).contains("unknown output extension"), "{}", stderr(&refused));
+    assert!(!dir.join("clean2.npy").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
 fn a_file_holds_what_its_extension_says() {
     let dir = workdir("formats");
     let bvh = dir.join("follow.bvh");

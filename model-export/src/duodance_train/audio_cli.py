@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -63,21 +64,35 @@ def beats(audio: Path, binary: Path = DEFAULT_BINARY) -> dict:
     return result
 
 
-def cleanup(motion: np.ndarray, skeleton: Path, workdir: Path, binary: Path = DEFAULT_BINARY) -> tuple[np.ndarray, dict]:
-    """``duodance cleanup`` on the sampler's motion [T, 524] (decoded with the model's
-    ``skeleton.json`` as the service decodes it) → the cleaned joint positions [2, T, 22, 3]
-    (lead, follow; metres) and the command's report (contact measures raw and cleaned)."""
-    raw, cleaned = Path(workdir) / "raw-motion.npy", Path(workdir) / "cleaned-positions.npy"
+@dataclass(frozen=True)
+class CleanupResult:
+    """``duodance cleanup`` of the sampler's motion: the dance as the service decodes it and the
+    same dance cleaned (joint positions [2, T, 22, 3], lead and follow, metres), and the command's
+    report (contact measures raw and cleaned)."""
+
+    decoded: np.ndarray
+    cleaned: np.ndarray
+    report: dict
+
+
+def cleanup(motion: np.ndarray, skeleton: Path, workdir: Path, binary: Path = DEFAULT_BINARY) -> CleanupResult:
+    """``duodance cleanup`` on the sampler's motion [T, 524], decoded with the model's
+    ``skeleton.json`` as the service decodes it."""
+    raw = Path(workdir) / "raw-motion.npy"
+    decoded, cleaned = Path(workdir) / "decoded-positions.npy", Path(workdir) / "cleaned-positions.npy"
     np.save(raw, np.ascontiguousarray(motion, dtype=np.float32))
-    text = _run(binary, ["cleanup", str(raw), "--skeleton", str(skeleton), "--out", str(cleaned)])
-    positions = np.load(cleaned)
-    if positions.shape != (len(motion), 2, 22, 3):
-        raise AudioCliError(f"`duodance cleanup` wrote {positions.shape}, expected ({len(motion)}, 2, 22, 3)")
+    text = _run(binary, ["cleanup", str(raw), "--skeleton", str(skeleton), "--out", str(cleaned),
+                         "--raw-out", str(decoded)])
+    positions = [np.load(path) for path in (decoded, cleaned)]
+    for array in positions:
+        if array.shape != (len(motion), 2, 22, 3):
+            raise AudioCliError(f"`duodance cleanup` wrote {array.shape}, expected ({len(motion)}, 2, 22, 3)")
     try:
         report = json.loads(text)
     except json.JSONDecodeError as exc:
         raise AudioCliError(f"`duodance cleanup` printed unexpected output: {text[:200]!r}") from exc
-    return np.moveaxis(positions, 1, 0).astype(np.float64), report
+    decoded_couple, cleaned_couple = (np.moveaxis(array, 1, 0).astype(np.float64) for array in positions)
+    return CleanupResult(decoded_couple, cleaned_couple, report)
 
 
 def version(binary: Path = DEFAULT_BINARY) -> str:

@@ -32,7 +32,7 @@ from . import memorisation
 from .constants import FPS
 from .evaluation_scoring import (
     CLIP_FRAMES, Clip, ClipFeatures, EvaluationError, Performance, RowScores, clip_multimodality, couple_positions,
-    cut_clips, cut_couple, detector_ceiling, mean_joint_distance, score_row,
+    RhythmChange, cut_clips, cut_couple, detector_ceiling, mean_joint_distance, rhythm_change, score_row,
 )
 from .evaluation_songs import (
     UNSEEN_TEMPOS_BPM, Song, cmu_take_clips, held_out_songs, real_test_clips, training_clips, trim_song,
@@ -135,6 +135,9 @@ class EvaluationResult:
     # With a clean-up (``--cleanup``): the model rows are scored on the cleaned dances, and these
     # are ``duodance cleanup``'s reports of the headline guidance's first seed, one per song.
     cleanup_reports: list[dict] = field(default_factory=list)
+    # With a clean-up: the headline guidance's first-seed clips of all music as the service serves
+    # them without the clean-up (its decoding) → with it.
+    cleanup_change: RhythmChange | None = None
     # With a training-clip library: nearest-training-clip distances of the held-out real clips,
     # then of the headline guidance's and the no-music row's clips (memorisation.py).
     memorisation: list[memorisation.NearestClipScores] = field(default_factory=list)
@@ -148,8 +151,9 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
 
     songs: each with ``source``; songs carrying ``real_motion`` give the real-motion row.
     reference_clips: real training clips (the FID reference).
-    cleanup: None, or motion [F, 524] → (cleaned positions [2, F, 22, 3], report) (e.g.
-    :func:`audio_cli.cleanup`): the model rows then score the cleaned dances.
+    cleanup: None, or motion [F, 524] → :class:`audio_cli.CleanupResult` (e.g.
+    :func:`audio_cli.cleanup`): the model rows then score the cleaned dances, and the result's
+    ``cleanup_change`` compares them with the same dances decoded but not cleaned.
     training_library: None, or :func:`memorisation.clip_library` of the training split: adds the
     memorisation check."""
     import time
@@ -164,6 +168,7 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
 
     generated: dict[tuple[str, float, int], np.ndarray] = {}
     cleaned: dict[tuple[str, float, int], np.ndarray] = {}  # [2, F, 22, 3] joint positions
+    decoded: dict[tuple[str, float, int], np.ndarray] = {}  # the same, before the clean-up
     reports: list[dict] = []
     jobs = [(i, g, 0) for i in range(len(songs)) for g in settings.guidances]
     jobs += [(i, headline, seed) for i in range(len(songs)) for seed in range(1, settings.seeds)]
@@ -173,9 +178,10 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
         noise_seed = noise_seed_of(song_index, settings.noise_offset + seed)
         generated[(song.name, guidance, seed)] = generate(model, song, noise_seed, guidance, settings.steps)
         if cleanup is not None:
-            cleaned[(song.name, guidance, seed)], report = cleanup(generated[(song.name, guidance, seed)])
+            result = cleanup(generated[(song.name, guidance, seed)])
+            decoded[(song.name, guidance, seed)], cleaned[(song.name, guidance, seed)] = result.decoded, result.cleaned
             if guidance == headline and seed == 0:
-                reports.append(report)
+                reports.append(result.report)
         progress(f"[{index}/{len(jobs)}] {song.name} guidance {guidance:g} seed {seed}: "
                  f"{time.perf_counter() - t0:.1f} s")
 
@@ -242,8 +248,13 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
                 nearest.append(memorisation.score_nearest(row_label(guidance), distances(clips_of(songs, guidance)),
                                                           real_p10))
         progress(f"memorisation check: {len(training_library)} training windows")
+    cleanup_change = None
+    if cleanup is not None:
+        served = [c for s in songs for c in cut_couple(s.name, decoded[(s.name, headline, 0)], s.beats_s)]
+        cleanup_change = rhythm_change(served, clips_of(songs, headline))
     return EvaluationResult(model.manifest.get("name", "?"), model.manifest, settings, tables, mm,
-                            conditioning, songs, generated, time.perf_counter() - started, reports, nearest)
+                            conditioning, songs, generated, time.perf_counter() - started,
+                            cleanup_reports=reports, cleanup_change=cleanup_change, memorisation=nearest)
 
 
 

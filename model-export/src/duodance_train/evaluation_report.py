@@ -188,7 +188,43 @@ def _cleanup_table(reports: list[dict]) -> list[str]:
     lines = ["## Contact clean-up (Rust `contact_metrics`, headline guidance, mean over songs)", "",
              "| measure | raw | cleaned |", "|---|---|---|"]
     lines += [f"| {name} | {raw:.2f}{unit} | {cleaned:.2f}{unit} |" for name, raw, cleaned, unit in cleanup_means(reports)]
+    locked = locked_feet(reports)
+    lines += ["", "Locked feet (the clean-up's own footplants, worst song and dancer): "
+              f"{100 * locked['still']:.2f}% of their frame steps at most 2 cm/s, the fastest "
+              f"{100 * locked['fastest_m_s']:.1f} cm/s; the pelvis lowered for a stretched leg by at most "
+              f"{100 * locked['sink_m']:.1f} cm, on {100 * locked['sunk_share']:.2f}% of dancer-frames."]
     return lines
+
+
+def _cleanup_change_table(change) -> list[str]:
+    """The judged rhythm and smoothness of the same clips as the service serves them without and
+    with the clean-up (:class:`evaluation_scoring.RhythmChange`)."""
+    lines = [f"## Contact clean-up: rhythm and smoothness as served, without → with it ({change.clips} clips, "
+             "headline guidance, all music)", "",
+             "Both columns are the service's decoding of the same sampled dances (forward kinematics of the "
+             "rotations fitted to the predicted positions), so the difference is the clean-up's alone. (The "
+             "evaluation without `--cleanup` reads the sampler's position channel, which the service does "
+             "not serve.) Intervals: paired bootstrap over clips.", "",
+             "| measure | decoded, no clean-up | cleaned | cleaned − decoded [95% CI] |", "|---|---|---|---|"]
+    for name, (before, after, difference), digits in (("tempo within 5%", change.tempo, 2),
+                                                      ("beat locking (PLV)", change.plv, 3),
+                                                      ("mean joint acceleration, m/s²", change.acceleration, 2)):
+        lines.append(f"| {name} | {before:.{digits}f} | {after:.{digits}f} | {difference.estimate:+.{digits}f} "
+                     f"[{difference.low:+.{digits}f}, {difference.high:+.{digits}f}] |")
+    return lines
+
+
+def locked_feet(reports: list[dict]) -> dict:
+    """How still the feet the clean-up locks are over `duodance cleanup` reports (`cleanup.lead`
+    and `cleanup.follow`; a given lead has none): the lowest share of still frame steps, the
+    fastest locked foot (m/s), the deepest pelvis sink (m) and the share of dancer-frames sunk."""
+    dancers = [(r["frames"], d) for r in reports for d in (r["cleanup"]["lead"], r["cleanup"]["follow"]) if d]
+    return {
+        "still": min(d["locked_still"] for _, d in dancers),
+        "fastest_m_s": max(d["locked_speed_max_m_s"] for _, d in dancers),
+        "sink_m": max(d.get("pelvis_sink_max_m", 0.0) for _, d in dancers),
+        "sunk_share": sum(d.get("sunk_frames", 0) for _, d in dancers) / sum(frames for frames, _ in dancers),
+    }
 
 
 def write_report(result: EvaluationResult, out_md, plots_dir, command: str, commit: str,
@@ -283,6 +319,8 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
         lines.append("")
     if result.cleanup_reports:
         lines += _cleanup_table(result.cleanup_reports) + [""]
+    if result.cleanup_change is not None:
+        lines += _cleanup_change_table(result.cleanup_change) + [""]
     pooled = _pooled(result)
     lines += ["## Step tempo per song (median over its clips; fraction within 5%)", ""]
     lines += _per_song_tempo_table(pooled) + [""]

@@ -206,6 +206,41 @@ def score_row(label: str, clips: list[Clip], reference: ClipFeatures,
 # Scores across rows: does the audio steer the motion, how varied are samples
 # ---------------------------------------------------------------------------------------------
 
+@dataclass(frozen=True)
+class RhythmChange:
+    """What a change of the motion (the contact clean-up) does to the judged rhythm and smoothness
+    of the same clips: each measure before and after, and after − before with the paired bootstrap
+    95% interval over clips (the matched-vs-shuffled test's, :func:`motion_tempo.paired_bootstrap_difference`).
+
+    tempo: fraction of clips whose step tempo follows the music; plv: pooled phase locking of foot
+    landings; acceleration: mean over clips of the mean joint acceleration, m/s²."""
+
+    clips: int
+    tempo: tuple[float, float, tempo.Interval]
+    plv: tuple[float, float, tempo.Interval]
+    acceleration: tuple[float, float, tempo.Interval]
+
+
+def rhythm_change(before: list[Clip], after: list[Clip], resamples: int = BOOTSTRAP_RESAMPLES) -> RhythmChange:
+    """:class:`RhythmChange` of clips ``before`` → ``after``: the same clips (names, start frames
+    and beats equal, one list per version of the motion)."""
+    if [(c.performance, c.start_frame) for c in before] != [(c.performance, c.start_frame) for c in after]:
+        raise EvaluationError("the clips before and after a change must be the same clips")
+    rhythm = [[tempo.clip_rhythm(c.couple, c.beat_frames, c.music_bpm) for c in clips] for clips in (before, after)]
+    acceleration = [[metrics.mean_joint_acceleration(c.couple) for c in clips] for clips in (before, after)]
+
+    def measure(statistic, values):
+        interval = tempo.paired_bootstrap_difference(values[1], values[0], statistic, resamples=resamples)
+        return statistic(values[0]), statistic(values[1]), interval
+
+    return RhythmChange(
+        clips=len(before),
+        tempo=measure(tempo.tempo_fraction, rhythm),
+        plv=measure(tempo.pooled_plv, rhythm),
+        acceleration=measure(lambda values: float(np.mean(values)), acceleration),
+    )
+
+
 def mean_joint_distance(motion_a: np.ndarray, motion_b: np.ndarray) -> float:
     """Mean per-joint distance (metres) between two pair motions [T, 524] after putting each in
     its canonical frame (docs/contracts.md §3: the lead's pelvis at the origin facing +Z at frame 0),

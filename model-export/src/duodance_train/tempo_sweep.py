@@ -219,8 +219,9 @@ def _band(bpm: float) -> int:
 def run_sweep(model, songs: list[SweepSong], steps: int, guidance: float, no_music: bool = True,
               progress=print, cleanup=None) -> tuple[dict[str, list[BandRow]], dict[str, list[dict]]]:
     """Every song danced at ``guidance`` (and at 0 if ``no_music``), scored per band and group.
-    cleanup: None, or motion [F, 524] → (positions [2, F, 22, 3], report) (:func:`audio_cli.cleanup`):
-    the guided dances are also scored after it, as the "model, cleaned" rows, and its reports (the
+    cleanup: None, or motion [F, 524] → :class:`audio_cli.CleanupResult` (:func:`audio_cli.cleanup`):
+    the guided dances are also scored as the service decodes them ("model, decoded": what it
+    serves without the clean-up) and after the clean-up ("model, cleaned"), and its reports (the
     Rust contact measures, raw and cleaned) are returned per row label."""
     real_clips, _ = cmu_take_clips()
     real_scores = [score_clip(c, c.music_bpm) for c in real_clips]
@@ -248,9 +249,10 @@ def run_sweep(model, songs: list[SweepSong], steps: int, guidance: float, no_mus
             motion = generate(model, sweep_song.song, index * 1_000, weight, steps)
             scores = add(label, sweep_song, couple_positions(motion))
             if cleanup is not None and label == "model":
-                cleaned, report = cleanup(motion)
-                add("model, cleaned", sweep_song, cleaned)
-                reports.setdefault(key_of(sweep_song), []).append(report)
+                result = cleanup(motion)
+                add("model, decoded", sweep_song, result.decoded)
+                add("model, cleaned", sweep_song, result.cleaned)
+                reports.setdefault(key_of(sweep_song), []).append(result.report)
             progress(f"{label}: {sweep_song.song.name}: {len(scores)} clips, strict tempo "
                      f"{np.mean([s.strict for s in scores]) if scores else float('nan'):.2f}")
     for label, per_group in groups.items():
@@ -303,9 +305,9 @@ def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str,
              "(m/s²); partner capsules overlapping > 2 cm and a foot joint > 2 cm under the floor (% of frames); "
              "median horizontal speed of contact feet (InterGen's rule). Judged: strict ≥ 0.5, PLV ≥ 0.2, gap "
              "interval above 0, acceleration ≤ 1.5× real, overlap and floor ≤ real + 1 point, sliding ≤ real. "
-             "The model rows read the sampler's position channel; the cleaned rows are the service's decoding (forward "
-             "kinematics of the fitted rotations) after its clean-up, so compare the clean-up's effect on acceleration "
-             "in the Rust table (raw → cleaned, both decoded), not across these rows.", ""]
+             "The model rows read the sampler's position channel; the decoded rows (with `--cleanup`) are the "
+             "same dances as the service decodes them (forward kinematics of the fitted rotations) and the cleaned "
+             "rows are those after its clean-up, so the clean-up's effect is decoded → cleaned.", ""]
     header = ("| rows | clips | strict tempo | octave | landings/beat | PLV | PLV gap [95%] | accel | overlap % "
               "| under floor % | contact speed m/s | meets |")
     for label, rows in tables.items():
@@ -318,7 +320,7 @@ def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str,
                          f"{row.overlap_pct:.1f} | {row.under_floor_pct:.1f} | {row.contact_speed_m_s:.2f} | "
                          f"{'–' if label == 'real' else _judged(row, real)} |")
         lines.append("")
-    for label in ("model", "model, cleaned"):
+    for label in ("model", "model, decoded", "model, cleaned"):
         bands = [r for r in tables.get(label, []) if "–" in r.label]
         if bands:
             met = sum(_judged(r, real) == "yes" for r in bands)

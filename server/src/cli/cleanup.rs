@@ -1,4 +1,4 @@
-//! `duodance cleanup DANCE.{json,npy} --out CLEAN.{json,glb,npy,…} [--picture WORST.png]`: the
+//! `duodance cleanup DANCE.{json,npy} --out CLEAN.{json,glb,npy,…} [--raw-out RAW.…] [--picture WORST.png]`: the
 //! contact clean-up of the service (`duodance_motion::cleanup`) on a dance document (e.g. one
 //! generated with `--no-cleanup`) or on the sampler's raw 524-d motion as `.npy` (what the Python
 //! evaluation generates); prints the contact measures before and after as JSON
@@ -36,6 +36,10 @@ pub struct Args {
     /// after, as a PNG: raw on the left, cleaned on the right, front view above top view.
     #[arg(long, value_name = "PNG")]
     pub picture: Option<PathBuf>,
+    /// Also write the dance as it came in (decoded, before the clean-up), in the format and with
+    /// the options of --out: the raw side of a comparison on exactly the motion that was cleaned.
+    #[arg(long, value_name = "PATH")]
+    pub raw_out: Option<PathBuf>,
 }
 
 /// Frames accepted in the document: an hour at 30 fps.
@@ -43,6 +47,10 @@ const MAX_FRAMES: usize = 108_000;
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     args.output.check()?;
+    let raw_output = args.raw_out.as_ref().map(|out| Output { out: out.clone(), ..args.output.clone() });
+    if let Some(output) = &raw_output {
+        output.check()?;
+    }
     let bytes = std::fs::read(&args.dance).with_context(|| format!("cannot read {}", args.dance.display()))?;
     let is_npy = args.dance.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy"));
     let mut dance = match (is_npy, &args.skeleton) {
@@ -64,6 +72,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let after = measure(&dance);
     args.output.write(&dance)?;
+    if let Some(output) = &raw_output {
+        output.write(&raw)?;
+    }
     let worst = worst_frame(&raw);
     if let Some(path) = &args.picture {
         let png = duodance_export::render_preview_png(

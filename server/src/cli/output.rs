@@ -9,7 +9,7 @@ use anyhow::{bail, Context as _};
 use duodance_export::{ExportOptions, Format, Rig, RootMotion};
 use duodance_motion::Dance;
 
-#[derive(Debug, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct Output {
     /// Where to write the dance; the extension picks the format: `.json` (the dance document),
     /// `.gltf` / `.glb` (both dancers in one scene, or one with --dancer), `.bvh` (one dancer: --dancer), `.zip` (both
