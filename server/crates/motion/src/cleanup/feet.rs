@@ -4,10 +4,12 @@
 //! its locked foot.
 //!
 //! Per leg (hip → knee → ankle → toe joint):
-//! 1. **Footplants** are runs of frames where the model marks the ankle or toe in contact, or
-//!    either is lower than InterGen's contact heights ([`CONTACT_HEIGHT_M`]), and the toe moves
-//!    slower than [`PLANT_MAX_SPEED_M_S`] horizontally (a flagged foot that moves fast is a
-//!    misprediction, not a plant), at least [`MIN_PLANT_FRAMES`] long.
+//! 1. **Footplants** are runs of frames where the model marks the ankle or toe in contact and the
+//!    toe moves slower than [`PLANT_MAX_SPEED_M_S`] horizontally (a flagged foot that moves fast
+//!    is a misprediction, not a plant), at least [`MIN_PLANT_FRAMES`] long. The flags alone say
+//!    when a foot lands, not its height: a sampled dance keeps its feet within InterGen's contact
+//!    heights on 85–96% of frames, gliding between steps, and holding every low, slow frame
+//!    locked the legs for 73–90% of the dance and broke its step tempo.
 //! 2. Each plant holds the **whole foot**: one ankle position (the mean over the plant, at no less
 //!    than the ankle's flat-foot height) and one foot orientation (the mean over the plant).
 //! 3. Outside plants the ankle follows its own path, raised to flat-foot height where it sinks
@@ -34,7 +36,6 @@ use super::filter::{smooth_envelope, triangle};
 use super::limb::{self, Chain};
 use super::CleanupReport;
 use crate::body::{self, Sole};
-use crate::contact_metrics::CONTACT_HEIGHT_M;
 use crate::dance::DancerMotion;
 use crate::rotation::{add, nlerp, norm, scale, sub, Mat3};
 
@@ -304,14 +305,10 @@ fn footplants(motion: &DancerMotion, leg: Leg, fps: f32) -> Vec<std::ops::Range<
         let (a, b) = if f + 1 < frames { (toe(f), toe(f + 1)) } else { (toe(f.saturating_sub(1)), toe(f)) };
         ((b[0] - a[0]).powi(2) + (b[2] - a[2]).powi(2)).sqrt() * fps
     };
-    let low = |f: usize| {
-        let at = |j: usize| motion.positions[f * joints + j][1];
-        at(leg.chain.end) < CONTACT_HEIGHT_M[0] || at(leg.toe) < CONTACT_HEIGHT_M[1]
-    };
     let planted: Vec<bool> = (0..frames)
         .map(|f| {
             let flags = motion.foot_contacts[f];
-            (flags[leg.ankle_flag] || flags[leg.toe_flag] || low(f)) && horizontal_speed(f) < PLANT_MAX_SPEED_M_S
+            (flags[leg.ankle_flag] || flags[leg.toe_flag]) && horizontal_speed(f) < PLANT_MAX_SPEED_M_S
         })
         .collect();
     let mut runs = Vec::new();

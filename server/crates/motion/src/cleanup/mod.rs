@@ -329,8 +329,9 @@ mod tests {
         let mut dance = duet(lead, far_partner(30));
         let raw = dance.clone();
         clean(&mut dance, false, 0);
-        // The standing right foot is one plant (low and still), the swinging left foot none.
-        assert_eq!(dance.generation.cleanup.unwrap().lead.unwrap().plants, 1);
+        // No foot is flagged in contact, so none is locked: the standing right foot, low and
+        // still, keeps its place by itself (below), and the swinging left foot follows its path.
+        assert_eq!(dance.generation.cleanup.unwrap().lead.unwrap().plants, 0);
         let (cleaned, raw) = (&dance.lead, &raw.lead);
         for f in 0..30 {
             let ankle_moved = norm(sub(joint(cleaned, f, 7), joint(raw, f, 7)));
