@@ -23,6 +23,8 @@ pub mod looping;
 pub mod representation;
 pub mod rotation;
 pub mod skeleton;
+#[cfg(test)]
+mod test_dancers;
 
 pub use canonical::PlanarTransform;
 pub use dance::{Dance, DancerMotion, EarlyGuidance, GenerationInfo, MusicInfo, Skeleton};

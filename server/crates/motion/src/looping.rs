@@ -232,8 +232,8 @@ fn rebuild_positions(motion: &mut DancerMotion) {
 mod tests {
     use super::*;
     use crate::rotation::quat_from_axis_angle;
-    use crate::skeleton::smpl_skeleton;
-    use crate::{GenerationInfo, MusicInfo};
+    use crate::test_dancers::{self, posed_dancer, Pose};
+    use crate::MusicInfo;
 
     /// A standing figure (hips ±8 cm, shoulders ±18 cm, limbs down), `pose(f)` giving frame f's
     /// root translation, heading (radians about +Y) and some joints' local rotations.
@@ -252,38 +252,15 @@ mod tests {
                 _ => [0.0, -0.3, 0.0],
             })
             .collect();
-        let mut motion = DancerMotion {
-            skeleton: smpl_skeleton(offsets),
-            positions: Vec::new(),
-            local_rotations: Vec::new(),
-            root_translation: Vec::new(),
-            foot_contacts: Vec::new(),
-        };
-        for f in 0..frames {
-            let (root, facing, changes) = pose(f);
-            let mut local = vec![[0.0, 0.0, 0.0, 1.0]; JOINT_COUNT];
-            local[0] = Mat3::rotation_y(facing).to_quat();
-            for (joint, rotation) in changes {
-                local[joint] = rotation;
-            }
-            let matrices: Vec<Mat3> = local.iter().map(|&q| Mat3::from_quat(q)).collect();
-            motion.positions.extend(forward_kinematics(&motion.skeleton, root, &matrices).position);
-            motion.local_rotations.extend(local);
-            motion.root_translation.push(root);
-            motion.foot_contacts.push([f % 20 < 10; 4]);
-        }
-        motion
+        posed_dancer(offsets, frames, |f| {
+            let (root, heading, changes) = pose(f);
+            let rotations = changes.into_iter().map(|(joint, q)| (joint, Mat3::from_quat(q))).collect();
+            Pose { root, heading, rotations, contacts: [f % 20 < 10; 4] }
+        })
     }
 
     fn duet(lead: DancerMotion, follow: DancerMotion) -> Dance {
-        Dance {
-            fps: 30.0,
-            lead,
-            follow,
-            music: MusicInfo::default(),
-            generation: GenerationInfo::default(),
-            warnings: Vec::new(),
-        }
+        test_dancers::duet(lead, follow, MusicInfo::default())
     }
 
     /// Arms and a knee swinging at unrelated rates: no frame repeats another.

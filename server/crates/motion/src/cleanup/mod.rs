@@ -160,8 +160,9 @@ mod tests {
     use super::*;
     use crate::contact_metrics::{deepest_overlap, held_wrists};
     use crate::rotation::{add, dot, norm, scale, sub};
-    use crate::skeleton::{smpl_skeleton, JOINT_COUNT};
-    use crate::{Dance, GenerationInfo, MusicInfo};
+    use crate::skeleton::JOINT_COUNT;
+    use crate::test_dancers::{self, posed_dancer, Pose};
+    use crate::{Dance, MusicInfo};
     use feet::STILL_M_S;
 
     /// A figure 1.7 m tall with 0.84 m legs, upper arms down and forearms forward; `pose(f)` gives frame f's
@@ -194,38 +195,14 @@ mod tests {
         offsets[19] = [0.0, -0.15, 0.0];
         offsets[20] = [0.0, 0.0, 0.16];
         offsets[21] = [0.0, 0.0, 0.16];
-        let mut motion = DancerMotion {
-            skeleton: smpl_skeleton(offsets),
-            positions: Vec::new(),
-            local_rotations: Vec::new(),
-            root_translation: Vec::new(),
-            foot_contacts: Vec::new(),
-        };
-        for f in 0..frames {
-            let (root, heading, changes) = pose(f);
-            let mut local = vec![Mat3::IDENTITY; JOINT_COUNT];
-            local[0] = Mat3::rotation_y(heading);
-            for (joint, rotation) in changes {
-                local[joint] = rotation;
-            }
-            let posed = forward_kinematics(&motion.skeleton, root, &local);
-            motion.positions.extend(posed.position);
-            motion.local_rotations.extend(local.iter().map(Mat3::to_quat));
-            motion.root_translation.push(root);
-            motion.foot_contacts.push([contact; 4]);
-        }
-        motion
+        posed_dancer(offsets, frames, |f| {
+            let (root, heading, rotations) = pose(f);
+            Pose { root, heading, rotations, contacts: [contact; 4] }
+        })
     }
 
     fn duet(lead: DancerMotion, follow: DancerMotion) -> Dance {
-        Dance {
-            fps: 30.0,
-            lead,
-            follow,
-            music: MusicInfo { tempo_bpm: 120.0, beats_s: Vec::new(), duration_s: 1.0 },
-            generation: GenerationInfo::default(),
-            warnings: Vec::new(),
-        }
+        test_dancers::duet(lead, follow, MusicInfo { tempo_bpm: 120.0, beats_s: Vec::new(), duration_s: 1.0 })
     }
 
     /// A partner standing 20 m away: the feet are cleaned alone.
