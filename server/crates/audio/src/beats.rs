@@ -3,7 +3,13 @@
 //!
 //! 1. Tempo: the autocorrelation tempogram (8 s Hann windows of the onset envelope, one per frame,
 //!    each normalised to its lag-0 maximum) averaged over the song, weighted by a log-normal prior
-//!    around 120 BPM (σ = 1 octave); the best lag `k` frames gives `1800 / k` BPM.
+//!    around 120 BPM (σ = 1 octave). **Deliberate deviation from librosa**, which takes the single
+//!    best whole lag `k` and reports `1800 / k` BPM: a beat period `P` (a multiple of a quarter
+//!    frame) is scored by the tempogram's mean at `P`, `2P` and `4P` (beat, half bar, bar; read
+//!    between lags linearly, [`metrical_strength`]). On latin and swing music librosa's choice
+//!    reports 2/3 of the tempo (the tresillo's 1.5-beat lag), and its whole lags are 2–4% off at
+//!    fast tempi (a 102-bpm song read as 100, 184 as 180). The DP below still uses the rounded
+//!    period, as librosa does, so on songs that librosa tempos right the beats are its beats.
 //! 2. Beats: the envelope (scaled to unit standard deviation) is smoothed by a Gaussian of the beat
 //!    period; a DP picks the beat sequence maximising smoothed onset minus
 //!    `tightness · (log(interval / period))²`; weak leading and trailing beats are trimmed.
@@ -12,7 +18,7 @@ use realfft::RealFftPlanner;
 
 use crate::constants::{
     BEAT_LATENCY_FRAMES, BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE, TEMPOGRAM_WINDOW_S,
-    TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
+    TEMPO_COMB_PERIODS, TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
 };
 use crate::parallel::for_two_halves;
 use crate::spectrum::periodic_hann;
@@ -130,14 +136,20 @@ impl Tempogram {
                 *m += v / count;
             }
         }
+        // The tempogram is read linearly between lags at 1, 2 and 4 periods, so the score is
+        // linear between periods that are multiples of a quarter frame (besides the slowly
+        // varying prior): its best period is one of those.
+        let quarters_per_frame = TEMPO_COMB_PERIODS[TEMPO_COMB_PERIODS.len() - 1];
+        let fastest_period = 60.0 * FPS as f64 / MAX_TEMPO_BPM;
         let mut best = (f64::NEG_INFINITY, 0.0);
-        for (lag, &strength) in mean.iter().enumerate().skip(1) {
-            let bpm = lag_to_bpm(lag);
-            if bpm >= MAX_TEMPO_BPM {
+        for quarters in 1..(self.lags - 1) * quarters_per_frame {
+            let period = quarters as f64 / quarters_per_frame as f64;
+            if period <= fastest_period {
                 continue;
             }
+            let bpm = 60.0 * FPS as f64 / period;
             let prior = -0.5 * ((bpm.log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2);
-            let score = (1e6 * strength).ln_1p() + prior;
+            let score = (1e6 * metrical_strength(&mean, period)).ln_1p() + prior;
             if score > best.0 {
                 best = (score, bpm);
             }
@@ -146,9 +158,27 @@ impl Tempogram {
     }
 }
 
-/// Tempo of a beat period of `lag` frames.
-fn lag_to_bpm(lag: usize) -> f64 {
-    60.0 * FPS as f64 / lag as f64
+/// How strongly the mean tempogram `mean[lag]` supports a beat period of `period` frames
+/// (fractional: read between lags linearly): its mean at 1, 2 and 4 periods
+/// ([`TEMPO_COMB_PERIODS`], those inside the window). A beat is also the half bar and the bar of
+/// 4/4 music, so a true period finds support at all three lags. Latin and swing music has a
+/// strong three-eighth-note grouping (tresillo, 3-3-2) whose lag of 1.5 beats alone can outweigh
+/// the beat's, and a single-lag choice (librosa's) then reports 2/3 of the tempo (a 160-bpm song
+/// as 107); that lag finds little at 3 and 6 beats. Fractional periods because at fast tempi the
+/// nearest whole lag misses the narrow autocorrelation peaks, more so at 2 and 4 periods.
+fn metrical_strength(mean: &[f64], period: f64) -> f64 {
+    let at = |lag: f64| {
+        let low = lag.floor() as usize;
+        let w = lag - low as f64;
+        mean[low] * (1.0 - w) + mean.get(low + 1).copied().unwrap_or(0.0) * w
+    };
+    let inside: Vec<f64> = TEMPO_COMB_PERIODS
+        .iter()
+        .map(|&k| k as f64 * period)
+        .filter(|&l| l <= (mean.len() - 1) as f64)
+        .map(at)
+        .collect();
+    inside.iter().sum::<f64>() / inside.len() as f64
 }
 
 /// Round half to even (numpy `round`), for the beat-period arithmetic librosa does in floats.
@@ -302,6 +332,27 @@ mod tests {
         let last = info.window_tempos.last().unwrap();
         assert!((first.tempo_bpm - 120.0).abs() < 1e-9, "{first:?}");
         assert!((last.tempo_bpm - 90.0).abs() < 1e-9, "{last:?}");
+    }
+
+    #[test]
+    fn a_tresillo_rhythm_is_heard_at_its_beat_not_at_two_thirds_of_it() {
+        // 160 BPM (11.25 frames a beat), eighth notes 5.625 frames apart: soft on every beat,
+        // strong on eighths 0, 3 and 6 of each 8-eighth bar (3-3-2). The 1.5-beat lag between
+        // the accents is the envelope's strongest single lag, at 107 BPM.
+        let eighth = 60.0 * FPS as f64 / 160.0 / 2.0;
+        let mut envelope = vec![0.02f32; 1200];
+        for k in 0..(1200.0 / eighth) as usize {
+            let frame = (k as f64 * eighth).round() as usize;
+            if frame < envelope.len() {
+                envelope[frame] = match k % 8 {
+                    0 | 3 | 6 => 1.0,
+                    2 | 4 => 0.35,
+                    _ => 0.02,
+                };
+            }
+        }
+        let tempo = track_beats_from_envelope(&envelope).tempo_bpm;
+        assert!((tempo / 160.0 - 1.0).abs() < 0.02, "tempo {tempo}");
     }
 
     #[test]

@@ -82,6 +82,9 @@ pub const TEMPO_PRIOR_BPM: f64 = 120.0;
 pub const TEMPO_PRIOR_STD_OCTAVES: f64 = 1.0;
 /// Fastest tempo considered, BPM.
 pub const MAX_TEMPO_BPM: f64 = 320.0;
+/// Beat periods at which the mean tempogram is read to score a tempo (`beats::metrical_strength`):
+/// the beat, the half bar and the bar.
+pub const TEMPO_COMB_PERIODS: [usize; 3] = [1, 2, 4];
 /// Autocorrelation window of the tempogram, seconds (8 s = 240 frames).
 pub const TEMPOGRAM_WINDOW_S: f64 = 8.0;
 /// How strictly the DP beat tracker keeps the tempo (Ellis 2007's `tightness`).

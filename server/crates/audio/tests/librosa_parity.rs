@@ -4,7 +4,8 @@
 //! `model-export/tools/librosa_reference.py`, which feeds librosa the samples *our* decoder produced
 //! (so this compares features, not decoders). Targets: per-dimension Pearson ≥ 0.99 for mel and
 //! MFCC, ≥ 0.95 for chroma and the onset envelope; beat F-measure (±70 ms) ≥ 0.9 against
-//! librosa on the tracks with clear drums.
+//! librosa on the tracks with clear drums, and a tempo within 2% of the rate of librosa's beats
+//! (not of librosa's own tempo, which is whole-frame quantised: see `src/beats.rs`).
 
 mod common;
 
@@ -132,10 +133,29 @@ fn beats_and_onsets_match_librosa_on_drum_tracks() {
         let theirs = to_s(reference.frames("beat_frames"));
         let f = common::beat_f_measure(&theirs, &beats.beats_s, 0.070);
         let librosa_tempo = reference.json["tempo_bpm"].as_f64().unwrap();
-        eprintln!("{stem}: tempo {} (librosa {librosa_tempo}), beat F {f:.3}", beats.tempo_bpm);
+        let beat_rate = beat_rate_bpm(&theirs);
+        eprintln!(
+            "{stem}: tempo {:.2} (librosa {librosa_tempo:.2}, its beats' rate {beat_rate:.2}), beat F {f:.3}",
+            beats.tempo_bpm
+        );
         assert!(f >= 0.9, "{stem}: beat F-measure {f:.3}");
-        assert!((beats.tempo_bpm / librosa_tempo - 1.0).abs() < 0.02, "{stem}: tempo {}", beats.tempo_bpm);
+        assert!((beats.tempo_bpm / beat_rate - 1.0).abs() < 0.02, "{stem}: tempo {}", beats.tempo_bpm);
     }
+}
+
+/// The tempo the beats keep (BPM): 60 over the slope of a least-squares line through beat time
+/// against beat index. librosa's own `tempo_bpm` is 1800 / (a whole number of frames) and can be
+/// 2–4% off the beats it tracks (100 for beats at 102 BPM); the tempo is checked against this.
+fn beat_rate_bpm(beats_s: &[f64]) -> f64 {
+    let n = beats_s.len() as f64;
+    let mean_index = (n - 1.0) / 2.0;
+    let mean_time = beats_s.iter().sum::<f64>() / n;
+    let (mut covariance, mut variance) = (0.0, 0.0);
+    for (i, &t) in beats_s.iter().enumerate() {
+        covariance += (i as f64 - mean_index) * (t - mean_time);
+        variance += (i as f64 - mean_index).powi(2);
+    }
+    60.0 / (covariance / variance)
 }
 
 #[test]
