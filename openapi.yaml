@@ -52,6 +52,7 @@ paths:
         - $ref: "#/components/parameters/start_s"
         - $ref: "#/components/parameters/duration_s"
         - $ref: "#/components/parameters/prefix_s"
+        - $ref: "#/components/parameters/beat_sync"
         - $ref: "#/components/parameters/cleanup"
         - $ref: "#/components/parameters/loop"
         - name: If-None-Match
@@ -107,6 +108,7 @@ paths:
         - $ref: "#/components/parameters/start_s"
         - $ref: "#/components/parameters/duration_s"
         - $ref: "#/components/parameters/prefix_s"
+        - $ref: "#/components/parameters/beat_sync"
         - $ref: "#/components/parameters/cleanup"
         - $ref: "#/components/parameters/loop"
         - name: Idempotency-Key
@@ -418,6 +420,16 @@ components:
         dance's first frames (default 1; the whole prefix dance when it is shorter). 400
         `invalid_parameter` without a `prefix`.
       schema: { type: number, exclusiveMinimum: 0, maximum: 5 }
+    beat_sync:
+      name: beat_sync
+      in: query
+      description: >-
+        Beat sync of the generated dancers (default true): the couple's steps moved onto the
+        music's dance beats (the rule of docs/contracts.md §2b on the beats the server tracks) by
+        a smooth time warp that plays the dance at 80–125% of its own speed, both dancers alike.
+        `false` keeps the sampler's timing. Not with a given `lead`, which comes back as sent.
+        What it did is recorded in the dance's `generation.beat_sync`.
+      schema: { type: boolean }
     cleanup:
       name: cleanup
       in: query
@@ -650,6 +662,9 @@ components:
         prefix_s:
           type: [number, "null"]
           description: Seconds of the `prefix` dance kept; null without one.
+        beat_sync:
+          type: [boolean, "null"]
+          description: Beat sync as asked; null = on (the default).
         cleanup:
           type: [boolean, "null"]
           description: The contact clean-up as asked; null = on (the default).
@@ -778,6 +793,7 @@ components:
             early_guidance:
               $ref: "#/components/schemas/EarlyGuidance"
               description: Present when the first steps used a stronger weight.
+        beat_sync: { $ref: "#/components/schemas/BeatSyncReport" }
         cleanup:
           type: object
           description: Present when the contact clean-up ran; what it changed per dancer, and the partners' separation.
@@ -804,6 +820,20 @@ components:
         travel_m: { type: number, minimum: 0, description: "How far the couple's midpoint had travelled on the floor from the first frame to the last (taken back over the clip), metres." }
         turn_rad: { type: number, description: "The turn about +Y that brings the lead's heading at the last frame back to the first frame's (spread over the clip), radians in (−π, π]." }
 
+    BeatSyncReport:
+      type: object
+      description: >-
+        Present when beat sync moved the steps (`beat_sync`, on by default; absent for music
+        without a dance tempo, under 8 dance beats, or dancers whose feet do not move).
+      required: [dance_bpm, steps_bpm, dance_beats, aligned_beats, slowest, fastest, largest_shift_s]
+      properties:
+        dance_bpm: { type: number, description: "The tempo the steps were moved onto, dance beats per minute." }
+        steps_bpm: { type: number, description: "The generated dancers' own beat tempo, BPM." }
+        dance_beats: { type: integer, minimum: 0, description: Dance beats in the song. }
+        aligned_beats: { type: integer, minimum: 0, description: Dance beats a generated step was moved onto. }
+        slowest: { type: number, description: "The slowest local playback speed of the warp (1 = as generated)." }
+        fastest: { type: number, description: "The fastest local playback speed of the warp." }
+        largest_shift_s: { type: number, minimum: 0, description: "The largest time shift of any frame, seconds." }
     CleanupReport:
       type: object
       required: [locked_leg_frames, plants, floor_lifts, locked_speed_max_m_s, locked_still, pelvis_sink_max_m, sunk_frames]

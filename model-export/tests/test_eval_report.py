@@ -92,7 +92,8 @@ def test_with_the_clean_up_the_report_compares_the_served_dances_before_and_afte
     reference = cut_clips(Performance("train", songs[0].real_motion, songs[0].beats_s, "train"))
     settings = ev.Settings(steps=2, guidances=(2.0,), seeds=1, song_seconds=10.0)
     result = ev.run_evaluation(tiny_model, songs, reference, settings, progress=lambda _: None,
-                               cleanup=lambda motion: audio_cli.cleanup(motion, TINY_MODEL / "skeleton.json", tmp_path))
+                               cleanup=lambda motion, song: audio_cli.cleanup(motion, TINY_MODEL / "skeleton.json", tmp_path,
+                                                                                music_beats_s=song.music_beats_s))
     change = result.cleanup_change
     assert change.clips == result.tables[ev.HELD_OUT_TABLE][1].clips == 4
     # The cleaned side is what the model row scored; the decoded side is the same dance unclean.

@@ -71,6 +71,32 @@ def test_bootstrap_interval_excludes_zero_only_when_matched_beats_shuffled():
     assert same.estimate == 0.0 and not same.excludes_zero()
 
 
+def test_a_phase_shifted_grid_keeps_the_tempo_and_covers_the_clip():
+    beats = np.arange(5.0, 150.0, 15.0)
+    moved = mt.phase_shifted_beats(beats, 0.4, 150)
+    np.testing.assert_allclose(np.diff(moved), 15.0)
+    np.testing.assert_allclose(moved[[0, -1]], [11.0, 146.0])
+    np.testing.assert_allclose(mt.phase_shifted_beats(beats, 0.7, 150)[0], 5.0 - 15.0 + 10.5)  # added in front
+    np.testing.assert_allclose(mt.phase_shifted_beats(beats, 0.0, 150), beats)
+    with pytest.raises(MetricInputError):
+        mt.phase_shifted_beats(beats, 1.5, 150)
+
+
+def test_the_shuffled_control_of_one_steady_song_is_not_the_song_itself():
+    # One 120-bpm song cut into 5-s clips of exactly 10 beats each: every clip's grid is the same,
+    # so another clip's beats equal the clip's own; moved by a random fraction of a beat they are
+    # music in an unrelated phase, and perfectly locked steps beat them.
+    clips = [stepping_couple(120.0) for _ in range(8)]
+    matched = [mt.clip_rhythm(c, b, 120.0) for c, b in clips]
+    order = mt.derangement(len(clips), seed=0)
+    unmoved = [mt.clip_rhythm(clips[i][0], clips[j][1], 120.0) for i, j in enumerate(order)]
+    phases = np.random.default_rng(0).uniform(0.0, 1.0, len(clips))
+    moved = [mt.clip_rhythm(clips[i][0], mt.phase_shifted_beats(clips[j][1], phase, 150), 120.0)
+             for (i, j), phase in zip(enumerate(order), phases)]
+    assert not mt.paired_bootstrap_difference(matched, unmoved, mt.pooled_plv, resamples=300).excludes_zero()
+    assert mt.paired_bootstrap_difference(matched, moved, mt.pooled_plv, resamples=300).low > 0.0
+
+
 def test_derangement_moves_every_clip():
     order = mt.derangement(7, seed=3)
     assert sorted(order) == list(range(7)) and np.all(order != np.arange(7))

@@ -79,13 +79,33 @@ def test_strict_tempo_holds_for_real_takes_and_fails_for_them_at_double_speed():
     assert np.median([s.landings_per_beat for s in doubled]) > tempo_sweep.LANDINGS_PER_BEAT[1]
 
 
+@needs_data
+def test_real_rows_per_band_score_each_pair_against_the_beats_it_was_warped_onto():
+    from types import SimpleNamespace
+
+    from duodance_train.kinematic_beats import beat_grid
+
+    pair, dancers = cmu_salsa.take_pair_motion("14")
+    grid = beat_grid(dancers["lead"].positions, dancers["follow"].positions)  # ~169 bpm
+    on_beat = SimpleNamespace(tempo_bpm=grid.tempo_bpm, take="14", audio="own beats", motion=pair,
+                              dance_beats_s=grid.beat_frames / FPS)
+    # Music danced at double time: the band is the music's (half the dance tempo).
+    double_time = SimpleNamespace(**{**vars(on_beat), "tempo_bpm": grid.tempo_bpm / 2})
+    too_fast = SimpleNamespace(**{**vars(on_beat), "tempo_bpm": 250.0})
+    rows = {row.label: row for row in tempo_sweep.real_band_rows([on_beat, double_time, too_fast])}
+    band = int(grid.tempo_bpm // 10 * 10)
+    assert set(rows) == {f"{band}–{band + 9}", f"{band // 2 // 10 * 10}–{band // 2 // 10 * 10 + 9}"}
+    row = rows[f"{band}–{band + 9}"]
+    assert row.clips >= 5 and row.strict >= 0.4 and row.plv > 0.15 and row.plv_gap.low > 0
+
+
 @needs_binary
 def test_the_quick_sweep_writes_a_report(tmp_path):
     out = tmp_path / "sweep.md"
     model = REPO / "tests" / "fixtures" / "models" / "tiny-test"
     assert tempo_sweep.main([str(model), "--quick", "--cleanup", "--threads", "1", "--out", str(out)]) == 0
     text = out.read_text()
-    assert "## real" in text and "## model" in text and "## model, cleaned" in text and "## Rust contact measures" in text
+    assert "## real" in text and "## model" in text and "## model, served" in text and "## Rust contact measures" in text
     assert "## model, decoded" in text
     assert "| 90–99 |" in text and "| 120–129 |" in text
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -90,6 +90,29 @@ fn cleanup_writes_the_motion_it_cleaned_beside_the_cleaned_one() {
 }
 
 #[test]
+fn cleanup_with_the_songs_beats_moves_the_steps_onto_them_first() {
+    let dir = workdir("beats");
+    let (beats, bad) = (dir.join("beats.json"), dir.join("bad.json"));
+    let at_120: Vec<f64> = (0..40).map(|k| 0.5 * f64::from(k)).collect();
+    std::fs::write(&beats, serde_json::json!({ "tempo_bpm": 120.0, "beats_s": at_120 }).to_string()).unwrap();
+    std::fs::write(&bad, r#"{"beats_s": [1.0, 0.5]}"#).unwrap();
+    let done = cleanup(&dir.join("clean.npy"), &["--beats", beats.to_str().unwrap()]);
+    assert!(done.status.success(), "{}", stderr(&done));
+    let report: serde_json::Value = serde_json::from_slice(&done.stdout).unwrap();
+    let sync = &report["beat_sync"];
+    assert_eq!(sync["dance_bpm"], 120.0, "{report}");
+    assert_eq!(sync["dance_beats"], 40);
+    assert!(sync["aligned_beats"].as_u64().unwrap() > 0);
+    assert!(sync["slowest"].as_f64().unwrap() >= 0.8 - 1e-6 && sync["fastest"].as_f64().unwrap() <= 1.25 + 1e-6);
+    // Without --beats nothing moves the steps.
+    let plain: serde_json::Value = serde_json::from_slice(&cleanup(&dir.join("plain.npy"), &[]).stdout).unwrap();
+    assert!(plain["beat_sync"].is_null());
+    let refused = cleanup(&dir.join("refused.npy"), &["--beats", bad.to_str().unwrap()]);
+    assert!(!refused.status.success() && stderr(&refused).contains("ascending order"), "{}", stderr(&refused));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
 fn a_file_holds_what_its_extension_says() {
     let dir = workdir("formats");
     let bvh = dir.join("follow.bvh");

@@ -144,6 +144,7 @@ impl DanceService for FakeEngine {
                     eta: options.eta.unwrap_or(0.0),
                     guidance: options.guidance.unwrap_or(2.0),
                     early_guidance: None,
+                    beat_sync: None,
                     cleanup: None,
                     looped: None,
                 };

@@ -75,14 +75,21 @@ class CleanupResult:
     report: dict
 
 
-def cleanup(motion: np.ndarray, skeleton: Path, workdir: Path, binary: Path = DEFAULT_BINARY) -> CleanupResult:
+def cleanup(motion: np.ndarray, skeleton: Path, workdir: Path, binary: Path = DEFAULT_BINARY,
+            music_beats_s: np.ndarray | None = None) -> CleanupResult:
     """``duodance cleanup`` on the sampler's motion [T, 524], decoded with the model's
-    ``skeleton.json`` as the service decodes it."""
+    ``skeleton.json`` as the service decodes it; with ``music_beats_s`` (the beat tracker's beats
+    of the song, seconds, as :func:`beats` reads them) its beat sync runs first, as the service's
+    does. ``decoded`` is the dance before both."""
     raw = Path(workdir) / "raw-motion.npy"
     decoded, cleaned = Path(workdir) / "decoded-positions.npy", Path(workdir) / "cleaned-positions.npy"
     np.save(raw, np.ascontiguousarray(motion, dtype=np.float32))
-    text = _run(binary, ["cleanup", str(raw), "--skeleton", str(skeleton), "--out", str(cleaned),
-                         "--raw-out", str(decoded)])
+    arguments = ["cleanup", str(raw), "--skeleton", str(skeleton), "--out", str(cleaned), "--raw-out", str(decoded)]
+    if music_beats_s is not None:
+        beats_path = Path(workdir) / "beats.json"
+        beats_path.write_text(json.dumps({"beats_s": [float(b) for b in music_beats_s]}))
+        arguments += ["--beats", str(beats_path)]
+    text = _run(binary, arguments)
     positions = [np.load(path) for path in (decoded, cleaned)]
     for array in positions:
         if array.shape != (len(motion), 2, 22, 3):

@@ -151,8 +151,9 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
 
     songs: each with ``source``; songs carrying ``real_motion`` give the real-motion row.
     reference_clips: real training clips (the FID reference).
-    cleanup: None, or motion [F, 524] → :class:`audio_cli.CleanupResult` (e.g.
-    :func:`audio_cli.cleanup`): the model rows then score the cleaned dances, and the result's
+    cleanup: None, or (motion [F, 524], its :class:`Song`) → :class:`audio_cli.CleanupResult` (e.g.
+    :func:`audio_cli.cleanup` with the song's music beats for its beat sync): the model rows then
+    score the served dances (beat sync, then the clean-up), and the result's
     ``cleanup_change`` compares them with the same dances decoded but not cleaned.
     training_library: None, or :func:`memorisation.clip_library` of the training split: adds the
     memorisation check."""
@@ -178,7 +179,7 @@ def run_evaluation(model: ModelDir, songs: list[Song], reference_clips: list[Cli
         noise_seed = noise_seed_of(song_index, settings.noise_offset + seed)
         generated[(song.name, guidance, seed)] = generate(model, song, noise_seed, guidance, settings.steps)
         if cleanup is not None:
-            result = cleanup(generated[(song.name, guidance, seed)])
+            result = cleanup(generated[(song.name, guidance, seed)], song)
             decoded[(song.name, guidance, seed)], cleaned[(song.name, guidance, seed)] = result.decoded, result.cleaned
             if guidance == headline and seed == 0:
                 reports.append(result.report)
@@ -373,7 +374,8 @@ def main(argv: list[str] | None = None) -> int:
             from . import audio_cli
 
             binary = args.binary or audio_cli.DEFAULT_BINARY
-            cleanup = (lambda motion: audio_cli.cleanup(motion, args.model / "skeleton.json", Path(cleanup_dir), binary)
+            cleanup = (lambda motion, song: audio_cli.cleanup(motion, args.model / "skeleton.json", Path(cleanup_dir),
+                                                              binary, song.music_beats_s)
                        ) if args.cleanup else None
             result = run_evaluation(model, songs, reference, settings,
                                     progress=lambda line: print(line, file=sys.stderr, flush=True), cleanup=cleanup,

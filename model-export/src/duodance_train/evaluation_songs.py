@@ -27,13 +27,17 @@ class Song:
 
     features: [F, A] raw features of the model's feature set (as ``duodance features`` writes);
     beats_s: its dance beats, seconds (see :class:`evaluation_scoring.Performance`);
-    real_motion: [F, 524] the real couple on this music (held-out takes only, else None)."""
+    real_motion: [F, 524] the real couple on this music (held-out takes only, else None);
+    music_beats_s: the music's beats the service's beat sync moves the steps onto (the beat
+    tracker's of the song's audio; for the dataset's synthetic pieces the synthesizer's, which
+    the dataset keeps), or None."""
 
     name: str
     source: str
     features: np.ndarray
     beats_s: np.ndarray
     real_motion: np.ndarray | None = None
+    music_beats_s: np.ndarray | None = None
 
 
 def trim_song(song: Song, seconds: float) -> Song:
@@ -41,8 +45,9 @@ def trim_song(song: Song, seconds: float) -> Song:
     and its real motion."""
     frames = min(len(song.features), int(round(seconds * FPS)) + 1)
     real = song.real_motion[:frames] if song.real_motion is not None else None
+    music = song.music_beats_s[song.music_beats_s < frames / FPS] if song.music_beats_s is not None else None
     return Song(song.name, song.source, song.features[:frames],
-                song.beats_s[song.beats_s < frames / FPS], real)
+                song.beats_s[song.beats_s < frames / FPS], real, music)
 
 
 # Unseen synthetic music: tempos below, inside and between the training tempos (90–180 bpm; the
@@ -69,7 +74,7 @@ def held_out_songs(dataset: "Dataset", feature_set: str, max_songs: int,
     chosen = [pairs[i] for i in np.unique(np.linspace(0, len(pairs) - 1, max_songs).round().astype(int))]
     return [Song(f"take {p.take} on {p.audio} ({p.tempo_bpm:.0f} bpm)",
                  f"held-out takes' music ({p.source})", compose_features(p.features, feature_set),
-                 np.asarray(p.dance_beats_s), np.asarray(p.motion, np.float64))
+                 np.asarray(p.dance_beats_s), np.asarray(p.motion, np.float64), np.asarray(p.music_beats_s))
             for p in chosen]
 
 
@@ -117,9 +122,10 @@ def unseen_synthetic_songs(feature_set: str, seconds: float, workdir,
         synth_music.write_wav(wav, piece.samples)
         features = audio_cli.features(wav, feature_set, wav.with_suffix(".npy"),
                                       binary or audio_cli.DEFAULT_BINARY)
+        tracked = np.asarray(audio_cli.beats(wav, binary or audio_cli.DEFAULT_BINARY)["beats_s"])
         songs.append(Song(f"synthetic {bpm:g} bpm (seed {UNSEEN_SEED_BASE + index})",
                           "unseen synthetic music", features,
-                          dance_beats_for(piece.beats_s)))
+                          dance_beats_for(piece.beats_s), music_beats_s=tracked))
     return songs
 
 

@@ -214,6 +214,23 @@ def paired_bootstrap_difference(matched: list[ClipRhythm], shuffled: list[ClipRh
     return Interval(float(estimate), float(low), float(high))
 
 
+def phase_shifted_beats(beat_frames: np.ndarray, fraction: float, frames: int) -> np.ndarray:
+    """The same beat grid moved later by ``fraction`` (0…1) of its median interval, as music of
+    the same tempo in another phase would have it: beats moved past ``frames`` are dropped and
+    one beat is added in front (at the first beat − the interval + the shift) where it lies in
+    the clip, so the moved grid still covers the clip.
+
+    beat_frames: [B ≥ 2] increasing, clip frames → [≈ B]."""
+    beats = np.asarray(beat_frames, dtype=np.float64)
+    if beats.ndim != 1 or beats.size < 2 or np.any(np.diff(beats) <= 0):
+        raise MetricInputError("need at least two strictly increasing beat times")
+    if not 0.0 <= fraction <= 1.0:
+        raise MetricInputError(f"fraction {fraction} is outside 0…1")
+    interval = float(np.median(np.diff(beats)))
+    moved = np.concatenate([[beats[0] - interval], beats]) + fraction * interval
+    return moved[(moved >= 0) & (moved < frames)]
+
+
 def derangement(n: int, seed: int = 0) -> np.ndarray:
     """A permutation of range(n) with no fixed point (n ≥ 2): who gets whose music when shuffled."""
     if n < 2:

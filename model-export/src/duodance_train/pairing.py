@@ -37,6 +37,11 @@ from .rotations import slerp_matrices
 # time. The rule is octave-invariant: music heard at half or double its tempo (a beat tracker's
 # usual mistake) gets the same dance tempo, except right at the range's ends.
 DANCE_TEMPO_BPM = (100.0, 200.0)
+# Tracked beats lie on the 30-fps frame grid, so a median interval of exactly 18 or 9 frames (100
+# or 200 bpm) is common, and the float error of the beat times alone would put its tempo a hair
+# inside or outside the range (99.99999999999999 danced at double time, 100.00000000000006 on the
+# beat). Tempi within this much of an end count as that end.
+RANGE_END_TOLERANCE_BPM = 1e-6
 # Dance tempo / take tempo. The CMU takes step at 164–188, so the slowest dance tempo needs a take
 # slowed to about 0.53 of its speed.
 WARP_RATIO_RANGE = (0.5, 1.33)
@@ -94,7 +99,7 @@ def dance_multiplier(music_bpm: float) -> float:
     :data:`DANCE_TEMPO_BPM`. Music outside 50–400 bpm has no dance tempo (:class:`PairingError`)."""
     low, high = DANCE_TEMPO_BPM
     for multiplier in (1.0, 2.0, 0.5):
-        if low <= music_bpm * multiplier <= high:
+        if low - RANGE_END_TOLERANCE_BPM <= music_bpm * multiplier <= high + RANGE_END_TOLERANCE_BPM:
             return multiplier
     raise PairingError(f"music at {music_bpm:.1f} bpm has no dance tempo in {DANCE_TEMPO_BPM} bpm "
                        "at its own, double or half time")
@@ -103,6 +108,34 @@ def dance_multiplier(music_bpm: float) -> float:
 def dance_tempo(music_bpm: float) -> float:
     """The tempo (bpm) a couple steps at to music of ``music_bpm``: :func:`dance_multiplier`'s rule."""
     return music_bpm * dance_multiplier(music_bpm)
+
+
+# Music beats (s) whose dance beats `tests/fixtures/contracts/dance-beats.json` records, so the
+# server's copy of the rule (duodance_motion::beat_sync::dance_beats) is pinned to this one:
+# each multiplier, both ends of the range (beats 18 and 9 frames apart), a drifting track, and
+# music with no dance tempo.
+DANCE_BEATS_CASES = {
+    "on the beat, 120 bpm": [k * 0.5 for k in range(12)],
+    "double time, 80 bpm": [0.1 + k * 0.75 for k in range(10)],
+    "half time, 240 bpm": [k * 0.25 for k in range(17)],
+    "18 frames apart, 100 bpm": [k * 18 / 30 for k in range(10)],
+    "9 frames apart, 200 bpm": [k * 9 / 30 for k in range(13)],
+    "a tracked drifting song": [f / 30 for f in (3, 19, 36, 52, 69, 85, 102, 118, 133, 150)],
+    "30 bpm: no dance tempo": [k * 2.0 for k in range(6)],
+    "one beat": [0.5],
+}
+
+
+def dance_beats_golden() -> dict:
+    """The fixture's content: each case's music beats and its dance beats (None: no dance tempo)."""
+    cases = {}
+    for name, beats in DANCE_BEATS_CASES.items():
+        try:
+            danced = dance_beats(np.asarray(beats), None, dance_multiplier(music_tempo(np.asarray(beats))))[0].tolist()
+        except PairingError:
+            danced = None
+        cases[name] = {"music_beats_s": beats, "dance_beats_s": danced}
+    return {"rule": "pairing.dance_beats(beats, None, dance_multiplier(music_tempo(beats)))", "cases": cases}
 
 
 def choose_multiplier(music_bpm: float, motion_bpm: float) -> float:

@@ -21,11 +21,20 @@ scored by :mod:`motion_tempo` and :mod:`metrics` as the main evaluation scores i
   5–95% range (:data:`LANDINGS_PER_BEAT`): that is what tells a couple stepping at 120 from one
   stepping at 240 to 120-bpm music;
 - **PLV** of foot landings against the dance beats, and its gap over shuffled music (the same
-  clips scored against another clip of the same band) with a paired bootstrap 95% interval;
+  clips scored against another clip's beats of the same row, moved by a random fraction of a
+  beat: music of that tempo in an unrelated phase) with a paired bootstrap 95% interval. The
+  move matters where a row is one song of steady tempo: the README demo's clips are 10 beats
+  long, so another clip's grid is its own and, unmoved, the control equals the match;
 - **acceleration** against the raw CMU takes' (:func:`evaluation_songs.cmu_take_clips`);
 - **bodies**: frames whose partner capsules (constants.BODY_CAPSULES) overlap by more than 2 cm,
   frames with a foot joint more than 2 cm under the floor, and the median horizontal speed of
   foot joints in contact by InterGen's rule, with the CMU takes' values beside them.
+
+Real motion is scored the same way twice: the raw CMU takes against their own beats (what the
+acceleration and body criteria compare with), and per band the takes as the data pipeline warped
+them onto music of that band (:func:`real_band_rows`, from the built dataset): the yardstick's
+own values where the model is judged, which show how far the strict tempo's detector can read
+real stepping at each tempo.
 """
 
 from __future__ import annotations
@@ -39,6 +48,8 @@ import numpy as np
 from . import audio_cli, metrics
 from . import motion_tempo as tempo
 from .constants import CONTACT_JOINTS, FPS
+from .dataset import DEFAULT_OUT as DATASET_DIR
+from .dataset import DatasetError, load_dataset
 from .dataset_build import DEFAULT_MUSIC_DIR as MUSIC_DIR
 from .evaluate import generate
 from .evaluation_scoring import Clip, EvaluationError, couple_positions, cut_couple
@@ -57,6 +68,7 @@ RAMP_SOURCE = "slow_lmms_alf42red-mauiwowi_48k_60s.ogg"
 RAMP_BPM = (90.0, 160.0)
 RAMP_SEGMENT_S = 2.0
 SWEEP_BPM = tuple(range(60, 201, 10))
+DATASET_PATH = DATASET_DIR / "duodance-salsa-v1.npz"
 SONG_SECONDS = 20.0
 # Foot landings (ankle and toe onsets, motion_tempo.foot_landings) per dancer per dance beat on
 # 5-s clips of the raw CMU takes against their own beat grids: 5th and 95th percentile of 84 clips
@@ -82,7 +94,8 @@ def _song(name: str, group: str, wav: Path, beats_s: np.ndarray, feature_set: st
     features = audio_cli.features(wav, feature_set, workdir / f"{wav.stem}.{feature_set}.npy", binary)
     duration = len(features) / FPS
     beats_s = beats_s[beats_s < duration]
-    return SweepSong(Song(name, group, features, dance_beats_for(beats_s)), music_bpm, group)
+    tracked = np.asarray(audio_cli.beats(wav, binary)["beats_s"])  # what the service's beat sync hears
+    return SweepSong(Song(name, group, features, dance_beats_for(beats_s), music_beats_s=tracked), music_bpm, group)
 
 
 def sweep_songs(feature_set: str, workdir: Path, binary: Path, tempos=SWEEP_BPM, sources=SWEEP_SOURCES,
@@ -189,8 +202,10 @@ def band_row(label: str, clips: list[Clip], scores: list[ClipScore], seed: int =
     """One table row: ``clips`` and their ``scores`` (the same order)."""
     if len(clips) >= 2:
         order = tempo.derangement(len(clips), seed=seed)
-        shuffled = [tempo.clip_rhythm(c.couple, clips[j].beat_frames, clips[j].music_bpm)
-                    for c, j in zip(clips, order)]
+        phases = np.random.default_rng(seed).uniform(0.0, 1.0, len(clips))
+        shuffled = [tempo.clip_rhythm(c.couple, tempo.phase_shifted_beats(clips[j].beat_frames, phase, c.couple.shape[1]),
+                                      clips[j].music_bpm)
+                    for c, j, phase in zip(clips, order, phases)]
         gap = tempo.paired_bootstrap_difference([s.rhythm for s in scores], shuffled, tempo.pooled_plv, seed=seed)
     else:
         gap = tempo.Interval(float("nan"), float("nan"), float("nan"))
@@ -217,15 +232,19 @@ def _band(bpm: float) -> int:
 
 
 def run_sweep(model, songs: list[SweepSong], steps: int, guidance: float, no_music: bool = True,
-              progress=print, cleanup=None) -> tuple[dict[str, list[BandRow]], dict[str, list[dict]]]:
+              progress=print, cleanup=None, real_pairs=None) -> tuple[dict[str, list[BandRow]], dict[str, list[dict]]]:
     """Every song danced at ``guidance`` (and at 0 if ``no_music``), scored per band and group.
-    cleanup: None, or motion [F, 524] → :class:`audio_cli.CleanupResult` (:func:`audio_cli.cleanup`):
-    the guided dances are also scored as the service decodes them ("model, decoded": what it
-    serves without the clean-up) and after the clean-up ("model, cleaned"), and its reports (the
-    Rust contact measures, raw and cleaned) are returned per row label."""
+    cleanup: None, or (motion [F, 524], its :class:`Song`) → :class:`audio_cli.CleanupResult`
+    (:func:`audio_cli.cleanup` with the song's tracked beats): the guided dances are also scored
+    as the service decodes them ("model, decoded": what it serves without beat sync and the
+    clean-up) and as it serves them, after both ("model, served"), and its reports (the
+    Rust contact measures, raw and cleaned) are returned per row label. real_pairs: the built
+    dataset's pairs, for the real motion's own row per band (:func:`real_band_rows`), or None."""
     real_clips, _ = cmu_take_clips()
     real_scores = [score_clip(c, c.music_bpm) for c in real_clips]
     tables: dict[str, list[BandRow]] = {"real": [band_row("CMU takes (raw, their own beats)", real_clips, real_scores)]}
+    if real_pairs is not None:
+        tables[REAL_BANDS_LABEL] = real_band_rows(real_pairs)
     groups: dict[str, dict[str, tuple[list[Clip], list[ClipScore]]]] = {}
     reports: dict[str, list[dict]] = {}
 
@@ -249,15 +268,36 @@ def run_sweep(model, songs: list[SweepSong], steps: int, guidance: float, no_mus
             motion = generate(model, sweep_song.song, index * 1_000, weight, steps)
             scores = add(label, sweep_song, couple_positions(motion))
             if cleanup is not None and label == "model":
-                result = cleanup(motion)
+                result = cleanup(motion, sweep_song.song)
                 add("model, decoded", sweep_song, result.decoded)
-                add("model, cleaned", sweep_song, result.cleaned)
+                add("model, served", sweep_song, result.cleaned)
                 reports.setdefault(key_of(sweep_song), []).append(result.report)
             progress(f"{label}: {sweep_song.song.name}: {len(scores)} clips, strict tempo "
                      f"{np.mean([s.strict for s in scores]) if scores else float('nan'):.2f}")
     for label, per_group in groups.items():
         tables[label] = [band_row(key, clips, scores) for key, (clips, scores) in per_group.items() if clips]
     return tables, reports
+
+
+REAL_BANDS_LABEL = "real, warped onto each band (dataset pairs)"
+
+
+def real_band_rows(pairs) -> list[BandRow]:
+    """The yardstick's own values per band: the real takes as the data pipeline warped them onto
+    music of that band (every pair of the built dataset, both splits: real motion either way),
+    each clip scored against the dance beats its motion was warped onto.
+
+    pairs: :class:`dataset.Pair` objects; pairs outside the sweep's bands are left out."""
+    groups: dict[int, tuple[list[Clip], list[ClipScore]]] = {}
+    for pair in pairs:
+        band = _band(pair.tempo_bpm)
+        if not SWEEP_BPM[0] <= band <= SWEEP_BPM[-1]:
+            continue
+        clips = cut_couple(f"pair {pair.take} {pair.audio}", couple_positions(pair.motion), pair.dance_beats_s)
+        group = groups.setdefault(band, ([], []))
+        group[0].extend(clips)
+        group[1].extend(score_clip(clip, pair.tempo_bpm) for clip in clips)
+    return [band_row(f"{band}–{band + 9}", *groups[band]) for band in sorted(groups) if groups[band][0]]
 
 
 def _judged(row: BandRow, real: BandRow) -> str:
@@ -301,13 +341,14 @@ def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str,
              "tempo = share of 5-s clips that step at the rule's dance tempo (`pairing.dance_tempo`: double time "
              "below 100 bpm): step tempo within 5% of it or an octave of it (octave column) and foot landings per "
              f"dance beat within the real takes' 5–95% range {LANDINGS_PER_BEAT} (landings column: median); PLV of "
-             "foot landings on the dance beats and its gap over shuffled music (95% interval); acceleration "
+             "foot landings on the dance beats and its gap over shuffled music (another clip's beats of the row, moved by a random fraction of a beat; 95% interval); acceleration "
              "(m/s²); partner capsules overlapping > 2 cm and a foot joint > 2 cm under the floor (% of frames); "
              "median horizontal speed of contact feet (InterGen's rule). Judged: strict ≥ 0.5, PLV ≥ 0.2, gap "
              "interval above 0, acceleration ≤ 1.5× real, overlap and floor ≤ real + 1 point, sliding ≤ real. "
              "The model rows read the sampler's position channel; the decoded rows (with `--cleanup`) are the "
-             "same dances as the service decodes them (forward kinematics of the fitted rotations) and the cleaned "
-             "rows are those after its clean-up, so the clean-up's effect is decoded → cleaned.", ""]
+             "same dances as the service decodes them (forward kinematics of the fitted rotations) and the served "
+             "rows are those as the service serves them, after its beat sync (on the beats its tracker hears in "
+             "the song's audio) and its clean-up: their effect is decoded → served.", ""]
     header = ("| rows | clips | strict tempo | octave | landings/beat | PLV | PLV gap [95%] | accel | overlap % "
               "| under floor % | contact speed m/s | meets |")
     for label, rows in tables.items():
@@ -319,8 +360,12 @@ def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str,
                          f"{row.acceleration:.1f} ({row.acceleration / real.acceleration:.2f}×) | "
                          f"{row.overlap_pct:.1f} | {row.under_floor_pct:.1f} | {row.contact_speed_m_s:.2f} | "
                          f"{'–' if label == 'real' else _judged(row, real)} |")
+        if label == REAL_BANDS_LABEL:
+            met = sum(_judged(r, real) == "yes" for r in rows)
+            lines += ["", f"Real motion meets every criterion in {met} of {len(rows)} bands: the criteria are "
+                      "judged against the same yardstick."]
         lines.append("")
-    for label in ("model", "model, decoded", "model, cleaned"):
+    for label in ("model", "model, decoded", "model, served"):
         bands = [r for r in tables.get(label, []) if "–" in r.label]
         if bands:
             met = sum(_judged(r, real) == "yes" for r in bands)
@@ -370,7 +415,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--binary", type=Path, default=audio_cli.DEFAULT_BINARY)
     parser.add_argument("--out", type=Path, default=None, help="report (default: docs/eval/tempo-sweep-NAME.md)")
     parser.add_argument("--cleanup", action="store_true",
-                        help="also score the guided dances after the service's contact clean-up (`duodance cleanup`)")
+                        help="also score the guided dances as the service serves them: after its beat sync and contact "
+                             "clean-up (`duodance cleanup --beats`)")
+    parser.add_argument("--dataset", type=Path, default=DATASET_PATH,
+                        help="the built dataset, for the real motion's row per band (skipped with --quick)")
     args = parser.parse_args(argv)
     repo = Path(__file__).resolve().parents[3]
     try:
@@ -383,17 +431,23 @@ def main(argv: list[str] | None = None) -> int:
     steps = 2 if args.quick else (args.steps or int(model.manifest["sampler"]["steps"]))
     guidance = float(model.manifest["sampler"]["guidance"])
     try:
+        real_pairs = None if args.quick else load_dataset(args.dataset).pairs
+    except DatasetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    try:
         with tempfile.TemporaryDirectory() as workdir:
             if args.quick:
                 songs = sweep_songs(model.manifest["features"]["set"], Path(workdir), args.binary, tempos=(90, 120),
                                     sources=SWEEP_SOURCES[:1], seconds=10.0, extras=False)
             else:
                 songs = sweep_songs(model.manifest["features"]["set"], Path(workdir), args.binary)
-            cleanup = (lambda motion: audio_cli.cleanup(motion, args.model / "skeleton.json", Path(workdir), args.binary)
+            cleanup = (lambda motion, song: audio_cli.cleanup(motion, args.model / "skeleton.json", Path(workdir),
+                                                              args.binary, song.music_beats_s)
                        ) if args.cleanup else None
             tables, reports = run_sweep(model, songs, steps, guidance, no_music=not args.quick,
                                         progress=lambda line: print(line, file=sys.stderr, flush=True),
-                                        cleanup=cleanup)
+                                        cleanup=cleanup, real_pairs=real_pairs)
     except (EvaluationError, audio_cli.AudioCliError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

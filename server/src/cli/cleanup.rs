@@ -1,5 +1,6 @@
-//! `duodance cleanup DANCE.{json,npy} --out CLEAN.{json,glb,npy,…} [--raw-out RAW.…] [--picture WORST.png]`: the
-//! contact clean-up of the service (`duodance_motion::cleanup`) on a dance document (e.g. one
+//! `duodance cleanup DANCE.{json,npy} --out CLEAN.{json,glb,npy,…} [--raw-out RAW.…] [--beats BEATS.json]
+//! [--picture WORST.png]`: the contact clean-up of the service (`duodance_motion::cleanup`), after
+//! its beat sync with --beats (`duodance_motion::beat_sync`), on a dance document (e.g. one
 //! generated with `--no-cleanup`) or on the sampler's raw 524-d motion as `.npy` (what the Python
 //! evaluation generates); prints the contact measures before and after as JSON
 //! (`duodance_motion::contact_metrics`) and how far the partners were pushed apart, so the
@@ -9,6 +10,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _};
 use duodance_export::PreviewOptions;
+use duodance_motion::beat_sync::sync_to_beats;
 use duodance_motion::cleanup::clean;
 use duodance_motion::contact_metrics::{deepest_overlap, measure};
 use duodance_motion::looping::{seam_and_largest_step, LoopReport};
@@ -36,11 +38,19 @@ pub struct Args {
     /// after, as a PNG: raw on the left, cleaned on the right, front view above top view.
     #[arg(long, value_name = "PNG")]
     pub picture: Option<PathBuf>,
-    /// Also write the dance as it came in (decoded, before the clean-up), in the format and with
+    /// Also write the dance as it came in (decoded, before beat sync and the clean-up), in the format and with
     /// the options of --out: the raw side of a comparison on exactly the motion that was cleaned.
     #[arg(long, value_name = "PATH")]
     pub raw_out: Option<PathBuf>,
+    /// The song's beats as `duodance beats SONG` prints them (JSON with `beats_s`, seconds): the
+    /// steps are first moved onto the song's dance beats (`duodance_motion::beat_sync`, as the
+    /// service does before the clean-up; not with --keep-lead). --raw-out is the dance before both.
+    #[arg(long, value_name = "JSON")]
+    pub beats: Option<PathBuf>,
 }
+
+/// Beats accepted in a --beats file: one every 0.1 s for an hour.
+const MAX_BEATS: usize = 36_000;
 
 /// Frames accepted in the document: an hour at 30 fps.
 const MAX_FRAMES: usize = 108_000;
@@ -62,6 +72,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     .with_context(|| args.dance.display().to_string())?;
     let before = measure(&dance);
     let raw = dance.clone();
+    if let Some(path) = &args.beats {
+        let beats_s = read_beats(path).with_context(|| path.display().to_string())?;
+        dance.music.beats_s = beats_s.iter().map(|&b| b as f32).collect();
+        if !args.keep_lead {
+            sync_to_beats(&mut dance, &beats_s, 0);
+        }
+    }
     let started = std::time::Instant::now();
     clean(&mut dance, args.keep_lead, 0);
     let seconds = started.elapsed().as_secs_f64();
@@ -89,6 +106,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "push_m": push_percentiles(&raw, &dance),
         "raw": before,
         "cleaned": after,
+        "beat_sync": dance.generation.beat_sync,
         "cleanup": dance.generation.cleanup,
         "cleanup_s": seconds,
     });
@@ -114,6 +132,23 @@ fn read_motion(bytes: &[u8], skeleton: &Path) -> anyhow::Result<Dance> {
         generation: GenerationInfo::default(),
         warnings: Vec::new(),
     })
+}
+
+/// The `beats_s` of a `duodance beats` document: finite, ascending, at most [`MAX_BEATS`].
+fn read_beats(path: &Path) -> anyhow::Result<Vec<f64>> {
+    #[derive(serde::Deserialize)]
+    struct Beats {
+        beats_s: Vec<f64>,
+    }
+    let bytes = std::fs::read(path)?;
+    let Beats { beats_s } = serde_json::from_slice(&bytes).context("expected a JSON object with `beats_s`")?;
+    if beats_s.len() > MAX_BEATS {
+        bail!("{} beats, more than {MAX_BEATS}", beats_s.len());
+    }
+    if beats_s.iter().any(|b| !b.is_finite() || *b < 0.0) || beats_s.windows(2).any(|w| w[1] <= w[0]) {
+        bail!("`beats_s` must be finite, non-negative seconds in ascending order");
+    }
+    Ok(beats_s)
 }
 
 /// The frame where the partners' capsules overlap deepest.

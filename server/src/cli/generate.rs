@@ -58,6 +58,10 @@ pub struct Args {
     /// Longest song accepted, seconds.
     #[arg(long, default_value_t = 600.0)]
     pub max_audio_s: f32,
+    /// Keep the sampler's timing: no beat sync (the steps moved onto the music's dance beats by a
+    /// smooth time warp), which is on by default.
+    #[arg(long)]
+    pub no_beat_sync: bool,
     /// Write the sampler's raw motion: no contact clean-up (partners pushed apart, feet on the
     /// floor and locked while planted), which is on by default.
     #[arg(long)]
@@ -104,6 +108,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         start_s: None,
         duration_s: None,
         prefix_s: args.prefix_s,
+        beat_sync: args.no_beat_sync.then_some(false),
         cleanup: args.no_cleanup.then_some(false),
         loop_dance: args.loop_dance.then_some(true),
     };

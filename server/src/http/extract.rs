@@ -311,8 +311,8 @@ mod tests {
         assert_eq!(options.model.as_deref(), Some("tiny-test"));
         assert_eq!(options.seed, 0);
         assert_eq!(options.loop_dance, None);
-        let looped = self::query("loop=true&cleanup=false").unwrap().options;
-        assert_eq!((looped.loop_dance, looped.cleanup), (Some(true), Some(false)));
+        let looped = self::query("loop=true&cleanup=false&beat_sync=false").unwrap().options;
+        assert_eq!((looped.loop_dance, looped.cleanup, looped.beat_sync), (Some(true), Some(false), Some(false)));
         assert!(self::query("loop=maybe").is_err());
     }
 

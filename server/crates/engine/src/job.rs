@@ -60,7 +60,8 @@ impl JobInput<'_> {
     }
 }
 
-/// One generation, on a worker thread: decode → crop → features → [`sample_dance`] → clean-up.
+/// One generation, on a worker thread: decode → crop → features → [`sample_dance`] → beat sync →
+/// clean-up.
 pub(crate) fn generate(worker: Worker<'_>, job: JobInput<'_>) -> Result<Dance, GenerateError> {
     let limits = DecodeLimits { max_duration_s: worker.max_audio_s, ..DecodeLimits::default() };
     let decoded = worker.decoder.decode(job.audio, &limits)?;
@@ -75,6 +76,10 @@ pub(crate) fn generate(worker: Worker<'_>, job: JobInput<'_>) -> Result<Dance, G
         duration_s: samples.len() as f32 / SAMPLE_RATE as f32,
     };
     let mut dance = Dance { warnings: decoded.warnings, ..sample_dance(worker.denoiser, &features.data, music, &job)? };
+    // A given lead comes back exactly as sent, so neither dancer's timing is moved.
+    if job.request.beat_sync() && job.motion.lead.is_none() {
+        duodance_motion::beat_sync::sync_to_beats(&mut dance, &beats.beats_s, job.prefix_frames());
+    }
     // Closed before the clean-up, which then cleans the closed motion; the seam is eased again
     // for what the clean-up changed, and measured, after it.
     if job.request.loop_dance() {
@@ -132,6 +137,7 @@ pub(crate) fn sample_dance(
             eta: request.settings.eta,
             guidance: request.settings.guidance,
             early_guidance: request.settings.early_guidance,
+            beat_sync: None,
             cleanup: None,
             looped: None,
         },

@@ -45,6 +45,11 @@ pub struct GenerateOptions {
     /// (default [`DEFAULT_PREFIX_S`](crate::DEFAULT_PREFIX_S), at most
     /// [`MAX_PREFIX_S`](crate::MAX_PREFIX_S)); only with a prefix.
     pub prefix_s: Option<f32>,
+    /// Beat sync of the generated dancers (`duodance_motion::beat_sync`): their steps moved onto
+    /// the music's dance beats by a smooth time warp (80–125% of their own speed). `None` = on;
+    /// `Some(false)` keeps the sampler's timing. Not with a given lead, which comes back as sent.
+    #[serde(default)]
+    pub beat_sync: Option<bool>,
     /// Contact clean-up of the generated dancers (`duodance_motion::cleanup`): partners pushed
     /// apart, feet on the floor and locked while planted. `None` = on; `Some(false)` gives the
     /// sampler's raw motion.
@@ -146,6 +151,11 @@ impl ResolvedRequest {
 
     pub(crate) fn start_s(&self) -> f32 {
         self.options.start_s.unwrap_or(0.0)
+    }
+
+    /// Whether beat sync runs (on unless asked off).
+    pub(crate) fn beat_sync(&self) -> bool {
+        self.options.beat_sync.unwrap_or(true)
     }
 
     /// Whether the contact clean-up runs (on unless asked off).

@@ -82,6 +82,7 @@ pub fn synthetic_duet(frames: usize) -> Dance {
             eta: 0.0,
             guidance: 0.0,
             early_guidance: None,
+            beat_sync: None,
             cleanup: None,
             looped: None,
         },

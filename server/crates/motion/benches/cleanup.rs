@@ -1,7 +1,8 @@
-//! Criterion bench of the contact clean-up on real motion: CMU salsa take 12 (the 10 s motion
-//! fixture, both dancers), looped to a 30 s song (901 frames) and to a 10-minute one (18,000
-//! frames). A generation of 30 s takes 6.5–12 s on the reference machine (BENCHMARKS.md), so
-//! the clean-up's share is this time over that.
+//! Criterion bench of the stages after the sampler on real motion: CMU salsa take 12 (the 10 s
+//! motion fixture, both dancers), looped to a 30 s song (901 frames) and to a 10-minute one
+//! (18,000 frames): beat sync onto 120-bpm beats, and the contact clean-up. A generation of 30 s
+//! takes 6.5–12 s on the reference machine (BENCHMARKS.md), so each stage's share is its time
+//! over that.
 //!
 //! `cargo bench -p duodance-motion --bench cleanup`
 
@@ -49,9 +50,23 @@ fn cleanup(c: &mut Criterion) {
     }
 }
 
+fn beat_sync(c: &mut Criterion) {
+    for (name, frames) in [("30 s song (901 frames)", 901), ("10 min song (18,000 frames)", 18_000)] {
+        let dance = duet(frames);
+        let beats: Vec<f64> = (0..).map(|k| 0.5 * f64::from(k)).take_while(|&b| b < frames as f64 / 30.0).collect();
+        c.bench_function(&format!("beat sync {name}"), |b| {
+            b.iter_batched(
+                || dance.clone(),
+                |mut dance| duodance_motion::beat_sync::sync_to_beats(&mut dance, &beats, 0),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10);
-    targets = cleanup
+    targets = beat_sync, cleanup
 }
 criterion_main!(benches);

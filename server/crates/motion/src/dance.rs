@@ -78,6 +78,10 @@ pub struct GenerationInfo {
     pub guidance: f32,
     /// A stronger guidance weight for the first, noisiest steps, when the sampler used one.
     pub early_guidance: Option<EarlyGuidance>,
+    /// How the steps were moved onto the dance beats; `None` when beat sync did not run or
+    /// found nothing to move. Absent from documents written before beat sync existed.
+    #[serde(default)]
+    pub beat_sync: Option<crate::beat_sync::BeatSync>,
     /// What the contact clean-up changed, per dancer; `None` when it did not run.
     pub cleanup: Option<crate::cleanup::Cleanup>,
     /// How the dance was closed into a loop (its seam measured on the final motion); `None`

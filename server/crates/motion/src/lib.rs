@@ -7,12 +7,14 @@
 //! - [`rotation`]: matrices, quaternions, 6D;
 //! - [`kinematics`]: forward kinematics;
 //! - [`representation`]: the 262-d layout, decoding (rotations from 6D or fitted to positions), encoding;
+//! - [`beat_sync`]: the generated steps moved onto the music's dance beats by a smooth time warp, after the sampler;
 //! - [`cleanup`]: partners pushed apart, feet on the floor and locked while planted (two-bone IK), after the sampler;
 //! - [`looping`]: a duet closed into a loop (its travel taken back, its end eased into its start), before the clean-up;
 //! - [`contact_metrics`]: floor, sliding, body-volume overlap and smoothness of a duet;
 //! - [`body`]: the feet's soles, shared by the glTF body, the clean-up and the floor measure;
 //! - [`canonical`]: heading and the canonical (yaw + floor translation) transform of pair frames.
 
+pub mod beat_sync;
 pub mod body;
 pub mod canonical;
 pub mod cleanup;

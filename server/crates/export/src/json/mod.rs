@@ -16,6 +16,7 @@ pub mod read;
 
 use std::borrow::Cow;
 
+use duodance_motion::beat_sync::BeatSync;
 use duodance_motion::cleanup::Cleanup;
 use duodance_motion::looping::LoopReport;
 use duodance_motion::{Dance, DancerMotion, EarlyGuidance};
@@ -67,6 +68,7 @@ pub fn encode(dance: &Dance, root_motion: RootMotion) -> Result<Vec<u8>, ExportE
                 guidance: dance.generation.guidance,
                 early_guidance: dance.generation.early_guidance,
             },
+            beat_sync: dance.generation.beat_sync,
             cleanup: dance.generation.cleanup,
             looped: dance.generation.looped,
         },
@@ -111,6 +113,9 @@ struct Generation<'a> {
     model_version: Cow<'a, str>,
     seed: u64,
     sampler: Sampler,
+    /// Written only when beat sync moved the steps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    beat_sync: Option<BeatSync>,
     /// Written only when the contact clean-up ran (documents without it are raw sampler output).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     cleanup: Option<Cleanup>,

@@ -266,6 +266,7 @@ pub fn decode(bytes: &[u8], max_frames: usize) -> Result<Dance, ReadError> {
             eta: generation.sampler.eta,
             guidance: generation.sampler.guidance,
             early_guidance: generation.sampler.early_guidance,
+            beat_sync: generation.beat_sync,
             cleanup: generation.cleanup,
             looped: generation.looped,
         },
