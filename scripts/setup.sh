@@ -17,6 +17,13 @@ for arg in "$@"; do
   esac
 done
 
+# A fresh checkout grows to ~14 GB: the venv (torch from PyPI brings its CUDA wheels, ~7.5 GB) and
+# the release build of the workspace and its tests (~6 GB). Say so up front rather than fail mid-pip.
+free_kb=$(df -Pk . | awk 'NR == 2 { print $4 }')
+if [ "${free_kb:-0}" -lt $((16 * 1024 * 1024)) ]; then
+  echo "warning: $((free_kb / 1024 / 1024)) GB free here; setup and the tests need about 16 GB" >&2
+fi
+
 scripts/fetch-onnxruntime.sh
 
 if [ "$WITH_PYTHON" = 1 ]; then
