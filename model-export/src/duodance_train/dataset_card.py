@@ -136,11 +136,15 @@ def card_text(index: dict, command: str) -> str:
                          f"| {len(chosen)} | generated here (seeds {seeds[0]}–{seeds[-1]}) |")
     tracked = [(a["tempo_bpm"], a["tracked_tempo_bpm"]) for a in synth if "tracked_tempo_bpm" in a]
     if tracked:
-        same = sum(abs(t - heard) < 0.04 * t for t, heard in tracked)
-        half = sum(abs(t / 2 - heard) < 0.02 * t for t, heard in tracked)
+        def heard_as(ratio: float) -> int:
+            return sum(abs(heard / (ratio * t) - 1) < 0.04 for t, heard in tracked)
+
+        same, double, half = heard_as(1.0), heard_as(2.0), heard_as(0.5)
         lines += ["", f"What `duodance beats` hears in the synthetic pieces (exact tempo known): the tempo within 4% in "
-                  f"{same} of {len(tracked)}, half the tempo in {half}, something else in {len(tracked) - same - half}. "
-                  "The `rhythm` features follow the tracker, so on fast pieces they beat at half the dancers' step rate."]
+                  f"{same} of {len(tracked)}, double it in {double}, half of it in {half}, something else in "
+                  f"{len(tracked) - same - double - half} (`tools/tracker_tempo_check.py`). An octave error inside "
+                  "the rule's range leaves the dance tempo as it is; the `rhythm` features follow the tracker, so on "
+                  "those pieces their beat is twice or half the music's."]
     lines += ["", "Real tracks are test material from Debian/PyPI packages: keep them beside the code with their",
               "attribution; they are not bundled into shipped models. Their beats come from `duodance beats`.",
               "", "## Refused or skipped pairings", ""]

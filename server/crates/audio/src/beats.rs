@@ -3,13 +3,15 @@
 //!
 //! 1. Tempo: the autocorrelation tempogram (8 s Hann windows of the onset envelope, one per frame,
 //!    each normalised to its lag-0 maximum) averaged over the song, weighted by a log-normal prior
-//!    around 120 BPM (σ = 1 octave). **Deliberate deviation from librosa**, which takes the single
-//!    best whole lag `k` and reports `1800 / k` BPM: a beat period `P` (a multiple of a quarter
-//!    frame) is scored by the tempogram's mean at `P`, `2P` and `4P` (beat, half bar, bar; read
-//!    between lags linearly, [`metrical_strength`]). On latin and swing music librosa's choice
-//!    reports 2/3 of the tempo (the tresillo's 1.5-beat lag), and its whole lags are 2–4% off at
-//!    fast tempi (a 102-bpm song read as 100, 184 as 180). The DP below still uses the rounded
-//!    period, as librosa does, so on songs that librosa tempos right the beats are its beats.
+//!    around 120 BPM. **Deliberate deviations from librosa**, which takes the single best whole
+//!    lag `k` under a prior of σ = 1 octave and reports `1800 / k` BPM: a beat period `P` (a
+//!    multiple of a quarter frame) is scored by the tempogram's weighted mean at `P/2`, `P`, `2P`
+//!    and `4P` (eighth note at half weight, beat, half bar, bar; read between lags linearly,
+//!    [`metrical_strength`]), under a prior of σ = 1.5 octaves. On latin and swing music
+//!    librosa's choice reports 2/3 of the tempo (the tresillo's 1.5-beat lag), and its whole lags
+//!    are 2–4% off at fast tempi (a 102-bpm song read as 100, 184 as 180). The DP below still
+//!    uses the rounded period, as librosa does, so on songs that librosa tempos right the beats
+//!    are its beats.
 //! 2. Beats: the envelope (scaled to unit standard deviation) is smoothed by a Gaussian of the beat
 //!    period; a DP picks the beat sequence maximising smoothed onset minus
 //!    `tightness · (log(interval / period))²`; weak leading and trailing beats are trimmed.
@@ -17,8 +19,8 @@
 use realfft::RealFftPlanner;
 
 use crate::constants::{
-    BEAT_LATENCY_FRAMES, BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE, TEMPOGRAM_WINDOW_S,
-    TEMPO_COMB_PERIODS, TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
+    BEAT_LATENCY_FRAMES, BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE, TEMPOGRAM_WINDOW_S, TEMPO_COMB,
+    TEMPO_PERIODS_PER_FRAME, TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
 };
 use crate::parallel::for_two_halves;
 use crate::spectrum::periodic_hann;
@@ -136,14 +138,13 @@ impl Tempogram {
                 *m += v / count;
             }
         }
-        // The tempogram is read linearly between lags at 1, 2 and 4 periods, so the score is
-        // linear between periods that are multiples of a quarter frame (besides the slowly
-        // varying prior): its best period is one of those.
-        let quarters_per_frame = TEMPO_COMB_PERIODS[TEMPO_COMB_PERIODS.len() - 1];
+        // The tempogram is read linearly between lags at the comb's multiples of the period, so
+        // the score is linear between periods that are multiples of a quarter frame (besides the
+        // slowly varying prior): its best period is one of those.
         let fastest_period = 60.0 * FPS as f64 / MAX_TEMPO_BPM;
         let mut best = (f64::NEG_INFINITY, 0.0);
-        for quarters in 1..(self.lags - 1) * quarters_per_frame {
-            let period = quarters as f64 / quarters_per_frame as f64;
+        for steps in 1..(self.lags - 1) * TEMPO_PERIODS_PER_FRAME {
+            let period = steps as f64 / TEMPO_PERIODS_PER_FRAME as f64;
             if period <= fastest_period {
                 continue;
             }
@@ -159,12 +160,13 @@ impl Tempogram {
 }
 
 /// How strongly the mean tempogram `mean[lag]` supports a beat period of `period` frames
-/// (fractional: read between lags linearly): its mean at 1, 2 and 4 periods
-/// ([`TEMPO_COMB_PERIODS`], those inside the window). A beat is also the half bar and the bar of
-/// 4/4 music, so a true period finds support at all three lags. Latin and swing music has a
-/// strong three-eighth-note grouping (tresillo, 3-3-2) whose lag of 1.5 beats alone can outweigh
-/// the beat's, and a single-lag choice (librosa's) then reports 2/3 of the tempo (a 160-bpm song
-/// as 107); that lag finds little at 3 and 6 beats. Fractional periods because at fast tempi the
+/// (fractional: read between lags linearly): its weighted mean at 1/2, 1, 2 and 4 periods
+/// ([`TEMPO_COMB`], those inside the window). A beat is also the half bar and the bar of 4/4
+/// music and is divided into eighth notes, so a true period finds support at every lag. Latin
+/// and swing music has a strong three-eighth-note grouping (tresillo, 3-3-2) whose lag of 1.5
+/// beats alone can outweigh the beat's, and a single-lag choice (librosa's) then reports 2/3 of
+/// the tempo (a 160-bpm song as 107); that lag finds little at 3 and 6 beats, and its half, 3/4
+/// of a beat, falls between the eighth notes. Fractional periods because at fast tempi the
 /// nearest whole lag misses the narrow autocorrelation peaks, more so at 2 and 4 periods.
 fn metrical_strength(mean: &[f64], period: f64) -> f64 {
     let at = |lag: f64| {
@@ -172,13 +174,12 @@ fn metrical_strength(mean: &[f64], period: f64) -> f64 {
         let w = lag - low as f64;
         mean[low] * (1.0 - w) + mean.get(low + 1).copied().unwrap_or(0.0) * w
     };
-    let inside: Vec<f64> = TEMPO_COMB_PERIODS
+    let (sum, weights) = TEMPO_COMB
         .iter()
-        .map(|&k| k as f64 * period)
-        .filter(|&l| l <= (mean.len() - 1) as f64)
-        .map(at)
-        .collect();
-    inside.iter().sum::<f64>() / inside.len() as f64
+        .map(|&(periods, weight)| (periods * period, weight))
+        .filter(|&(lag, _)| lag <= (mean.len() - 1) as f64)
+        .fold((0.0, 0.0), |(sum, weights), (lag, weight)| (sum + weight * at(lag), weights + weight));
+    sum / weights
 }
 
 /// Round half to even (numpy `round`), for the beat-period arithmetic librosa does in floats.
@@ -353,6 +354,24 @@ mod tests {
         }
         let tempo = track_beats_from_envelope(&envelope).tempo_bpm;
         assert!((tempo / 160.0 - 1.0).abs() < 0.02, "tempo {tempo}");
+    }
+
+    #[test]
+    fn a_fast_tresillo_with_its_eighth_notes_is_heard_at_its_beat() {
+        // 180 BPM (10 frames a beat): accents on eighths 0, 3 and 6 of each bar as above, the
+        // other beats at half of them and the off-beat eighths at a fifth. Against the 1.5-beat
+        // lag (120 BPM) the beat needs the eighth-note lag and the wider prior to win.
+        let eighth = 60.0 * FPS as f64 / 180.0 / 2.0;
+        let mut envelope = vec![0.02f32; 1200];
+        for k in 0..(1200.0 / eighth) as usize {
+            envelope[(k as f64 * eighth).round() as usize] = match k % 8 {
+                0 | 3 | 6 => 1.0,
+                2 | 4 => 0.5,
+                _ => 0.2,
+            };
+        }
+        let tempo = track_beats_from_envelope(&envelope).tempo_bpm;
+        assert!((tempo / 180.0 - 1.0).abs() < 0.02, "tempo {tempo}");
     }
 
     #[test]

@@ -78,13 +78,18 @@ pub const ONSET_PEAK_DELTA: f32 = 0.07;
 
 /// Centre of the log-normal tempo prior, BPM.
 pub const TEMPO_PRIOR_BPM: f64 = 120.0;
-/// Width of the tempo prior, octaves.
-pub const TEMPO_PRIOR_STD_OCTAVES: f64 = 1.0;
+/// Width of the tempo prior, octaves. librosa's is 1: at 190–215 BPM that prior alone outweighs
+/// the beat's support against the 2/3-tempo reading of salsa's tresillo.
+pub const TEMPO_PRIOR_STD_OCTAVES: f64 = 1.5;
 /// Fastest tempo considered, BPM.
 pub const MAX_TEMPO_BPM: f64 = 320.0;
-/// Beat periods at which the mean tempogram is read to score a tempo (`beats::metrical_strength`):
+/// Lags, in beat periods, at which the mean tempogram is read to score a tempo, each with its
+/// weight (`beats::metrical_strength`): the eighth note (half weight: swing's eighths are uneven),
 /// the beat, the half bar and the bar.
-pub const TEMPO_COMB_PERIODS: [usize; 3] = [1, 2, 4];
+pub const TEMPO_COMB: [(f64, f64); 4] = [(0.5, 0.5), (1.0, 1.0), (2.0, 1.0), (4.0, 1.0)];
+/// Candidate beat periods per frame of lag: the comb's longest lag is 4 periods, so the score is
+/// linear between periods that are multiples of a quarter frame.
+pub const TEMPO_PERIODS_PER_FRAME: usize = 4;
 /// Autocorrelation window of the tempogram, seconds (8 s = 240 frames).
 pub const TEMPOGRAM_WINDOW_S: f64 = 8.0;
 /// How strictly the DP beat tracker keeps the tempo (Ellis 2007's `tightness`).

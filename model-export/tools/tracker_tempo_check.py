@@ -1,0 +1,86 @@
+"""How often `duodance beats` hears the tempo a dance must follow, on music whose tempo is known.
+
+Two sets, both with a known tempo:
+- the dataset's synthetic pieces (`synth_music`, exact tempo; their WAVs under data/build/audio,
+  so build the dataset first), 174 pieces at 65–215 bpm;
+- the tempo sweep's stretches (`tempo_sweep.SWEEP_SOURCES` stretched to 60…200 bpm, pitch kept),
+  whose tempo is the target (the source's tempo taken from the same binary's reading of it).
+
+For each it prints how the tracked tempo relates to the true one (1, 1/2, 2, 2/3, 3/2 or the ratio)
+per tempo, and how many give the dance tempo of the true tempo under `pairing.dance_tempo` (an
+octave error inside the rule's range gives the same dance; a 2/3 error does not):
+
+    cd model-export && OMP_NUM_THREADS=2 .venv/bin/python tools/tracker_tempo_check.py [--binary BIN]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from duodance_train import audio_cli  # noqa: E402
+from duodance_train.dataset_build import DEFAULT_MUSIC_DIR as MUSIC_DIR  # noqa: E402
+from duodance_train.pairing import dance_tempo  # noqa: E402
+from duodance_train.stretch import stretch_file  # noqa: E402
+from duodance_train.tempo_sweep import SONG_SECONDS, SWEEP_BPM, SWEEP_SOURCES  # noqa: E402
+
+BUILD = Path(__file__).resolve().parents[1] / "data" / "build"
+RATIOS = (("1", 1.0), ("1/2", 0.5), ("2", 2.0), ("2/3", 2 / 3), ("3/2", 1.5))
+TOLERANCE = 0.04  # relative, as the dataset card's tracker line
+
+
+def relation(tracked: float, true: float) -> str:
+    for name, ratio in RATIOS:
+        if abs(tracked / true / ratio - 1) < TOLERANCE:
+            return name
+    return f"{tracked / true:.2f}"
+
+
+def known_tempo_music(binary: Path, workdir: Path) -> list[tuple[str, float, Path]]:
+    """(set, true bpm, audio) of every piece with a known tempo."""
+    index = json.loads((BUILD / "duodance-salsa-v1.json").read_text())
+    music = [("synthetic", float(a["tempo_bpm"]), BUILD / "audio" / a["file"])
+             for a in index["audio"].values() if a["source"] == "synthetic"]
+    for source in SWEEP_SOURCES:
+        bpm = float(audio_cli.beats(MUSIC_DIR / source, binary)["tempo_bpm"])
+        for target in SWEEP_BPM:
+            wav = workdir / f"{Path(source).stem}_{target}bpm.wav"
+            speed = target / bpm
+            stretch_file(MUSIC_DIR / source, speed, wav, source_seconds=(SONG_SECONDS + 1.0) * speed)
+            music.append(("sweep", float(target), wav))
+    return music
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--binary", type=Path, default=audio_cli.DEFAULT_BINARY)
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        music = known_tempo_music(args.binary, Path(tmp))
+        rows: dict[tuple[str, float], collections.Counter] = collections.defaultdict(collections.Counter)
+        right: collections.Counter = collections.Counter()
+        total: collections.Counter = collections.Counter()
+        for name, true, path in music:
+            tracked = float(audio_cli.beats(path, args.binary)["tempo_bpm"])
+            rows[(name, true)][relation(tracked, true)] += 1
+            total[name] += 1
+            right[name] += abs(dance_tempo(tracked) / dance_tempo(true) - 1) < TOLERANCE
+    print("| set | bpm | pieces | tracked / true |")
+    print("|---|---|---|---|")
+    for (name, true), counts in sorted(rows.items()):
+        spread = ", ".join(f"{k}: {n}" for k, n in counts.most_common())
+        print(f"| {name} | {true:g} | {sum(counts.values())} | {spread} |")
+    print()
+    for name in total:
+        print(f"{name}: the dance tempo of the true tempo on {right[name]} of {total[name]}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
