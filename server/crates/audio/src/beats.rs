@@ -28,7 +28,8 @@ use crate::spectrum::periodic_hann;
 /// The beat of a song.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct BeatInfo {
-    /// Global tempo, BPM (librosa's estimate; 0 when the song has no onsets at all).
+    /// Global tempo, BPM (the song's mean tempogram scored as the module doc says; 0 when the song
+    /// has no onsets at all).
     pub tempo_bpm: f64,
     /// Beat positions, feature frames (30 fps), ascending: librosa's beat frames moved
     /// [`BEAT_LATENCY_FRAMES`] earlier, onto the attacks.
