@@ -90,6 +90,7 @@ pub const TEMPO_COMB: [(f64, f64); 4] = [(0.5, 0.5), (1.0, 1.0), (2.0, 1.0), (4.
 /// Candidate beat periods per frame of lag: the comb's longest lag is 4 periods, so the score is
 /// linear between periods that are multiples of a quarter frame.
 pub const TEMPO_PERIODS_PER_FRAME: usize = 4;
+const _: () = assert!(TEMPO_COMB[TEMPO_COMB.len() - 1].0 == TEMPO_PERIODS_PER_FRAME as f64);
 /// Autocorrelation window of the tempogram, seconds (8 s = 240 frames).
 pub const TEMPOGRAM_WINDOW_S: f64 = 8.0;
 /// How strictly the DP beat tracker keeps the tempo (Ellis 2007's `tightness`).

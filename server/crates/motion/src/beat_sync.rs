@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dance::{Dance, DancerMotion};
 use crate::kinematics::forward_kinematics;
-use crate::rotation::{normalize_quat, Mat3, Quat};
+use crate::rotation::{normalize_quat, quat_lerp_shortest, Mat3, Quat};
 use crate::skeleton::CONTACT_JOINTS;
 
 /// Dance tempi a couple steps at, BPM: music between them is stepped on the beat, slower music
@@ -390,7 +390,7 @@ fn resample(motion: &DancerMotion, warp: &[f64], kept_frames: usize) -> DancerMo
             .frame_rotations(low)
             .iter()
             .zip(motion.frame_rotations(high))
-            .map(|(&qa, &qb)| quat_nlerp(qa, qb, w))
+            .map(|(&qa, &qb)| if w <= 0.0 { qa } else { normalize_quat(quat_lerp_shortest(qa, qb, w)) })
             .collect();
         let local: Vec<Mat3> = rotations.iter().map(|&q| Mat3::from_quat(q)).collect();
         out.positions.extend(forward_kinematics(&motion.skeleton, root, &local).position);
@@ -403,14 +403,6 @@ fn resample(motion: &DancerMotion, warp: &[f64], kept_frames: usize) -> DancerMo
 }
 
 /// Unit quaternion between `a` (w = 0) and `b` (w = 1), on `a`'s hemisphere, normalised.
-fn quat_nlerp(a: Quat, b: Quat, w: f32) -> Quat {
-    if w <= 0.0 {
-        return a;
-    }
-    let sign = if (0..4).map(|i| a[i] * b[i]).sum::<f32>() < 0.0 { -1.0 } else { 1.0 };
-    normalize_quat(std::array::from_fn(|i| a[i] * (1.0 - w) + sign * b[i] * w))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

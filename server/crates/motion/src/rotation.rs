@@ -140,9 +140,15 @@ pub fn nlerp(a: &Mat3, b: &Mat3, w: f32) -> Mat3 {
     if w >= 1.0 {
         return *b;
     }
-    let (qa, qb) = (a.to_quat(), b.to_quat());
-    let sign = if (0..4).map(|i| qa[i] * qb[i]).sum::<f32>() < 0.0 { -1.0 } else { 1.0 };
-    Mat3::from_quat(std::array::from_fn(|i| qa[i] * (1.0 - w) + sign * qb[i] * w))
+    Mat3::from_quat(quat_lerp_shortest(a.to_quat(), b.to_quat(), w))
+}
+
+/// Quaternion `a` blended towards `b` by weight `w`, not normalised: linear interpolation with
+/// `b` turned onto `a`'s hemisphere, so the blend takes the shorter way round. [`nlerp`] and the
+/// beat sync's resampling normalise it.
+pub fn quat_lerp_shortest(a: Quat, b: Quat, w: f32) -> Quat {
+    let sign = if (0..4).map(|i| a[i] * b[i]).sum::<f32>() < 0.0 { -1.0 } else { 1.0 };
+    std::array::from_fn(|i| a[i] * (1.0 - w) + sign * b[i] * w)
 }
 
 impl Mat3 {
