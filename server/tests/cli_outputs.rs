@@ -6,15 +6,16 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, Output, Stdio};
 
 use common::repo;
 
 const MOTION: &str = "tests/fixtures/golden/song_20s/motion.npy";
 const SKELETON: &str = "tests/fixtures/models/tiny-test/skeleton.json";
 
-fn cleanup(out: &Path, extra: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_duodance"))
+fn cleanup_command(out: &Path, extra: &[&str]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_duodance"));
+    command
         .arg("cleanup")
         .arg(repo().join(MOTION))
         .arg("--skeleton")
@@ -22,9 +23,12 @@ fn cleanup(out: &Path, extra: &[&str]) -> Output {
         .arg("--out")
         .arg(out)
         .args(extra)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .unwrap()
+        .env("RUST_BACKTRACE", "0");
+    command
+}
+
+fn cleanup(out: &Path, extra: &[&str]) -> Output {
+    cleanup_command(out, extra).output().unwrap()
 }
 
 fn workdir(name: &str) -> PathBuf {
@@ -158,5 +162,20 @@ fn impossible_outputs_are_refused_before_any_work() {
         .output()
         .unwrap();
     assert!(!done.status.success() && stderr(&done).contains("holds one dancer"), "{}", stderr(&done));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_reader_that_goes_away_ends_the_command_quietly() {
+    // `duodance cleanup … | head -c 0`: the report meets a pipe whose reader has closed it.
+    let dir = workdir("closed-stdout");
+    let mut child = cleanup_command(&dir.join("dance.npy"), &[])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let done = child.wait_with_output().unwrap();
+    assert!(done.status.success() && !stderr(&done).contains("panicked"), "{}", stderr(&done));
     let _ = std::fs::remove_dir_all(dir);
 }

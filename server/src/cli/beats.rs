@@ -41,6 +41,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         warnings: &audio.warnings,
         window_tempos: &beats.window_tempos,
     };
-    println!("{}", serde_json::to_string(&report)?);
-    Ok(())
+    super::print_line(&serde_json::to_string(&report)?)
 }

@@ -110,8 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "cleanup": dance.generation.cleanup,
         "cleanup_s": seconds,
     });
-    println!("{}", serde_json::to_string_pretty(&report)?);
-    Ok(())
+    super::print_line(&serde_json::to_string_pretty(&report)?)
 }
 
 /// A dance from the sampler's `[frames, 524]` motion, decoded as the service decodes it

@@ -37,6 +37,17 @@ pub enum Command {
     DecodeWorker(decode_worker::Args),
 }
 
+/// Prints `text` and a newline on stdout. A reader that went away (`duodance beats song.mp3 | head -c 100`)
+/// ends the command quietly, as Unix tools do, where `println!` would panic.
+pub(crate) fn print_line(text: &str) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut stdout = std::io::stdout().lock();
+    match writeln!(stdout, "{text}").and_then(|()| stdout.flush()) {
+        Err(error) if error.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        result => Ok(result?),
+    }
+}
+
 impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {
