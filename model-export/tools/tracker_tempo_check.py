@@ -8,7 +8,9 @@ Two sets, both with a known tempo:
 
 For each it prints how the tracked tempo relates to the true one (1, 1/2, 2, 2/3, 3/2 or the ratio)
 per tempo, and how many give the dance tempo of the true tempo under `pairing.dance_tempo` (an
-octave error inside the rule's range gives the same dance; a 2/3 error does not):
+octave error inside the rule's range gives the same dance; a 2/3 error does not). Last, on the
+sweep's song whose tempo ramps (`tempo_sweep.ramp_song`), how many of its beats the tracker finds
+within 70 ms (the beat F-measure's window), and its tempo at the start and the end:
 
     cd model-export && OMP_NUM_THREADS=2 .venv/bin/python tools/tracker_tempo_check.py [--binary BIN]
 """
@@ -22,17 +24,20 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from duodance_train import audio_cli  # noqa: E402
 from duodance_train.dataset_build import DEFAULT_MUSIC_DIR as MUSIC_DIR  # noqa: E402
 from duodance_train.pairing import dance_tempo  # noqa: E402
 from duodance_train.stretch import stretch_file  # noqa: E402
-from duodance_train.tempo_sweep import SONG_SECONDS, SWEEP_BPM, SWEEP_SOURCES  # noqa: E402
+from duodance_train.tempo_sweep import SONG_SECONDS, SWEEP_BPM, SWEEP_SOURCES, ramp_song  # noqa: E402
 
 BUILD = Path(__file__).resolve().parents[1] / "data" / "build"
 RATIOS = (("1", 1.0), ("1/2", 0.5), ("2", 2.0), ("2/3", 2 / 3), ("3/2", 1.5))
 TOLERANCE = 0.04  # relative, as the dataset card's tracker line
+BEAT_WINDOW_S = 0.07
 
 
 def relation(tracked: float, true: float) -> str:
@@ -62,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--binary", type=Path, default=audio_cli.DEFAULT_BINARY)
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
+        ramp_wav, ramp_beats = ramp_song(Path(tmp), args.binary)
+        tracked_ramp = np.asarray(audio_cli.beats(ramp_wav, args.binary)["beats_s"])
         music = known_tempo_music(args.binary, Path(tmp))
         rows: dict[tuple[str, float], collections.Counter] = collections.defaultdict(collections.Counter)
         right: collections.Counter = collections.Counter()
@@ -79,6 +86,11 @@ def main(argv: list[str] | None = None) -> int:
     print()
     for name in total:
         print(f"{name}: the dance tempo of the true tempo on {right[name]} of {total[name]}")
+    found = sum(np.min(np.abs(tracked_ramp - beat)) < BEAT_WINDOW_S for beat in ramp_beats)
+    intervals = np.diff(tracked_ramp)
+    print(f"ramp: {found} of its {len(ramp_beats)} beats tracked within {1000 * BEAT_WINDOW_S:g} ms "
+          f"({len(tracked_ramp)} tracked beats, {60 / np.median(intervals[:5]):.0f} bpm at the start, "
+          f"{60 / np.median(intervals[-5:]):.0f} at the end)")
     return 0
 
 

@@ -169,11 +169,8 @@ fn impossible_outputs_are_refused_before_any_work() {
 fn a_reader_that_goes_away_ends_the_command_quietly() {
     // `duodance cleanup … | head -c 0`: the report meets a pipe whose reader has closed it.
     let dir = workdir("closed-stdout");
-    let mut child = cleanup_command(&dir.join("dance.npy"), &[])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child =
+        cleanup_command(&dir.join("dance.npy"), &[]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
     drop(child.stdout.take());
     let done = child.wait_with_output().unwrap();
     assert!(done.status.success() && !stderr(&done).contains("panicked"), "{}", stderr(&done));

@@ -39,6 +39,7 @@ real stepping at each tempo.
 
 from __future__ import annotations
 
+import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -117,17 +118,24 @@ def sweep_songs(feature_set: str, workdir: Path, binary: Path, tempos=SWEEP_BPM,
             songs.append(_song(f"{source} ({group}, own tempo)", group, MUSIC_DIR / source,
                                np.asarray(original["beats_s"]), feature_set, binary, float(original["tempo_bpm"]),
                                workdir))
-        original = audio_cli.beats(MUSIC_DIR / RAMP_SOURCE, binary)
-        bpm = float(original["tempo_bpm"])
-        segments = int(np.ceil(30.0 / RAMP_SEGMENT_S))
-        speeds = np.linspace(RAMP_BPM[0], RAMP_BPM[1], segments) / bpm
-        wav = workdir / f"{Path(RAMP_SOURCE).stem}_ramp.wav"
-        knots = ramp_file(MUSIC_DIR / RAMP_SOURCE, speeds, RAMP_SEGMENT_S, wav)
-        beats = np.interp(np.asarray(original["beats_s"]), knots[:, 0], knots[:, 1],
-                          right=np.inf)
+        wav, beats = ramp_song(workdir, binary)
         songs.append(_song(f"{RAMP_SOURCE} ramped {RAMP_BPM[0]:g}→{RAMP_BPM[1]:g} bpm", "ramp", wav,
-                           beats[np.isfinite(beats)], feature_set, binary, float(np.mean(RAMP_BPM)), workdir))
+                           beats, feature_set, binary, float(np.mean(RAMP_BPM)), workdir))
     return songs
+
+
+def ramp_song(workdir: Path, binary: Path) -> tuple[Path, np.ndarray]:
+    """The song whose tempo ramps: :data:`RAMP_SOURCE` stretched in :data:`RAMP_SEGMENT_S`
+    segments from :data:`RAMP_BPM` 's first tempo to its second over 30 s (pitch kept), written
+    under ``workdir``, and its beats (s): the source's tracked beats carried through the stretch."""
+    original = audio_cli.beats(MUSIC_DIR / RAMP_SOURCE, binary)
+    bpm = float(original["tempo_bpm"])
+    segments = int(np.ceil(30.0 / RAMP_SEGMENT_S))
+    speeds = np.linspace(RAMP_BPM[0], RAMP_BPM[1], segments) / bpm
+    wav = workdir / f"{Path(RAMP_SOURCE).stem}_ramp.wav"
+    knots = ramp_file(MUSIC_DIR / RAMP_SOURCE, speeds, RAMP_SEGMENT_S, wav)
+    beats = np.interp(np.asarray(original["beats_s"]), knots[:, 0], knots[:, 1], right=np.inf)
+    return wav, beats[np.isfinite(beats)]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -301,6 +309,12 @@ def real_band_rows(pairs) -> list[BandRow]:
 
 
 def _judged(row: BandRow, real: BandRow) -> str:
+    fails = _fails(row, real)
+    return "yes" if not fails else "no: " + ", ".join(fails)
+
+
+def _fails(row: BandRow, real: BandRow) -> list[str]:
+    """The judged criteria ``row`` misses against the raw takes' row ``real``."""
     fails = []
     if row.strict < 0.5:
         fails.append("tempo")
@@ -316,7 +330,16 @@ def _judged(row: BandRow, real: BandRow) -> str:
         fails.append("floor")
     if row.contact_speed_m_s > real.contact_speed_m_s:
         fails.append("sliding")
-    return "yes" if not fails else "no: " + ", ".join(fails)
+    return fails
+
+
+def shortfalls(tables: dict[str, list[BandRow]]) -> dict:
+    """What the report's "meets" column says of each model row, for the evaluation report to
+    quote (`tempo-sweep-NAME.json` beside the sweep's report): per table, each row's failed
+    criteria (empty: it meets every one)."""
+    real = tables["real"][0]
+    return {label: [{"row": row.label, "fails": _fails(row, real)} for row in rows]
+            for label, rows in tables.items() if label.startswith("model")}
 
 
 def _rust_table(reports: dict[str, list[dict]]) -> list[str]:
@@ -456,6 +479,7 @@ def main(argv: list[str] | None = None) -> int:
     plot_steps(tables, plot)
     command = "python -m duodance_train.tempo_sweep " + " ".join(argv if argv is not None else sys.argv[1:])
     out.write_text(report_text(name, tables, command, plot.name, reports))
+    out.with_suffix(".json").write_text(json.dumps(shortfalls(tables), indent=1, ensure_ascii=False) + "\n")
     print(out)
     return 0
 

@@ -12,14 +12,21 @@
 //!    are 2–4% off at fast tempi (a 102-bpm song read as 100, 184 as 180). The DP below still
 //!    uses the rounded period, as librosa does, so on songs that librosa tempos right the beats
 //!    are its beats.
-//! 2. Beats: the envelope (scaled to unit standard deviation) is smoothed by a Gaussian of the beat
+//! 2. Beat period along the song: one for a steady song, the global tempo's (rounded to whole
+//!    frames, as librosa's). A song whose tempo drifts or ramps gets one per frame instead, from
+//!    a tempo path through 1-second segments ([`Tempogram::tempo_path`]): a single period cannot
+//!    follow a song from 90 to 160 BPM, and librosa's tracker then lands on a third of its beats
+//!    off the beat.
+//! 3. Beats: the envelope (scaled to unit standard deviation) is smoothed by a Gaussian of the beat
 //!    period; a DP picks the beat sequence maximising smoothed onset minus
-//!    `tightness · (log(interval / period))²`; weak leading and trailing beats are trimmed.
+//!    `tightness · (log(interval / period))²` (librosa's time-varying form where the period
+//!    varies); weak leading and trailing beats are trimmed.
 
 use realfft::RealFftPlanner;
 
 use crate::constants::{
-    BEAT_LATENCY_FRAMES, BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE, TEMPOGRAM_WINDOW_S, TEMPO_COMB,
+    BEAT_LATENCY_FRAMES, BEAT_TIGHTNESS, FPS, HOP_LENGTH, MAX_TEMPO_BPM, SAMPLE_RATE, STEADY_TEMPO_RATIO,
+    TEMPOGRAM_WINDOW_S, TEMPO_COMB, TEMPO_PATH_CHANGE_COST, TEMPO_PATH_MAX_CHANGE_OCTAVES, TEMPO_PATH_SEGMENT_S,
     TEMPO_PERIODS_PER_FRAME, TEMPO_PRIOR_BPM, TEMPO_PRIOR_STD_OCTAVES, TEMPO_WINDOW_S,
 };
 use crate::parallel::for_two_halves;
@@ -73,14 +80,52 @@ pub fn track_beats_from_envelope(envelope: &[f32]) -> BeatInfo {
             }
         })
         .collect();
+    let periods = beat_periods(&tempogram, tempo_bpm, envelope.len());
     let beat_frames: Vec<usize> =
-        dp_beats(&envelope, tempo_bpm).into_iter().map(|frame| frame.saturating_sub(BEAT_LATENCY_FRAMES)).collect();
+        dp_beats(&envelope, &periods).into_iter().map(|frame| frame.saturating_sub(BEAT_LATENCY_FRAMES)).collect();
     BeatInfo {
         tempo_bpm,
         beats_s: beat_frames.iter().map(|&f| frame_to_seconds(f)).collect(),
         beat_frames,
         window_tempos,
     }
+}
+
+/// The beat period the tracker keeps at each of `frames` frames, whole frames (rounded as
+/// librosa rounds its period). A steady song, whose [`Tempogram::tempo_path`] stays within
+/// [`STEADY_TEMPO_RATIO`], keeps the global tempo's period throughout: its beats are librosa's.
+/// A song whose tempo drifts or changes follows its path, moved by whole octaves to the global
+/// tempo's metrical level (the path can pick another level than the whole song's score does),
+/// and read between segment centres linearly.
+fn beat_periods(tempogram: &Tempogram, tempo_bpm: f64, frames: usize) -> Vec<f64> {
+    let steady = vec![round_half_even(period_of_bpm(tempo_bpm)); frames];
+    let path = tempogram.tempo_path(frames);
+    let (slowest, fastest) =
+        path.iter().fold((f64::INFINITY, 0.0f64), |(low, high), &(_, bpm)| (low.min(bpm), high.max(bpm)));
+    if path.len() < 2 || fastest <= STEADY_TEMPO_RATIO * slowest {
+        return steady;
+    }
+    let mut tempi: Vec<f64> = path.iter().map(|&(_, bpm)| bpm).collect();
+    tempi.sort_by(f64::total_cmp);
+    let octaves = (tempo_bpm / tempi[tempi.len() / 2]).log2().round();
+    let scale = 2f64.powf(octaves);
+    (0..frames)
+        .map(|frame| {
+            let at = frame as f64;
+            let after = path.partition_point(|&(centre, _)| centre <= at);
+            let bpm = match after {
+                0 => path[0].1,
+                k if k == path.len() => path[k - 1].1,
+                k => {
+                    let ((c0, b0), (c1, b1)) = (path[k - 1], path[k]);
+                    b0 + (b1 - b0) * (at - c0) / (c1 - c0)
+                }
+            };
+            // Within the tempi the path chose from, whatever the octave move made of them.
+            let bpm = (scale * bpm).clamp(bpm_of_period((tempogram.lags - 1) as f64), MAX_TEMPO_BPM);
+            round_half_even(period_of_bpm(bpm))
+        })
+        .collect()
 }
 
 /// Autocorrelation tempogram `[frames, lags]` (librosa `feature.tempogram`, `win_length` = 8 s).
@@ -132,6 +177,32 @@ impl Tempogram {
 
     /// Tempo (BPM) of the mean tempogram over frames `start..end` (librosa `feature.tempo`).
     fn tempo(&self, start: usize, end: usize) -> f64 {
+        let periods = self.candidate_periods();
+        let scores = self.period_scores(start, end, &periods);
+        let mut best = (f64::NEG_INFINITY, 0.0);
+        for (&period, &score) in periods.iter().zip(&scores) {
+            if score > best.0 {
+                best = (score, bpm_of_period(period));
+            }
+        }
+        best.1
+    }
+
+    /// The beat periods a tempo is chosen from, frames, ascending. The tempogram is read
+    /// linearly between lags at the comb's multiples of the period, so the score is linear
+    /// between periods that are multiples of a quarter frame (besides the slowly varying prior):
+    /// the best period is one of those.
+    fn candidate_periods(&self) -> Vec<f64> {
+        let fastest_period = 60.0 * FPS as f64 / MAX_TEMPO_BPM;
+        (1..(self.lags - 1) * TEMPO_PERIODS_PER_FRAME)
+            .map(|steps| steps as f64 / TEMPO_PERIODS_PER_FRAME as f64)
+            .filter(|&period| period > fastest_period)
+            .collect()
+    }
+
+    /// The score of each of `periods` for the mean tempogram over frames `start..end`: the
+    /// logarithm of its [`metrical_strength`] plus the log-normal tempo prior.
+    fn period_scores(&self, start: usize, end: usize, periods: &[f64]) -> Vec<f64> {
         let count = (end - start) as f64;
         let mut mean = vec![0.0; self.lags];
         for row in self.rows[start * self.lags..end * self.lags].chunks_exact(self.lags) {
@@ -139,25 +210,79 @@ impl Tempogram {
                 *m += v / count;
             }
         }
-        // The tempogram is read linearly between lags at the comb's multiples of the period, so
-        // the score is linear between periods that are multiples of a quarter frame (besides the
-        // slowly varying prior): its best period is one of those.
-        let fastest_period = 60.0 * FPS as f64 / MAX_TEMPO_BPM;
-        let mut best = (f64::NEG_INFINITY, 0.0);
-        for steps in 1..(self.lags - 1) * TEMPO_PERIODS_PER_FRAME {
-            let period = steps as f64 / TEMPO_PERIODS_PER_FRAME as f64;
-            if period <= fastest_period {
-                continue;
-            }
-            let bpm = 60.0 * FPS as f64 / period;
-            let prior = -0.5 * ((bpm.log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2);
-            let score = (1e6 * metrical_strength(&mean, period)).ln_1p() + prior;
-            if score > best.0 {
-                best = (score, bpm);
-            }
-        }
-        best.1
+        periods
+            .iter()
+            .map(|&period| {
+                let prior =
+                    -0.5 * ((bpm_of_period(period).log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2);
+                (1e6 * metrical_strength(&mean, period)).ln_1p() + prior
+            })
+            .collect()
     }
+
+    /// The tempo along the song, BPM at the centre of each [`TEMPO_PATH_SEGMENT_S`] segment of
+    /// frames `0..frames`: the Viterbi path through every segment's [`Self::period_scores`] that
+    /// pays [`TEMPO_PATH_CHANGE_COST`] per squared octave of change between neighbouring
+    /// segments and changes by at most [`TEMPO_PATH_MAX_CHANGE_OCTAVES`]. The cap keeps the
+    /// path on one metrical level (it cannot jump an octave), so a song that speeds up is
+    /// followed through its beats rather than switching from beats to half bars.
+    fn tempo_path(&self, frames: usize) -> Vec<(f64, f64)> {
+        let segment = ((TEMPO_PATH_SEGMENT_S * FPS as f64) as usize).max(1);
+        let periods = self.candidate_periods();
+        let log_periods: Vec<f64> = periods.iter().map(|p| p.log2()).collect();
+        // For each period, the contiguous range of periods it may come from.
+        let reach: Vec<(usize, usize)> = log_periods
+            .iter()
+            .map(|&l| {
+                let low = log_periods.partition_point(|&o| o < l - TEMPO_PATH_MAX_CHANGE_OCTAVES);
+                let high = log_periods.partition_point(|&o| o <= l + TEMPO_PATH_MAX_CHANGE_OCTAVES);
+                (low, high)
+            })
+            .collect();
+        let starts: Vec<usize> = (0..frames).step_by(segment).collect();
+        let mut total = self.period_scores(0, segment.min(frames), &periods);
+        let mut came_from: Vec<Vec<usize>> = Vec::with_capacity(starts.len());
+        came_from.push((0..periods.len()).collect());
+        for &start in &starts[1..] {
+            let scores = self.period_scores(start, (start + segment).min(frames), &periods);
+            let mut next = vec![f64::NEG_INFINITY; periods.len()];
+            let mut from = vec![0; periods.len()];
+            for (i, &(low, high)) in reach.iter().enumerate() {
+                for j in low..high {
+                    let step = log_periods[i] - log_periods[j];
+                    let value = total[j] - TEMPO_PATH_CHANGE_COST * step * step;
+                    if value > next[i] {
+                        next[i] = value;
+                        from[i] = j;
+                    }
+                }
+                next[i] += scores[i];
+            }
+            total = next;
+            came_from.push(from);
+        }
+        let mut state = (0..periods.len()).fold(0, |best, i| if total[i] > total[best] { i } else { best });
+        let mut path = vec![0.0; starts.len()];
+        for k in (0..starts.len()).rev() {
+            path[k] = periods[state];
+            state = came_from[k][state];
+        }
+        starts
+            .iter()
+            .zip(path)
+            .map(|(&start, period)| (0.5 * (start + (start + segment).min(frames)) as f64, bpm_of_period(period)))
+            .collect()
+    }
+}
+
+/// Tempo, BPM, of a beat period of `period` frames.
+fn bpm_of_period(period: f64) -> f64 {
+    60.0 * FPS as f64 / period
+}
+
+/// Beat period, frames, of a tempo of `bpm`.
+fn period_of_bpm(bpm: f64) -> f64 {
+    60.0 * FPS as f64 / bpm
 }
 
 /// How strongly the mean tempogram `mean[lag]` supports a beat period of `period` frames
@@ -193,27 +318,26 @@ fn round_half_even(x: f64) -> f64 {
     }
 }
 
-/// librosa's `__beat_tracker` with a fixed tempo: beat frames, ascending.
-fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
+/// librosa's `__beat_tracker` (with a time-varying tempo, as `beat_track` takes one): beat
+/// frames, ascending. `periods[i]` is the beat period at frame `i`, whole frames.
+fn dp_beats(envelope: &[f64], periods: &[f64]) -> Vec<usize> {
     let n = envelope.len();
-    let period = round_half_even(60.0 * FPS as f64 / tempo_bpm);
-    let local = local_score(envelope, period);
+    let local = local_score(envelope, periods);
 
     // Forward pass: best predecessor in [i − 2·period, i − period/2].
     let score_threshold = 0.01 * local.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let nearest = round_half_even(period / 2.0) as i64;
-    let farthest = 2 * period as i64;
-    // The penalty of an interval depends on its length only: tabulated up to `farthest`.
-    let penalty: Vec<f64> =
-        (0..=farthest).map(|interval| BEAT_TIGHTNESS * ((interval as f64).ln() - period.ln()).powi(2)).collect();
     let mut backlink = vec![-1i64; n];
     let mut cumulative = vec![0.0f64; n];
     let mut first_beat = true;
     for i in 0..n {
+        let period = periods[i];
+        let nearest = round_half_even(period / 2.0) as i64;
+        let farthest = 2 * period as i64;
         let mut best = (f64::NEG_INFINITY, -1i64);
         let mut loc = i as i64 - nearest;
         while loc >= i as i64 - farthest && loc >= 0 {
-            let score = cumulative[loc as usize] - penalty[(i as i64 - loc) as usize];
+            let interval = (i as i64 - loc) as f64;
+            let score = cumulative[loc as usize] - BEAT_TIGHTNESS * (interval.ln() - period.ln()).powi(2);
             if score > best.0 {
                 best = (score, loc);
             }
@@ -252,20 +376,28 @@ fn dp_beats(envelope: &[f64], tempo_bpm: f64) -> Vec<usize> {
     (0..n).filter(|&i| is_beat[i]).collect()
 }
 
-/// The onset envelope scaled to unit standard deviation (ddof 1), then smoothed by a Gaussian
-/// spanning ±1 beat period (σ = period / 32), as librosa's same-mode convolution (which never
-/// reads the envelope's first frame).
-fn local_score(envelope: &[f64], period: f64) -> Vec<f64> {
+/// The onset envelope scaled to unit standard deviation (ddof 1), then smoothed at each frame
+/// `i` by a Gaussian spanning ±1 beat period (`periods[i]` frames, σ = period / 32), as
+/// librosa's same-mode convolution (which never reads the envelope's first frame).
+fn local_score(envelope: &[f64], periods: &[f64]) -> Vec<f64> {
     let n = envelope.len();
     let mean = envelope.iter().sum::<f64>() / n as f64;
     let variance = envelope.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0).max(1.0);
     let scale = variance.sqrt() + f64::from(f32::MIN_POSITIVE);
     let normalized: Vec<f64> = envelope.iter().map(|v| v / scale).collect();
-    let half = period as i64;
-    let window: Vec<f64> = (-half..=half).map(|j| (-0.5 * (j as f64 * 32.0 / period).powi(2)).exp()).collect();
-    let centre = window.len() as i64 / 2;
+    let window_of = |period: f64| -> Vec<f64> {
+        let half = period as i64;
+        (-half..=half).map(|j| (-0.5 * (j as f64 * 32.0 / period).powi(2)).exp()).collect()
+    };
+    let mut window = (f64::NAN, Vec::new());
     (0..n as i64)
         .map(|i| {
+            let period = periods[i as usize];
+            if period != window.0 {
+                window = (period, window_of(period));
+            }
+            let window = &window.1;
+            let centre = window.len() as i64 / 2;
             let first = (i + centre - n as i64 + 1).max(0);
             let last = (i + centre).min(window.len() as i64);
             (first..last).map(|k| window[k as usize] * normalized[(i + centre - k) as usize]).sum()
@@ -334,6 +466,53 @@ mod tests {
         let last = info.window_tempos.last().unwrap();
         assert!((first.tempo_bpm - 120.0).abs() < 1e-9, "{first:?}");
         assert!((last.tempo_bpm - 90.0).abs() < 1e-9, "{last:?}");
+    }
+
+    /// Beat frames of a pulse train whose tempo ramps linearly from `from_bpm` to `to_bpm` over
+    /// `seconds`, and its envelope.
+    fn ramp(from_bpm: f64, to_bpm: f64, seconds: f64) -> (Vec<usize>, Vec<f32>) {
+        let frames = (seconds * FPS as f64) as usize;
+        let mut beats = Vec::new();
+        let mut at = 3.0f64;
+        while (at.round() as usize) < frames {
+            beats.push(at.round() as usize);
+            let bpm = from_bpm + (to_bpm - from_bpm) * at / frames as f64;
+            at += period_of_bpm(bpm);
+        }
+        let mut envelope = vec![0.05f32; frames];
+        beats.iter().for_each(|&b| envelope[b] = 1.0);
+        (beats, envelope)
+    }
+
+    #[test]
+    fn the_beats_of_a_song_that_speeds_up_follow_it() {
+        // 90 → 160 BPM over 40 s: one period (librosa's) fits neither end.
+        let (pulses, envelope) = ramp(90.0, 160.0, 40.0);
+        let info = track_beats_from_envelope(&envelope);
+        let on_a_pulse = info
+            .beat_frames
+            .iter()
+            .filter(|&&f| pulses.iter().any(|&p| (p as i64 - (f + BEAT_LATENCY_FRAMES) as i64).abs() <= 1))
+            .count();
+        assert!(on_a_pulse as f64 >= 0.95 * pulses.len() as f64, "{on_a_pulse} of {} pulses", pulses.len());
+        assert!(info.beat_frames.len() <= pulses.len() + 2, "{} beats", info.beat_frames.len());
+    }
+
+    #[test]
+    fn a_steady_song_keeps_one_period() {
+        let envelope: Vec<f32> = pulses(900, 15, 7);
+        let tempogram = Tempogram::new(&envelope.iter().map(|&v| v as f64).collect::<Vec<_>>());
+        let periods = beat_periods(&tempogram, 120.0, envelope.len());
+        assert!(periods.iter().all(|&p| p == 15.0));
+        let (_, ramping) = ramp(90.0, 160.0, 40.0);
+        let tempogram = Tempogram::new(&ramping.iter().map(|&v| v as f64).collect::<Vec<_>>());
+        let periods = beat_periods(&tempogram, track_beats_from_envelope(&ramping).tempo_bpm, ramping.len());
+        assert!(
+            periods[0] >= 18.0 && periods[periods.len() - 1] <= 12.0,
+            "{} → {}",
+            periods[0],
+            periods[periods.len() - 1]
+        );
     }
 
     #[test]

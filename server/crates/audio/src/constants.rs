@@ -100,6 +100,17 @@ pub const BEAT_TIGHTNESS: f64 = 100.0;
 /// (librosa's own `beat_track` on `clicks` at 0.5 s says 0.533 s). Beat frames and times are
 /// reported this much earlier; the onset envelope and onset peaks stay exactly librosa's.
 pub const BEAT_LATENCY_FRAMES: usize = 1;
+/// Segments of the tempo path a drifting song's beats follow (`beats::Tempogram::tempo_path`),
+/// seconds.
+pub const TEMPO_PATH_SEGMENT_S: f64 = 1.0;
+/// The most the tempo path changes from one segment to the next, octaves (0.085: 6%).
+pub const TEMPO_PATH_MAX_CHANGE_OCTAVES: f64 = 0.085;
+/// What the tempo path pays per squared octave of change between neighbouring segments, in the
+/// units of the tempo score (log metrical strength): a 2% step costs 0.08, a 6% one 0.7.
+pub const TEMPO_PATH_CHANGE_COST: f64 = 100.0;
+/// A song whose tempo path's fastest tempo is within this ratio of its slowest is steady: its
+/// beats keep one period, the global tempo's.
+pub const STEADY_TEMPO_RATIO: f64 = 1.1;
 /// Length of the windows of the per-window tempo (the model's 5-second window), seconds.
 pub const TEMPO_WINDOW_S: f64 = 5.0;
 

@@ -12,7 +12,9 @@
 //! 2. **The duet's own beats**: the summed speed of both dancers' ankles and toes, its beat
 //!    period near the dance period (a comb over its autocorrelation), and the landings tracked
 //!    by dynamic programming on where the foot speed drops: the method the data pipeline uses
-//!    to find the beats of a mocap take (`kinematic_beats.py`), which real salsa passes.
+//!    to find the beats of a mocap take (`kinematic_beats.py`), which real salsa passes. For
+//!    music whose tempo changes both are sought on a clock that ticks one median beat period per
+//!    dance beat ([`BeatClock`]), where a duet following the music steps at one period.
 //! 3. **Anchors**: each of the duet's beats goes to the nearest dance beat, kept when the warp
 //!    from the previous anchor stays within [`SPEED_RANGE`]; the first frame (or the first frame
 //!    after the frames to keep) and the last frame stay where they are.
@@ -52,6 +54,13 @@ const PERIOD_STEP_FRAMES: f64 = 0.02;
 /// Cost of a beat interval deviating from the period in the landing tracker (Ellis' α, as the
 /// data pipeline's).
 const TRACK_TIGHTNESS: f64 = 30.0;
+/// Beat intervals whose mean is the music's local beat period, for telling steady music from
+/// music whose tempo changes ([`BeatClock`]). Tracked beats are whole frames apart, so a steady
+/// song's single intervals differ by a frame (11% at 190 BPM); their mean over 8 by an eighth of one.
+const LOCAL_TEMPO_BEATS: usize = 8;
+/// Music whose local beat periods stay within this ratio of each other is steady; a beat the
+/// tracker missed in a steady song lengthens 8 intervals by 12.5%.
+const STEADY_TEMPO_RATIO: f64 = 1.15;
 /// Fewest dance beats a song needs before its steps are moved.
 const MIN_DANCE_BEATS: usize = 8;
 /// Gaussian smoothing of the foot speed, frames.
@@ -134,9 +143,10 @@ fn plan(dance: &Dance, music_beats_s: &[f64], kept_frames: usize) -> Option<(Vec
         return None;
     }
     let dance_period = median(&beats.windows(2).map(|w| w[1] - w[0]).collect::<Vec<_>>());
-    let speed = foot_speed(dance, fps);
+    let clock = BeatClock::new(&beats, dance_period, frames);
+    let speed = clock.resample(&foot_speed(dance, fps));
     let period = duet_period(&speed, dance_period)?;
-    let steps = track_landings(&speed, period);
+    let steps: Vec<f64> = track_landings(&speed, period).into_iter().map(|tick| clock.frame(tick)).collect();
 
     let start = kept_frames.min(frames - 1) as f64;
     let end = (frames - 1) as f64;
@@ -172,6 +182,75 @@ fn plan(dance: &Dance, music_beats_s: &[f64], kept_frames: usize) -> Option<(Vec
         largest_shift_s: (largest_shift / fps) as f32,
     };
     Some((warp, report))
+}
+
+/// The clock the duet's beat period and landings are sought on, in ticks of a frame at the
+/// median dance period. For steady music it is the dance's own frame clock. For music whose
+/// tempo changes (the running mean of [`LOCAL_TEMPO_BEATS`] beat intervals spans more than
+/// [`STEADY_TEMPO_RATIO`]) it runs piecewise linearly through the dance beats, one median period
+/// per beat: on it a duet that follows the music's tempo steps at one period, which
+/// [`duet_period`] and [`track_landings`] assume.
+struct BeatClock {
+    /// (frame, tick) knots, both increasing, from (0, 0) to the last frame; empty for the
+    /// frame clock.
+    knots: Vec<(f64, f64)>,
+}
+
+impl BeatClock {
+    /// The clock of dance beats `beats` (frames, ascending, at least two) for a dance of
+    /// `frames` frames.
+    fn new(beats: &[f64], dance_period: f64, frames: usize) -> Self {
+        let end = (frames - 1) as f64;
+        let inside: Vec<f64> = beats.iter().copied().filter(|&b| b > 0.0 && b < end).collect();
+        let intervals: Vec<f64> = inside.windows(2).map(|w| w[1] - w[0]).collect();
+        if intervals.len() < LOCAL_TEMPO_BEATS {
+            return Self { knots: Vec::new() };
+        }
+        let local: Vec<f64> = inside
+            .windows(LOCAL_TEMPO_BEATS + 1)
+            .map(|w| (w[LOCAL_TEMPO_BEATS] - w[0]) / LOCAL_TEMPO_BEATS as f64)
+            .collect();
+        let (shortest, longest) =
+            local.iter().fold((f64::INFINITY, 0.0f64), |(low, high), &v| (low.min(v), high.max(v)));
+        if longest <= STEADY_TEMPO_RATIO * shortest {
+            return Self { knots: Vec::new() };
+        }
+        let first_slope = dance_period / intervals[0];
+        let last_slope = dance_period / intervals[intervals.len() - 1];
+        let mut knots = vec![(0.0, 0.0), (inside[0], inside[0] * first_slope)];
+        for (k, &beat) in inside.iter().enumerate().skip(1) {
+            knots.push((beat, knots[1].1 + k as f64 * dance_period));
+        }
+        let (last_beat, last_tick) = knots[knots.len() - 1];
+        knots.push((end, last_tick + (end - last_beat) * last_slope));
+        Self { knots }
+    }
+
+    /// `signal` (one value per frame) read at every tick of the clock, linearly between frames.
+    fn resample(&self, signal: &[f64]) -> Vec<f64> {
+        let Some(&(_, last_tick)) = self.knots.last() else {
+            return signal.to_vec();
+        };
+        let last = signal.len() - 1;
+        (0..=last_tick.floor() as usize)
+            .map(|tick| {
+                let at = self.frame(tick as f64).clamp(0.0, last as f64);
+                let low = (at.floor() as usize).min(last);
+                let high = (low + 1).min(last);
+                signal[low] + (signal[high] - signal[low]) * (at - low as f64)
+            })
+            .collect()
+    }
+
+    /// The frame at `tick`.
+    fn frame(&self, tick: f64) -> f64 {
+        if self.knots.is_empty() {
+            return tick;
+        }
+        let after = self.knots.partition_point(|&(_, t)| t <= tick).clamp(1, self.knots.len() - 1);
+        let ((f0, t0), (f1, t1)) = (self.knots[after - 1], self.knots[after]);
+        f0 + (f1 - f0) * (tick - t0) / (t1 - t0)
+    }
 }
 
 /// Summed 3-D speed of both dancers' ankles and toes, m/s per frame `[frames]`, lightly smoothed.
@@ -402,7 +481,6 @@ fn resample(motion: &DancerMotion, warp: &[f64], kept_frames: usize) -> DancerMo
     out
 }
 
-/// Unit quaternion between `a` (w = 0) and `b` (w = 1), on `a`'s hemisphere, normalised.
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -427,18 +505,29 @@ mod tests {
     /// A duet that steps `step_m` forward per step, each step a raised-cosine glide of
     /// `period` × 0.6 frames ending on frame `first_landing + k · period`.
     fn stepping_duet(frames: usize, period: f64, first_landing: f64, music_beats_s: &[f64]) -> Dance {
+        let first = first_landing - period * (first_landing / period).ceil();
+        let landings: Vec<f64> =
+            (0..).map(|k| first + k as f64 * period).take_while(|&l| l < (frames as f64) + period).collect();
+        duet_landing_on(frames, landings, music_beats_s)
+    }
+
+    /// A duet that steps 0.2 m forward per step, each step a raised-cosine glide over the last
+    /// 60% of the interval between `landings` (frames, ascending, the first at or before frame
+    /// 0, the last after the last frame).
+    fn duet_landing_on(frames: usize, landings: Vec<f64>, music_beats_s: &[f64]) -> Dance {
         let step_m = 0.2;
-        let position = move |f: usize| {
-            let t = f as f64 - first_landing;
-            let completed = (t / period).floor();
-            let into = t - completed * period; // frames since the last landing
-            let glide = 0.6 * period;
-            let progress = ((into - (period - glide)) / glide).clamp(0.0, 1.0);
-            (step_m * (completed + 0.5 * (1.0 - (std::f64::consts::PI * progress).cos()))) as f32
+        let position = move |landings: &[f64], f: usize| {
+            let t = f as f64;
+            let completed = landings.partition_point(|&l| l <= t) - 1;
+            let (from, to) = (landings[completed], landings[completed + 1]);
+            let glide = 0.6 * (to - from);
+            let progress = ((t - from - (to - from - glide)) / glide).clamp(0.0, 1.0);
+            (step_m * (completed as f64 + 0.5 * (1.0 - (std::f64::consts::PI * progress).cos()))) as f32
         };
         let dancer = |side: f32| {
+            let landings = landings.clone();
             posed_dancer(offsets(), frames, move |f| Pose {
-                root: [side * 0.4, 0.95, position(f)],
+                root: [side * 0.4, 0.95, position(&landings, f)],
                 heading: 0.0,
                 rotations: vec![(4, Mat3::rotation_y(0.0))],
                 contacts: [false; 4],
@@ -505,6 +594,34 @@ mod tests {
         for (a, b) in fk.iter().zip(dance.lead.frame_positions(frame)) {
             assert!((0..3).all(|i| (a[i] - b[i]).abs() < 1e-5));
         }
+    }
+
+    #[test]
+    fn steps_on_music_that_speeds_up_are_moved_onto_its_beats() {
+        // 100 → 190 bpm over 30 s; the duet follows the tempo, landing 4 frames late. On the
+        // frame clock no one period fits the duet and a quarter of its steps stay off the beat.
+        let frames = 900;
+        let mut music_frames = vec![0.0f64];
+        while *music_frames.last().unwrap() < frames as f64 + 20.0 {
+            let at = *music_frames.last().unwrap();
+            music_frames.push(at + 1800.0 / (100.0 + 90.0 * at / frames as f64));
+        }
+        let mut landings: Vec<f64> = music_frames.iter().map(|b| b + 4.0).collect();
+        landings.insert(0, -10.0);
+        let music: Vec<f64> = music_frames.iter().map(|b| b / 30.0).filter(|&b| b * 30.0 < frames as f64).collect();
+        let mut dance = duet_landing_on(frames, landings, &music);
+        let before: Vec<f32> = (0..frames).map(|f| progress(&dance, f)).collect();
+        let report = sync_to_beats(&mut dance, &music, 0).expect("synced");
+        assert!(report.aligned_beats >= report.dance_beats * 3 / 4, "{report:?}");
+        let off_landing = |f: usize, of: &dyn Fn(usize) -> f32| {
+            let steps = of(f) / 0.2;
+            (steps - steps.round()).abs()
+        };
+        let beat_frames: Vec<usize> =
+            music_frames[6..music_frames.len() - 6].iter().map(|&b| b.round() as usize).collect();
+        let after_error: f32 = beat_frames.iter().map(|&f| off_landing(f, &|g| progress(&dance, g))).sum();
+        let before_error: f32 = beat_frames.iter().map(|&f| off_landing(f, &|g| before[g])).sum();
+        assert!(after_error < 0.1 * before_error, "after {after_error}, before {before_error}");
     }
 
     #[test]
