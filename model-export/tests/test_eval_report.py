@@ -1,5 +1,6 @@
 """The evaluation end to end in --quick size: a tiny random model, synthetic songs, the report."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,7 @@ from duodance_train import audio_cli
 from duodance_train import evaluate as ev
 from duodance_train import memorisation
 from duodance_train.constants import FPS
-from duodance_train.evaluation_report import write_report
+from duodance_train.evaluation_report import sweep_shortfalls, write_report
 from duodance_train.evaluation_scoring import (CLIP_FRAMES, EvaluationError, Performance, couple_positions, cut_clips,
                                                mean_joint_distance)
 from duodance_train.evaluation_songs import Song, dance_beats_for, held_out_songs, training_clips
@@ -181,3 +182,16 @@ def test_slow_music_is_danced_at_double_time():
 def test_the_command_reports_a_missing_model_as_an_error(tmp_path, capsys):
     assert ev.main([str(tmp_path / "no-such-model"), "--quick"]) == 1
     assert "manifest.json" in capsys.readouterr().err
+
+
+def test_the_report_quotes_the_models_tempo_sweep_and_says_when_there_is_none(tmp_path):
+    link = lambda path: path.name  # noqa: E731
+    assert "No tempo sweep on record" in sweep_shortfalls("m", link, tmp_path)[0]
+    summary = {"model": [{"row": "60–69", "fails": ["sliding"]}],
+               "model, served": [{"row": "60–69", "fails": ["tempo", "gap"]}, {"row": "70–79", "fails": []},
+                                 {"row": "demo song", "fails": []}]}
+    (tmp_path / "tempo-sweep-m.json").write_text(json.dumps(summary))
+    lines = sweep_shortfalls("m", link, tmp_path)
+    assert "(tempo-sweep-m.md)" in lines[0] and "`model, served`" in lines[0]
+    assert "1 of 2 10-bpm bands and 1 of 1 extra songs" in lines[0]
+    assert lines[1:] == ["  - 60–69: tempo, gap"]

@@ -1,6 +1,8 @@
 """The tempo sweep: stretching keeps the time map it claims, and strict tempo tells a couple
 stepping at the dance tempo from one stepping at its double."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -109,6 +111,13 @@ def test_the_quick_sweep_writes_a_report(tmp_path):
     assert "## model, decoded" in text
     assert "| 90–99 |" in text and "| 120–129 |" in text
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The summary the evaluation report quotes says what the report's "meets" column says.
+    summary = json.loads(out.with_suffix(".json").read_text())
+    assert set(summary) == {"model", "model, decoded", "model, served"}
+    for table, rows in summary.items():
+        for row in rows:
+            meets = "yes" if not row["fails"] else "no: " + ", ".join(row["fails"])
+            assert f"| {row['row']} |" in text and text.count(f"| {meets} |") >= 1, (table, row)
 
 
 @needs_binary

@@ -107,6 +107,34 @@ def observations(result: EvaluationResult) -> list[str]:
     return notes
 
 
+SWEEP_DIR = Path(__file__).resolve().parents[3] / "docs" / "eval"
+SERVED_SWEEP_TABLE = "model, served"
+
+
+def sweep_shortfalls(model_name: str, link: Callable[[Path], str], sweep_dir: Path = SWEEP_DIR) -> list[str]:
+    """The report's lines on the model's tempo sweep (real recordings stretched across 60–209 bpm,
+    the extra songs: ``tempo_sweep``), from the ``tempo-sweep-NAME.json`` its run wrote: the served
+    rows' shortfalls, since this protocol's songs resemble the training pairs and the sweep's do
+    not. ``link`` makes a path relative to the report."""
+    path = sweep_dir / f"tempo-sweep-{model_name}.json"
+    if not path.exists():
+        return [f"- No tempo sweep on record for this model (`{path.name}`): this protocol alone does not "
+                "show how it dances real music across tempi (`python -m duodance_train.tempo_sweep`)."]
+    import json
+
+    tables = json.loads(path.read_text())
+    table = SERVED_SWEEP_TABLE if SERVED_SWEEP_TABLE in tables else "model"
+    rows = tables[table]
+    bands = [r for r in rows if "–" in r["row"]]
+    short = [r for r in rows if r["fails"]]
+    report = link(path.with_suffix(".md"))
+    lines = [f"- **Real music across tempi** ([tempo sweep]({report}), rows `{table}`): every criterion in "
+             f"{sum(not r['fails'] for r in bands)} of {len(bands)} 10-bpm bands and "
+             f"{sum(not r['fails'] for r in rows if r not in bands)} of {len(rows) - len(bands)} extra songs."]
+    lines += [f"  - {r['row']}: {', '.join(r['fails'])}" for r in short]
+    return lines
+
+
 def _table(rows: list[RowScores], columns: list[tuple[str, Callable[[RowScores], str]]]) -> list[str]:
     """A Markdown table: the row label, then one cell per (header, cell of a row) column."""
     lines = ["| row | " + " | ".join(header for header, _ in columns) + " |", "|---|" + "---|" * len(columns)]
@@ -279,6 +307,7 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
     lines += [f"- {note}" for note in observations(result)]
     if not shortfalls:
         lines.append("- Every judged criterion is met on this run (small clip counts: see the intervals).")
+    lines += sweep_shortfalls(result.model_name, relative)
     cond = result.conditioning
     lines += [
         "",
