@@ -306,7 +306,7 @@ def write_report(result: EvaluationResult, out_md, plots_dir, command: str, comm
     lines += [f"- **{c.name}**: {c.measured}; target {c.target}." for c in shortfalls]
     lines += [f"- {note}" for note in observations(result)]
     if not shortfalls:
-        lines.append("- Every judged criterion is met on this run (small clip counts: see the intervals).")
+        lines.append("- Every judged criterion of this protocol is met on this run (small clip counts: see the intervals).")
     lines += sweep_shortfalls(result.model_name, relative)
     cond = result.conditioning
     lines += [
