@@ -176,3 +176,15 @@ fn a_reader_that_goes_away_ends_the_command_quietly() {
     assert!(done.status.success() && !stderr(&done).contains("panicked"), "{}", stderr(&done));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn a_user_error_is_one_line_even_with_backtraces_asked_for() {
+    let done = Command::new(env!("CARGO_BIN_EXE_duodance"))
+        .args(["beats", "/no/such/song.wav"])
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .unwrap();
+    let text = stderr(&done);
+    assert!(!done.status.success() && text.starts_with("error: ") && text.contains("/no/such/song.wav"), "{text}");
+    assert!(!text.to_lowercase().contains("backtrace") && text.trim_end().lines().count() == 1, "{text}");
+}
