@@ -212,6 +212,28 @@ async fn an_interrupted_job_is_retried_with_its_idempotency_key() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_key_whose_record_cannot_be_written_starts_no_job() {
+    let data = tempfile::tempdir().unwrap();
+    let engine = FakeEngine::new(1, 4, Duration::from_millis(1));
+    let server = TestServer::start(engine.clone(), data.path(), &[]).await;
+    // A directory where the key's record goes (`idempotency/` + sha256 of the key's text): the
+    // store reads it as no record and cannot write one there (a rename onto a directory fails,
+    // as root too, which a read-only directory would not stop).
+    let record = "28ec9a8ff249fd5fb2993734c026afbbe4dea76ec7a999c23d774236bbb86de7.json"; // "order-3"
+    std::fs::create_dir_all(data.path().join("idempotency").join(record).join("occupied")).unwrap();
+    let refused = post(&server, "/v1/jobs?seed=3").header("idempotency-key", "order-3").send().await.unwrap();
+    assert!(refused.status().is_server_error(), "{}", refused.status());
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    assert_eq!(engine.generated.load(Ordering::SeqCst), 0, "a job ran that its key cannot find");
+    // Without a key the same request runs.
+    let accepted = post(&server, "/v1/jobs?seed=3").send().await.unwrap();
+    assert_eq!(accepted.status(), 202);
+    let id = accepted.json::<Value>().await.unwrap()["id"].as_str().unwrap().to_owned();
+    assert_eq!(wait_for_end(&server, &id).await["state"], "succeeded");
+    server.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn with_several_api_keys_each_sees_only_its_own_jobs_and_idempotency_keys() {
     let data = tempfile::tempdir().unwrap();
     let engine = FakeEngine::new(1, 4, Duration::from_millis(1));

@@ -151,34 +151,37 @@ pub async fn create_job(
             return Ok(job_response(StatusCode::OK, view(&state.jobs, record)));
         }
     }
-    let audio = Vec::from(std::mem::take(&mut upload.audio));
-    let record = start_job(&state, audio, motion, &prepared, format, tenant).await?;
-    drop(upload);
-    if let Some(key) = &idempotency {
-        let earlier = IdempotencyRecord { job_id: record.id.clone(), result_key: prepared.key.clone() };
-        let bytes = serde_json::to_vec(&earlier).expect("plain data always serialises");
-        state.store.put(key, Bytes::from(bytes)).await?;
-    }
-    Ok(job_response(StatusCode::ACCEPTED, view(&state.jobs, record)))
-}
-
-/// Creates the job of `tenant`: done at once when the result is stored intact, else queued on
-/// the engine (refused with `overloaded` when the queue is full, and then no job exists).
-async fn start_job(
-    state: &AppState,
-    audio: Vec<u8>,
-    motion: GivenMotion,
-    prepared: &Prepared,
-    format: super::ResultFormat,
-    tenant: Option<String>,
-) -> Result<JobRecord, ApiError> {
-    let mut record = JobRegistry::new_record(
+    let record = JobRegistry::new_record(
         prepared.key.clone(),
         format,
         prepared.request.model().name.clone(),
         prepared.request.model().version.clone(),
         prepared.request.options().clone(),
     );
+    // The key's record is written before its job starts, so a job never runs unanswerable by its
+    // key (a failed write refuses the request, and no work starts). A job that then fails to
+    // start leaves a record naming no job: the key's next request starts a new one.
+    if let Some(key) = &idempotency {
+        let earlier = IdempotencyRecord { job_id: record.id.clone(), result_key: prepared.key.clone() };
+        let bytes = serde_json::to_vec(&earlier).expect("plain data always serialises");
+        state.store.put(key, Bytes::from(bytes)).await?;
+    }
+    let audio = Vec::from(std::mem::take(&mut upload.audio));
+    let record = start_job(&state, record, audio, motion, &prepared, tenant).await?;
+    drop(upload);
+    Ok(job_response(StatusCode::ACCEPTED, view(&state.jobs, record)))
+}
+
+/// Starts `record`, the new job of `tenant`: done at once when the result is stored intact, else
+/// queued on the engine (refused with `overloaded` when the queue is full, and then no job exists).
+async fn start_job(
+    state: &AppState,
+    mut record: JobRecord,
+    audio: Vec<u8>,
+    motion: GivenMotion,
+    prepared: &Prepared,
+    tenant: Option<String>,
+) -> Result<JobRecord, ApiError> {
     // A damaged result is generated again, like a missing one; the new one replaces it.
     if let StoredResult::Found { sum, .. } = results::load_checked(state, &prepared.key, None).await? {
         state.metrics.count_cache_hit();
