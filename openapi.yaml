@@ -87,7 +87,9 @@ paths:
         same key with the same request (the given dance documents included) returns the first
         job (200), unless that job failed retryably (`error.retryable`: `interrupted`,
         `result_damaged`, …; then the request is a new attempt, 202); with a different request,
-        409. With `--api-keys`, keys and jobs belong to the API key that made them: the same
+        409. The key's record is stored before the job starts: when it cannot be, the request
+        fails with the storage's error (`storage_unavailable` for a full or failing disk) and no
+        job starts. With `--api-keys`, keys and jobs belong to the API key that made them: the same
         `Idempotency-Key` text from another API key is another request, and every job route
         answers 404 for another key's job. When the result exists already the job is
         created `succeeded`. The audio and any given dance travel with the job in memory and are
