@@ -7,14 +7,14 @@
 //!    lag `k` under a prior of σ = 1 octave and reports `1800 / k` BPM: a beat period `P` (a
 //!    multiple of a quarter frame) is scored by the tempogram's weighted mean at `P/2`, `P`, `2P`
 //!    and `4P` (eighth note at half weight, beat, half bar, bar; read between lags linearly,
-//!    [`metrical_strength`]), under a prior of σ = 1.5 octaves. On latin and swing music
+//!    `metrical_strength`), under a prior of σ = 1.5 octaves. On latin and swing music
 //!    librosa's choice reports 2/3 of the tempo (the tresillo's 1.5-beat lag), and its whole lags
 //!    are 2–4% off at fast tempi (a 102-bpm song read as 100, 184 as 180). The DP below still
 //!    uses the rounded period, as librosa does, so on songs that librosa tempos right the beats
 //!    are its beats.
 //! 2. Beat period along the song: one for a steady song, the global tempo's (rounded to whole
 //!    frames, as librosa's). A song whose tempo drifts or ramps gets one per frame instead, from
-//!    a tempo path through 1-second segments ([`Tempogram::tempo_path`]): a single period cannot
+//!    a tempo path through 1-second segments (`Tempogram::tempo_path`): a single period cannot
 //!    follow a song from 90 to 160 BPM, and librosa's tracker then lands on a third of its beats
 //!    off the beat.
 //! 3. Beats: the envelope (scaled to unit standard deviation) is smoothed by a Gaussian of the beat

@@ -1,6 +1,6 @@
 //! Decoding in a child process whose address space is bounded by the upload's size.
 //!
-//! [`decode`](crate::decode) never panics, and [`container_bounds`](crate::container_bounds)
+//! [`decode`](fn@crate::decode) never panics, and [`container_bounds`](crate::container_bounds)
 //! refuses the header counts known to drive huge preallocations. But a decoder library may have
 //! allocation paths nobody has found yet, and in Rust an allocation failure aborts the whole
 //! process — every job in flight with it — where no `catch_unwind` reaches. So the service
@@ -9,8 +9,8 @@
 //! reported as a `corrupt` upload (a 422), and a wall-clock limit kills a child that hangs.
 //!
 //! Protocol: the parent writes the upload to the child's stdin and closes it; the child answers
-//! on stdout with [`OK_MAGIC`], one JSON line of [`ChildHeader`], then the samples as f32 LE, or
-//! with [`ERR_MAGIC`] and one JSON line of the [`AudioError`].
+//! on stdout with `OK_MAGIC`, one JSON line of `ChildHeader`, then the samples as f32 LE, or
+//! with `ERR_MAGIC` and one JSON line of the [`AudioError`].
 
 use std::ffi::OsString;
 use std::io::{Read, Write};

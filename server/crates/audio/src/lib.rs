@@ -7,9 +7,9 @@
 //! # Layout
 //! - [`constants`]: every number of the contract and of the librosa definitions.
 //! - [`container_bounds`]: MP4/CAF header counts checked against their boxes before decoding.
-//! - [`decode`]: bytes → mono 15,360 Hz samples (symphonia, streaming, capped), typed errors.
+//! - [`decode`](mod@decode): bytes → mono 15,360 Hz samples (symphonia, streaming, capped), typed errors.
 //! - [`isolated`]: decoding in a child process bounded by the upload's size (the service's decoder).
-//! - [`mp4_edit`]: the span an MP4's edit list presents (its encoder priming and padding are trimmed by [`decode`]).
+//! - [`mp4_edit`]: the span an MP4's edit list presents (its encoder priming and padding are trimmed by [`decode`](fn@decode)).
 //! - [`resample`]: streaming, delay-compensated rubato resampling to 15,360 Hz.
 //! - [`spectrum`], [`mel`], [`mfcc`], [`constant_q`], [`chroma`], [`onset`]: librosa 0.11's definitions
 //!   ([`constant_q`] is the transform, [`chroma`] folds it into chroma CENS).

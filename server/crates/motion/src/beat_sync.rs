@@ -14,7 +14,7 @@
 //!    by dynamic programming on where the foot speed drops: the method the data pipeline uses
 //!    to find the beats of a mocap take (`kinematic_beats.py`), which real salsa passes. For
 //!    music whose tempo changes both are sought on a clock that ticks one median beat period per
-//!    dance beat ([`BeatClock`]), where a duet following the music steps at one period.
+//!    dance beat (`BeatClock`), where a duet following the music steps at one period.
 //! 3. **Anchors**: each of the duet's beats goes to the nearest dance beat, kept when the warp
 //!    from the previous anchor stays within [`SPEED_RANGE`]; the first frame (or the first frame
 //!    after the frames to keep) and the last frame stay where they are.
@@ -119,7 +119,7 @@ pub fn dance_beats(music_beats_s: &[f64]) -> Option<Vec<f64>> {
 /// (seconds, the beat tracker's, as `dance.music.beats_s` has them in f32; see the module docs)
 /// and records it in `dance.generation.beat_sync`. The first `kept_frames` frames stay exactly
 /// as they are (a continued dance's prefix). Nothing changes, and `None` is recorded, for music
-/// without a dance tempo or with fewer than [`MIN_DANCE_BEATS`] beats, or a duet whose feet do
+/// without a dance tempo or with fewer than `MIN_DANCE_BEATS` beats, or a duet whose feet do
 /// not move.
 pub fn sync_to_beats(dance: &mut Dance, music_beats_s: &[f64], kept_frames: usize) -> Option<BeatSync> {
     let report = plan(dance, music_beats_s, kept_frames).map(|(warp, report)| {

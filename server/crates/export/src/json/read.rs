@@ -197,7 +197,7 @@ pub enum ReadError {
     RowCount { dancer: &'static str, field: &'static str, rows: usize, expected: usize },
     #[error("{dancer}.{field} row {row} has {len} numbers, expected {expected}")]
     RaggedRow { dancer: &'static str, field: &'static str, row: usize, len: usize, expected: usize },
-    /// A number beyond what the field can mean ([`MAX_COORDINATE_M`], [`MAX_QUATERNION_COMPONENT`])
+    /// A number beyond what the field can mean (`MAX_COORDINATE_M`, `MAX_QUATERNION_COMPONENT`)
     /// or too large for f32 (JSON itself has no NaN or infinity).
     #[error("{dancer}.{field} row {row} has a number out of range (|value| ≤ {limit})")]
     OutOfRange { dancer: &'static str, field: &'static str, row: usize, limit: f32 },
@@ -222,7 +222,7 @@ impl ReadError {
     }
 }
 
-/// Parses and checks a document written by [`super::encode`] (or by hand to its schema) of at
+/// Parses and checks a document written by `json::encode` (or by hand to its schema) of at
 /// most `max_frames` frames.
 pub fn decode(bytes: &[u8], max_frames: usize) -> Result<Dance, ReadError> {
     let document: Parsed = serde_json::from_slice(bytes).map_err(ReadError::from_json)?;

@@ -2,9 +2,9 @@
 //! that touch but never pass through each other, feet on the floor and locked while planted.
 //!
 //! # Stages, in order
-//! 1. [`partners`]: the two bodies' capsules are pushed apart by moving the dancers
+//! 1. `partners`: the two bodies' capsules are pushed apart by moving the dancers
 //!    horizontally, spread over neighbouring frames; held hands reach back to their holds.
-//! 2. [`feet`]: footplants locked, feet and toes kept above the floor, legs by two-bone IK; the
+//! 2. `feet`: footplants locked, feet and toes kept above the floor, legs by two-bone IK; the
 //!    upper body keeps its pose, and the pelvis its motion except where it must come down (at
 //!    most [`MAX_PELVIS_SINK_M`]) for a stretched leg to reach its locked foot (held hands reach
 //!    back up by the same amount).
