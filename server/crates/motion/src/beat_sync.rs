@@ -61,6 +61,8 @@ const LOCAL_TEMPO_BEATS: usize = 8;
 /// Music whose local beat periods stay within this ratio of each other is steady; a beat the
 /// tracker missed in a steady song lengthens 8 intervals by 12.5%.
 const STEADY_TEMPO_RATIO: f64 = 1.15;
+/// Ticks per frame of a [`BeatClock`] before the song's first and after its last dance beat.
+const END_SLOPE_RANGE: (f64, f64) = (0.25, 4.0);
 /// Fewest dance beats a song needs before its steps are moved.
 const MIN_DANCE_BEATS: usize = 8;
 /// Gaussian smoothing of the foot speed, frames.
@@ -215,8 +217,11 @@ impl BeatClock {
         if longest <= STEADY_TEMPO_RATIO * shortest {
             return Self { knots: Vec::new() };
         }
-        let first_slope = dance_period / intervals[0];
-        let last_slope = dance_period / intervals[intervals.len() - 1];
+        // Before the first and after the last beat the clock runs at the nearest 8 beats' mean
+        // tempo, within END_SLOPE_RANGE of the frame clock: beats a hair apart at an end cannot
+        // make it tick billions of times.
+        let first_slope = (dance_period / local[0]).clamp(END_SLOPE_RANGE.0, END_SLOPE_RANGE.1);
+        let last_slope = (dance_period / local[local.len() - 1]).clamp(END_SLOPE_RANGE.0, END_SLOPE_RANGE.1);
         let mut knots = vec![(0.0, 0.0), (inside[0], inside[0] * first_slope)];
         for (k, &beat) in inside.iter().enumerate().skip(1) {
             knots.push((beat, knots[1].1 + k as f64 * dance_period));
@@ -622,6 +627,26 @@ mod tests {
         let after_error: f32 = beat_frames.iter().map(|&f| off_landing(f, &|g| progress(&dance, g))).sum();
         let before_error: f32 = beat_frames.iter().map(|&f| off_landing(f, &|g| before[g])).sum();
         assert!(after_error < 0.1 * before_error, "after {after_error}, before {before_error}");
+    }
+
+    #[test]
+    fn beats_a_hair_apart_at_the_start_do_not_stretch_the_clock() {
+        // A ramp whose second beat follows its first by 1 µs, 10 s in: the clock's ticks before
+        // the first beat are bounded by the frames there, not by that interval.
+        let frames = 900;
+        let mut music = vec![10.0, 10.000001];
+        while *music.last().unwrap() < 29.5 {
+            let at = *music.last().unwrap();
+            music.push(at + 60.0 / (100.0 + 3.0 * (at - 10.0)));
+        }
+        let beats: Vec<f64> = music.iter().map(|b| b * 30.0).collect();
+        let clock =
+            BeatClock::new(&dance_beats(&music).unwrap().iter().map(|b| b * 30.0).collect::<Vec<_>>(), 18.0, frames);
+        assert!(!clock.knots.is_empty(), "the ramp is not steady");
+        assert!(clock.knots[1].1 <= END_SLOPE_RANGE.1 * beats[0], "{:?}", &clock.knots[..3]);
+        let mut dance = stepping_duet(frames, 18.0, 3.0, &music);
+        sync_to_beats(&mut dance, &music, 0);
+        assert_eq!(dance.frame_count(), frames);
     }
 
     #[test]
