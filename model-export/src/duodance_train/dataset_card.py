@@ -87,8 +87,13 @@ def card_text(index: dict, command: str) -> str:
     for low in sorted({b for b, _ in music} | {b for b, _ in dance}):
         lines.append(f"| {low}–{low + 9} | {music[(low, 'train')]} | {music[(low, 'test')]} | {recorded[low]} | "
                      f"{dance[(low, 'train')]} | {dance[(low, 'test')]} |")
-    empty = [low for low in range(60, 200, 10) if not music[(low, "train")]]
-    lines += ["", f"Music bands from 60 to 199 bpm with no training pair: {', '.join(f'{b}–{b + 9}' for b in empty) or 'none'}."]
+    from .tempo_sweep import SWEEP_BPM
+
+    # The tempo sweep's bands (its 200-bpm stretches fall in 200–209).
+    bands = [(bpm // 10) * 10 for bpm in SWEEP_BPM]
+    empty = [low for low in bands if not music[(low, "train")]]
+    lines += ["", f"Music bands from {bands[0]} to {bands[-1] + 9} bpm (the tempo sweep's) with no training pair: "
+              f"{', '.join(f'{b}–{b + 9}' for b in empty) or 'none'}."]
     lines += ["", "## Kinematic beat grid per take", "",
               "Beat = foot landing (summed foot-speed minimum); count 1 = the beat after the pause whose arriving",
               "lead motion is left-footed. Pause contrast = arriving foot motion on the pause beats / on the",
