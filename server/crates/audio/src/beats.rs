@@ -133,6 +133,13 @@ struct Tempogram {
     lags: usize,
     /// Row-major `[frames, lags]`, each row normalised to a maximum of 1.
     rows: Vec<f64>,
+    /// The beat periods a tempo is chosen from, frames, ascending. The tempogram is read
+    /// linearly between lags at the comb's multiples of the period, so the score is linear
+    /// between periods that are multiples of a quarter frame (besides the slowly varying prior):
+    /// the best period is one of those.
+    periods: Vec<f64>,
+    /// The log-normal tempo prior of each of `periods`.
+    priors: Vec<f64>,
 }
 
 impl Tempogram {
@@ -172,15 +179,25 @@ impl Tempogram {
                 }
             }
         });
-        Self { lags, rows }
+        let fastest_period = period_of_bpm(MAX_TEMPO_BPM);
+        let periods: Vec<f64> = (1..(lags - 1) * TEMPO_PERIODS_PER_FRAME)
+            .map(|steps| steps as f64 / TEMPO_PERIODS_PER_FRAME as f64)
+            .filter(|&period| period > fastest_period)
+            .collect();
+        let priors = periods
+            .iter()
+            .map(|&period| {
+                -0.5 * ((bpm_of_period(period).log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2)
+            })
+            .collect();
+        Self { lags, rows, periods, priors }
     }
 
     /// Tempo (BPM) of the mean tempogram over frames `start..end` (librosa `feature.tempo`).
     fn tempo(&self, start: usize, end: usize) -> f64 {
-        let periods = self.candidate_periods();
-        let scores = self.period_scores(start, end, &periods);
+        let scores = self.period_scores(start, end);
         let mut best = (f64::NEG_INFINITY, 0.0);
-        for (&period, &score) in periods.iter().zip(&scores) {
+        for (&period, &score) in self.periods.iter().zip(&scores) {
             if score > best.0 {
                 best = (score, bpm_of_period(period));
             }
@@ -188,21 +205,9 @@ impl Tempogram {
         best.1
     }
 
-    /// The beat periods a tempo is chosen from, frames, ascending. The tempogram is read
-    /// linearly between lags at the comb's multiples of the period, so the score is linear
-    /// between periods that are multiples of a quarter frame (besides the slowly varying prior):
-    /// the best period is one of those.
-    fn candidate_periods(&self) -> Vec<f64> {
-        let fastest_period = 60.0 * FPS as f64 / MAX_TEMPO_BPM;
-        (1..(self.lags - 1) * TEMPO_PERIODS_PER_FRAME)
-            .map(|steps| steps as f64 / TEMPO_PERIODS_PER_FRAME as f64)
-            .filter(|&period| period > fastest_period)
-            .collect()
-    }
-
-    /// The score of each of `periods` for the mean tempogram over frames `start..end`: the
-    /// logarithm of its [`metrical_strength`] plus the log-normal tempo prior.
-    fn period_scores(&self, start: usize, end: usize, periods: &[f64]) -> Vec<f64> {
+    /// The score of each of [`Self::periods`] for the mean tempogram over frames `start..end`:
+    /// the logarithm of its [`metrical_strength`] plus its prior.
+    fn period_scores(&self, start: usize, end: usize) -> Vec<f64> {
         let count = (end - start) as f64;
         let mut mean = vec![0.0; self.lags];
         for row in self.rows[start * self.lags..end * self.lags].chunks_exact(self.lags) {
@@ -210,13 +215,10 @@ impl Tempogram {
                 *m += v / count;
             }
         }
-        periods
+        self.periods
             .iter()
-            .map(|&period| {
-                let prior =
-                    -0.5 * ((bpm_of_period(period).log2() - TEMPO_PRIOR_BPM.log2()) / TEMPO_PRIOR_STD_OCTAVES).powi(2);
-                (1e6 * metrical_strength(&mean, period)).ln_1p() + prior
-            })
+            .zip(&self.priors)
+            .map(|(&period, &prior)| (1e6 * metrical_strength(&mean, period)).ln_1p() + prior)
             .collect()
     }
 
@@ -228,7 +230,7 @@ impl Tempogram {
     /// followed through its beats rather than switching from beats to half bars.
     fn tempo_path(&self, frames: usize) -> Vec<(f64, f64)> {
         let segment = ((TEMPO_PATH_SEGMENT_S * FPS as f64) as usize).max(1);
-        let periods = self.candidate_periods();
+        let periods = &self.periods;
         let log_periods: Vec<f64> = periods.iter().map(|p| p.log2()).collect();
         // For each period, the contiguous range of periods it may come from.
         let reach: Vec<(usize, usize)> = log_periods
@@ -240,11 +242,11 @@ impl Tempogram {
             })
             .collect();
         let starts: Vec<usize> = (0..frames).step_by(segment).collect();
-        let mut total = self.period_scores(0, segment.min(frames), &periods);
+        let mut total = self.period_scores(0, segment.min(frames));
         let mut came_from: Vec<Vec<usize>> = Vec::with_capacity(starts.len());
         came_from.push((0..periods.len()).collect());
         for &start in &starts[1..] {
-            let scores = self.period_scores(start, (start + segment).min(frames), &periods);
+            let scores = self.period_scores(start, (start + segment).min(frames));
             let mut next = vec![f64::NEG_INFINITY; periods.len()];
             let mut from = vec![0; periods.len()];
             for (i, &(low, high)) in reach.iter().enumerate() {
