@@ -7,7 +7,8 @@ from duodance_train import cmu_salsa
 from duodance_train.constants import DIMS_PER_DANCER, FPS, SAMPLE_RATE
 from duodance_train.kinematic_beats import BeatGrid, beat_grid
 from duodance_train.pairing import (
-    DANCE_TEMPO_BPM, PairingError, beat_alignment, choose_multiplier, dance_beats, dance_tempo, plan_warp, warp_pair,
+    DANCE_TEMPO_BPM, PairingError, beat_alignment, choose_multiplier, dance_beats, dance_tempo, music_tempo, plan_warp,
+    warp_pair,
 )
 from duodance_train.representation import positions_of
 from duodance_train.synth_music import SynthError, synthesize
@@ -69,10 +70,18 @@ def test_tempo_ratio_rules():
 
 def test_dance_tempo_rule_covers_60_to_200_and_ignores_octave_errors():
     for music in range(60, 201, 5):
-        assert DANCE_TEMPO_BPM[0] <= dance_tempo(music) <= DANCE_TEMPO_BPM[1]
-    for music in (60, 75, 99, 101, 117, 150, 199):  # a tracker hearing half or double the tempo
-        heard = [m for m in (music / 2, music * 2) if 50 <= m <= 400]
+        assert DANCE_TEMPO_BPM[0] <= dance_tempo(music) < DANCE_TEMPO_BPM[1]
+    for music in (60, 75, 99, 100, 101, 117, 150, 199, 200):  # a tracker hearing half or double the tempo
+        heard = [m for m in (music / 2, music * 2) if 50 <= m < 400]
         assert all(dance_tempo(m) == pytest.approx(dance_tempo(music)) for m in heard), music
+
+
+def test_music_tempo_of_beats_on_the_frame_grid_is_finer_than_a_frame():
+    for bpm in (97.5, 102.5, 195.0, 205.0):
+        beats = np.round(np.arange(40) * 60.0 / bpm * FPS) / FPS  # a tracker's beats: whole frames
+        assert music_tempo(beats) == pytest.approx(bpm, rel=0.01), bpm
+    skipped = np.delete(np.arange(40) * 0.5, 17)  # one beat missed: the median span ignores it
+    assert music_tempo(skipped) == pytest.approx(120.0)
 
 
 @needs_data

@@ -3,12 +3,13 @@
 Two sets, both with a known tempo:
 - the dataset's synthetic pieces (`synth_music`, exact tempo; their WAVs under data/build/audio,
   so build the dataset first), 174 pieces at 65–215 bpm;
-- the tempo sweep's stretches (`tempo_sweep.SWEEP_SOURCES` stretched to 60…200 bpm, pitch kept),
-  whose tempo is the target (the source's tempo taken from the same binary's reading of it).
+- the tempo sweep's stretches (`tempo_sweep.stretched_sources`: its sources stretched to two tempi
+  in each 10-bpm band from 60 to 199, pitch kept), whose tempo is the target.
 
 For each it prints how the tracked tempo relates to the true one (1, 1/2, 2, 2/3, 3/2 or the ratio)
-per tempo, and how many give the dance tempo of the true tempo under `pairing.dance_tempo` (an
-octave error inside the rule's range gives the same dance; a 2/3 error does not). Last, on the
+per tempo, and on how many the tracked beats give the dance tempo of the true tempo under
+`pairing.dance_tempo` of `pairing.music_tempo`, as the service's beat sync reads them (an octave
+error gives the same dance; a 2/3 error does not). Last, on the
 sweep's song whose tempo ramps (`tempo_sweep.ramp_song`), how many of its beats the tracker finds
 within 70 ms (the beat F-measure's window), and its tempo at the start and the end:
 
@@ -29,10 +30,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from duodance_train import audio_cli  # noqa: E402
-from duodance_train.dataset_build import DEFAULT_MUSIC_DIR as MUSIC_DIR  # noqa: E402
-from duodance_train.pairing import dance_tempo  # noqa: E402
-from duodance_train.stretch import stretch_file  # noqa: E402
-from duodance_train.tempo_sweep import SONG_SECONDS, SWEEP_BPM, SWEEP_SOURCES, ramp_song  # noqa: E402
+from duodance_train.pairing import PairingError, dance_tempo, music_tempo  # noqa: E402
+from duodance_train.tempo_sweep import ramp_song, stretched_sources  # noqa: E402
 
 BUILD = Path(__file__).resolve().parents[1] / "data" / "build"
 RATIOS = (("1", 1.0), ("1/2", 0.5), ("2", 2.0), ("2/3", 2 / 3), ("3/2", 1.5))
@@ -52,14 +51,16 @@ def known_tempo_music(binary: Path, workdir: Path) -> list[tuple[str, float, Pat
     index = json.loads((BUILD / "duodance-salsa-v1.json").read_text())
     music = [("synthetic", float(a["tempo_bpm"]), BUILD / "audio" / a["file"])
              for a in index["audio"].values() if a["source"] == "synthetic"]
-    for source in SWEEP_SOURCES:
-        bpm = float(audio_cli.beats(MUSIC_DIR / source, binary)["tempo_bpm"])
-        for target in SWEEP_BPM:
-            wav = workdir / f"{Path(source).stem}_{target}bpm.wav"
-            speed = target / bpm
-            stretch_file(MUSIC_DIR / source, speed, wav, source_seconds=(SONG_SECONDS + 1.0) * speed)
-            music.append(("sweep", float(target), wav))
+    music += [("sweep", target, wav) for _, target, wav, _ in stretched_sources(workdir, binary)]
     return music
+
+
+def heard_dance_tempo(beats_s: np.ndarray) -> float:
+    """The dance tempo the service's beat sync takes from tracked beats; NaN where there is none."""
+    try:
+        return dance_tempo(music_tempo(beats_s))
+    except PairingError:
+        return float("nan")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,10 +75,10 @@ def main(argv: list[str] | None = None) -> int:
         right: collections.Counter = collections.Counter()
         total: collections.Counter = collections.Counter()
         for name, true, path in music:
-            tracked = float(audio_cli.beats(path, args.binary)["tempo_bpm"])
-            rows[(name, true)][relation(tracked, true)] += 1
+            heard = audio_cli.beats(path, args.binary)
+            rows[(name, true)][relation(float(heard["tempo_bpm"]), true)] += 1
             total[name] += 1
-            right[name] += abs(dance_tempo(tracked) / dance_tempo(true) - 1) < TOLERANCE
+            right[name] += abs(heard_dance_tempo(np.asarray(heard["beats_s"])) / dance_tempo(true) - 1) < TOLERANCE
     print("| set | bpm | pieces | tracked / true |")
     print("|---|---|---|---|")
     for (name, true), counts in sorted(rows.items()):

@@ -33,7 +33,7 @@ Augmentation: :class:`Augmentation` flags, applied per window before canonicalis
 (:func:`representation.swap_dancers`), each with probability 1/2 when on. Both are off by
 default: a mirrored salsa starts on the wrong foot, and swapping makes the lead slot follow.
 Tempo warps are built in: every take appears at several tempos, each the dance tempo of its
-music by :func:`pairing.dance_tempo` (100–200 bpm; warp ratios 0.5–1.33), see :mod:`pairing`.
+music by :func:`pairing.dance_tempo` ([100, 200) bpm; warp ratios 0.5–1.33), see :mod:`pairing`.
 
 Splits are by take and by audio (:mod:`dataset_build`): the test takes never appear in training;
 synthetic pieces of the two splits use different seeds and tempos (test tempos lie between training

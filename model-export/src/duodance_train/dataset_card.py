@@ -48,7 +48,7 @@ def card_text(index: dict, command: str) -> str:
         "14 CMU salsa takes (subjects 60 lead, 61 follow), each time-warped onto several pieces of music so",
         "that its foot-landing beats fall on the music's beats. Dance tempo rule (`pairing.dance_tempo`,",
         f"docs/contracts.md §2b): the music's tempo times the power of two (½, 1, 2) that puts it in "
-        f"{DANCE_TEMPO_BPM[0]:.0f}–{DANCE_TEMPO_BPM[1]:.0f} bpm;",
+        f"[{DANCE_TEMPO_BPM[0]:.0f}, {DANCE_TEMPO_BPM[1]:.0f}) bpm;",
         f"takes are warped by {WARP_RATIO_RANGE[0]}–{WARP_RATIO_RANGE[1]} × their speed to reach it.",
         f"Dancers in metres per their own BVH unit ({METRES_PER_UNIT['lead']:.3f} / "
         f"{METRES_PER_UNIT['follow']:.3f} m), first 3 frames dropped, lead foot glitches interpolated.",
@@ -89,8 +89,7 @@ def card_text(index: dict, command: str) -> str:
                      f"{dance[(low, 'train')]} | {dance[(low, 'test')]} |")
     from .tempo_sweep import SWEEP_BPM
 
-    # The tempo sweep's bands (its 200-bpm stretches fall in 200–209).
-    bands = [(bpm // 10) * 10 for bpm in SWEEP_BPM]
+    bands = sorted({int(bpm // 10) * 10 for bpm in SWEEP_BPM})  # the tempo sweep's
     empty = [low for low in bands if not music[(low, "train")]]
     lines += ["", f"Music bands from {bands[0]} to {bands[-1] + 9} bpm (the tempo sweep's) with no training pair: "
               f"{', '.join(f'{b}–{b + 9}' for b in empty) or 'none'}."]

@@ -112,7 +112,7 @@ SERVED_SWEEP_TABLE = "model, served"
 
 
 def sweep_shortfalls(model_name: str, link: Callable[[Path], str], sweep_dir: Path = SWEEP_DIR) -> list[str]:
-    """The report's lines on the model's tempo sweep (real recordings stretched across 60–209 bpm,
+    """The report's lines on the model's tempo sweep (real recordings stretched across 60–199 bpm,
     the extra songs: ``tempo_sweep``), from the ``tempo-sweep-NAME.json`` its run wrote: the served
     rows' shortfalls, since this protocol's songs resemble the training pairs and the sweep's do
     not. ``link`` makes a path relative to the report."""

@@ -32,16 +32,21 @@ from .kinematic_beats import BeatGrid, beat_grid
 from .representation import encode, positions_of
 from .rotations import slerp_matrices
 
-# Dance tempi (steps per minute) a couple uses: 100 is a slow, deliberate salsa step, 200 a fast
-# one. Music between them is stepped on the beat, slower music at double time, faster at half
-# time. The rule is octave-invariant: music heard at half or double its tempo (a beat tracker's
-# usual mistake) gets the same dance tempo, except right at the range's ends.
+# Dance tempi (steps per minute) a couple uses: 100 is a slow, deliberate salsa step, 200 would
+# be a fast one. The range is half open, [100, 200): music from 100 up to 200 bpm is stepped on the
+# beat, slower music at double time, music from 200 bpm at half time. Half open, every tempo and
+# its octaves get one dance tempo: music heard at half or double its tempo (a beat tracker's usual
+# mistake) is danced alike, 200-bpm music heard at 100 included.
 DANCE_TEMPO_BPM = (100.0, 200.0)
-# Tracked beats lie on the 30-fps frame grid, so a median interval of exactly 18 or 9 frames (100
-# or 200 bpm) is common, and the float error of the beat times alone would put its tempo a hair
-# inside or outside the range (99.99999999999999 danced at double time, 100.00000000000006 on the
-# beat). Tempi within this much of an end count as that end.
+# The float error of beat times would put a tempo of exactly 100 or 200 bpm (beats 18 or 9 frames
+# apart) a hair on either side of an end (99.99999999999999 or 100.00000000000006): the range's ends
+# are taken this much lower, so such a tempo counts as the end it is.
 RANGE_END_TOLERANCE_BPM = 1e-6
+# The music's tempo is read from spans of this many beat intervals. Tracked beats lie on the 30-fps
+# frame grid, so a single interval is a whole number of frames: music at 190-210 bpm has intervals
+# of mostly 9 frames (exactly 200 bpm), at 95-105 of 18 (exactly 100), and the median interval
+# would put it on an end of the range whatever its tempo; 8 intervals are an eighth of a frame fine.
+TEMPO_SPAN_BEATS = 8
 # Dance tempo / take tempo. The CMU takes step at 164–188, so the slowest dance tempo needs a take
 # slowed to about 0.53 of its speed.
 WARP_RATIO_RANGE = (0.5, 1.33)
@@ -66,10 +71,14 @@ class Warp:
 
 
 def music_tempo(beats_s: np.ndarray) -> float:
-    """Tempo (bpm) from the median beat interval."""
+    """Tempo (bpm) from the median span of :data:`TEMPO_SPAN_BEATS` beat intervals (of all of them,
+    for fewer beats): median, so a beat the tracker missed or added moves it little; spans, so
+    beats on the frame grid give the tempo to an eighth of a frame."""
+    beats_s = np.asarray(beats_s, dtype=np.float64)
     if len(beats_s) < 2:
         raise PairingError("music has fewer than 2 beats")
-    return 60.0 / float(np.median(np.diff(beats_s)))
+    span = min(TEMPO_SPAN_BEATS, len(beats_s) - 1)
+    return 60.0 * span / float(np.median(beats_s[span:] - beats_s[:-span]))
 
 
 def dance_beats(beats_s: np.ndarray, counts: np.ndarray | None, multiplier: float) -> tuple[np.ndarray, np.ndarray]:
@@ -95,11 +104,11 @@ def dance_beats(beats_s: np.ndarray, counts: np.ndarray | None, multiplier: floa
 
 
 def dance_multiplier(music_bpm: float) -> float:
-    """Dance beats per music beat (1, 2 or 0.5): the factor that puts ``music_bpm`` into
-    :data:`DANCE_TEMPO_BPM`. Music outside 50–400 bpm has no dance tempo (:class:`PairingError`)."""
+    """Dance beats per music beat (1, 2 or 0.5): the factor that puts ``music_bpm`` into the half
+    open :data:`DANCE_TEMPO_BPM`. Music outside [50, 400) bpm has no dance tempo (:class:`PairingError`)."""
     low, high = DANCE_TEMPO_BPM
     for multiplier in (1.0, 2.0, 0.5):
-        if low - RANGE_END_TOLERANCE_BPM <= music_bpm * multiplier <= high + RANGE_END_TOLERANCE_BPM:
+        if low - RANGE_END_TOLERANCE_BPM <= music_bpm * multiplier < high - RANGE_END_TOLERANCE_BPM:
             return multiplier
     raise PairingError(f"music at {music_bpm:.1f} bpm has no dance tempo in {DANCE_TEMPO_BPM} bpm "
                        "at its own, double or half time")
@@ -119,7 +128,9 @@ DANCE_BEATS_CASES = {
     "double time, 80 bpm": [0.1 + k * 0.75 for k in range(10)],
     "half time, 240 bpm": [k * 0.25 for k in range(17)],
     "18 frames apart, 100 bpm": [k * 18 / 30 for k in range(10)],
-    "9 frames apart, 200 bpm": [k * 9 / 30 for k in range(13)],
+    "9 frames apart, 200 bpm: half time": [k * 9 / 30 for k in range(13)],
+    "195 bpm on the frame grid": [round(k * 60 / 195 * 30) / 30 for k in range(20)],
+    "97.5 bpm on the frame grid: double time": [round(k * 60 / 97.5 * 30) / 30 for k in range(12)],
     "a tracked drifting song": [f / 30 for f in (3, 19, 36, 52, 69, 85, 102, 118, 133, 150)],
     "30 bpm: no dance tempo": [k * 2.0 for k in range(6)],
     "one beat": [0.5],

@@ -1,11 +1,11 @@
 """The tempo sweep: does a model dance real music at every tempo people bring?
 
-    python -m duodance_train.tempo_sweep ../server/models/NAME            # ~15 min on 2 cores
+    python -m duodance_train.tempo_sweep ../server/models/NAME            # ~30 min on 2 cores
     python -m duodance_train.tempo_sweep ../server/models/NAME --quick    # seconds, for tests
 
 Songs (all real recordings, ``../shared/music/tracks``):
-- :data:`SWEEP_SOURCES` time-stretched, pitch kept (:mod:`stretch`), to every 10 bpm from 60 to
-  200, :data:`SONG_SECONDS` each;
+- :data:`SWEEP_SOURCES` time-stretched, pitch kept (:mod:`stretch`), to two tempi in every 10-bpm
+  band from 60 to 199 (:data:`SWEEP_BPM`: a quarter and three quarters into the band), :data:`SONG_SECONDS` each;
 - a 3/4 piece at its own tempo, a song whose tempo ramps from 90 to 160 bpm, and the README's demo
   track at its own tempo.
 
@@ -55,7 +55,7 @@ from .dataset_build import DEFAULT_MUSIC_DIR as MUSIC_DIR
 from .evaluate import generate
 from .evaluation_scoring import Clip, EvaluationError, couple_positions, cut_couple
 from .evaluation_songs import Song, cmu_take_clips, dance_beats_for
-from .pairing import dance_tempo
+from .pairing import dance_tempo, music_tempo
 from .representation import foot_contacts, velocities
 from .stretch import ramp_file, stretch_file
 
@@ -68,7 +68,10 @@ WALTZ = "waltz34_openmsx_boogi-marabi_48k.flac"
 RAMP_SOURCE = "slow_lmms_alf42red-mauiwowi_48k_60s.ogg"
 RAMP_BPM = (90.0, 160.0)
 RAMP_SEGMENT_S = 2.0
-SWEEP_BPM = tuple(range(60, 201, 10))
+# Two music tempi in each 10-bpm band from 60 to 199, a quarter and three quarters into it: the
+# band sampled across, none on a training tempo (dataset_build's are the band centres) nor on an
+# end of the dance rule's range (100, 200: pairing.DANCE_TEMPO_BPM), and twice the clips a band.
+SWEEP_BPM = tuple(band + offset for band in range(60, 200, 10) for offset in (2.5, 7.5))
 DATASET_PATH = DATASET_DIR / "duodance-salsa-v1.npz"
 SONG_SECONDS = 20.0
 # Foot landings (ankle and toe onsets, motion_tempo.foot_landings) per dancer per dance beat on
@@ -99,19 +102,27 @@ def _song(name: str, group: str, wav: Path, beats_s: np.ndarray, feature_set: st
     return SweepSong(Song(name, group, features, dance_beats_for(beats_s), music_beats_s=tracked), music_bpm, group)
 
 
+def stretched_sources(workdir: Path, binary: Path, tempos=SWEEP_BPM, sources=SWEEP_SOURCES,
+                      seconds: float = SONG_SECONDS):
+    """Each of ``sources`` stretched, pitch kept, to each of ``tempos`` (``seconds`` long, WAV
+    under ``workdir``): yields (source, target bpm, WAV path, its beats in s: the source's tracked
+    beats carried through the stretch). The source's tempo is the rule's reading of its beats
+    (:func:`pairing.music_tempo`), so each stretch's is its target."""
+    for source in sources:
+        beats = np.asarray(audio_cli.beats(MUSIC_DIR / source, binary)["beats_s"])
+        bpm = music_tempo(beats)
+        for target in tempos:
+            speed = target / bpm
+            wav = workdir / f"{Path(source).stem}_{target:g}bpm.wav"
+            stretch_file(MUSIC_DIR / source, speed, wav, source_seconds=(seconds + 1.0) * speed)
+            yield source, float(target), wav, beats / speed
+
+
 def sweep_songs(feature_set: str, workdir: Path, binary: Path, tempos=SWEEP_BPM, sources=SWEEP_SOURCES,
                 seconds: float = SONG_SECONDS, extras: bool = True) -> list[SweepSong]:
     """The sweep's songs, rendered into ``workdir`` (WAV and features)."""
-    songs = []
-    for source in sources:
-        original = audio_cli.beats(MUSIC_DIR / source, binary)
-        beats, bpm = np.asarray(original["beats_s"]), float(original["tempo_bpm"])
-        for target in tempos:
-            speed = target / bpm
-            wav = workdir / f"{Path(source).stem}_{target}bpm.wav"
-            stretch_file(MUSIC_DIR / source, speed, wav, source_seconds=(seconds + 1.0) * speed)
-            songs.append(_song(f"{source} at {target} bpm", "stretched", wav, beats / speed, feature_set, binary,
-                               float(target), workdir))
+    songs = [_song(f"{source} at {target:g} bpm", "stretched", wav, beats, feature_set, binary, target, workdir)
+             for source, target, wav, beats in stretched_sources(workdir, binary, tempos, sources, seconds)]
     if extras:
         for source, group in ((WALTZ, "3/4"), (DEMO, "demo")):
             original = audio_cli.beats(MUSIC_DIR / source, binary)
@@ -299,7 +310,7 @@ def real_band_rows(pairs) -> list[BandRow]:
     groups: dict[int, tuple[list[Clip], list[ClipScore]]] = {}
     for pair in pairs:
         band = _band(pair.tempo_bpm)
-        if not SWEEP_BPM[0] <= band <= SWEEP_BPM[-1]:
+        if not _band(SWEEP_BPM[0]) <= band <= _band(SWEEP_BPM[-1]):
             continue
         clips = cut_couple(f"pair {pair.take} {pair.audio}", couple_positions(pair.motion), pair.dance_beats_s)
         group = groups.setdefault(band, ([], []))
@@ -360,9 +371,10 @@ def report_text(model_name: str, tables: dict[str, list[BandRow]], command: str,
                 reports: dict[str, list[dict]] | None = None) -> str:
     real = tables["real"][0]
     lines = [f"# Tempo sweep: {model_name}", "", f"Command (from `model-export/src`): `{command}`", "",
-             "Per 10-bpm band of music tempo (3 recordings stretched, pitch kept) and per extra song: strict "
+             "Per 10-bpm band of music tempo (3 recordings stretched, pitch kept, to two tempi a quarter and three "
+             "quarters into the band) and per extra song: strict "
              "tempo = share of 5-s clips that step at the rule's dance tempo (`pairing.dance_tempo`: double time "
-             "below 100 bpm): step tempo within 5% of it or an octave of it (octave column) and foot landings per "
+             "below 100 bpm, half time from 200): step tempo within 5% of it or an octave of it (octave column) and foot landings per "
              f"dance beat within the real takes' 5–95% range {LANDINGS_PER_BEAT} (landings column: median); PLV of "
              "foot landings on the dance beats and its gap over shuffled music (another clip's beats of the row, moved by a random fraction of a beat; 95% interval); acceleration "
              "(m/s²); partner capsules overlapping > 2 cm and a foot joint > 2 cm under the floor (% of frames); "

@@ -9,7 +9,7 @@
 /// whenever the pipeline's output does. `tests/pipeline_revision.rs` fails while
 /// their sha256 differs from [`PIPELINE_GOLDENS_SHA256`]: bump the revision and record the new
 /// sum. A Rust-only change to the output (the clean-up, an encoder) bumps it by hand.
-pub const PIPELINE_REVISION: u32 = 8;
+pub const PIPELINE_REVISION: u32 = 9;
 /// sha256 of the golden fixtures at [`PIPELINE_REVISION`] (how it is computed:
 /// `tests/pipeline_revision.rs` of this crate).
-pub const PIPELINE_GOLDENS_SHA256: &str = "35e418bd5cd896fbcffb3318f441a691ddc02cfb820d17055e46cabb4ae46621";
+pub const PIPELINE_GOLDENS_SHA256: &str = "d3f294ece5fc11eec7881d1b71a010cd32c3aa4b691720b3ddcf948a381ce918";

@@ -8,7 +8,7 @@
 //! [`SPEED_RANGE`]`.0` or faster than `.1` of its own speed:
 //! 1. **Dance beats**: the music's beats under the music → dance tempo rule
 //!    ([`dance_beats`]; docs/contracts.md §2b, owned by `model-export/.../pairing.py`: on the beat
-//!    from 100 to 200 BPM, double time below, half time above).
+//!    from 100 up to 200 BPM, double time below, half time from 200).
 //! 2. **The duet's own beats**: the summed speed of both dancers' ankles and toes, its beat
 //!    period near the dance period (a comb over its autocorrelation), and the landings tracked
 //!    by dynamic programming on where the foot speed drops: the method the data pipeline uses
@@ -34,12 +34,18 @@ use crate::kinematics::forward_kinematics;
 use crate::rotation::{normalize_quat, quat_lerp_shortest, Mat3, Quat};
 use crate::skeleton::CONTACT_JOINTS;
 
-/// Dance tempi a couple steps at, BPM: music between them is stepped on the beat, slower music
-/// at double time, faster at half time (docs/contracts.md §2b).
+/// Dance tempi a couple steps at, BPM, a half-open range: music from the first up to the second
+/// is stepped on the beat, slower music at double time, music from the second at half time
+/// (docs/contracts.md §2b). Half open, a tempo and its octaves get one dance tempo.
 pub const DANCE_TEMPO_BPM: (f64, f64) = (100.0, 200.0);
 /// Beats on the 30-fps frame grid 18 or 9 frames apart sit on an end of [`DANCE_TEMPO_BPM`]; the
-/// float error of their times would put them a hair inside or outside. Within this, an end.
+/// float error of their times would put them a hair either side. The ends are taken this much
+/// lower, so such a tempo counts as the end it is.
 pub const RANGE_END_TOLERANCE_BPM: f64 = 1e-6;
+/// The music's tempo is read from spans of this many beat intervals: tracked beats are whole
+/// frames apart, so single intervals put all music at 190–210 BPM at exactly 200 (9 frames) and
+/// at 95–105 at exactly 100, an end of the range; 8 intervals are an eighth of a frame fine.
+const TEMPO_SPAN_BEATS: usize = 8;
 /// The slowest and the fastest the warp plays the generated duet, relative to its own speed:
 /// ±25% of a beat is moved within a beat, and a step stays the step it was.
 pub const SPEED_RANGE: (f64, f64) = (0.8, 1.25);
@@ -88,21 +94,22 @@ pub struct BeatSync {
 
 /// The beats a couple steps on (seconds) for music beats `music_beats_s`: the music's beats, with
 /// their midpoints added (music slower than [`DANCE_TEMPO_BPM`]) or every second one kept
-/// (faster), by the tempo of the median beat interval. `None` for fewer than two beats or music
-/// outside 50–400 BPM. The arithmetic is `pairing.py`'s step for step in f64, and a tempo within
-/// [`RANGE_END_TOLERANCE_BPM`] of an end counts as that end, so the two agree there too
-/// (`tests/fixtures/contracts/dance-beats.json` pins it).
+/// (faster), by the tempo of the median span of [`TEMPO_SPAN_BEATS`] beat intervals (of all, for
+/// fewer beats). `None` for fewer than two beats or music outside [50, 400) BPM. The arithmetic
+/// is `pairing.py`'s step for step in f64, ends shifted by [`RANGE_END_TOLERANCE_BPM`] included,
+/// so the two agree at the ends too (`tests/fixtures/contracts/dance-beats.json` pins it).
 pub fn dance_beats(music_beats_s: &[f64]) -> Option<Vec<f64>> {
     if music_beats_s.len() < 2 {
         return None;
     }
     let beats = music_beats_s.to_vec();
-    let intervals: Vec<f64> = beats.windows(2).map(|w| w[1] - w[0]).collect();
-    let tempo = 60.0 / median(&intervals);
+    let span = TEMPO_SPAN_BEATS.min(beats.len() - 1);
+    let spans: Vec<f64> = beats.iter().zip(&beats[span..]).map(|(first, last)| last - first).collect();
+    let tempo = 60.0 * span as f64 / median(&spans);
     let (low, high) = DANCE_TEMPO_BPM;
     let tolerance = RANGE_END_TOLERANCE_BPM;
     let multiplier =
-        [1.0, 2.0, 0.5].into_iter().find(|m| (low - tolerance..=high + tolerance).contains(&(tempo * m)))?;
+        [1.0, 2.0, 0.5].into_iter().find(|m| (low - tolerance..high - tolerance).contains(&(tempo * m)))?;
     Some(if multiplier == 1.0 {
         beats
     } else if multiplier == 2.0 {
@@ -564,7 +571,12 @@ mod tests {
         for (name, case) in cases {
             let music: Vec<f64> = serde_json::from_value(case["music_beats_s"].clone()).unwrap();
             let want: Option<Vec<f64>> = serde_json::from_value(case["dance_beats_s"].clone()).unwrap();
-            assert_eq!(dance_beats(&music), want, "{name}");
+            let got = dance_beats(&music);
+            assert_eq!(got.as_ref().map(Vec::len), want.as_ref().map(Vec::len), "{name}");
+            // serde_json's default float parsing may miss the written value by an ulp.
+            for (got, want) in got.iter().flatten().zip(want.iter().flatten()) {
+                assert!((got - want).abs() < 1e-12, "{name}: {got} against {want}");
+            }
         }
     }
 
