@@ -64,6 +64,17 @@ def test_a_ramp_maps_time_through_its_segments(tmp_path):
     assert np.allclose(np.diff(knots[:, 1]), 2.0 / speeds, atol=0.05)
 
 
+def test_the_sweep_tempi_avoid_the_rules_ends_and_the_ramp_keeps_one_multiplier():
+    from duodance_train.pairing import DANCE_TEMPO_BPM, dance_multiplier
+
+    bands = [int(bpm // 10) * 10 for bpm in tempo_sweep.SWEEP_BPM]
+    assert sorted(set(bands)) == list(range(60, 200, 10)) and all(bands.count(b) == 2 for b in set(bands))
+    ends = [end * octave for end in DANCE_TEMPO_BPM for octave in (0.5, 1.0, 2.0)]
+    assert min(abs(bpm / end - 1) for bpm in tempo_sweep.SWEEP_BPM for end in ends) > 0.01
+    ramp = np.linspace(*tempo_sweep.RAMP_BPM, 50)
+    assert {dance_multiplier(bpm) for bpm in ramp} == {1.0}
+
+
 @needs_data
 def test_strict_tempo_holds_for_real_takes_and_fails_for_them_at_double_speed():
     from duodance_train.kinematic_beats import beat_grid

@@ -6,7 +6,7 @@
 Songs (all real recordings, ``../shared/music/tracks``):
 - :data:`SWEEP_SOURCES` time-stretched, pitch kept (:mod:`stretch`), to two tempi in every 10-bpm
   band from 60 to 199 (:data:`SWEEP_BPM`: a quarter and three quarters into the band), :data:`SONG_SECONDS` each;
-- a 3/4 piece at its own tempo, a song whose tempo ramps from 90 to 160 bpm, and the README's demo
+- a 3/4 piece at its own tempo, a song whose tempo ramps from 105 to 175 bpm, and the README's demo
   track at its own tempo.
 
 Each song's dance beats come from :func:`pairing.dance_tempo`'s rule (the data pipeline's), from
@@ -66,8 +66,13 @@ SWEEP_SOURCES = ("fast_mono_mu-cade_mcd1.ogg", "slow_lmms_alf42red-mauiwowi_48k_
 DEMO = "swing_openmsx_moo-moo-boogie_48k_30s.wav"
 WALTZ = "waltz34_openmsx_boogi-marabi_48k.flac"
 RAMP_SOURCE = "slow_lmms_alf42red-mauiwowi_48k_60s.ogg"
-RAMP_BPM = (90.0, 160.0)
+# The ramp stays inside the rule's on-the-beat range (pairing.DANCE_TEMPO_BPM), so one dance
+# tempo multiplier holds for the whole song: across 100 bpm the rule's dance tempo would jump from
+# double to single time, which no couple dances, and one multiplier would ask for steps below the
+# range at its start. It takes all of the 60-s source (about 45 s of music, 8 clips).
+RAMP_BPM = (105.0, 175.0)
 RAMP_SEGMENT_S = 2.0
+RAMP_SOURCE_S = 60.0
 # Two music tempi in each 10-bpm band from 60 to 199, a quarter and three quarters into it: the
 # band sampled across, none on a training tempo (dataset_build's are the band centres) nor on an
 # end of the dance rule's range (100, 200: pairing.DANCE_TEMPO_BPM), and twice the clips a band.
@@ -137,11 +142,12 @@ def sweep_songs(feature_set: str, workdir: Path, binary: Path, tempos=SWEEP_BPM,
 
 def ramp_song(workdir: Path, binary: Path) -> tuple[Path, np.ndarray]:
     """The song whose tempo ramps: :data:`RAMP_SOURCE` stretched in :data:`RAMP_SEGMENT_S`
-    segments from :data:`RAMP_BPM` 's first tempo to its second over 30 s (pitch kept), written
-    under ``workdir``, and its beats (s): the source's tracked beats carried through the stretch."""
+    segments from :data:`RAMP_BPM` 's first tempo to its second over :data:`RAMP_SOURCE_S` of
+    the source (pitch kept), written under ``workdir``, and its beats (s): the source's tracked
+    beats carried through the stretch."""
     original = audio_cli.beats(MUSIC_DIR / RAMP_SOURCE, binary)
-    bpm = float(original["tempo_bpm"])
-    segments = int(np.ceil(30.0 / RAMP_SEGMENT_S))
+    bpm = music_tempo(np.asarray(original["beats_s"]))
+    segments = int(np.ceil(RAMP_SOURCE_S / RAMP_SEGMENT_S))
     speeds = np.linspace(RAMP_BPM[0], RAMP_BPM[1], segments) / bpm
     wav = workdir / f"{Path(RAMP_SOURCE).stem}_ramp.wav"
     knots = ramp_file(MUSIC_DIR / RAMP_SOURCE, speeds, RAMP_SEGMENT_S, wav)

@@ -45,7 +45,7 @@ pub const RANGE_END_TOLERANCE_BPM: f64 = 1e-6;
 /// The music's tempo is read from spans of this many beat intervals: tracked beats are whole
 /// frames apart, so single intervals put all music at 190–210 BPM at exactly 200 (9 frames) and
 /// at 95–105 at exactly 100, an end of the range; 8 intervals are an eighth of a frame fine.
-const TEMPO_SPAN_BEATS: usize = 8;
+pub const TEMPO_SPAN_BEATS: usize = 8;
 /// The slowest and the fastest the warp plays the generated duet, relative to its own speed:
 /// ±25% of a beat is moved within a beat, and a step stays the step it was.
 pub const SPEED_RANGE: (f64, f64) = (0.8, 1.25);
